@@ -1,0 +1,1 @@
+"""Scripted and learned coordination policies, the evaluation harness and the CLI."""

@@ -1,0 +1,30 @@
+"""fluidgrip_env: a Gymnasium environment for coordination policies of a compliant gripper with
+flexible fluidic actuators (the paper's elastic two-finger grasp, Section III).
+
+Importing the package registers the env ids in `ENV_IDS`; registration is idempotent, and
+`gym.make("fluidgrip_env:FluidGrip-v0")` imports it first (for spawned workers).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+__version__ = "0.1.0"
+ENV_IDS = ("FluidGrip-v0",)
+
+
+def register_envs() -> None:
+    """Register the env ids with Gymnasium (a no-op where they are registered already)."""
+    for env_id in ENV_IDS:
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="fluidgrip_env.envs.fluidgrip:FluidGripEnv",
+                         max_episode_steps=70)
+
+
+register_envs()
+
+from fluidgrip_env.envs.fluidgrip import FluidGripEnv  # noqa: E402
+from fluidgrip_env.params import GripperParams, ObjectParams  # noqa: E402
+
+__all__ = ["ENV_IDS", "FluidGripEnv", "GripperParams", "ObjectParams", "register_envs",
+           "__version__"]

@@ -1,0 +1,108 @@
+"""One sample of the closed loop (paper Fig. 4): controller -> plant -> sensors -> detection.
+
+`closed_loop_sample` is the whole inner work of `env.step`, in one compiled call: the controller
+computes u[k] from y[k], C[k] and w_s[k]; the plant integrates over [k t_a, (k+1) t_a] with u held;
+the sensors read y[k+1] (plus the noise the caller drew from the env's RNG); the detection updates
+M_hat and C; the per-sample metric terms are written to `out`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from fluidgrip_env.control.controller import NCW, control
+from fluidgrip_env.control.detection import detect
+from fluidgrip_env.control.layout import C_PLM, C_UP, C_VALVE, c_sc, control_state_size
+from fluidgrip_env.plant.dynamics import A_PL, SC_FN, SC_PA, SC_TAUC
+from fluidgrip_env.plant.integrator import integrate_sample, make_work
+from fluidgrip_env.plant.layout import J_MGRASP, S_NSUB, S_QE_GUARD, S_TA
+
+# layout of `out`: scalars, then the true joint torques M[N], then per finger: true contact
+# flag[n] and total normal force[n]
+(OUT_UP, OUT_NVALVE, OUT_DIRCHG, OUT_QE_PHI, OUT_QE_M, OUT_PL, OUT_OK) = range(7)
+NOUT_SCALARS = 7
+
+
+def out_size(n_joints: int, n_fingers: int) -> int:
+    return NOUT_SCALARS + n_joints + 2 * n_fingers
+
+
+class Workspace:
+    """Preallocated arrays for `closed_loop_sample` (one per env; never shared)."""
+
+    def __init__(self, n_joints: int, n_fingers: int, first: np.ndarray, state_size: int):
+        self.sc, self.aux, self.stages = make_work(n_joints, first, state_size)
+        self.cw = np.zeros((NCW, n_joints))
+        self.uv_new = np.zeros(n_joints)
+        self.out = np.zeros(out_size(n_joints, n_fingers))
+
+
+def new_control_state(n_joints: int, n_fingers: int, phi0: np.ndarray) -> np.ndarray:
+    from fluidgrip_env.control.layout import C_PHIM
+
+    cs = np.zeros(control_state_size(n_joints, n_fingers))
+    cs[C_PHIM * n_joints:(C_PHIM + 1) * n_joints] = phi0
+    return cs
+
+
+@njit(cache=True, error_model="numpy")
+def sign(v):
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def closed_loop_sample(x, cs, J, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
+                       noise_p, uv_new, cw, sc, aux, stages, out):
+    N = phi_s.shape[0]
+    nf = first.shape[0] - 1
+    nsc = c_sc(N)
+    up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
+    uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
+    nsub = int(S[S_NSUB])
+    integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA] / nsub, nsub, sc, aux,
+                     stages)
+    nv = 0.0
+    for q in range(N):
+        uv_prev[q] = uv_new[q]
+        nv += uv_new[q]
+    up_prev = cs[nsc + C_UP]
+    cs[nsc + C_UP] = up
+    cs[nsc + C_PLM] = aux[A_PL]
+    # sensors: angles and chamber pressures, plus the caller's noise draws
+    phim = cw[0]
+    pam = cw[1]
+    touch = cw[2]
+    for q in range(N):
+        phim[q] = x[q] + noise_phi[q]
+        pam[q] = sc[SC_PA, q] + noise_p[q]
+    for f in range(nf):
+        touch[f] = 1.0 if sc[SC_FN, f] > 0.0 else 0.0
+    detect(cs, J, S, finger_of, phim, pam, ideal, touch[:nf])
+    # per-sample metric terms (eqs. 18-22) against the true plant outputs
+    qphi = 0.0
+    qm = 0.0
+    guard = S[S_QE_GUARD]
+    ok = 1.0
+    for q in range(N):
+        mq = -sc[SC_TAUC, q]  # torque the joint exerts on the object
+        out[NOUT_SCALARS + q] = mq
+        dphi = (phi_s[q] - x[q]) / max(abs(phi_s[q]), guard)
+        dm = (m_s[q] - mq) / J[q, J_MGRASP]
+        qphi += dphi * dphi
+        qm += dm * dm
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            ok = 0.0
+    for f in range(nf):
+        out[NOUT_SCALARS + N + f] = touch[f]
+        out[NOUT_SCALARS + N + nf + f] = sc[SC_FN, f]
+    out[OUT_UP] = up
+    out[OUT_NVALVE] = nv
+    out[OUT_DIRCHG] = 0.5 * abs(sign(up) - sign(up_prev))
+    out[OUT_QE_PHI] = qphi
+    out[OUT_QE_M] = qm
+    out[OUT_PL] = aux[A_PL]
+    out[OUT_OK] = ok

@@ -1,0 +1,1 @@
+"""Low-level controller and model-based contact detection."""

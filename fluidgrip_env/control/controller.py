@@ -1,0 +1,128 @@
+"""Low-level controller: hybrid position/torque joint controllers sharing one pump.
+
+Per sample (ZOH, eq. 17), from the measured outputs, the contact information of the detection and
+the modified references w_s = (phi_s, M_s):
+1. mode per joint: torque control once its finger is in contact and M_s != 0, kept while the
+   contact lasts (a torque reference of zero then relaxes the finger); position control otherwise.
+   In torque mode the reference torque is relaxed by K_c * (phi - phi_s) where the joint has
+   closed beyond its angle reference (hybrid force-position control with a compliance);
+2. demand per joint, normalised by its tolerance, and the fluid volume that would remove it;
+3. group: joints with |demand| >= 1, and open valves down to `keep_open` (hysteresis);
+4. pump direction by a weighted vote (torque joints first), reversed only when the opposite demand
+   is `reverse_ratio` times larger: this is what keeps n_uP small;
+5. valves open for the group members whose demand has the pump's direction;
+6. nonlinear PI pulse width: the proportional part inverts the model (square-root orifice law and
+   pump slip) for the line pressure that delivers `flow_gain` of the group's volume error within one
+   sample; the integral part acts on the largest normalised demand of the open valves.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from fluidgrip_env.control.layout import (
+    C_INTEG, C_MHAT, C_PAM, C_PHIM, C_SIG, C_TMODE, C_VALVE, c_cf, c_sc,
+)
+from fluidgrip_env.plant.dynamics import displacement, solve_flow
+from fluidgrip_env.plant.layout import (
+    J_CA, J_ETOL_M, J_KE, J_KPOS, J_VOL_M, S_ETOL_PHI, S_FLOWGAIN, S_GP, S_KEEP, S_KI, S_KV, S_PCR,
+    S_PGUARD, S_QMAX, S_REVERSE, S_TA, S_WTORQUE,
+)
+
+# rows of the controller's scratch array `cw` (shape (NCW, N))
+CW_D, CW_DV, CW_CAND, CW_PA, CW_OPEN = range(5)
+NCW = 5
+
+
+@njit(cache=True, error_model="numpy")
+def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
+    """Compute the valve commands (into uv_new) and return the pump command u_P in [-1, 1]."""
+    N = phi_s.shape[0]
+    ncf = c_cf(N)
+    nsc = c_sc(N)
+    etol = S[S_ETOL_PHI]
+    keep = S[S_KEEP]
+    wp = 0.0
+    wn = 0.0
+    for q in range(N):
+        f = finger_of[q]
+        if cs[ncf + f] < 0.5:
+            cs[C_TMODE * N + q] = 0.0
+        elif m_s[q] != 0.0:
+            cs[C_TMODE * N + q] = 1.0
+        phim = cs[C_PHIM * N + q]
+        if cs[C_TMODE * N + q] > 0.5:
+            target = m_s[q]
+            over = phim - phi_s[q]
+            if target > 0.0 and over > 0.0:
+                target = max(target - J[q, J_KPOS] * over, 0.0)
+            e = target - cs[C_MHAT * N + q]
+            d = e / J[q, J_ETOL_M]
+            dv = e * J[q, J_VOL_M]
+            w = S[S_WTORQUE]
+        else:
+            e = phi_s[q] - phim
+            d = e / etol
+            a = displacement(J, q, phim)
+            # stroke volume plus the chamber compression for the changed elastic return torque
+            dv = a * e + J[q, J_CA] * J[q, J_KE] * e / a
+            w = 1.0
+        cw[CW_D, q] = d
+        cw[CW_DV, q] = dv
+        ad = abs(d)
+        cand = ad >= 1.0 or (cs[C_VALVE * N + q] > 0.5 and ad >= keep)
+        cw[CW_CAND, q] = 1.0 if cand else 0.0
+        if cand:
+            if d > 0.0:
+                wp += w * d
+            else:
+                wn -= w * d
+    sig_prev = cs[nsc + C_SIG]
+    if wp == 0.0 and wn == 0.0:
+        sig = 0.0
+    elif sig_prev > 0.0:
+        sig = -1.0 if wn > S[S_REVERSE] * wp else 1.0
+    elif sig_prev < 0.0:
+        sig = 1.0 if wp > S[S_REVERSE] * wn else -1.0
+    else:
+        sig = 1.0 if wp >= wn else -1.0
+    nopen = 0
+    vol = 0.0
+    dmax = 0.0
+    for q in range(N):
+        cw[CW_PA, q] = cs[C_PAM * N + q]
+        op = cw[CW_CAND, q] > 0.5 and cw[CW_D, q] * sig > 0.0
+        uv_new[q] = 1.0 if op else 0.0
+        cw[CW_OPEN, q] = uv_new[q]
+        if op:
+            nopen += 1
+            vol += abs(cw[CW_DV, q])
+            dmax = max(dmax, abs(cw[CW_D, q]))
+    integ = cs[nsc + C_INTEG]
+    if nopen == 0:
+        cs[nsc + C_INTEG] = 0.0
+        return 0.0
+    if sig != sig_prev:
+        integ = 0.0
+    integ += S[S_TA] * dmax
+    qd = sig * S[S_FLOWGAIN] * vol / S[S_TA]
+    # line pressure at which the open valves pass the demanded total flow (slope 0: no pump term)
+    p0 = 0.0
+    lo = 1.0e300
+    hi = -1.0e300
+    for q in range(N):
+        if cw[CW_OPEN, q] > 0.5:
+            p0 += cw[CW_PA, q] / nopen
+            lo = min(lo, cw[CW_PA, q])
+            hi = max(hi, cw[CW_PA, q])
+    pt = solve_flow(qd, 0.0, cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], p0, lo, hi, True)
+    if pt < S[S_PGUARD]:
+        pt = S[S_PGUARD]
+    # pump law inverted for that pressure and flow (quasi-static line), then the integral part
+    up = (S[S_GP] * pt + qd) / S[S_QMAX] + sig * S[S_KI] * integ
+    if up * sig < 0.0:
+        up = 0.0
+    up = min(max(up, -1.0), 1.0)
+    cs[nsc + C_INTEG] = integ
+    cs[nsc + C_SIG] = sig
+    return up

@@ -1,0 +1,55 @@
+"""Model-based contact detection (no contact sensors).
+
+The joint torque the finger exerts on its surroundings is estimated from the measured chamber
+pressure and angle with the actuator model: M_hat = p_A a(phi) - tau_E(phi) - D omega_hat (inertia is
+negligible at these link masses; omega_hat is the backward difference of the measured angle).
+A joint is in contact once M_hat exceeds M_on and out of contact after `off_samples` consecutive
+samples below M_off (hysteresis); a finger is in contact when any of its joints is. With `ideal`,
+the finger flags are the simulation's true contacts instead, for comparison.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from fluidgrip_env.control.layout import C_CJ, C_MHAT, C_OFF, C_OMM, C_PAM, C_PHIM, c_cf
+from fluidgrip_env.plant.dynamics import displacement, return_torque
+from fluidgrip_env.plant.layout import J_D, J_M_OFF, J_M_ON, S_OFFN, S_TA
+
+
+@njit(cache=True, error_model="numpy")
+def torque_estimate(J, q, phim, pam, omm):
+    return pam * displacement(J, q, phim) - return_torque(J, q, phim) - J[q, J_D] * omm
+
+
+@njit(cache=True, error_model="numpy")
+def detect(cs, J, S, finger_of, phi_meas, pa_meas, ideal, true_touch):
+    """Update measured outputs, estimates and contact flags in cs from one new measurement."""
+    N = phi_meas.shape[0]
+    ncf = c_cf(N)
+    nf = true_touch.shape[0]
+    for f in range(nf):
+        cs[ncf + f] = 0.0
+    for q in range(N):
+        om = (phi_meas[q] - cs[C_PHIM * N + q]) / S[S_TA]
+        cs[C_PHIM * N + q] = phi_meas[q]
+        cs[C_OMM * N + q] = om
+        cs[C_PAM * N + q] = pa_meas[q]
+        mh = torque_estimate(J, q, phi_meas[q], pa_meas[q], om)
+        cs[C_MHAT * N + q] = mh
+        if cs[C_CJ * N + q] < 0.5:
+            if mh > J[q, J_M_ON]:
+                cs[C_CJ * N + q] = 1.0
+                cs[C_OFF * N + q] = 0.0
+        elif mh < J[q, J_M_OFF]:
+            cs[C_OFF * N + q] += 1.0
+            if cs[C_OFF * N + q] >= S[S_OFFN]:
+                cs[C_CJ * N + q] = 0.0
+                cs[C_OFF * N + q] = 0.0
+        else:
+            cs[C_OFF * N + q] = 0.0
+        if cs[C_CJ * N + q] > 0.5:
+            cs[ncf + finger_of[q]] = 1.0
+    if ideal:
+        for f in range(nf):
+            cs[ncf + f] = 1.0 if true_touch[f] > 0.5 else 0.0

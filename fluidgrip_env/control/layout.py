@@ -1,0 +1,28 @@
+"""Layout of the controller/detection state vector `cs` (float64) for N joints and n fingers.
+
+Blocks of N entries, at block * N: the last valve commands, torque-mode flags, joint contact flags,
+off-counters of the detection, torque estimates M_hat, measured angles, measured chamber pressures,
+velocity estimates. Then scalars at 8N: last non-zero pump direction, integral of the pump PI,
+last pump command, measured line pressure. Then one contact flag per finger at 8N + NSCAL.
+"""
+
+from numba import njit
+
+C_VALVE, C_TMODE, C_CJ, C_OFF, C_MHAT, C_PHIM, C_PAM, C_OMM = range(8)
+NBLOCK = 8
+C_SIG, C_INTEG, C_UP, C_PLM = range(4)
+NSCAL = 4
+
+
+@njit(cache=True)
+def c_sc(n_joints: int) -> int:
+    return NBLOCK * n_joints
+
+
+@njit(cache=True)
+def c_cf(n_joints: int) -> int:
+    return NBLOCK * n_joints + NSCAL
+
+
+def control_state_size(n_joints: int, n_fingers: int) -> int:
+    return NBLOCK * n_joints + NSCAL + n_fingers

@@ -1,0 +1,68 @@
+"""The Petri net of Fig. 2: grasp phases of the participating fingers from contact flags only.
+
+Places per finger: 1 Preshape, 2 Waiting (own contact, not all fingers), 3 Grasp, 4 Waiting (own
+contact lost, not all fingers), 5 Removal. Transitions, fired once per sample on C[k]:
+- 1 -> 2 when the finger's own contact appears and not every participating finger touches;
+- {1, 2} -> 3 for all fingers at once when every participating finger touches (1 -> 3 directly
+  when all touch in the same sample);
+- 3 -> 4 when the finger's own contact is lost and not every finger has lost it;
+- {3, 4} -> 5 for all fingers at once when every participating finger has lost contact.
+The net is 1-bounded (one token per finger) and has no arc back: a finger waiting in 2 keeps
+waiting if its contact flickers, and phase 3 is reported "not reached" to the superior level when
+the episode ends before it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PRESHAPE, WAITING_CONTACT, GRASP, WAITING_RELEASE, REMOVAL = 1, 2, 3, 4, 5
+
+
+class GraspPetriNet:
+    """Token positions (phases) of n fingers; `step(contact)` fires the enabled transitions."""
+
+    def __init__(self, n_fingers: int):
+        if n_fingers < 1:
+            raise ValueError(f"n_fingers must be >= 1, got {n_fingers}")
+        self.n = n_fingers
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = np.full(self.n, PRESHAPE, dtype=np.int64)
+        self.reached = {PRESHAPE}
+        self.k_sp3: int | None = None
+        self.k_sp5: int | None = None
+
+    def step(self, contact, k: int) -> np.ndarray:
+        """Fire on the contact flags of sample k; returns the phases (a view, do not modify)."""
+        c = np.asarray(contact, dtype=bool)
+        if c.shape != (self.n,):
+            raise ValueError(f"contact must have shape ({self.n},), got {c.shape}")
+        ph = self.phase
+        all_on = bool(c.all())
+        all_off = not bool(c.any())
+        if all_on and np.all((ph == PRESHAPE) | (ph == WAITING_CONTACT)):
+            ph[:] = GRASP
+        elif np.any(ph <= WAITING_CONTACT):
+            ph[(ph == PRESHAPE) & c] = WAITING_CONTACT
+        elif all_off and np.all((ph == GRASP) | (ph == WAITING_RELEASE)):
+            ph[:] = REMOVAL
+        else:
+            ph[(ph == GRASP) & ~c] = WAITING_RELEASE
+        if self.k_sp3 is None and np.all(ph == GRASP):
+            self.k_sp3 = k
+        if self.k_sp5 is None and np.all(ph == REMOVAL):
+            self.k_sp5 = k
+        self.reached.update(int(v) for v in ph)
+        return ph
+
+    def state(self) -> dict:
+        return {"phase": self.phase.copy(), "reached": sorted(self.reached),
+                "k_sp3": self.k_sp3, "k_sp5": self.k_sp5}
+
+    def set_state(self, s: dict) -> None:
+        self.phase = np.array(s["phase"], dtype=np.int64)
+        self.reached = set(s["reached"])
+        self.k_sp3 = s["k_sp3"]
+        self.k_sp5 = s["k_sp5"]

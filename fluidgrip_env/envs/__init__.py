@@ -1,0 +1,3 @@
+from fluidgrip_env.envs.fluidgrip import FluidGripEnv
+
+__all__ = ["FluidGripEnv"]

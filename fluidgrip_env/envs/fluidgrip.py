@@ -1,0 +1,584 @@
+"""FluidGrip-v0: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from fluidgrip_env.closed_loop import (
+    NOUT_SCALARS, OUT_DIRCHG, OUT_NVALVE, OUT_OK, OUT_QE_M, OUT_QE_PHI, OUT_UP, Workspace,
+    closed_loop_sample, new_control_state,
+)
+from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
+from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
+from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
+from fluidgrip_env.plan import make_plan
+from fluidgrip_env.plant import layout as L
+from fluidgrip_env.plant.kinematics import finger_clearance
+from fluidgrip_env.plant.state import initial_state
+from fluidgrip_env.scenarios import CM, PLANNED_OBJECT, random_object, resolve
+
+P_SCALE = 5.0e5          # Pa per observation unit of pressure
+OMEGA_BOUND = 100.0      # rad/s
+PRESSURE_BOUND = (-1.0, 4.0)  # in P_SCALE units: -5 bar .. 20 bar, beyond anything the pump makes
+TORQUE_BOUND = 50.0      # in units of M_grasp of the joint
+ANGLE_BOUND = (-0.5, 2.5)  # rad; the stops hold the joints within about [-0.02, 1.6]
+DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
+REWARD_DEFAULTS = {
+    "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 1.0,
+    "grasp": 5.0, "hold": 0.2, "release": 5.0,
+}
+
+
+class FluidGripEnv(gym.Env):
+    r"""
+    ## Description
+    A planar two-finger (thumb, forefinger) elastic gripper driven by flexible fluidic actuators
+    closes on a deformable cylinder lying on a table, as in Section III of "Low-level finger
+    coordination ..." (the paper in `docs/`). One reversible pump feeds all actuator chambers
+    through one on/off valve per joint. The env owns the low-level controller (per joint position
+    or torque control, a nonlinear PI pump controller) and the model-based contact detection; the
+    agent is the *coordination layer* above them: at every sample it chooses the modified reference
+    w_s = (phi_s, M_s) of the participating joints. Passing the plan through unchanged (w_s = w_r)
+    is the uncoordinated grasp; the paper's Petri net with Table I is one scripted policy
+    (`baselines.PetriNetCoordination`). A step is one sample t_a = 50 ms; an episode is the
+    plan's k_max = 70 samples (3.5 s).
+
+    ## Action Space
+    `Box(-1, 1, (2 N_p,), float32)` for the N_p joints of the participating fingers (default all
+    4: thumb joint 1, thumb joint 2, forefinger joint 1, forefinger joint 2). Finite values outside
+    [-1, 1] are clipped; NaN, inf or a wrong shape raise `ValueError`.
+
+    | Index     | Meaning                      | Affine map to physical units                 | Unit |
+    |-----------|------------------------------|----------------------------------------------|------|
+    | 0..N_p-1  | reference angle phi_s        | phi_s = (a + 1)/2 * stroke (0 .. 90 deg)     | rad  |
+    | N_p..2N_p-1 | reference torque M_s       | M_s = a * 2 M_grasp (M_grasp 0.05 / 0.02)    | N m  |
+
+    `env.unwrapped.reference_to_action(phi_s, M_s)` and `action_to_reference(a)` convert both ways.
+
+    ## Observation Space
+    `Box(low, high, (4N + 2n + 2N(L+1) + 2N_p + 3,), float32)`, N joints, n fingers, L look-ahead
+    samples (default N = 4, n = 2, L = 3: 63 entries). Only what the real gripper knows: never the
+    object's pose or the true contacts.
+
+    | Entries          | Meaning                                        | Unit / scale          |
+    |------------------|------------------------------------------------|-----------------------|
+    | N                | measured joint angles                          | rad                   |
+    | N                | angular velocity estimate (backward difference)| rad/s                 |
+    | N                | measured chamber pressures                     | 5 bar                 |
+    | 1                | pump line pressure                             | 5 bar                 |
+    | N                | torque estimate M_hat of the detection         | M_grasp of the joint  |
+    | n                | detected contact per finger C                  | 0 / 1                 |
+    | n                | grasp phase of the env's Petri-net monitor     | (phase - 1) / 4       |
+    | N (L+1)          | planned angle phi_r at k .. k+L                | rad                   |
+    | N (L+1)          | planned torque M_r at k .. k+L                 | M_grasp of the joint  |
+    | 2 N_p            | previous action                                | as the action         |
+    | 1                | pump command u_P of the last sample            | -1 .. 1               |
+    | 1                | time k / k_max                                 | -                     |
+
+    Bounds are physical (see the module constants); values are clipped to them as a safeguard,
+    which the plant's limits keep from ever being active. `env.unwrapped.obs_slices` names the
+    blocks ("angle", "contact", "time", ...).
+
+    ## Rewards
+    Per step, with weights from `reward_weights` (defaults in brackets):
+    - `deviation` [-0.05 x]: the step's term of Q_e (eqs. 18-20), relative angle deviation
+      (phi_s - phi)/max(|phi_s|, 5 deg) squared plus ((M_s - M)/M_grasp)^2, against the commanded
+      reference and the true joint torques;
+    - `valve` [-0.01 x]: open valves this sample (eq. 21); `pump` [-0.05 x]: pump direction changes
+      (eq. 22, 1/2 for a step to or from zero);
+    - `movement` [-1.0 x]: object displacement this sample, cm;
+    - `grasp` [+5]: once, when every participating finger reaches phase 3;
+    - `hold` [+0.2 x]: per sample in phase 3, the mean over joints of exp(-((M_hat - M_grasp)/M_grasp)^2);
+    - `release` [+5]: once, when all reach phase 5 after phase 3.
+    Each term (already weighted) is in `info["reward_terms"]`; the reward is their sum.
+
+    ## Starting State
+    Fingers on their open stops, chambers at zero gauge pressure, the pump at rest, the object at
+    rest where the scenario puts it (Table II, a custom object, or a random perturbation drawn
+    from the env's `np_random`). The state is deterministic given the object.
+
+    ## Episode End
+    - Termination: the integrator produced a non-finite state (`info["failure"]` says so; the
+      observation is the last finite one).
+    - Truncation: after k_max samples (TimeLimit from the registration).
+
+    ## Arguments
+    | Parameter        | Type                     | Default  | Description                         |
+    |------------------|--------------------------|----------|-------------------------------------|
+    | `scenario`       | int, str, ObjectParams, dict | 1    | 1-6 (Table II), "random", an object |
+    | `render_mode`    | str or None              | None     | "rgb_array" or "human"              |
+    | `params`         | GripperParams            | defaults | hand, hydraulics, controller, plan  |
+    | `planned_object` | ObjectParams             | Table II planned | object the plan was made for|
+    | `detection`      | "model" or "ideal"       | "model"  | model-based or true contacts        |
+    | `participating`  | tuple of finger names    | all      | fingers whose references are actions|
+    | `lookahead`      | int                      | 3        | plan samples ahead in the observation|
+    | `sensor_noise`   | bool or (rad, Pa)        | False    | Gaussian sensor noise; True = (0.1 deg, 200 Pa) |
+    | `reward_weights` | dict                     | above    | weights of the reward terms         |
+
+    ```python
+    >>> import gymnasium as gym, fluidgrip_env
+    >>> env = gym.make("FluidGrip-v0", scenario=5)
+    >>> obs, info = env.reset(seed=0, options={"scenario": 3})
+    >>> obs.shape, sorted(info["plan"])[:3]
+    ((63,), ['k_max', 'k_pc', 'k_pde'])
+
+    ```
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(self, scenario=1, *, render_mode: str | None = None,
+                 params: GripperParams | None = None,
+                 planned_object: ObjectParams | None = None, detection: str = "model",
+                 participating=None, lookahead: int = 3, sensor_noise=False,
+                 reward_weights: dict | None = None):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        if params is None:
+            params = GripperParams()
+        if not isinstance(params, GripperParams):
+            raise TypeError(f"params must be a GripperParams, got {type(params).__name__}")
+        self.params = params
+        if detection not in ("model", "ideal"):
+            raise ValueError(f"detection must be 'model' or 'ideal', got {detection!r}")
+        self.detection = detection
+        if isinstance(lookahead, bool) or not isinstance(lookahead, (int, np.integer)) \
+                or not 0 <= lookahead <= 20:
+            raise ValueError(f"lookahead must be an integer in [0, 20], got {lookahead!r}")
+        self.lookahead = int(lookahead)
+        self.noise = self._check_noise(sensor_noise)
+        self.weights = dict(REWARD_DEFAULTS)
+        if reward_weights is not None:
+            unknown = set(reward_weights) - set(REWARD_DEFAULTS)
+            if unknown:
+                raise ValueError(f"unknown reward_weights key(s) {sorted(unknown)}; accepted: "
+                                 f"{sorted(REWARD_DEFAULTS)}")
+            for k, v in reward_weights.items():
+                self.weights[k] = check_range(f"reward_weights[{k!r}]", v, 0.0, 1e6)
+
+        self.packed = pack(params)
+        self.N = params.n_joints
+        self.n = len(params.fingers)
+        names = [f.name for f in params.fingers]
+        if participating is None:
+            participating = tuple(names)
+        participating = tuple(participating)
+        bad = [f for f in participating if f not in names]
+        if bad or not participating or len(set(participating)) != len(participating):
+            raise ValueError(f"participating must be distinct finger names from {names}, "
+                             f"got {participating!r}")
+        self.participating = participating
+        self.part_fingers = np.array([names.index(f) for f in participating])
+        self.part_joints = np.array([q for q in range(self.N)
+                                     if names[self.packed.finger_of[q]] in participating])
+        self.Np = len(self.part_joints)
+
+        self.planned_object = planned_object or PLANNED_OBJECT
+        self.plan = make_plan(params, self.planned_object)
+        self.k_max = self.plan.k_max
+        joints = params.joints()
+        self.stroke = np.array([j.stroke for j in joints])
+        self.m_grasp = np.array([j.grasp_torque for j in joints])
+        self.m_range = 2.0 * self.m_grasp
+        self._scenario_arg = scenario
+        self._scenario = self._resolve_scenario(scenario)
+
+        N, n, La = self.N, self.n, self.lookahead
+        self.action_space = spaces.Box(-1.0, 1.0, (2 * self.Np,), dtype=np.float32)
+        lo, hi = [], []
+        self.obs_slices: dict[str, slice] = {}
+
+        def block(name, size, a, b):
+            start = sum(len(v) for v in lo)
+            self.obs_slices[name] = slice(start, start + size)
+            lo.append(np.full(size, a))
+            hi.append(np.full(size, b))
+
+        block("angle", N, *ANGLE_BOUND)
+        block("velocity", N, -OMEGA_BOUND, OMEGA_BOUND)
+        block("pressure", N, *PRESSURE_BOUND)
+        block("line_pressure", 1, *PRESSURE_BOUND)
+        block("torque_estimate", N, -TORQUE_BOUND, TORQUE_BOUND)
+        block("contact", n, 0.0, 1.0)
+        block("phase", n, 0.0, 1.0)
+        block("plan_angle", N * (La + 1), *ANGLE_BOUND)
+        block("plan_torque", N * (La + 1), -TORQUE_BOUND, TORQUE_BOUND)
+        block("previous_action", 2 * self.Np, -1.0, 1.0)
+        block("pump_command", 1, -1.0, 1.0)
+        block("time", 1, 0.0, 1.0)
+        self._obs_lo = np.concatenate(lo).astype(np.float32)
+        self._obs_hi = np.concatenate(hi).astype(np.float32)
+        self.observation_space = spaces.Box(self._obs_lo, self._obs_hi, dtype=np.float32)
+        # plan blocks padded past k_max with the last sample, for the look-ahead
+        pad = np.repeat(self.plan.phi[-1:], La + 1, axis=0)
+        self._plan_phi = np.concatenate([self.plan.phi, pad])
+        padm = np.repeat(self.plan.torque[-1:], La + 1, axis=0)
+        self._plan_m = np.concatenate([self.plan.torque, padm]) / self.m_grasp
+
+        self.monitor = GraspPetriNet(len(self.part_fingers))
+        self._fig = None
+        self._x = None
+
+    # ----------------------------------------------------------------- helpers
+    @staticmethod
+    def _check_noise(sensor_noise):
+        if sensor_noise is False or sensor_noise is None:
+            return (0.0, 0.0)
+        if sensor_noise is True:
+            return DEFAULT_NOISE
+        try:
+            s_phi, s_p = sensor_noise
+        except (TypeError, ValueError):
+            raise ValueError("sensor_noise must be False, True or a pair (sigma_angle_rad, "
+                             f"sigma_pressure_pa), got {sensor_noise!r}") from None
+        return (check_range("sensor_noise[0] (rad)", s_phi, 0.0, 0.1),
+                check_range("sensor_noise[1] (Pa)", s_p, 0.0, 1e5))
+
+    def _resolve_scenario(self, scenario):
+        obj = resolve(scenario)
+        if obj == "random":
+            return obj
+        self._check_clear(obj)
+        return obj
+
+    def _fits(self, obj: ObjectParams) -> bool:
+        x0 = initial_state(self.params, obj)
+        return bool(np.all(finger_clearance(self.params, x0[:self.N], obj.position,
+                                            obj.radius) > 1e-3))
+
+    def _check_clear(self, obj: ObjectParams) -> None:
+        if not self._fits(obj):
+            raise ValueError(f"the object (radius {obj.radius} m at {obj.position} m) overlaps "
+                             "or touches an open finger at the start (clearance must be > 1 mm)")
+
+    def reference_to_action(self, phi_s, m_s) -> np.ndarray:
+        """Physical references of the participating joints -> action in [-1, 1] (float32)."""
+        phi_s = np.asarray(phi_s, dtype=float)
+        m_s = np.asarray(m_s, dtype=float)
+        st = self.stroke[self.part_joints]
+        a = np.concatenate([2.0 * phi_s / st - 1.0, m_s / self.m_range[self.part_joints]])
+        return a.astype(np.float32)
+
+    def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
+        a = np.asarray(action, dtype=float)
+        Np = self.Np
+        phi_s = (a[:Np] + 1.0) * 0.5 * self.stroke[self.part_joints]
+        m_s = a[Np:] * self.m_range[self.part_joints]
+        return phi_s, m_s
+
+    def _check_action(self, action) -> np.ndarray:
+        a = np.asarray(action)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+            raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
+        a = a.astype(np.float64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("action must be finite (no NaN or inf); accepted range [-1, 1], "
+                             "finite values outside it are clipped")
+        return np.clip(a, -1.0, 1.0)
+
+    # ----------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            unknown = set(options) - {"scenario"}
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; accepted: "
+                                 "['scenario']")
+            if "scenario" in options:
+                self._scenario = self._resolve_scenario(options["scenario"])
+        if self._scenario == "random":
+            self.object = random_object(self.np_random, self._fits)
+        else:
+            self.object = self._scenario
+        p = self.params
+        self._O = object_array(self.object)
+        self._x = initial_state(p, self.object)
+        self._cs = new_control_state(self.N, self.n, self._x[:self.N])
+        self._ws = Workspace(self.N, self.n, self.packed.first, self._x.size)
+        self._phi_s = self.plan.phi[0].copy()
+        self._m_s = self.plan.torque[0].copy()
+        self._noise_phi = np.zeros(self.N)
+        self._noise_p = np.zeros(self.N)
+        self.monitor.reset()
+        self.k = 0
+        self._prev_action = self.reference_to_action(self._phi_s[self.part_joints],
+                                                     self._m_s[self.part_joints])
+        self._obj0 = np.array(self.object.position)
+        self._obj_prev = self._obj0.copy()
+        self._acc = {"q_e": 0.0, "q_e_phi": 0.0, "q_e_m": 0.0, "n_uv": 0.0, "n_up": 0.0,
+                     "return": 0.0}
+        self._grasped = False
+        self._released = False
+        self._all_touched = False
+        self._push = 0.0
+        self._up = 0.0
+        self._uv = np.zeros(self.N)
+        self._m_true = np.zeros(self.N)
+        self._touch = np.zeros(self.n)
+        self._failure = None
+        self._history = {"phi_s": [], "m_s": [], "phi": [], "m": [], "contact": [],
+                         "true_contact": [], "phase": [], "u_p": [], "u_v": [], "obj": [],
+                         "push": []}
+        info = {
+            "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
+                     "m_r": self.plan.torque.copy(), "k_pc": self.plan.k_pc.copy(),
+                     "k_pde": self.plan.k_pde.copy(), "k_max": self.k_max,
+                     "participating_joints": self.part_joints.copy()},
+            "object": self._object_info(),
+        }
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), info
+
+    def _object_info(self) -> dict:
+        o = self.object
+        return {"radius": o.radius, "position": tuple(o.position), "mass": o.mass,
+                "stiffness": o.stiffness, "static_friction": o.static_friction}
+
+    def step(self, action):
+        if self._x is None:
+            raise RuntimeError("call reset() before step()")
+        a = self._check_action(action)
+        phi_p, m_p = self.action_to_reference(a)
+        kk = min(self.k, self.k_max - 1)
+        phi_s = self.plan.phi[kk].copy()
+        m_s = self.plan.torque[kk].copy()
+        phi_s[self.part_joints] = phi_p
+        m_s[self.part_joints] = m_p
+        if self.noise[0] > 0.0 or self.noise[1] > 0.0:
+            self._noise_phi = self.np_random.normal(0.0, self.noise[0], self.N)
+            self._noise_p = self.np_random.normal(0.0, self.noise[1], self.N)
+        x_before = self._x.copy()
+        cs_before = self._cs.copy()
+        P, ws = self.packed, self._ws
+        closed_loop_sample(self._x, self._cs, P.joint, P.finger, P.scalar, self._O, P.finger_of,
+                           P.first, phi_s, m_s, self.detection == "ideal", self._noise_phi,
+                           self._noise_p, ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out)
+        out = ws.out
+        o = L.offsets(self.N)
+        terminated = False
+        if out[OUT_OK] < 0.5 or not np.all(np.isfinite(out)):
+            self._x = x_before
+            self._cs = cs_before
+            self._failure = "non-finite plant state: the integrator diverged"
+            terminated = True
+        self._phi_s, self._m_s = phi_s, m_s
+        self._prev_action = a.astype(np.float32)
+        N, n = self.N, self.n
+        contact = self._cs[c_cf(N):c_cf(N) + n] > 0.5
+        phases = self.monitor.step(contact[self.part_fingers], self.k + 1)
+        self.k += 1
+        obj = self._x[[o["ox"], o["oy"]]]
+        move_cm = float(np.linalg.norm(obj - self._obj_prev)) / CM
+        self._obj_prev = obj.copy()
+        if not terminated:
+            self._up = float(out[OUT_UP])
+            self._uv = ws.uv_new.copy()
+            self._m_true = out[NOUT_SCALARS:NOUT_SCALARS + N].copy()
+            self._touch = out[NOUT_SCALARS + N:NOUT_SCALARS + N + n].copy()
+            # push impulse of the approach: until every finger has touched at the same time
+            if not self._all_touched:
+                self._push += float(self._x[o["push"]] - x_before[o["push"]])
+                self._all_touched = bool(np.all(self._touch[self.part_fingers] > 0.5))
+            dev = float(out[OUT_QE_PHI] + out[OUT_QE_M])
+            nv = float(out[OUT_NVALVE])
+            dch = float(out[OUT_DIRCHG])
+        else:
+            dev = nv = dch = 0.0
+        acc = self._acc
+        acc["q_e"] += dev
+        acc["q_e_phi"] += float(out[OUT_QE_PHI]) if not terminated else 0.0
+        acc["q_e_m"] += float(out[OUT_QE_M]) if not terminated else 0.0
+        acc["n_uv"] += nv
+        acc["n_up"] += dch
+        w = self.weights
+        grasp = release = 0.0
+        hold = 0.0
+        if np.all(phases == GRASP):
+            if not self._grasped:
+                grasp = w["grasp"]
+                self._grasped = True
+            mh = self._cs[C_MHAT * N:(C_MHAT + 1) * N][self.part_joints]
+            mg = self.m_grasp[self.part_joints]
+            hold = w["hold"] * float(np.mean(np.exp(-((mh - mg) / mg) ** 2)))
+        if self._grasped and not self._released and np.all(phases == REMOVAL):
+            release = w["release"]
+            self._released = True
+        terms = {"deviation": -w["deviation"] * dev, "valve": -w["valve"] * nv,
+                 "pump": -w["pump"] * dch, "movement": -w["movement"] * move_cm,
+                 "grasp": grasp, "hold": hold, "release": release}
+        reward = float(sum(terms.values()))
+        acc["return"] += reward
+        h = self._history
+        h["phi_s"].append(phi_s)
+        h["m_s"].append(m_s)
+        h["phi"].append(self._x[:N].copy())
+        h["m"].append(self._m_true.copy())
+        h["contact"].append(contact.copy())
+        h["true_contact"].append(self._touch > 0.5)
+        h["phase"].append(phases.copy())
+        h["u_p"].append(self._up)
+        h["u_v"].append(self._uv.copy())
+        h["obj"].append(obj.copy())
+        h["push"].append(self._push)
+        info = {
+            "object_position": (float(obj[0]), float(obj[1])),
+            "true_contact": self._touch > 0.5,
+            "contact": contact.copy(),
+            "phases": phases.copy(),
+            "u_p": self._up,
+            "u_v": self._uv.copy(),
+            "reward_terms": terms,
+        }
+        if terminated:
+            info["failure"] = self._failure
+        if self.k >= self.k_max or terminated:
+            info.update(self.episode_metrics())
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), reward, terminated, False, info
+
+    def episode_metrics(self) -> dict:
+        """The paper's criteria for the episode so far (Tables III/IV columns and more)."""
+        o = L.offsets(self.N)
+        obj = self._x[[o["ox"], o["oy"]]]
+        reached = sorted(self.monitor.reached)
+        success = {1, 3, 5} <= set(reached)
+        return {
+            "phases": reached,
+            "is_success": bool(success),
+            "phase3_not_reached": GRASP not in reached,
+            "n_up": float(self._acc["n_up"]),
+            "n_uv": int(round(self._acc["n_uv"])),
+            "dx_cm": float(abs(obj[0] - self._obj0[0]) / CM),
+            "dy_cm": float(abs(obj[1] - self._obj0[1]) / CM),
+            "q_e": float(self._acc["q_e"]),
+            "q_e_angle": float(self._acc["q_e_phi"]),
+            "q_e_torque": float(self._acc["q_e_m"]),
+            "push_impulse_ns": float(self._push),
+            "return": float(self._acc["return"]),
+        }
+
+    def history(self) -> dict:
+        """Recorded signals of the current episode as arrays (for plots and metrics)."""
+        return {k: np.array(v) for k, v in self._history.items()}
+
+    def _obs(self) -> np.ndarray:
+        N, n, La = self.N, self.n, self.lookahead
+        cs = self._cs
+        kk = min(self.k, self.k_max)
+        ph = np.zeros(n)
+        ph[self.part_fingers] = (self.monitor.phase - 1) / 4.0
+        parts = [
+            cs[C_PHIM * N:(C_PHIM + 1) * N],
+            cs[C_OMM * N:(C_OMM + 1) * N],
+            cs[C_PAM * N:(C_PAM + 1) * N] / P_SCALE,
+            [cs[c_sc(N) + C_PLM] / P_SCALE],
+            cs[C_MHAT * N:(C_MHAT + 1) * N] / self.m_grasp,
+            cs[c_cf(N):c_cf(N) + n],
+            ph,
+            self._plan_phi[kk:kk + La + 1].ravel(),
+            self._plan_m[kk:kk + La + 1].ravel(),
+            self._prev_action,
+            [self._up],
+            [kk / self.k_max],
+        ]
+        obs = np.concatenate(parts).astype(np.float32)
+        return np.clip(obs, self._obs_lo, self._obs_hi)
+
+    # ----------------------------------------------------------------- state
+    def get_state(self) -> dict:
+        """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode, RNG."""
+        return {
+            "x": self._x.copy(), "cs": self._cs.copy(), "k": self.k,
+            "object": self.object, "monitor": self.monitor.state(),
+            "acc": dict(self._acc), "grasped": self._grasped, "released": self._released,
+            "all_touched": self._all_touched, "push": self._push,
+            "obj0": self._obj0.copy(), "obj_prev": self._obj_prev.copy(),
+            "prev_action": self._prev_action.copy(), "up": self._up, "uv": self._uv.copy(),
+            "m_true": self._m_true.copy(), "touch": self._touch.copy(),
+            "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(),
+            "history": {k: list(v) for k, v in self._history.items()},
+            "rng": self.np_random.bit_generator.state,
+        }
+
+    def set_state(self, s: dict) -> None:
+        self.object = s["object"]
+        self._O = object_array(self.object)
+        self._x = s["x"].copy()
+        self._cs = s["cs"].copy()
+        self._ws = Workspace(self.N, self.n, self.packed.first, self._x.size)
+        self.k = s["k"]
+        self.monitor.set_state(s["monitor"])
+        self._acc = dict(s["acc"])
+        self._grasped, self._released = s["grasped"], s["released"]
+        self._all_touched, self._push = s["all_touched"], s["push"]
+        self._obj0, self._obj_prev = s["obj0"].copy(), s["obj_prev"].copy()
+        self._prev_action = s["prev_action"].copy()
+        self._up, self._uv = s["up"], s["uv"].copy()
+        self._m_true, self._touch = s["m_true"].copy(), s["touch"].copy()
+        self._phi_s, self._m_s = s["phi_s"].copy(), s["m_s"].copy()
+        self._history = {k: list(v) for k, v in s["history"].items()}
+        self._noise_phi = np.zeros(self.N)
+        self._noise_p = np.zeros(self.N)
+        self._failure = None
+        self.np_random.bit_generator.state = s["rng"]
+
+    # ----------------------------------------------------------------- render
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to "
+                            "gym.make('FluidGrip-v0', render_mode='rgb_array')")
+            return None
+        from fluidgrip_env.viz.scene import draw_scene
+
+        if self._fig is None:
+            from matplotlib.figure import Figure
+
+            self._fig = Figure(figsize=(4, 4), dpi=80)
+            if self.render_mode == "human":
+                import matplotlib.pyplot as plt
+
+                plt.ion()
+                self._fig = plt.figure(figsize=(4, 4), dpi=80)
+        o = L.offsets(self.N)
+        obj = replace(self.object, position=(float(self._x[o["ox"]]), float(self._x[o["oy"]])))
+        contact = self._cs[c_cf(self.N):c_cf(self.N) + self.n] > 0.5
+        draw_scene(self._fig, self.params, self._x[:self.N], obj, contact,
+                   title=f"t = {self.k * self.params.sim.sample_time:.2f} s  phases "
+                         f"{self.monitor.phase.tolist()}")
+        if self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.pause(1.0 / self.metadata["render_fps"])
+            return None
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        canvas = FigureCanvasAgg(self._fig)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self):
+        if self._fig is not None and self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+        self._fig = None
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d["_fig"] = None
+        return d

@@ -1,0 +1,394 @@
+"""Physical, control and simulation parameters as frozen dataclasses (SI units throughout).
+
+Every default is tagged in `docs/model.md` as sourced, assumed or derived. The numba kernels do not
+read these objects: `pack()` turns a `GripperParams` into flat float64 arrays once per env, whose
+column layout lives in `fluidgrip_env.plant.layout`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from fluidgrip_env.plant import layout as L
+
+DEG = math.pi / 180.0
+
+
+def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False,
+                hi_open: bool = False) -> float:
+    """Return `value` as float or raise ValueError naming `name` and the accepted range."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {value!r}") from None
+    lo_ok = v > lo if lo_open else v >= lo
+    hi_ok = v < hi if hi_open else v <= hi
+    if not (math.isfinite(v) and lo_ok and hi_ok):
+        lb = "(" if lo_open else "["
+        rb = ")" if hi_open else "]"
+        raise ValueError(f"{name} must be finite and in {lb}{lo:g}, {hi:g}{rb}, got {value!r}")
+    return v
+
+
+def _check_positive(obj, names):
+    for n in names:
+        check_range(f"{type(obj).__name__}.{n}", getattr(obj, n), 0.0, math.inf, lo_open=True,
+                    hi_open=True)
+
+
+@dataclass(frozen=True)
+class JointParams:
+    """One finger joint with its flexible fluidic actuator and the link distal to it."""
+
+    link_length: float = 0.035          # m
+    link_mass: float = 0.015            # kg, COM at mid-link
+    displacement: float = 1.0e-6        # a0: chamber volume per radian at phi = 0, m^3/rad
+    displacement_taper: float = 0.3     # c_a: a(phi) falls by this fraction over the stroke
+    stroke: float = math.pi / 2         # phi_span, rad (upper joint stop)
+    dead_volume: float = 3.0e-7         # V0, m^3
+    compliance: float = 1.0e-12         # C_A, chamber wall + fluid, m^3/Pa
+    return_torque: float = 0.01         # tau0 of the elastic return, N m
+    return_stiffness: float = 0.10      # k_E, N m/rad
+    damping: float = 2.0e-3             # D, N m s/rad
+    grasp_torque: float = 0.05          # planned grasp torque M_grasp, N m
+    hold_torque: float = 0.012          # M_hold (Table I, phase 2), N m
+    release_torque: float = -0.010      # M_release (Table I, phases 4-5), N m
+
+    def __post_init__(self):
+        _check_positive(self, ["link_length", "link_mass", "displacement", "stroke",
+                               "dead_volume", "compliance", "return_stiffness", "damping",
+                               "grasp_torque", "hold_torque"])
+        check_range("JointParams.displacement_taper", self.displacement_taper, 0.0, 0.9)
+        check_range("JointParams.return_torque", self.return_torque, 0.0, 1.0)
+        check_range("JointParams.release_torque", self.release_torque, -1.0, 0.0, hi_open=True)
+
+    def area(self, phi: float) -> float:
+        """Displacement a(phi) = dV_g/dphi; the actuator torque is p * a(phi) by virtual work."""
+        return self.displacement * (1.0 - self.displacement_taper * phi / self.stroke)
+
+
+DISTAL = JointParams(link_length=0.025, link_mass=0.010, displacement=0.5e-6, compliance=5.0e-13,
+                     return_torque=0.004, return_stiffness=0.04, damping=5.0e-4,
+                     grasp_torque=0.02, hold_torque=0.005, release_torque=-0.004)
+
+
+@dataclass(frozen=True)
+class FingerParams:
+    """A planar finger: base in the world frame (WKS), mirror sign and open splay."""
+
+    name: str
+    base: tuple[float, float]           # m, WKS
+    mirror: int                         # +1 bends towards -x (forefinger), -1 towards +x (thumb)
+    splay: float = 20.0 * DEG           # outward angle of the open finger, rad
+    joints: tuple[JointParams, ...] = (JointParams(), DISTAL)
+
+    def __post_init__(self):
+        if self.mirror not in (-1, 1):
+            raise ValueError(f"FingerParams.mirror must be -1 or +1, got {self.mirror!r}")
+        if len(self.joints) < 1:
+            raise ValueError("FingerParams.joints must hold at least one joint")
+        for i, c in enumerate(self.base):
+            check_range(f"FingerParams.base[{i}]", c, -1.0, 1.0)
+        check_range("FingerParams.splay", self.splay, -math.pi / 2, math.pi / 2)
+
+
+@dataclass(frozen=True)
+class HydraulicParams:
+    """Pump, pump line and valves (water)."""
+
+    density: float = 1000.0             # kg/m^3
+    discharge_coefficient: float = 0.6
+    orifice_diameter: float = 0.5e-3    # m
+    p_cr: float = 5.0e3                 # Pa, regularisation of the square-root orifice law
+    pump_flow: float = 4.8e-6           # Q_max, m^3/s at full pulse width
+    pump_slip: float = 8.0e-12          # G_P, m^3/(s Pa): internal leakage, stall at Q_max/G_P
+    pump_lag: float = 0.01              # tau_m, s
+    valve_time: float = 3.0e-3          # opening/closing time of the on/off valves, s
+    p_min: float = -0.8e5               # Pa gauge: cavitation floor
+    line_compliance: float = 5.0e-14    # C_L, m^3/Pa: documented; the line is quasi-static
+
+    def __post_init__(self):
+        _check_positive(self, ["density", "discharge_coefficient", "orifice_diameter", "p_cr",
+                               "pump_flow", "pump_slip", "pump_lag", "valve_time",
+                               "line_compliance"])
+        check_range("HydraulicParams.p_min", self.p_min, -1.0e5, 0.0, hi_open=True)
+
+    @property
+    def valve_conductance(self) -> float:
+        """K_v = C_d A sqrt(2/rho), m^3/(s Pa^0.5)."""
+        area = math.pi * (0.5 * self.orifice_diameter) ** 2
+        return self.discharge_coefficient * area * math.sqrt(2.0 / self.density)
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    """Finger pads, joint stops and the table."""
+
+    pad_radius: float = 0.005           # r_f, capsule radius of the links, m
+    pad_friction: float = 0.8           # mu_c finger pad on object
+    pad_stiffness: float = 1000.0       # k_t of the Dahl pad-friction element, N/m
+    pad_damping: float = 0.5            # c_t, N s/m
+    pad_force_floor: float = 0.05       # N: keeps the Dahl rate finite at vanishing normal force
+    pad_relax_time: float = 2.0e-3      # s: the pad element relaxes once contact opens
+    stop_stiffness: float = 1.0         # N m/rad
+    stop_damping: float = 1.0e-3        # N m s/rad
+    gravity: float = 9.81               # m/s^2, normal to the table plane
+    stick_velocity: float = 5.0e-3      # Karnopp band, m/s
+    stick_time: float = 5.0e-3          # s: a stuck object's residual velocity decays this fast
+
+    def __post_init__(self):
+        _check_positive(self, [f.name for f in fields(self)])
+
+
+@dataclass(frozen=True)
+class ObjectParams:
+    """The deformable cylinder: what the controller does not know."""
+
+    radius: float = 0.015               # m
+    position: tuple[float, float] = (0.0, 0.0475)  # m, WKS
+    mass: float = 0.10                  # kg
+    stiffness: float = 1000.0           # k_r, radial spring constant, N/m
+    damping: float = 0.5                # c_r, N s/m
+    static_friction: float = 0.4        # mu_s on the table
+    kinetic_friction: float = 0.3       # mu_k on the table
+
+    def __post_init__(self):
+        check_range("radius", self.radius, 0.0, 0.1, lo_open=True)
+        if len(self.position) != 2:
+            raise ValueError(f"position must be a pair (x, y) in m, got {self.position!r}")
+        check_range("position[0]", self.position[0], -0.5, 0.5)
+        check_range("position[1]", self.position[1], -0.5, 0.5)
+        check_range("mass", self.mass, 1e-3, 10.0)
+        check_range("stiffness", self.stiffness, 10.0, 1e5)
+        check_range("damping", self.damping, 0.0, 50.0)
+        check_range("static_friction", self.static_friction, 0.0, 2.0)
+        check_range("kinetic_friction", self.kinetic_friction, 0.0, self.static_friction)
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Hybrid position/torque joint controllers and the nonlinear PI pump controller."""
+
+    angle_tolerance: float = 1.0 * DEG  # e_phi: normalised demand 1 at this angle error
+    torque_tolerance: tuple[float, ...] = (0.004, 0.0016)  # e_M per joint position in finger
+    # Volume per N m of torque change at a blocked joint: C_A/a + a/(k_r r^2) at the planned
+    # contact with the nominal object (derived in docs/model.md), per joint position in finger.
+    torque_volume: tuple[float, ...] = (1.5e-6, 3.1e-6)
+    # Compliance of the hybrid scheme: in torque mode the reference torque falls by M_grasp for
+    # every `torque_overshoot` the joint closes beyond its angle reference, so a finger with two
+    # torque-controlled joints on one frictional contact cannot roll the object away.
+    torque_overshoot: float = 15.0 * DEG
+    keep_open: float = 0.5              # an open valve stays in the group down to this demand
+    torque_weight: float = 2.0          # vote weight of torque-controlled joints
+    reverse_ratio: float = 2.0          # opposite demand must be this much larger to reverse
+    flow_gain: float = 0.6              # fraction of the volume error commanded per sample
+    integral_gain: float = 0.3          # K_I on the normalised demand, 1/s
+    p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
+
+    def __post_init__(self):
+        _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open", "torque_weight", "reverse_ratio",
+                               "flow_gain"])
+        check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
+
+
+@dataclass(frozen=True)
+class DetectionParams:
+    """Model-based contact detection from y, u, w (no contact sensors)."""
+
+    on_torque: tuple[float, ...] = (0.006, 0.0025)   # M_on per joint position in finger, N m
+    off_torque: tuple[float, ...] = (0.003, 0.0012)  # M_off, N m
+    off_samples: int = 2                # consecutive samples below M_off before contact is off
+
+    def __post_init__(self):
+        for on, off in zip(self.on_torque, self.off_torque):
+            if not 0.0 < off < on:
+                raise ValueError("DetectionParams needs 0 < off_torque < on_torque per joint, "
+                                 f"got on={self.on_torque}, off={self.off_torque}")
+        if int(self.off_samples) < 1:
+            raise ValueError(f"DetectionParams.off_samples must be >= 1, got {self.off_samples}")
+
+
+@dataclass(frozen=True)
+class PlanParams:
+    """The superior level's planned ramps (same shape for every finger)."""
+
+    duration: float = 3.5               # s
+    t_close: float = 0.25               # closing starts
+    t_fast_end: float = 0.75            # end of the fast closing segment
+    x_fast: float = 0.6                 # closing fraction reached at t_fast_end
+    t_closed: float = 1.75              # fully closed (fraction 1)
+    t_open: float = 2.50                # opening starts (k_PDE)
+    t_opened: float = 3.25              # fully open again
+    x_contact: float = 0.8              # planned contact at this closing fraction
+    coupling: tuple[float, ...] = (1.0, 0.6)  # joint angle ratios along the closing path
+    torque_rise: float = 0.30           # s from planned contact to the grasp torque
+    t_torque_off: float = 2.25          # torque ramp down starts
+    torque_fall: float = 0.20           # s
+
+    def __post_init__(self):
+        ts = [self.t_close, self.t_fast_end, self.t_closed, self.t_open, self.t_opened]
+        if not (0.0 <= ts[0] < ts[1] < ts[2] < ts[3] < ts[4] <= self.duration):
+            raise ValueError("PlanParams times must satisfy 0 <= t_close < t_fast_end < t_closed "
+                             f"< t_open < t_opened <= duration, got {ts} and {self.duration}")
+        check_range("PlanParams.x_fast", self.x_fast, 0.0, 1.0, lo_open=True, hi_open=True)
+        check_range("PlanParams.x_contact", self.x_contact, self.x_fast, 1.0, lo_open=True,
+                    hi_open=True)
+
+
+@dataclass(frozen=True)
+class MetricParams:
+    """Guard of the relative angle deviation of eq. 18 where the reference angle is ~0."""
+
+    angle_guard: float = 5.0 * DEG      # denominator max(|phi_s|, angle_guard), rad
+
+    def __post_init__(self):
+        check_range("MetricParams.angle_guard", self.angle_guard, 0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Sampling and integration."""
+
+    sample_time: float = 0.05           # t_a, s
+    substeps: int = 50                  # RK4 steps per sample: h = 1 ms (docs/model.md)
+
+    def __post_init__(self):
+        check_range("sample_time", self.sample_time, 0.005, 0.2)
+        if not 1 <= int(self.substeps) <= 100000:
+            raise ValueError(f"substeps must be an integer in [1, 100000], got {self.substeps}")
+
+    @property
+    def step(self) -> float:
+        return self.sample_time / int(self.substeps)
+
+
+def default_fingers() -> tuple[FingerParams, ...]:
+    """Thumb and forefinger as mirror images 6 cm apart (docs/model.md, geometry)."""
+    return (FingerParams("thumb", (-0.03, 0.0), -1), FingerParams("forefinger", (0.03, 0.0), 1))
+
+
+@dataclass(frozen=True)
+class GripperParams:
+    fingers: tuple[FingerParams, ...] = field(default_factory=default_fingers)
+    hydraulics: HydraulicParams = field(default_factory=HydraulicParams)
+    contact: ContactParams = field(default_factory=ContactParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    detection: DetectionParams = field(default_factory=DetectionParams)
+    plan: PlanParams = field(default_factory=PlanParams)
+    metrics: MetricParams = field(default_factory=MetricParams)
+    sim: SimParams = field(default_factory=SimParams)
+
+    def __post_init__(self):
+        if len(self.fingers) < 1:
+            raise ValueError("GripperParams.fingers must hold at least one finger")
+        mmax = max(len(f.joints) for f in self.fingers)
+        for name, seq in (("ControllerParams.torque_tolerance", self.controller.torque_tolerance),
+                          ("ControllerParams.torque_volume", self.controller.torque_volume),
+                          ("DetectionParams.on_torque", self.detection.on_torque),
+                          ("DetectionParams.off_torque", self.detection.off_torque),
+                          ("PlanParams.coupling", self.plan.coupling)):
+            if len(seq) < mmax:
+                raise ValueError(f"{name} needs one value per joint position in a finger "
+                                 f"({mmax}), got {len(seq)}")
+
+    @property
+    def n_joints(self) -> int:
+        return sum(len(f.joints) for f in self.fingers)
+
+    def joints(self) -> list[JointParams]:
+        return [j for f in self.fingers for j in f.joints]
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Flat arrays for the numba kernels (see plant.layout for the columns)."""
+
+    joint: np.ndarray       # (N, L.NJ) float64
+    finger: np.ndarray      # (n, L.NF) float64
+    scalar: np.ndarray      # (L.NS,) float64
+    finger_of: np.ndarray   # (N,) int64: finger index of each joint
+    first: np.ndarray       # (n + 1,) int64: first joint of each finger, then N
+
+
+def pack(p: GripperParams) -> Packed:
+    n = len(p.fingers)
+    N = p.n_joints
+    J = np.zeros((N, L.NJ))
+    F = np.zeros((n, L.NF))
+    finger_of = np.zeros(N, dtype=np.int64)
+    first = np.zeros(n + 1, dtype=np.int64)
+    q = 0
+    for i, f in enumerate(p.fingers):
+        first[i] = q
+        F[i, L.F_BX], F[i, L.F_BY] = f.base
+        F[i, L.F_MIRROR] = f.mirror
+        F[i, L.F_SPLAY] = f.splay
+        for j, jp in enumerate(f.joints):
+            finger_of[q] = i
+            row = J[q]
+            row[L.J_LEN] = jp.link_length
+            row[L.J_MASS] = jp.link_mass
+            row[L.J_INERTIA] = jp.link_mass * jp.link_length ** 2 / 12.0
+            row[L.J_A0] = jp.displacement
+            row[L.J_TAPER] = jp.displacement_taper
+            row[L.J_SPAN] = jp.stroke
+            row[L.J_V0] = jp.dead_volume
+            row[L.J_CA] = jp.compliance
+            row[L.J_TAU0] = jp.return_torque
+            row[L.J_KE] = jp.return_stiffness
+            row[L.J_D] = jp.damping
+            row[L.J_ETOL_M] = p.controller.torque_tolerance[j]
+            row[L.J_VOL_M] = p.controller.torque_volume[j]
+            row[L.J_M_ON] = p.detection.on_torque[j]
+            row[L.J_M_OFF] = p.detection.off_torque[j]
+            row[L.J_MGRASP] = jp.grasp_torque
+            row[L.J_KPOS] = jp.grasp_torque / p.controller.torque_overshoot
+            q += 1
+    first[n] = N
+    h, c, ct, dt = p.hydraulics, p.contact, p.controller, p.detection
+    S = np.zeros(L.NS)
+    S[L.S_KV] = h.valve_conductance
+    S[L.S_PCR] = h.p_cr
+    S[L.S_QMAX] = h.pump_flow
+    S[L.S_GP] = h.pump_slip
+    S[L.S_TAUM] = h.pump_lag
+    S[L.S_TAUV] = h.valve_time
+    S[L.S_PMIN] = h.p_min
+    S[L.S_RF] = c.pad_radius
+    S[L.S_MUC] = c.pad_friction
+    S[L.S_KT] = c.pad_stiffness
+    S[L.S_CT] = c.pad_damping
+    S[L.S_FFLOOR] = c.pad_force_floor
+    S[L.S_TRELAX] = c.pad_relax_time
+    S[L.S_KSTOP] = c.stop_stiffness
+    S[L.S_DSTOP] = c.stop_damping
+    S[L.S_G] = c.gravity
+    S[L.S_VTOL] = c.stick_velocity
+    S[L.S_TSTICK] = c.stick_time
+    S[L.S_TA] = p.sim.sample_time
+    S[L.S_NSUB] = int(p.sim.substeps)
+    S[L.S_ETOL_PHI] = ct.angle_tolerance
+    S[L.S_KEEP] = ct.keep_open
+    S[L.S_WTORQUE] = ct.torque_weight
+    S[L.S_REVERSE] = ct.reverse_ratio
+    S[L.S_FLOWGAIN] = ct.flow_gain
+    S[L.S_KI] = ct.integral_gain
+    S[L.S_PGUARD] = ct.p_guard_low
+    S[L.S_OFFN] = int(dt.off_samples)
+    S[L.S_QE_GUARD] = p.metrics.angle_guard
+    return Packed(J, F, S, finger_of, first)
+
+
+def object_array(o: ObjectParams) -> np.ndarray:
+    a = np.zeros(L.NO)
+    a[L.O_R] = o.radius
+    a[L.O_X], a[L.O_Y] = o.position
+    a[L.O_M] = o.mass
+    a[L.O_K] = o.stiffness
+    a[L.O_C] = o.damping
+    a[L.O_MUS] = o.static_friction
+    a[L.O_MUK] = o.kinetic_friction
+    return a

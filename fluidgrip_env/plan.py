@@ -1,0 +1,88 @@
+"""The superior level's plan: ramp-shaped references w_r = (phi_r, M_r) for all samples.
+
+The closing path is the same for every finger (joint angles in the ratio `PlanParams.coupling`);
+its amplitude is computed from the planned object so that the planned contact happens at the
+closing fraction `x_contact` (paper Fig. 3: the plan closes beyond the planned contact).
+Key times (paper eqs. 1-2): k_PC, the first sample with M_r > 0; k_PDE, the first sample with
+phi_r[k] < phi_r[k-1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fluidgrip_env.params import GripperParams, ObjectParams
+from fluidgrip_env.plant.kinematics import finger_clearance
+
+
+@dataclass(frozen=True)
+class Plan:
+    t: np.ndarray          # (k_max,) sample times, s
+    phi: np.ndarray        # (k_max, N) planned joint angles phi_r, rad
+    torque: np.ndarray     # (k_max, N) planned joint torques M_r, N m
+    k_pc: np.ndarray       # (N,) planned contact samples
+    k_pde: np.ndarray      # (N,) predicted disengagement samples
+    phi_contact: np.ndarray  # (N,) planned contact angles
+
+    @property
+    def k_max(self) -> int:
+        return int(self.t.shape[0])
+
+
+def closing_fraction(pp, t: np.ndarray) -> np.ndarray:
+    tp = [0.0, pp.t_close, pp.t_fast_end, pp.t_closed, pp.t_open, pp.t_opened, pp.duration]
+    xp = [0.0, 0.0, pp.x_fast, 1.0, 1.0, 0.0, 0.0]
+    return np.interp(t, tp, xp)
+
+
+def planned_contact_time(pp) -> float:
+    """Time at which the closing fraction reaches x_contact (on the slow closing segment)."""
+    return pp.t_fast_end + (pp.x_contact - pp.x_fast) / (1.0 - pp.x_fast) * (
+        pp.t_closed - pp.t_fast_end)
+
+
+def contact_angles(p: GripperParams, obj: ObjectParams, resolution: int = 4000) -> np.ndarray:
+    """Joint angles along the coupled closing path at which each finger first touches `obj`."""
+    out = np.zeros(p.n_joints)
+    q = 0
+    for i, f in enumerate(p.fingers):
+        m = len(f.joints)
+        direction = np.asarray(p.plan.coupling[:m], dtype=float)
+        smax = min(jp.stroke for jp in f.joints) / direction.max()
+        found = None
+        for s in np.linspace(0.0, smax, resolution):
+            phi = np.zeros(p.n_joints)
+            phi[q:q + m] = s * direction
+            if finger_clearance(p, phi, obj.position, obj.radius)[i] <= 0.0:
+                found = s
+                break
+        if found is None:
+            raise ValueError(f"the planned object (radius {obj.radius} m at {obj.position} m) "
+                             f"is out of reach of finger {f.name!r}: no plan can be made")
+        out[q:q + m] = found * direction
+        q += m
+    return out
+
+
+def make_plan(p: GripperParams, planned: ObjectParams) -> Plan:
+    pp = p.plan
+    k_max = int(round(pp.duration / p.sim.sample_time))
+    t = np.arange(k_max) * p.sim.sample_time
+    phi_c = contact_angles(p, planned)
+    x = closing_fraction(pp, t)
+    phi = x[:, None] * (phi_c / pp.x_contact)[None, :]
+    t_pc = planned_contact_time(pp)
+    t_up = t_pc + pp.torque_rise
+    t_down = pp.t_torque_off + pp.torque_fall
+    if not t_up < pp.t_torque_off:
+        raise ValueError("PlanParams.torque_rise must end before t_torque_off")
+    shape = np.interp(t, [0.0, t_pc, t_up, pp.t_torque_off, t_down, pp.duration],
+                      [0.0, 0.0, 1.0, 1.0, 0.0, 0.0])
+    grasp = np.array([jp.grasp_torque for jp in p.joints()])
+    torque = shape[:, None] * grasp[None, :]
+    k_pc = np.array([int(np.argmax(torque[:, q] > 0.0)) for q in range(p.n_joints)])
+    dec = np.diff(phi, axis=0) < 0.0
+    k_pde = np.array([int(np.argmax(dec[:, q])) + 1 for q in range(p.n_joints)])
+    return Plan(t, phi, torque, k_pc, k_pde, phi_c)

@@ -1,0 +1,1 @@
+"""The plant: hydraulics, finger mechanics, object contact and the sample integrator."""

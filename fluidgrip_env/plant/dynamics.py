@@ -1,0 +1,369 @@
+"""Right-hand side of the plant ODE (paper eqs. 13-16), as plain scalar code compiled by numba.
+
+One source serves production and reference: `rhs` is what the fixed-step RK4 of
+`plant.integrator` calls, and what `scipy.integrate.solve_ivp` calls in the fidelity tests.
+
+Modelling choices (derivations and sources in docs/model.md):
+- the pump line is quasi-static: its time constant C_L / (sum K_v/sqrt(p_cr) + G_P) is ~0.2 ms,
+  250x shorter than a sample, so its pressure solves the flow balance
+  Q_max nu - G_P p_L = sum_q s_q K_v g(p_L - p_A,q) at every evaluation (safeguarded Newton).
+  Fluid is then conserved between pump and chambers to Newton's tolerance (~1e-16 m^3/s);
+- valve openings ramp linearly between their commands over `valve_time`, so a closed valve passes
+  exactly nothing and needs no state;
+- pad friction is a Dahl element (a pure ODE, bounded by mu_c F_n), table friction Karnopp's
+  stick-slip law with a restoring term that brings a stuck object's residual velocity to zero.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from fluidgrip_env.plant.layout import (
+    F_BX, F_BY, F_MIRROR, F_SPLAY, J_A0, J_CA, J_D, J_INERTIA, J_KE, J_LEN, J_MASS, J_SPAN,
+    J_TAPER, J_TAU0, J_V0, O_C, O_K, O_M, O_MUK, O_MUS, O_R, S_CT, S_DSTOP, S_FFLOOR, S_G, S_GP,
+    S_KSTOP, S_KT, S_KV, S_MUC, S_PCR, S_PMIN, S_QMAX, S_RF, S_TAUM, S_TAUV, S_TRELAX, S_TSTICK,
+    S_VTOL,
+)
+
+# rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
+SC_PA, SC_S, SC_UX, SC_UY, SC_DUX, SC_DUY, SC_JX, SC_JY, SC_THD, SC_TAU, SC_TAUC = range(11)
+SC_GX, SC_GY, SC_M, SC_B, SC_FN = range(11, 16)
+NSC = 16  # SC_M needs N*N entries in a row of N: it holds one finger's m x m matrix (m*m <= N*N)
+
+# indices of the auxiliary output vector `aux` written by rhs
+A_PL, A_FOX, A_FOY, A_NTOUCH, A_QSUM = range(5)
+NA = 5
+
+
+@njit(cache=True, error_model="numpy")
+def orifice(dp, pcr):
+    """Regularised square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4): odd, smooth, monotone."""
+    return dp / math.sqrt(math.sqrt(dp * dp + pcr * pcr))
+
+
+@njit(cache=True, error_model="numpy")
+def displacement(J, q, phi):
+    """a(phi) = dV_g/dphi."""
+    return J[q, J_A0] * (1.0 - J[q, J_TAPER] * phi / J[q, J_SPAN])
+
+
+@njit(cache=True, error_model="numpy")
+def geometric_volume(J, q, phi):
+    return J[q, J_V0] + J[q, J_A0] * (phi - J[q, J_TAPER] * phi * phi / (2.0 * J[q, J_SPAN]))
+
+
+@njit(cache=True, error_model="numpy")
+def chamber_pressure(J, q, phi, volume, pmin):
+    return max((volume - geometric_volume(J, q, phi)) / J[q, J_CA], pmin)
+
+
+@njit(cache=True, error_model="numpy")
+def return_torque(J, q, phi):
+    return J[q, J_TAU0] + J[q, J_KE] * phi
+
+
+@njit(cache=True, error_model="numpy")
+def flow_residual(p, supply, slope, pa, s, n, kv, pcr):
+    """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp (one sqrt pair per valve)."""
+    f = supply - slope * p
+    df = -slope
+    for q in range(n):
+        if s[q] > 0.0:
+            d = p - pa[q]
+            r2 = d * d + pcr * pcr
+            r4 = math.sqrt(math.sqrt(r2))
+            f -= s[q] * kv * d / r4
+            df -= s[q] * kv * (0.5 * d * d + pcr * pcr) / (r2 * r4)
+    return f, df
+
+
+@njit(cache=True, error_model="numpy")
+def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
+    """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p.
+
+    [lo, hi] must bracket the root unless `widen`, which widens it first. Newton steps, bisection
+    whenever Newton would leave the bracket; stops at |dp| < 1e-7 Pa (relative ~1e-12).
+    """
+    if widen:
+        step = 1.0e4
+        for _ in range(200):
+            if flow_residual(lo, supply, slope, pa, s, n, kv, pcr)[0] >= 0.0:
+                break
+            lo -= step
+            step *= 2.0
+        step = 1.0e4
+        for _ in range(200):
+            if flow_residual(hi, supply, slope, pa, s, n, kv, pcr)[0] <= 0.0:
+                break
+            hi += step
+            step *= 2.0
+    p = min(max(p0, lo), hi)
+    for _ in range(100):
+        f, df = flow_residual(p, supply, slope, pa, s, n, kv, pcr)
+        if f > 0.0:
+            lo = p
+        else:
+            hi = p
+        pn = p - f / df if df < 0.0 else 0.5 * (lo + hi)
+        if pn <= lo or pn >= hi:
+            pn = 0.5 * (lo + hi)
+        if abs(pn - p) < 1.0e-7 or hi - lo < 1.0e-7:
+            return pn
+        p = pn
+    return p
+
+
+@njit(cache=True, error_model="numpy")
+def line_pressure(S, nu, sc, n, p0):
+    """Quasi-static pump-line pressure for chamber pressures sc[SC_PA] and openings sc[SC_S],
+    floored at the cavitation pressure p_min."""
+    qmax, gp, pmin = S[S_QMAX], S[S_GP], S[S_PMIN]
+    pa = sc[SC_PA]
+    s = sc[SC_S]
+    pst = qmax * nu / gp
+    lo = pst
+    hi = pst
+    any_open = False
+    for q in range(n):
+        if s[q] > 0.0:
+            any_open = True
+            lo = min(lo, pa[q])
+            hi = max(hi, pa[q])
+    if not any_open:
+        return max(pst, pmin)
+    if lo < pmin:
+        if flow_residual(pmin, qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR])[0] <= 0.0:
+            return pmin  # the pump cavitates: it delivers only what the valves pass at p_min
+        lo = pmin
+    return solve_flow(qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], p0, lo, hi, False)
+
+
+@njit(cache=True, error_model="numpy")
+def valve_opening(u_prev, u_now, t_rel, tau):
+    f = t_rel / tau
+    if f > 1.0:
+        f = 1.0
+    return u_prev + (u_now - u_prev) * f
+
+
+@njit(cache=True, error_model="numpy")
+def solve_small(sc, m):
+    """Solve A x = b in place for one finger's small SPD mass matrix, A = sc[SC_M] (row-major
+    m x m) and b = sc[SC_B], which becomes x. Gaussian elimination without pivoting (SPD)."""
+    for k in range(m):
+        piv = sc[SC_M, k * m + k]
+        for i in range(k + 1, m):
+            f = sc[SC_M, i * m + k] / piv
+            for j in range(k, m):
+                sc[SC_M, i * m + j] -= f * sc[SC_M, k * m + j]
+            sc[SC_B, i] -= f * sc[SC_B, k]
+    for k in range(m - 1, -1, -1):
+        acc = sc[SC_B, k]
+        for j in range(k + 1, m):
+            acc -= sc[SC_M, k * m + j] * sc[SC_B, j]
+        sc[SC_B, k] = acc / sc[SC_M, k * m + k]
+
+
+@njit(cache=True, error_model="numpy")
+def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
+    """dx/dt for the whole plant; also fills `aux` and the contact torques sc[SC_TAUC].
+
+    t_rel is the time since the start of the current sample (valve ramps), up the pump command and
+    uv_prev/uv_now the valve commands of the previous and current sample (all held, eq. 17).
+    """
+    N = first.shape[0] - 1
+    N = first[N]
+    nf = first.shape[0] - 1
+    io = 4 * N
+    kv, pcr, pmin = S[S_KV], S[S_PCR], S[S_PMIN]
+
+    # --- hydraulics (eqs. 14-16)
+    for q in range(N):
+        sc[SC_PA, q] = chamber_pressure(J, q, x[q], x[2 * N + q], pmin)
+        sc[SC_S, q] = valve_opening(uv_prev[q], uv_now[q], t_rel, S[S_TAUV])
+    nu = x[io]
+    pl = line_pressure(S, nu, sc, N, x[io + 7])
+    qsum = 0.0
+    for q in range(N):
+        qv = 0.0
+        if sc[SC_S, q] > 0.0:
+            qv = sc[SC_S, q] * kv * orifice(pl - sc[SC_PA, q], pcr)
+        dx[2 * N + q] = qv
+        qsum += qv
+    dx[io] = (up - nu) / S[S_TAUM]
+    if pl <= pmin:
+        dx[io + 5] = qsum
+    else:
+        dx[io + 5] = S[S_QMAX] * nu - S[S_GP] * pl
+    dx[io + 7] = 0.0
+    aux[A_PL] = pl
+    aux[A_QSUM] = qsum
+
+    # --- kinematics
+    for f in range(nf):
+        q0 = first[f]
+        sgn = F[f, F_MIRROR]
+        th = -F[f, F_SPLAY]
+        thd = 0.0
+        px = F[f, F_BX]
+        py = F[f, F_BY]
+        for q in range(q0, first[f + 1]):
+            th += x[q]
+            thd += x[N + q]
+            sn = math.sin(th)
+            cs = math.cos(th)
+            sc[SC_UX, q] = -sgn * sn
+            sc[SC_UY, q] = cs
+            sc[SC_DUX, q] = -sgn * cs
+            sc[SC_DUY, q] = -sn
+            sc[SC_JX, q] = px
+            sc[SC_JY, q] = py
+            sc[SC_THD, q] = thd
+            px += J[q, J_LEN] * sc[SC_UX, q]
+            py += J[q, J_LEN] * sc[SC_UY, q]
+
+    # --- contacts: links are capsules of radius r_f, the object a disc
+    R = O[O_R]
+    ox, oy, ovx, ovy = x[io + 1], x[io + 2], x[io + 3], x[io + 4]
+    rf, mu, kt, ct = S[S_RF], S[S_MUC], S[S_KT], S[S_CT]
+    fox = 0.0
+    foy = 0.0
+    for q in range(N):
+        sc[SC_TAUC, q] = 0.0
+    for f in range(nf):
+        sc[SC_FN, f] = 0.0
+    for f in range(nf):
+        q0 = first[f]
+        for q in range(q0, first[f + 1]):
+            ll = J[q, J_LEN]
+            ex = ox - sc[SC_JX, q]
+            ey = oy - sc[SC_JY, q]
+            tt = (ex * sc[SC_UX, q] + ey * sc[SC_UY, q]) / ll
+            tt = min(max(tt, 0.0), 1.0)
+            cx = sc[SC_JX, q] + tt * ll * sc[SC_UX, q] - ox
+            cy = sc[SC_JY, q] + tt * ll * sc[SC_UY, q] - oy
+            dist = math.sqrt(cx * cx + cy * cy) + 1e-12
+            delta = R + rf - dist
+            ixi = 3 * N + q
+            if delta <= 0.0:
+                dx[ixi] = -x[ixi] / S[S_TRELAX]
+                continue
+            nx = cx / dist
+            ny = cy / dist
+            # material point of link q at the middle of the overlap, in link coordinates
+            pxc = ox + (R - 0.5 * delta) * nx
+            pyc = oy + (R - 0.5 * delta) * ny
+            al = (pxc - sc[SC_JX, q]) * sc[SC_UX, q] + (pyc - sc[SC_JY, q]) * sc[SC_UY, q]
+            be = (pxc - sc[SC_JX, q]) * sc[SC_DUX, q] + (pyc - sc[SC_JY, q]) * sc[SC_DUY, q]
+            # columns of its Jacobian dp/dphi_i for the joints i = q0..q of this finger
+            sc[SC_GX, q] = al * sc[SC_DUX, q] - be * sc[SC_UX, q]
+            sc[SC_GY, q] = al * sc[SC_DUY, q] - be * sc[SC_UY, q]
+            for i in range(q - 1, q0 - 1, -1):
+                sc[SC_GX, i] = sc[SC_GX, i + 1] + J[i, J_LEN] * sc[SC_DUX, i]
+                sc[SC_GY, i] = sc[SC_GY, i + 1] + J[i, J_LEN] * sc[SC_DUY, i]
+            vpx = 0.0
+            vpy = 0.0
+            for i in range(q0, q + 1):
+                vpx += x[N + i] * sc[SC_GX, i]
+                vpy += x[N + i] * sc[SC_GY, i]
+            rvx = vpx - ovx
+            rvy = vpy - ovy
+            ddelta = -(rvx * nx + rvy * ny)
+            fn = O[O_K] * delta + O[O_C] * ddelta
+            if fn < 0.0:
+                fn = 0.0
+            tx = -ny
+            ty = nx
+            vt = rvx * tx + rvy * ty
+            cap = mu * fn
+            xi = x[ixi]
+            dx[ixi] = vt - abs(vt) * kt * xi / max(cap, S[S_FFLOOR])
+            ft = -(kt * xi + ct * vt)
+            ft = min(max(ft, -cap), cap)
+            fx = fn * nx + ft * tx
+            fy = fn * ny + ft * ty
+            for i in range(q0, q + 1):
+                sc[SC_TAUC, i] += sc[SC_GX, i] * fx + sc[SC_GY, i] * fy
+            fox -= fx
+            foy -= fy
+            sc[SC_FN, f] += fn
+    ntouch = 0
+    for f in range(nf):
+        if sc[SC_FN, f] > 0.0:
+            ntouch += 1
+    aux[A_FOX] = fox
+    aux[A_FOY] = foy
+    aux[A_NTOUCH] = ntouch
+
+    # --- object on the table: Karnopp stick-slip
+    mo = O[O_M]
+    w = mo * S[S_G]
+    speed = math.sqrt(ovx * ovx + ovy * ovy)
+    if speed >= S[S_VTOL]:
+        frx = -O[O_MUK] * w * ovx / speed
+        fry = -O[O_MUK] * w * ovy / speed
+    else:
+        rx = -fox - mo * ovx / S[S_TSTICK]
+        ry = -foy - mo * ovy / S[S_TSTICK]
+        rr = math.sqrt(rx * rx + ry * ry)
+        if rr <= O[O_MUS] * w:
+            frx = rx
+            fry = ry
+        else:
+            frx = O[O_MUK] * w * rx / rr
+            fry = O[O_MUK] * w * ry / rr
+    dx[io + 1] = ovx
+    dx[io + 2] = ovy
+    dx[io + 3] = (fox + frx) / mo
+    dx[io + 4] = (foy + fry) / mo
+    # push impulse: contact force on the object while some, not all, fingers touch it
+    if 0 < ntouch < nf:
+        dx[io + 6] = math.sqrt(fox * fox + foy * foy)
+    else:
+        dx[io + 6] = 0.0
+
+    # --- finger mechanics (eq. 13): M(phi) domega = tau - bias, per finger
+    kst, dst = S[S_KSTOP], S[S_DSTOP]
+    for q in range(N):
+        phi = x[q]
+        om = x[N + q]
+        t = sc[SC_PA, q] * displacement(J, q, phi) - return_torque(J, q, phi) - J[q, J_D] * om + sc[SC_TAUC, q]
+        if phi < 0.0:
+            t += -kst * phi - dst * om
+        elif phi > J[q, J_SPAN]:
+            t += kst * (J[q, J_SPAN] - phi) - dst * om
+        sc[SC_TAU, q] = t
+    for f in range(nf):
+        q0 = first[f]
+        m = first[f + 1] - q0
+        for i in range(m * m):
+            sc[SC_M, i] = 0.0
+        for i in range(m):
+            sc[SC_B, i] = sc[SC_TAU, q0 + i]
+        for k in range(m):
+            qk = q0 + k
+            mk = J[qk, J_MASS]
+            # COM Jacobian columns (in gx, gy) and the centripetal acceleration of link k's COM
+            sc[SC_GX, qk] = 0.5 * J[qk, J_LEN] * sc[SC_DUX, qk]
+            sc[SC_GY, qk] = 0.5 * J[qk, J_LEN] * sc[SC_DUY, qk]
+            ax = -0.5 * J[qk, J_LEN] * sc[SC_THD, qk] * sc[SC_THD, qk] * sc[SC_UX, qk]
+            ay = -0.5 * J[qk, J_LEN] * sc[SC_THD, qk] * sc[SC_THD, qk] * sc[SC_UY, qk]
+            for i in range(k - 1, -1, -1):
+                qi = q0 + i
+                sc[SC_GX, qi] = sc[SC_GX, qi + 1] + J[qi, J_LEN] * sc[SC_DUX, qi]
+                sc[SC_GY, qi] = sc[SC_GY, qi + 1] + J[qi, J_LEN] * sc[SC_DUY, qi]
+                ax -= J[qi, J_LEN] * sc[SC_THD, qi] * sc[SC_THD, qi] * sc[SC_UX, qi]
+                ay -= J[qi, J_LEN] * sc[SC_THD, qi] * sc[SC_THD, qi] * sc[SC_UY, qi]
+            for i in range(k + 1):
+                gi_x = sc[SC_GX, q0 + i]
+                gi_y = sc[SC_GY, q0 + i]
+                sc[SC_B, i] -= mk * (gi_x * ax + gi_y * ay)
+                for j in range(k + 1):
+                    sc[SC_M, i * m + j] += mk * (gi_x * sc[SC_GX, q0 + j] + gi_y * sc[SC_GY, q0 + j]) \
+                        + J[qk, J_INERTIA]
+        solve_small(sc, m)
+        for i in range(m):
+            dx[q0 + i] = x[N + q0 + i]
+            dx[N + q0 + i] = sc[SC_B, i]

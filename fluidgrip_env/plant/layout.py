@@ -1,0 +1,39 @@
+"""Column indices of the packed parameter arrays and offsets in the state vector.
+
+The state vector of a hand with N joints (one link per joint) is, in order:
+phi[N], omega[N], V_A[N], xi[N] (pad-friction element per link), nu (pump speed),
+object x, y, vx, vy, pumped volume (quadrature of the pump law), push impulse (quadrature),
+line pressure (the algebraic variable of the quasi-static line, kept as Newton's start value;
+its time derivative is zero).
+"""
+
+# per-joint columns
+J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
+J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS = range(11, 17)
+NJ = 17
+
+# per-finger columns
+F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)
+NF = 4
+
+# scalar columns
+(S_KV, S_PCR, S_QMAX, S_GP, S_TAUM, S_TAUV, S_PMIN, S_RF, S_MUC, S_KT, S_CT, S_FFLOOR, S_TRELAX,
+ S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP, S_WTORQUE, S_REVERSE,
+ S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD) = range(29)
+NS = 29
+
+# object columns
+O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK = range(8)
+NO = 8
+
+
+def state_size(n_joints: int) -> int:
+    return 4 * n_joints + 8
+
+
+def offsets(n_joints: int) -> dict[str, int]:
+    """Named offsets, for Python-side code (the kernels compute them inline)."""
+    N = n_joints
+    return {"phi": 0, "omega": N, "volume": 2 * N, "xi": 3 * N, "nu": 4 * N, "ox": 4 * N + 1,
+            "oy": 4 * N + 2, "ovx": 4 * N + 3, "ovy": 4 * N + 4, "pumped": 4 * N + 5,
+            "push": 4 * N + 6, "p_line": 4 * N + 7}
