@@ -53,14 +53,13 @@ class JointParams:
     return_torque: float = 0.01         # tau0 of the elastic return, N m
     return_stiffness: float = 0.10      # k_E, N m/rad
     damping: float = 2.0e-3             # D, N m s/rad
-    grasp_torque: float = 0.05          # planned grasp torque M_grasp, N m
-    hold_torque: float = 0.012          # M_hold (Table I, phase 2), N m
+    hold_torque: float = 0.004          # M_hold (Table I, phase 2): above M_off, ~0.07 N, N m
     release_torque: float = -0.010      # M_release (Table I, phases 4-5), N m
 
     def __post_init__(self):
         _check_positive(self, ["link_length", "link_mass", "displacement", "stroke",
                                "dead_volume", "compliance", "return_stiffness", "damping",
-                               "grasp_torque", "hold_torque"])
+                               "hold_torque"])
         check_range("JointParams.displacement_taper", self.displacement_taper, 0.0, 0.9)
         check_range("JointParams.return_torque", self.return_torque, 0.0, 1.0)
         check_range("JointParams.release_torque", self.release_torque, -1.0, 0.0, hi_open=True)
@@ -72,7 +71,7 @@ class JointParams:
 
 DISTAL = JointParams(link_length=0.025, link_mass=0.010, displacement=0.5e-6, compliance=5.0e-13,
                      return_torque=0.004, return_stiffness=0.04, damping=5.0e-4,
-                     grasp_torque=0.02, hold_torque=0.005, release_torque=-0.004)
+                     hold_torque=0.0015, release_torque=-0.004)
 
 
 @dataclass(frozen=True)
@@ -173,14 +172,19 @@ class ControllerParams:
     """Hybrid position/torque joint controllers and the nonlinear PI pump controller."""
 
     angle_tolerance: float = 1.0 * DEG  # e_phi: normalised demand 1 at this angle error
-    torque_tolerance: tuple[float, ...] = (0.004, 0.0016)  # e_M per joint position in finger
+    # torque tolerance max(e_M, rel * |M_target|): absolute part below the detection's M_off so a
+    # zero torque reference releases the contact; relative part calms the loop while holding
+    torque_tolerance: tuple[float, ...] = (0.0012, 0.0004)  # e_M per joint position in finger
+    torque_tolerance_rel: float = 0.15
     # Volume per N m of torque change at a blocked joint: C_A/a + a/(k_r r^2) at the planned
     # contact with the nominal object (derived in docs/model.md), per joint position in finger.
     torque_volume: tuple[float, ...] = (1.5e-6, 3.1e-6)
     # Compliance of the hybrid scheme: in torque mode the reference torque falls by M_grasp for
     # every `torque_overshoot` the joint closes beyond its angle reference, so a finger with two
     # torque-controlled joints on one frictional contact cannot roll the object away.
-    torque_overshoot: float = 15.0 * DEG
+    torque_overshoot: float = 20.0 * DEG
+    torque_deadband: float = 0.0 * DEG  # overshoot tolerated before the compliance acts
+    symmetric_compliance: bool = True   # also raise the torque where the joint lags phi_s
     keep_open: float = 0.5              # an open valve stays in the group down to this demand
     torque_weight: float = 2.0          # vote weight of torque-controlled joints
     reverse_ratio: float = 2.0          # opposite demand must be this much larger to reverse
@@ -189,17 +193,21 @@ class ControllerParams:
     p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
 
     def __post_init__(self):
+        check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
         _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open", "torque_weight", "reverse_ratio",
                                "flow_gain"])
         check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
+        check_range("ControllerParams.torque_tolerance_rel", self.torque_tolerance_rel, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
 class DetectionParams:
     """Model-based contact detection from y, u, w (no contact sensors)."""
 
-    on_torque: tuple[float, ...] = (0.006, 0.0025)   # M_on per joint position in finger, N m
-    off_torque: tuple[float, ...] = (0.003, 0.0012)  # M_off, N m
+    # about twice the largest positive free-motion error of M_hat (1.4 / 0.26 mN m, measured in
+    # docs/model.md), so free motion never reads as contact
+    on_torque: tuple[float, ...] = (0.003, 0.001)    # M_on per joint position in finger, N m
+    off_torque: tuple[float, ...] = (0.0015, 0.0005)  # M_off, N m
     off_samples: int = 2                # consecutive samples below M_off before contact is off
 
     def __post_init__(self):
@@ -224,6 +232,7 @@ class PlanParams:
     t_opened: float = 3.25              # fully open again
     x_contact: float = 0.8              # planned contact at this closing fraction
     coupling: tuple[float, ...] = (1.0, 0.6)  # joint angle ratios along the closing path
+    grasp_force: float = 0.9            # N: planned normal force per finger
     torque_rise: float = 0.30           # s from planned contact to the grasp torque
     t_torque_off: float = 2.25          # torque ramp down starts
     torque_fall: float = 0.20           # s
@@ -233,6 +242,7 @@ class PlanParams:
         if not (0.0 <= ts[0] < ts[1] < ts[2] < ts[3] < ts[4] <= self.duration):
             raise ValueError("PlanParams times must satisfy 0 <= t_close < t_fast_end < t_closed "
                              f"< t_open < t_opened <= duration, got {ts} and {self.duration}")
+        check_range("PlanParams.grasp_force", self.grasp_force, 0.0, 20.0, lo_open=True)
         check_range("PlanParams.x_fast", self.x_fast, 0.0, 1.0, lo_open=True, hi_open=True)
         check_range("PlanParams.x_contact", self.x_contact, self.x_fast, 1.0, lo_open=True,
                     hi_open=True)
@@ -313,7 +323,9 @@ class Packed:
     first: np.ndarray       # (n + 1,) int64: first joint of each finger, then N
 
 
-def pack(p: GripperParams) -> Packed:
+def pack(p: GripperParams, grasp_torque) -> Packed:
+    """`grasp_torque` (N,) are the plan's M_grasp, which scale Q_e (K_R = 1/M_grasp) and the
+    compliance of torque control."""
     n = len(p.fingers)
     N = p.n_joints
     J = np.zeros((N, L.NJ))
@@ -344,8 +356,8 @@ def pack(p: GripperParams) -> Packed:
             row[L.J_VOL_M] = p.controller.torque_volume[j]
             row[L.J_M_ON] = p.detection.on_torque[j]
             row[L.J_M_OFF] = p.detection.off_torque[j]
-            row[L.J_MGRASP] = jp.grasp_torque
-            row[L.J_KPOS] = jp.grasp_torque / p.controller.torque_overshoot
+            row[L.J_MGRASP] = grasp_torque[q]
+            row[L.J_KPOS] = grasp_torque[q] / p.controller.torque_overshoot
             q += 1
     first[n] = N
     h, c, ct, dt = p.hydraulics, p.contact, p.controller, p.detection
@@ -379,6 +391,9 @@ def pack(p: GripperParams) -> Packed:
     S[L.S_PGUARD] = ct.p_guard_low
     S[L.S_OFFN] = int(dt.off_samples)
     S[L.S_QE_GUARD] = p.metrics.angle_guard
+    S[L.S_ETOL_REL] = ct.torque_tolerance_rel
+    S[L.S_TDEAD] = ct.torque_deadband
+    S[L.S_SYMM] = 1.0 if ct.symmetric_compliance else 0.0
     return Packed(J, F, S, finger_of, first)
 
 

@@ -3,7 +3,8 @@
 The closing path is the same for every finger (joint angles in the ratio `PlanParams.coupling`);
 its amplitude is computed from the planned object so that the planned contact happens at the
 closing fraction `x_contact` (paper Fig. 3: the plan closes beyond the planned contact).
-Key times (paper eqs. 1-2): k_PC, the first sample with M_r > 0; k_PDE, the first sample with
+The planned grasp torques are the planned normal force `grasp_force` times each joint's lever at
+the planned contact. Key times (paper eqs. 1-2): k_PC, the first sample with M_r > 0; k_PDE, the first sample with
 phi_r[k] < phi_r[k-1].
 """
 
@@ -25,6 +26,7 @@ class Plan:
     k_pc: np.ndarray       # (N,) planned contact samples
     k_pde: np.ndarray      # (N,) predicted disengagement samples
     phi_contact: np.ndarray  # (N,) planned contact angles
+    grasp_torque: np.ndarray  # (N,) planned grasp torques M_grasp, N m
 
     @property
     def k_max(self) -> int:
@@ -66,6 +68,44 @@ def contact_angles(p: GripperParams, obj: ObjectParams, resolution: int = 4000) 
     return out
 
 
+def contact_levers(p: GripperParams, obj: ObjectParams, phi: np.ndarray) -> np.ndarray:
+    """Per joint: torque per newton of normal force at each finger's contact with `obj` (m).
+
+    The finger exerts -J^T n per unit force, n the unit normal from the object centre towards
+    the finger at its closest link point; J is the Jacobian of that point fixed on its link.
+    """
+    from fluidgrip_env.plant.kinematics import finger_points
+
+    out = np.zeros(p.n_joints)
+    c = np.asarray(obj.position, dtype=float)
+    q0 = 0
+    for i, f in enumerate(p.fingers):
+        m = len(f.joints)
+        pts = finger_points(p, phi)[i]
+        best = None
+        for link in range(m):
+            a, b = pts[link], pts[link + 1]
+            d = b - a
+            t = float(np.clip(np.dot(c - a, d) / np.dot(d, d), 0.0, 1.0))
+            qpt = a + t * d
+            dist = float(np.linalg.norm(qpt - c))
+            if best is None or dist < best[0]:
+                best = (dist, link, t, qpt)
+        _, link, t, qpt = best
+        n = (qpt - c) / np.linalg.norm(qpt - c)
+        eps = 1e-7
+        for j in range(m):
+            if j > link:
+                continue
+            dphi = np.array(phi, dtype=float)
+            dphi[q0 + j] += eps
+            pts2 = finger_points(p, dphi)[i]
+            moved = pts2[link] + t * (pts2[link + 1] - pts2[link])
+            out[q0 + j] = -float(np.dot((moved - qpt) / eps, n))
+        q0 += m
+    return out
+
+
 def make_plan(p: GripperParams, planned: ObjectParams) -> Plan:
     pp = p.plan
     k_max = int(round(pp.duration / p.sim.sample_time))
@@ -80,9 +120,14 @@ def make_plan(p: GripperParams, planned: ObjectParams) -> Plan:
         raise ValueError("PlanParams.torque_rise must end before t_torque_off")
     shape = np.interp(t, [0.0, t_pc, t_up, pp.t_torque_off, t_down, pp.duration],
                       [0.0, 0.0, 1.0, 1.0, 0.0, 0.0])
-    grasp = np.array([jp.grasp_torque for jp in p.joints()])
+    # grasp torques consistent with the planned contact: the planned normal force times each
+    # joint's lever, so the planned torques hold the planned object without rolling it
+    grasp = pp.grasp_force * contact_levers(p, planned, phi_c)
+    if np.any(grasp <= 0.0):
+        raise ValueError("the planned contact gives a joint no lever to press the object with; "
+                         f"levers {grasp / pp.grasp_force} m")
     torque = shape[:, None] * grasp[None, :]
     k_pc = np.array([int(np.argmax(torque[:, q] > 0.0)) for q in range(p.n_joints)])
     dec = np.diff(phi, axis=0) < 0.0
     k_pde = np.array([int(np.argmax(dec[:, q])) + 1 for q in range(p.n_joints)])
-    return Plan(t, phi, torque, k_pc, k_pde, phi_c)
+    return Plan(t, phi, torque, k_pc, k_pde, phi_c, grasp)

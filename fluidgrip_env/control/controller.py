@@ -4,16 +4,18 @@ Per sample (ZOH, eq. 17), from the measured outputs, the contact information of 
 the modified references w_s = (phi_s, M_s):
 1. mode per joint: torque control once its finger is in contact and M_s != 0, kept while the
    contact lasts (a torque reference of zero then relaxes the finger); position control otherwise.
-   In torque mode the reference torque is relaxed by K_c * (phi - phi_s) where the joint has
-   closed beyond its angle reference (hybrid force-position control with a compliance);
+   In torque mode the reference torque is relaxed by K_c * (phi - phi_s - dead band) where the
+   joint has closed beyond its angle reference by more than the dead band (hybrid force-position
+   control with a compliance);
 2. demand per joint, normalised by its tolerance, and the fluid volume that would remove it;
 3. group: joints with |demand| >= 1, and open valves down to `keep_open` (hysteresis);
 4. pump direction by a weighted vote (torque joints first), reversed only when the opposite demand
    is `reverse_ratio` times larger: this is what keeps n_uP small;
 5. valves open for the group members whose demand has the pump's direction;
-6. nonlinear PI pulse width: the proportional part inverts the model (square-root orifice law and
-   pump slip) for the line pressure that delivers `flow_gain` of the group's volume error within one
-   sample; the integral part acts on the largest normalised demand of the open valves.
+6. nonlinear PI pulse width: the model (square-root orifice law and pump slip) is inverted for the
+   pulse width whose line pressure delivers `flow_gain` of the group's volume error within one
+   sample (proportional part); the integral of the largest normalised demand of the open valves
+   scales that flow up while an error persists (integral part).
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ from fluidgrip_env.control.layout import (
 )
 from fluidgrip_env.plant.dynamics import displacement, solve_flow
 from fluidgrip_env.plant.layout import (
-    J_CA, J_ETOL_M, J_KE, J_KPOS, J_VOL_M, S_ETOL_PHI, S_FLOWGAIN, S_GP, S_KEEP, S_KI, S_KV, S_PCR,
-    S_PGUARD, S_QMAX, S_REVERSE, S_TA, S_WTORQUE,
+    J_CA, J_ETOL_M, J_KE, J_KPOS, J_VOL_M, S_ETOL_PHI, S_ETOL_REL, S_FLOWGAIN, S_GP, S_KEEP, S_KI, S_KV, S_PCR,
+    S_PGUARD, S_QMAX, S_REVERSE, S_SYMM, S_TA, S_TDEAD, S_WTORQUE,
 )
 
 # rows of the controller's scratch array `cw` (shape (NCW, N))
@@ -53,11 +55,15 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         phim = cs[C_PHIM * N + q]
         if cs[C_TMODE * N + q] > 0.5:
             target = m_s[q]
-            over = phim - phi_s[q]
-            if target > 0.0 and over > 0.0:
-                target = max(target - J[q, J_KPOS] * over, 0.0)
+            if target > 0.0:
+                over = phim - phi_s[q]
+                if over > S[S_TDEAD]:
+                    target -= J[q, J_KPOS] * (over - S[S_TDEAD])
+                elif over < -S[S_TDEAD] and S[S_SYMM] > 0.5:
+                    target -= J[q, J_KPOS] * (over + S[S_TDEAD])
+                target = max(target, 0.0)
             e = target - cs[C_MHAT * N + q]
-            d = e / J[q, J_ETOL_M]
+            d = e / max(J[q, J_ETOL_M], S[S_ETOL_REL] * abs(target))
             dv = e * J[q, J_VOL_M]
             w = S[S_WTORQUE]
         else:
@@ -105,7 +111,9 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     if sig != sig_prev:
         integ = 0.0
     integ += S[S_TA] * dmax
-    qd = sig * S[S_FLOWGAIN] * vol / S[S_TA]
+    # the integral part scales the demanded flow: added to the duty directly it would overshoot
+    # small demands, since the pump acts as a stiff pressure source (~6e4 Pa per unit duty)
+    qd = sig * S[S_FLOWGAIN] * vol / S[S_TA] * (1.0 + S[S_KI] * integ)
     # line pressure at which the open valves pass the demanded total flow (slope 0: no pump term)
     p0 = 0.0
     lo = 1.0e300
@@ -119,7 +127,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     if pt < S[S_PGUARD]:
         pt = S[S_PGUARD]
     # pump law inverted for that pressure and flow (quasi-static line), then the integral part
-    up = (S[S_GP] * pt + qd) / S[S_QMAX] + sig * S[S_KI] * integ
+    up = (S[S_GP] * pt + qd) / S[S_QMAX]
     if up * sig < 0.0:
         up = 0.0
     up = min(max(up, -1.0), 1.0)

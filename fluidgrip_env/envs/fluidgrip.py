@@ -167,7 +167,10 @@ class FluidGripEnv(gym.Env):
             for k, v in reward_weights.items():
                 self.weights[k] = check_range(f"reward_weights[{k!r}]", v, 0.0, 1e6)
 
-        self.packed = pack(params)
+        self.planned_object = planned_object or PLANNED_OBJECT
+        self.plan = make_plan(params, self.planned_object)
+        self.k_max = self.plan.k_max
+        self.packed = pack(params, self.plan.grasp_torque)
         self.N = params.n_joints
         self.n = len(params.fingers)
         names = [f.name for f in params.fingers]
@@ -184,12 +187,9 @@ class FluidGripEnv(gym.Env):
                                      if names[self.packed.finger_of[q]] in participating])
         self.Np = len(self.part_joints)
 
-        self.planned_object = planned_object or PLANNED_OBJECT
-        self.plan = make_plan(params, self.planned_object)
-        self.k_max = self.plan.k_max
         joints = params.joints()
         self.stroke = np.array([j.stroke for j in joints])
-        self.m_grasp = np.array([j.grasp_torque for j in joints])
+        self.m_grasp = self.plan.grasp_torque.copy()
         self.m_range = 2.0 * self.m_grasp
         self._scenario_arg = scenario
         self._scenario = self._resolve_scenario(scenario)
