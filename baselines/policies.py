@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fluidgrip_env.coordination import GraspPetriNet, TrajectoryModifier
+from fluidgrip_env.coordination import GraspPetriNet
+from fluidgrip_env.envs.wrappers import make_modifier
 
 
 class _ScriptedPolicy:
@@ -70,20 +71,8 @@ class PetriNetCoordination(_ScriptedPolicy):
 
     name = "petri-net"
 
-    def __init__(self, env):
-        super().__init__(env)
-        joints = self.env.params.joints()
-        self.m_hold = np.array([j.hold_torque for j in joints])
-        self.m_release = np.array([j.release_torque for j in joints])
-
     def _new(self):
-        q = self.part_joints
-        finger_index = {f: i for i, f in enumerate(self.part_fingers)}
-        finger_of = np.array([finger_index[f] for f in self.env.packed.finger_of[q]])
-        net = GraspPetriNet(len(self.part_fingers))
-        mod = TrajectoryModifier(self.plan.phi[:, q], self.plan.torque[:, q], self.plan.k_pc[q],
-                                 self.plan.k_pde[q], self.m_hold[q], self.m_release[q], finger_of)
-        return net, mod
+        return GraspPetriNet(len(self.part_fingers)), make_modifier(self.env)
 
     def _act_one(self, obs, row, start):
         k = self._k(obs)
@@ -97,3 +86,16 @@ class PetriNetCoordination(_ScriptedPolicy):
 
     def phases(self, row: int = 0) -> np.ndarray:
         return self._states[row][0].phase.copy()
+
+
+class PetriNetPhases(_ScriptedPolicy):
+    """The Petri net alone, for `PhaseActionWrapper`: outputs phase - 1 per finger."""
+
+    name = "petri-net-phases"
+
+    def _act_one(self, obs, row, start):
+        k = self._k(obs)
+        if start or k == 0 or row not in self._states:
+            self._states[row] = GraspPetriNet(len(self.part_fingers))
+        contact = obs[self.slices["contact"]][self.part_fingers] > 0.5
+        return self._states[row].step(contact, k) - 1

@@ -54,16 +54,20 @@ def sign(v):
 
 
 @njit(cache=True, error_model="numpy")
-def closed_loop_sample(x, cs, J, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
-                       noise_p, uv_new, cw, sc, aux, stages, out):
+def control_step(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
+    """The controller's part of a sample: u[k] from y[k], C[k] and w_s[k]; returns u_P."""
+    return control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
+
+
+@njit(cache=True, error_model="numpy")
+def measure_step(x, cs, J, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
+                 uv_new, cw, sc, aux, out):
+    """After the plant has been integrated over the sample (sc/aux hold its final outputs):
+    sensors, detection and the per-sample metric terms."""
     N = phi_s.shape[0]
     nf = first.shape[0] - 1
     nsc = c_sc(N)
-    up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
-    nsub = int(S[S_NSUB])
-    integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA] / nsub, nsub, sc, aux,
-                     stages)
     nv = 0.0
     for q in range(N):
         uv_prev[q] = uv_new[q]
@@ -106,3 +110,16 @@ def closed_loop_sample(x, cs, J, F, S, O, finger_of, first, phi_s, m_s, ideal, n
     out[OUT_QE_M] = qm
     out[OUT_PL] = aux[A_PL]
     out[OUT_OK] = ok
+
+
+@njit(cache=True, error_model="numpy")
+def closed_loop_sample(x, cs, J, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
+                       noise_p, uv_new, cw, sc, aux, stages, out):
+    N = phi_s.shape[0]
+    up = control_step(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
+    uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
+    nsub = int(S[S_NSUB])
+    integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA] / nsub, nsub, sc, aux,
+                     stages)
+    measure_step(x, cs, J, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
+                 uv_new, cw, sc, aux, out)

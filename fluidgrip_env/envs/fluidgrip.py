@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from fluidgrip_env.closed_loop import (
     NOUT_SCALARS, OUT_DIRCHG, OUT_NVALVE, OUT_OK, OUT_QE_M, OUT_QE_PHI, OUT_UP, Workspace,
-    closed_loop_sample, new_control_state,
+    closed_loop_sample, control_step, measure_step, new_control_state,
 )
 from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
 from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
@@ -120,6 +120,7 @@ class FluidGripEnv(gym.Env):
     | `lookahead`      | int                      | 3        | plan samples ahead in the observation|
     | `sensor_noise`   | bool or (rad, Pa)        | False    | Gaussian sensor noise; True = (0.1 deg, 200 Pa) |
     | `reward_weights` | dict                     | above    | weights of the reward terms         |
+    | `integrator`     | "rk4" or "radau"         | "rk4"    | fixed-step RK4, or scipy Radau as a slow reference |
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
@@ -140,7 +141,7 @@ class FluidGripEnv(gym.Env):
                  params: GripperParams | None = None,
                  planned_object: ObjectParams | None = None, detection: str = "model",
                  participating=None, lookahead: int = 3, sensor_noise=False,
-                 reward_weights: dict | None = None):
+                 reward_weights: dict | None = None, integrator: str = "rk4"):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -153,6 +154,9 @@ class FluidGripEnv(gym.Env):
         if detection not in ("model", "ideal"):
             raise ValueError(f"detection must be 'model' or 'ideal', got {detection!r}")
         self.detection = detection
+        if integrator not in ("rk4", "radau"):
+            raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
+        self.integrator = integrator
         if isinstance(lookahead, bool) or not isinstance(lookahead, (int, np.integer)) \
                 or not 0 <= lookahead <= 20:
             raise ValueError(f"lookahead must be an integer in [0, 20], got {lookahead!r}")
@@ -364,9 +368,23 @@ class FluidGripEnv(gym.Env):
         x_before = self._x.copy()
         cs_before = self._cs.copy()
         P, ws = self.packed, self._ws
-        closed_loop_sample(self._x, self._cs, P.joint, P.finger, P.scalar, self._O, P.finger_of,
-                           P.first, phi_s, m_s, self.detection == "ideal", self._noise_phi,
-                           self._noise_p, ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out)
+        N, n = self.N, self.n
+        ideal = self.detection == "ideal"
+        if self.integrator == "rk4":
+            closed_loop_sample(self._x, self._cs, P.joint, P.finger, P.scalar, self._O,
+                               P.finger_of, P.first, phi_s, m_s, ideal, self._noise_phi,
+                               self._noise_p, ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out)
+        else:
+            from fluidgrip_env.plant.reference import integrate_sample_radau
+
+            up = control_step(self._cs, P.joint, P.scalar, P.finger_of, phi_s, m_s, ws.uv_new,
+                              ws.cw)
+            uv_prev = self._cs[:N].copy()
+            integrate_sample_radau(self._x, P.joint, P.finger, P.scalar, self._O, P.first, up,
+                                   uv_prev, ws.uv_new, ws.sc, ws.aux)
+            measure_step(self._x, self._cs, P.joint, P.scalar, P.finger_of, P.first, phi_s, m_s,
+                         up, ideal, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
+                         ws.aux, ws.out)
         out = ws.out
         o = L.offsets(self.N)
         terminated = False
@@ -377,7 +395,6 @@ class FluidGripEnv(gym.Env):
             terminated = True
         self._phi_s, self._m_s = phi_s, m_s
         self._prev_action = a.astype(np.float32)
-        N, n = self.N, self.n
         contact = self._cs[c_cf(N):c_cf(N) + n] > 0.5
         phases = self.monitor.step(contact[self.part_fingers], self.k + 1)
         self.k += 1

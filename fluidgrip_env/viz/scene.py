@@ -33,5 +33,6 @@ def draw_scene(fig, p: GripperParams, phi, obj: ObjectParams, contact=None, titl
     ax.set_ylabel("y [cm]")
     if title:
         ax.set_title(title, fontsize=8)
-    fig.tight_layout()
+    if hasattr(fig, "tight_layout"):
+        fig.tight_layout()
     return ax

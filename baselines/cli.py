@@ -1,0 +1,128 @@
+"""`fluidgrip` command line: evaluate policies on the paper's scenarios (Tables III/IV)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from baselines.evaluate import SCRIPTED, claim_verdicts, evaluate, paper_row
+
+CM = 0.01
+
+
+def _fmt_phases(ph) -> str:
+    return "[" + " ".join(str(p) for p in ph) + "]"
+
+
+def format_tables(records) -> str:
+    """Tables III/IV side by side with the paper's figures (ours / paper)."""
+    lines = []
+    policies = list(dict.fromkeys(r["policy"] for r in records))
+    for pol in policies:
+        title = {"petri-net": "Table III: with low-level coordination (petri-net)",
+                 "no-coordination": "Table IV: without coordination (no-coordination)"}.get(
+            pol, f"Policy {pol}")
+        lines.append(title)
+        lines.append(f"{'scen':>4} | {'phases ours / paper':<22} | {'n_uP':>11} | {'n_uV':>9} | "
+                     f"{'dx cm':>11} | {'dy cm':>11} | {'Q_e':>13} | {'push mNs':>8}")
+        lines.append("-" * 110)
+        for r in (r for r in records if r["policy"] == pol):
+            p = paper_row(pol, r["scenario"])
+
+            def pair(ours, key, fmt, p=p):
+                theirs = "" if p is None else format(p[key], fmt)
+                return f"{format(ours, fmt)}/{theirs}" if p is not None else format(ours, fmt)
+
+            ph = _fmt_phases(r["phases"]) + ("" if p is None else " / " + _fmt_phases(p["phases"]))
+            lines.append(
+                f"{str(r['scenario']):>4} | {ph:<22} | {pair(r['n_up'], 'n_up', 'g'):>11} | "
+                f"{pair(r['n_uv'], 'n_uv', 'd'):>9} | {pair(r['dx_cm'], 'dx', '.2f'):>11} | "
+                f"{pair(r['dy_cm'], 'dy', '.2f'):>11} | {pair(r['q_e'], 'Q_e', '.2f'):>13} | "
+                f"{r['push_impulse_ns'] * 1e3:8.1f}")
+        lines.append("")
+    verdicts = claim_verdicts(records)
+    if verdicts:
+        lines.append("Claims (tables.json) on this run:")
+        for text, ok, detail in verdicts:
+            mark = "reproduced    " if ok else "NOT reproduced"
+            lines.append(f"  [{mark}] {text}\n      {detail}")
+    return "\n".join(lines)
+
+
+def _scenarios(args):
+    from fluidgrip_env.params import ObjectParams
+
+    if args.radius_cm is not None or args.position_cm is not None:
+        if args.radius_cm is None or args.position_cm is None:
+            raise ValueError("a custom object needs both --radius-cm and --position-cm")
+        obj = ObjectParams(radius=args.radius_cm * CM,
+                           position=(args.position_cm[0] * CM, args.position_cm[1] * CM))
+        return [obj]
+    if args.scenario == "all":
+        return [1, 2, 3, 4, 5, 6]
+    try:
+        s = int(args.scenario)
+    except ValueError:
+        raise ValueError(f"--scenario must be 1-6 or 'all', got {args.scenario!r}") from None
+    if not 1 <= s <= 6:
+        raise ValueError(f"--scenario must be 1-6 or 'all', got {s}")
+    return [s]
+
+
+def cmd_evaluate(args) -> int:
+    policies = args.policy or list(SCRIPTED)
+    env_kwargs = {"detection": args.detection}
+    if args.noise:
+        env_kwargs["sensor_noise"] = True
+    t0 = time.perf_counter()
+    try:
+        records = evaluate(policies, _scenarios(args), seed=args.seed, env_kwargs=env_kwargs,
+                           keep_history=bool(args.plots))
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+    if args.plots:
+        from baselines.plots import write_plots
+
+        for path in write_plots(records, args.plots):
+            print(f"wrote {path}", file=sys.stderr)
+    for r in records:
+        for k in [k for k in r if k.startswith("_")]:
+            del r[k]
+    if args.json:
+        for r in records:
+            print(json.dumps(r))
+    else:
+        print(format_tables(records))
+        print(f"\n{len(records)} episodes in {wall:.2f} s")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="fluidgrip", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    ev = sub.add_parser("evaluate", help="run policies on scenarios and print Tables III/IV")
+    ev.add_argument("--policy", action="append",
+                    help="petri-net | no-coordination | PATH of a saved SB3 model (repeatable; "
+                         "default: both scripted baselines)")
+    ev.add_argument("--scenario", default="all", help="1-6 (Table II) or 'all' (default)")
+    ev.add_argument("--radius-cm", type=float, help="custom object radius, cm")
+    ev.add_argument("--position-cm", type=float, nargs=2, metavar=("X", "Y"),
+                    help="custom object position in the world frame, cm")
+    ev.add_argument("--seed", type=int, default=0, help="reset seed (default 0)")
+    ev.add_argument("--detection", choices=["model", "ideal"], default="model",
+                    help="model-based contact detection (default) or the true contacts")
+    ev.add_argument("--noise", action="store_true",
+                    help="Gaussian sensor noise (0.1 deg, 200 Pa) drawn from the env's RNG")
+    ev.add_argument("--json", action="store_true", help="one JSON record per episode")
+    ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
+    ev.set_defaults(func=cmd_evaluate)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Reference integration of one sample with scipy's Radau, over the same `rhs` as production.
+
+Used by the fidelity tests and by `FluidGripEnv(integrator="radau")`. The interval is split where
+the valve ramps end (their only kink inside a sample); contacts, stops and stick-slip switch inside
+`rhs` and are handled by Radau's error control.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from fluidgrip_env.plant.dynamics import A_PL, rhs
+from fluidgrip_env.plant.layout import S_TA, S_TAUV
+
+
+def atol_vector(n_joints: int) -> np.ndarray:
+    """Absolute tolerances per state, ~1e-6 of each state's working scale."""
+    N = n_joints
+    return np.concatenate([
+        np.full(N, 1e-9),     # phi, rad
+        np.full(N, 1e-7),     # omega, rad/s
+        np.full(N, 1e-16),    # V_A, m^3 (strokes ~1e-7)
+        np.full(N, 1e-12),    # pad elements, m
+        [1e-10],              # pump speed
+        [1e-11, 1e-11],       # object position, m
+        [1e-9, 1e-9],         # object velocity, m/s
+        [1e-16],              # pumped volume, m^3
+        [1e-12],              # push impulse, N s
+        [1e3],                # line-pressure start value (derivative zero)
+    ])
+
+
+def integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_now, sc, aux,
+                           rtol: float = 1e-8):
+    """Advance x in place over one sample with Radau; leaves sc/aux at the final state."""
+    dx = np.zeros_like(x)
+
+    def f(t, y):
+        out = np.empty_like(y)
+        rhs(t, y, out, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+        return out
+
+    ta = S[S_TA]
+    tv = min(S[S_TAUV], ta)
+    atol = atol_vector(int(first[-1]))
+    y = x.copy()
+    for t0, t1 in ((0.0, tv), (tv, ta)):
+        if t1 <= t0:
+            continue
+        sol = solve_ivp(f, (t0, t1), y, method="Radau", rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"Radau failed on [{t0}, {t1}]: {sol.message}")
+        y = sol.y[:, -1]
+    x[:] = y
+    rhs(ta, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+    x[-1] = aux[A_PL]

@@ -1,0 +1,58 @@
+"""The evaluation CLI, in-process and as the installed console script."""
+
+import json
+import shutil
+import subprocess
+
+import pytest
+
+from baselines.cli import main
+
+
+def test_json_records_have_the_documented_keys(capsys):
+    assert main(["evaluate", "--scenario", "5", "--json"]) == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [r["policy"] for r in lines] == ["petri-net", "no-coordination"]
+    for r in lines:
+        for k in ("policy", "scenario", "phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e",
+                  "push_impulse_ns", "is_success"):
+            assert k in r
+        assert r["scenario"] == 5
+
+
+def test_table_shows_ours_beside_the_paper_and_verdicts(capsys):
+    assert main(["evaluate", "--scenario", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "Table III" in out and "Table IV" in out
+    assert "/7.49" in out and "/8.61" in out  # the paper's Q_e for scenario 1
+    assert "LC lowers Q_e" in out
+
+
+def test_custom_object_and_plots(tmp_path, capsys):
+    assert main(["evaluate", "--radius-cm", "1.8", "--position-cm", "0.1", "4.9",
+                 "--policy", "petri-net", "--plots", str(tmp_path), "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert rec["scenario"] == "custom" and rec["object"]["radius"] == pytest.approx(0.018)
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert pngs == ["fig3_petri-net_scustom.png", "fig5_scenarios.png"]
+    assert all(p.stat().st_size > 10_000 for p in tmp_path.glob("*.png"))
+
+
+def test_bad_arguments_give_clear_errors(capsys, tmp_path):
+    assert main(["evaluate", "--scenario", "9"]) == 2
+    assert "--scenario must be 1-6" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", str(tmp_path / "missing.zip"), "--scenario", "1"]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bogus = tmp_path / "model.zip"
+    bogus.write_text("not a model")
+    assert main(["evaluate", "--policy", str(bogus), "--scenario", "1"]) == 2
+    assert "not a saved SB3 model" in capsys.readouterr().err
+
+
+def test_console_script_runs():
+    exe = shutil.which("fluidgrip")
+    assert exe, "the fluidgrip console script is not installed"
+    out = subprocess.run([exe, "evaluate", "--scenario", "2", "--json"], capture_output=True,
+                         text=True, check=True).stdout
+    recs = [json.loads(x) for x in out.splitlines()]
+    assert all(r["phases"] == [1] for r in recs)

@@ -1,0 +1,60 @@
+"""The paper's qualitative findings, from the simulation of the six Table II scenarios."""
+
+import pytest
+
+COMPLETE = {1, 3, 5}
+
+
+def phases(runs, pol, s):
+    return set(runs[(pol, s)]["phases"])
+
+
+@pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
+def test_coordination_completes(paper_runs, s):
+    assert COMPLETE <= phases(paper_runs, "petri-net", s)
+    assert paper_runs[("petri-net", s)]["is_success"]
+
+
+@pytest.mark.parametrize("s", [5, 6])
+def test_coordination_waits_in_phase_2(paper_runs, s):
+    assert 2 in phases(paper_runs, "petri-net", s)
+
+
+@pytest.mark.parametrize("s", [1, 3, 4])
+def test_plan_completes_where_contacts_are_simultaneous(paper_runs, s):
+    assert COMPLETE <= phases(paper_runs, "no-coordination", s)
+
+
+@pytest.mark.parametrize("pol", ["petri-net", "no-coordination"])
+def test_out_of_reach_object_reports_phase3_not_reached(paper_runs, pol):
+    r = paper_runs[(pol, 2)]
+    assert sorted(r["phases"]) == [1] and r["phase3_not_reached"] and not r["is_success"]
+
+
+@pytest.mark.parametrize("s", range(1, 7))
+def test_coordination_lowers_deviation_and_never_raises_valve_effort(paper_runs, s):
+    lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
+    assert lc["q_e"] < nc["q_e"]
+    assert lc["n_uv"] <= nc["n_uv"]
+
+
+@pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
+def test_coordination_moves_the_object_less(paper_runs, s):
+    lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
+    assert lc["dx_cm"] + lc["dy_cm"] < nc["dx_cm"] + nc["dy_cm"]
+
+
+def test_early_finger_pushes_less_with_coordination_in_scenario_5(paper_runs):
+    """The thumb touches first; with LC it waits with M_hold instead of replaying the planned
+    grasp torque alone. (Scenario 6 is reported, not asserted: see docs/model.md.)"""
+    lc, nc = paper_runs[("petri-net", 5)], paper_runs[("no-coordination", 5)]
+    assert lc["push_impulse_ns"] < 0.75 * nc["push_impulse_ns"]
+
+
+def test_no_nan_and_finite_metrics(paper_runs):
+    import math
+
+    for r in paper_runs.values():
+        for k in ("q_e", "n_up", "n_uv", "dx_cm", "dy_cm", "push_impulse_ns", "return"):
+            assert math.isfinite(r[k])
+        assert "failure" not in r

@@ -1,0 +1,171 @@
+"""Physics invariants of the plant: fluid, energy, contact forces, stick-slip."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.params import (
+    DISTAL, ContactParams, FingerParams, GripperParams, JointParams, ObjectParams, SimParams,
+    object_array, pack,
+)
+from fluidgrip_env.plan import make_plan
+from fluidgrip_env.plant import layout as L
+from fluidgrip_env.plant.dynamics import A_FOX, A_FOY, SC_TAUC, displacement, \
+    geometric_volume, rhs
+from fluidgrip_env.plant.integrator import integrate_sample, make_work
+from fluidgrip_env.plant.kinematics import finger_points
+from fluidgrip_env.plant.state import initial_state
+from fluidgrip_env.scenarios import PLANNED_OBJECT
+
+
+def test_fluid_is_conserved_with_the_pump_accounted_for():
+    """Chambers gain exactly what the pump delivered (random references stress every valve)."""
+    env = FluidGripEnv(scenario=3)
+    env.reset(seed=0)
+    o = L.offsets(env.N)
+    v0 = env._x[o["volume"]:o["volume"] + env.N].sum()
+    rng = np.random.default_rng(4)
+    for _ in range(70):
+        env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+        gained = env._x[o["volume"]:o["volume"] + env.N].sum() - v0
+        # Newton solves the line balance to 1e-7 Pa: a flow residual < 1e-16 m^3/s, i.e.
+        # < 1e-15 m^3 over the episode, against strokes of ~1e-7 m^3
+        assert abs(gained - env._x[o["pumped"]]) < 1e-15
+
+
+def test_actuator_torque_is_the_virtual_work_of_the_chamber():
+    """a(phi) = dV_g/dphi, so p * a * omega = p * dV_g/dt: no energy is created."""
+    p = GripperParams()
+    P = pack(p, np.full(4, 0.05))
+    for q in range(4):
+        for phi in np.linspace(0.0, 1.5, 7):
+            h = 1e-6
+            fd = (geometric_volume(P.joint, q, phi + h) - geometric_volume(P.joint, q, phi - h)) \
+                / (2 * h)
+            assert displacement(P.joint, q, phi) == pytest.approx(fd, rel=1e-8)
+
+
+def _undamped_params():
+    j1 = replace(JointParams(), damping=1e-12)
+    j2 = replace(DISTAL, damping=1e-12)
+    fingers = (FingerParams("thumb", (-0.03, 0.0), -1, joints=(j1, j2)),
+               FingerParams("forefinger", (0.03, 0.0), 1, joints=(j1, j2)))
+    return GripperParams(fingers=fingers, contact=replace(ContactParams(), stop_damping=1e-12),
+                         sim=SimParams(substeps=500))
+
+
+def _energy(p, P, x):
+    """Kinetic + chamber + elastic-return + stop energy of the fingers (valves closed)."""
+    N = p.n_joints
+    phi, om = x[:N], x[N:2 * N]
+    e = 0.0
+    for q, jp in enumerate(p.joints()):
+        pa = (x[2 * N + q] - geometric_volume(P.joint, q, phi[q])) / jp.compliance
+        e += 0.5 * jp.compliance * pa ** 2
+        e += jp.return_torque * phi[q] + 0.5 * jp.return_stiffness * phi[q] ** 2
+        if phi[q] < 0:
+            e += 0.5 * p.contact.stop_stiffness * phi[q] ** 2
+    # kinetic: COM velocities by finite differences of the kinematics along omega
+    h = 1e-7
+    pts0 = finger_points(p, phi)
+    pts1 = finger_points(p, phi + h * om)
+    q = 0
+    for f, a, b in zip(p.fingers, pts0, pts1):
+        th = np.cumsum(om[q:q + len(f.joints)])
+        for j, jp in enumerate(f.joints):
+            c0 = 0.5 * (a[j] + a[j + 1])
+            c1 = 0.5 * (b[j] + b[j + 1])
+            v = (c1 - c0) / h
+            inertia = jp.link_mass * jp.link_length ** 2 / 12
+            e += 0.5 * jp.link_mass * v @ v + 0.5 * inertia * th[j] ** 2
+        q += len(f.joints)
+    return e
+
+
+def test_closed_chambers_without_damping_conserve_energy():
+    p = _undamped_params()
+    P = pack(p, np.full(4, 0.05))
+    far = ObjectParams(radius=0.01, position=(0.0, 0.3))  # nothing to touch
+    O = object_array(far)
+    x = initial_state(p, far)
+    N = p.n_joints
+    x[2 * N:3 * N] += 3e-8  # pressurise the closed chambers: the fingers swing and oscillate
+    sc, aux, st = make_work(N, P.first, x.size)
+    closed = np.zeros(N)
+    e0 = _energy(p, P, x)
+    energies = []
+    for _ in range(10):
+        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed,
+                         1e-4, 500, sc, aux, st)
+        energies.append(_energy(p, P, x))
+    energies = np.array(energies)
+    assert np.abs(x[N:2 * N]).max() > 0.05  # it really moved
+    # the model conserves energy exactly (virtual work, test above); what remains is RK4's
+    # truncation error at omega*h ~ 0.1: ~1e-7 per step, < 1e-3 over these 5000 steps
+    assert np.all(np.abs(energies / e0 - 1.0) < 1e-3)
+
+
+def _contact_setup(overlap):
+    """Forefinger at its planned contact angles, object moved `overlap` into its distal link."""
+    p = GripperParams()
+    plan = make_plan(p, PLANNED_OBJECT)
+    P = pack(p, plan.grasp_torque)
+    x = initial_state(p, PLANNED_OBJECT)
+    N = p.n_joints
+    x[:N] = plan.phi_contact
+    pts = finger_points(p, x[:N])[1]
+    c = np.array(PLANNED_OBJECT.position)
+    a, b = pts[1], pts[2]
+    t = np.clip(np.dot(c - a, b - a) / np.dot(b - a, b - a), 0, 1)
+    qpt = a + t * (b - a)
+    n = (qpt - c) / np.linalg.norm(qpt - c)
+    gap = np.linalg.norm(qpt - c) - PLANNED_OBJECT.radius - p.contact.pad_radius
+    shift = (gap + overlap) * n
+    o = L.offsets(N)
+    x[o["ox"]] += shift[0]
+    x[o["oy"]] += shift[1]
+    x[:2] = 0.0  # thumb open, far from the object
+    return p, P, x, n
+
+
+@pytest.mark.parametrize("overlap", [-1e-4, 2e-4])
+def test_contact_force_points_from_object_to_finger_and_vanishes_without_overlap(overlap):
+    p, P, x, n = _contact_setup(overlap)
+    O = object_array(PLANNED_OBJECT)
+    sc, aux, _ = make_work(p.n_joints, P.first, x.size)
+    dx = np.zeros_like(x)
+    rhs(0.0, x, dx, P.joint, P.finger, P.scalar, O, P.first, 0.0, np.zeros(4), np.zeros(4), sc,
+        aux)
+    f_obj = np.array([aux[A_FOX], aux[A_FOY]])
+    if overlap < 0:
+        assert np.all(f_obj == 0.0) and np.all(sc[SC_TAUC, :4] == 0.0)
+    else:
+        # force on the object is along -n (from finger to object), on the finger along +n
+        assert f_obj @ (-n) == pytest.approx(PLANNED_OBJECT.stiffness * overlap, rel=1e-6)
+        # the finger is pushed open: negative generalised force on both forefinger joints
+        assert np.all(sc[SC_TAUC, 2:4] < 0.0)
+
+
+@pytest.mark.parametrize("overlap,moves", [(2e-4, False), (6e-4, True)])
+def test_stuck_object_stays_put_under_sub_static_load(overlap, moves):
+    """k_r * overlap = 0.2 N < mu_s m g = 0.39 N: stuck; 0.6 N: it slides. The finger is made
+    immovable (link masses x 1e9) so the load stays constant over the sample."""
+    p, P, x, n = _contact_setup(overlap)
+    P.joint[:, L.J_MASS] *= 1e9
+    P.joint[:, L.J_INERTIA] *= 1e9
+    O = object_array(PLANNED_OBJECT)
+    sc, aux, st = make_work(p.n_joints, P.first, x.size)
+    o = L.offsets(p.n_joints)
+    start = x[[o["ox"], o["oy"]]].copy()
+    closed = np.zeros(4)
+    for _ in range(4):
+        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed, 1e-3,
+                         50, sc, aux, st)
+    moved = np.linalg.norm(x[[o["ox"], o["oy"]]] - start)
+    if moves:
+        assert moved > 1e-4
+    else:
+        # Karnopp holds it exactly: no creep at all
+        assert moved < 1e-12

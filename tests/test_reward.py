@@ -1,0 +1,71 @@
+"""The reward pays for the grasp: the Petri net beats degenerate policies and the plan."""
+
+import numpy as np
+import pytest
+
+from baselines.evaluate import make_env, run_episode
+from baselines.policies import PetriNetCoordination
+
+
+class CopyMeasured:
+    """w_s := the measured state (zero deviation by construction; the hand never moves)."""
+
+    def __init__(self, env):
+        self.u = env.unwrapped
+
+    def predict(self, obs, **_):
+        s = self.u.obs_slices
+        phi = obs[s["angle"]].astype(float)
+        m = obs[s["torque_estimate"]].astype(float) * self.u.m_grasp
+        return np.clip(self.u.reference_to_action(np.clip(phi, 0, None), m), -1, 1), None
+
+
+class HandOpen:
+    def __init__(self, env):
+        self.u = env.unwrapped
+
+    def predict(self, obs, **_):
+        return self.u.reference_to_action(np.zeros(4), np.zeros(4)), None
+
+
+class Uniform:
+    def __init__(self, env, seed=0):
+        self.rng = np.random.default_rng(seed)
+        self.shape = env.action_space.shape
+
+    def predict(self, obs, **_):
+        return self.rng.uniform(-1, 1, self.shape).astype(np.float32), None
+
+
+@pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
+def test_petri_net_clearly_beats_degenerate_policies(paper_runs, s):
+    lc = paper_runs[("petri-net", s)]["return"]
+    for make in (CopyMeasured, HandOpen, Uniform):
+        env = make_env(s)
+        r, _ = run_episode(env, make(env), seed=0)
+        # "clearly": by more than the grasp bonus alone (5 of the 10 task points)
+        assert lc > r["return"] + 5.0, (make.__name__, lc, r["return"])
+
+
+@pytest.mark.parametrize("s", range(1, 7))
+def test_petri_net_not_below_the_plan(paper_runs, s):
+    assert paper_runs[("petri-net", s)]["return"] >= paper_runs[("no-coordination", s)]["return"]
+
+
+def test_reward_is_the_sum_of_its_terms_and_weights_apply():
+    env = make_env(5, reward_weights={"valve": 0.0, "grasp": 10.0})
+    obs, info = env.reset(seed=0)
+    pol = PetriNetCoordination(env)
+    pol.reset(info)
+    total = 0.0
+    while True:
+        a, _ = pol.predict(obs)
+        obs, r, term, trunc, info = env.step(a)
+        terms = info["reward_terms"]
+        assert r == pytest.approx(sum(terms.values()), abs=1e-12)
+        assert terms["valve"] == 0.0
+        total += r
+        if term or trunc:
+            break
+    assert info["return"] == pytest.approx(total)
+    assert total > 15.0  # grasp (10) + release (5) paid once each
