@@ -194,7 +194,8 @@ class ControllerParams:
 
     def __post_init__(self):
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
-        _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open", "torque_weight", "reverse_ratio",
+        _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open",
+                               "torque_weight", "reverse_ratio",
                                "flow_gain"])
         check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
         check_range("ControllerParams.torque_tolerance_rel", self.torque_tolerance_rel, 0.0, 1.0)
@@ -211,7 +212,7 @@ class DetectionParams:
     off_samples: int = 2                # consecutive samples below M_off before contact is off
 
     def __post_init__(self):
-        for on, off in zip(self.on_torque, self.off_torque):
+        for on, off in zip(self.on_torque, self.off_torque, strict=True):
             if not 0.0 < off < on:
                 raise ValueError("DetectionParams needs 0 < off_torque < on_torque per joint, "
                                  f"got on={self.on_torque}, off={self.off_torque}")

@@ -4,8 +4,8 @@ The closing path is the same for every finger (joint angles in the ratio `PlanPa
 its amplitude is computed from the planned object so that the planned contact happens at the
 closing fraction `x_contact` (paper Fig. 3: the plan closes beyond the planned contact).
 The planned grasp torques are the planned normal force `grasp_force` times each joint's lever at
-the planned contact. Key times (paper eqs. 1-2): k_PC, the first sample with M_r > 0; k_PDE, the first sample with
-phi_r[k] < phi_r[k-1].
+the planned contact. Key times (paper eqs. 1-2): k_PC, the first sample with M_r > 0; k_PDE, the
+first sample with phi_r[k] < phi_r[k-1].
 """
 
 from __future__ import annotations

@@ -49,7 +49,8 @@ OBJECT_KEYS = {"radius", "position", "mass", "stiffness", "damping", "static_fri
 def object_from_mapping(spec: dict) -> ObjectParams:
     unknown = set(spec) - OBJECT_KEYS
     if unknown:
-        raise ValueError(f"unknown object key(s) {sorted(unknown)}; accepted: {sorted(OBJECT_KEYS)}")
+        raise ValueError(f"unknown object key(s) {sorted(unknown)}; "
+                         f"accepted: {sorted(OBJECT_KEYS)}")
     if "radius" not in spec or "position" not in spec:
         raise ValueError("an object needs at least 'radius' (m) and 'position' (x, y) in m")
     kw = dict(spec)

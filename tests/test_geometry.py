@@ -17,7 +17,7 @@ def kinematic_first_contact(s, resolution=2000):
     ts = np.linspace(0, plan.t[-1], resolution)
     phi = np.stack([np.interp(ts, plan.t, plan.phi[:, q]) for q in range(4)], axis=1)
     first = [None, None]
-    for t, ph in zip(ts, phi):
+    for t, ph in zip(ts, phi, strict=True):
         gaps = finger_clearance(p, ph, obj.position, obj.radius)
         for i in range(2):
             if first[i] is None and gaps[i] <= 0:

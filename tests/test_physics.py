@@ -7,13 +7,19 @@ import pytest
 
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.params import (
-    DISTAL, ContactParams, FingerParams, GripperParams, JointParams, ObjectParams, SimParams,
-    object_array, pack,
+    DISTAL,
+    ContactParams,
+    FingerParams,
+    GripperParams,
+    JointParams,
+    ObjectParams,
+    SimParams,
+    object_array,
+    pack,
 )
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
-from fluidgrip_env.plant.dynamics import A_FOX, A_FOY, SC_TAUC, displacement, \
-    geometric_volume, rhs
+from fluidgrip_env.plant.dynamics import A_FOX, A_FOY, SC_TAUC, displacement, geometric_volume, rhs
 from fluidgrip_env.plant.integrator import integrate_sample, make_work
 from fluidgrip_env.plant.kinematics import finger_points
 from fluidgrip_env.plant.state import initial_state
@@ -72,7 +78,7 @@ def _energy(p, P, x):
     pts0 = finger_points(p, phi)
     pts1 = finger_points(p, phi + h * om)
     q = 0
-    for f, a, b in zip(p.fingers, pts0, pts1):
+    for f, a, b in zip(p.fingers, pts0, pts1, strict=True):
         th = np.cumsum(om[q:q + len(f.joints)])
         for j, jp in enumerate(f.joints):
             c0 = 0.5 * (a[j] + a[j + 1])

@@ -1,9 +1,8 @@
 """Headless rendering, and spawned worker processes with the module-qualified id."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
-
-import gymnasium as gym
 
 
 def test_rgb_array_render_is_headless():

@@ -23,12 +23,38 @@ from __future__ import annotations
 from numba import njit
 
 from fluidgrip_env.control.layout import (
-    C_INTEG, C_MHAT, C_PAM, C_PHIM, C_SIG, C_TMODE, C_VALVE, c_cf, c_sc,
+    C_INTEG,
+    C_MHAT,
+    C_PAM,
+    C_PHIM,
+    C_SIG,
+    C_TMODE,
+    C_VALVE,
+    c_cf,
+    c_sc,
 )
 from fluidgrip_env.plant.dynamics import displacement, solve_flow
 from fluidgrip_env.plant.layout import (
-    J_CA, J_ETOL_M, J_KE, J_KPOS, J_VOL_M, S_ETOL_PHI, S_ETOL_REL, S_FLOWGAIN, S_GP, S_KEEP, S_KI, S_KV, S_PCR,
-    S_PGUARD, S_QMAX, S_REVERSE, S_SYMM, S_TA, S_TDEAD, S_WTORQUE,
+    J_CA,
+    J_ETOL_M,
+    J_KE,
+    J_KPOS,
+    J_VOL_M,
+    S_ETOL_PHI,
+    S_ETOL_REL,
+    S_FLOWGAIN,
+    S_GP,
+    S_KEEP,
+    S_KI,
+    S_KV,
+    S_PCR,
+    S_PGUARD,
+    S_QMAX,
+    S_REVERSE,
+    S_SYMM,
+    S_TA,
+    S_TDEAD,
+    S_WTORQUE,
 )
 
 # rows of the controller's scratch array `cw` (shape (NCW, N))

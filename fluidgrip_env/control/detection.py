@@ -1,8 +1,9 @@
 """Model-based contact detection (no contact sensors).
 
 The joint torque the finger exerts on its surroundings is estimated from the measured chamber
-pressure and angle with the actuator model: M_hat = p_A a(phi) - tau_E(phi) - D omega_hat (inertia is
-negligible at these link masses; omega_hat is the backward difference of the measured angle).
+pressure and angle with the actuator model: M_hat = p_A a(phi) - tau_E(phi) - D omega_hat
+(inertia is negligible at these link masses; omega_hat is the backward difference of the
+measured angle).
 A joint is in contact once M_hat exceeds M_on and out of contact after `off_samples` consecutive
 samples below M_off (hysteresis); a finger is in contact when any of its joints is. With `ideal`,
 the finger flags are the simulation's true contacts instead, for comparison.

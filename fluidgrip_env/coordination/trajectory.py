@@ -19,8 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from fluidgrip_env.coordination.petri import GRASP, PRESHAPE, REMOVAL, WAITING_CONTACT, \
-    WAITING_RELEASE
+from fluidgrip_env.coordination.petri import (
+    GRASP,
+    PRESHAPE,
+    REMOVAL,
+    WAITING_CONTACT,
+    WAITING_RELEASE,
+)
 
 
 class TrajectoryModifier:

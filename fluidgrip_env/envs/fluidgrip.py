@@ -4,15 +4,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from fluidgrip_env.closed_loop import (
-    NOUT_SCALARS, OUT_DIRCHG, OUT_NVALVE, OUT_OK, OUT_QE_M, OUT_QE_PHI, OUT_UP, Workspace,
-    closed_loop_sample, control_step, measure_step, new_control_state,
+    NOUT_SCALARS,
+    OUT_DIRCHG,
+    OUT_NVALVE,
+    OUT_OK,
+    OUT_QE_M,
+    OUT_QE_PHI,
+    OUT_UP,
+    Workspace,
+    closed_loop_sample,
+    control_step,
+    measure_step,
+    new_control_state,
 )
 from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
 from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
@@ -54,10 +63,10 @@ class FluidGripEnv(gym.Env):
     4: thumb joint 1, thumb joint 2, forefinger joint 1, forefinger joint 2). Finite values outside
     [-1, 1] are clipped; NaN, inf or a wrong shape raise `ValueError`.
 
-    | Index     | Meaning                      | Affine map to physical units                 | Unit |
-    |-----------|------------------------------|----------------------------------------------|------|
-    | 0..N_p-1  | reference angle phi_s        | phi_s = (a + 1)/2 * stroke (0 .. 90 deg)     | rad  |
-    | N_p..2N_p-1 | reference torque M_s       | M_s = a * 2 M_grasp (M_grasp 0.05 / 0.02)    | N m  |
+    | Index        | Meaning               | Affine map to physical units            | Unit |
+    |--------------|-----------------------|-----------------------------------------|------|
+    | 0..N_p-1     | reference angle phi_s | phi_s = (a + 1)/2 * stroke (0 .. 90 deg)| rad  |
+    | N_p..2N_p-1  | reference torque M_s  | M_s = a * 2 M_grasp (0.050 / 0.019 N m) | N m  |
 
     `env.unwrapped.reference_to_action(phi_s, M_s)` and `action_to_reference(a)` convert both ways.
 
@@ -94,7 +103,8 @@ class FluidGripEnv(gym.Env):
       (eq. 22, 1/2 for a step to or from zero);
     - `movement` [-1.0 x]: object displacement this sample, cm;
     - `grasp` [+5]: once, when every participating finger reaches phase 3;
-    - `hold` [+0.2 x]: per sample in phase 3, the mean over joints of exp(-((M_hat - M_grasp)/M_grasp)^2);
+    - `hold` [+0.2 x]: per sample in phase 3, the mean over joints of
+      exp(-((M_hat - M_grasp)/M_grasp)^2);
     - `release` [+5]: once, when all reach phase 5 after phase 3.
     Each term (already weighted) is in `info["reward_terms"]`; the reward is their sum.
 
@@ -117,10 +127,10 @@ class FluidGripEnv(gym.Env):
     | `planned_object` | ObjectParams             | Table II planned | object the plan was made for|
     | `detection`      | "model" or "ideal"       | "model"  | model-based or true contacts        |
     | `participating`  | tuple of finger names    | all      | fingers whose references are actions|
-    | `lookahead`      | int                      | 3        | plan samples ahead in the observation|
-    | `sensor_noise`   | bool or (rad, Pa)        | False    | Gaussian sensor noise; True = (0.1 deg, 200 Pa) |
+    | `lookahead`      | int                      | 3        | plan samples ahead in the obs.      |
+    | `sensor_noise`   | bool or (rad, Pa)        | False    | Gaussian noise; True: 0.1 deg, 200Pa|
     | `reward_weights` | dict                     | above    | weights of the reward terms         |
-    | `integrator`     | "rk4" or "radau"         | "rk4"    | fixed-step RK4, or scipy Radau as a slow reference |
+    | `integrator`     | "rk4" or "radau"         | "rk4"    | RK4, or scipy Radau (slow reference)|
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env

@@ -21,9 +21,44 @@ import math
 from numba import njit
 
 from fluidgrip_env.plant.layout import (
-    F_BX, F_BY, F_MIRROR, F_SPLAY, J_A0, J_CA, J_D, J_INERTIA, J_KE, J_LEN, J_MASS, J_SPAN,
-    J_TAPER, J_TAU0, J_V0, O_C, O_K, O_M, O_MUK, O_MUS, O_R, S_CT, S_DSTOP, S_FFLOOR, S_G, S_GP,
-    S_KSTOP, S_KT, S_KV, S_MUC, S_PCR, S_PMIN, S_QMAX, S_RF, S_TAUM, S_TAUV, S_TRELAX, S_TSTICK,
+    F_BX,
+    F_BY,
+    F_MIRROR,
+    F_SPLAY,
+    J_A0,
+    J_CA,
+    J_D,
+    J_INERTIA,
+    J_KE,
+    J_LEN,
+    J_MASS,
+    J_SPAN,
+    J_TAPER,
+    J_TAU0,
+    J_V0,
+    O_C,
+    O_K,
+    O_M,
+    O_MUK,
+    O_MUS,
+    O_R,
+    S_CT,
+    S_DSTOP,
+    S_FFLOOR,
+    S_G,
+    S_GP,
+    S_KSTOP,
+    S_KT,
+    S_KV,
+    S_MUC,
+    S_PCR,
+    S_PMIN,
+    S_QMAX,
+    S_RF,
+    S_TAUM,
+    S_TAUV,
+    S_TRELAX,
+    S_TSTICK,
     S_VTOL,
 )
 
@@ -84,7 +119,8 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
     """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p.
 
     [lo, hi] must bracket the root unless `widen`, which widens it first. Newton steps, bisection
-    whenever Newton would leave the bracket; stops at |dp| < 1e-7 Pa (relative ~1e-12).
+    whenever Newton would leave the bracket; stops once a step is below 1e-3 Pa, which leaves the
+    returned iterate within ~1e-9 Pa of the root (quadratic convergence).
     """
     if widen:
         step = 1.0e4
@@ -109,7 +145,8 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
         pn = p - f / df if df < 0.0 else 0.5 * (lo + hi)
         if pn <= lo or pn >= hi:
             pn = 0.5 * (lo + hi)
-        if abs(pn - p) < 1.0e-7 or hi - lo < 1.0e-7:
+        # quadratic convergence: after a step below 1e-3 Pa the new iterate is within ~1e-9 Pa
+        if abs(pn - p) < 1.0e-3 or hi - lo < 1.0e-7:
             return pn
         p = pn
     return p
@@ -329,7 +366,8 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
     for q in range(N):
         phi = x[q]
         om = x[N + q]
-        t = sc[SC_PA, q] * displacement(J, q, phi) - return_torque(J, q, phi) - J[q, J_D] * om + sc[SC_TAUC, q]
+        t = sc[SC_PA, q] * displacement(J, q, phi) - return_torque(J, q, phi) \
+            - J[q, J_D] * om + sc[SC_TAUC, q]
         if phi < 0.0:
             t += -kst * phi - dst * om
         elif phi > J[q, J_SPAN]:
@@ -361,8 +399,8 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
                 gi_y = sc[SC_GY, q0 + i]
                 sc[SC_B, i] -= mk * (gi_x * ax + gi_y * ay)
                 for j in range(k + 1):
-                    sc[SC_M, i * m + j] += mk * (gi_x * sc[SC_GX, q0 + j] + gi_y * sc[SC_GY, q0 + j]) \
-                        + J[qk, J_INERTIA]
+                    sc[SC_M, i * m + j] += mk * (gi_x * sc[SC_GX, q0 + j]
+                                                 + gi_y * sc[SC_GY, q0 + j]) + J[qk, J_INERTIA]
         solve_small(sc, m)
         for i in range(m):
             dx[q0 + i] = x[N + q0 + i]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from fluidgrip_env.plant.dynamics import NA, NSC, SC_PA, A_PL, rhs
+from fluidgrip_env.plant.dynamics import A_PL, NA, NSC, SC_PA, rhs
 
 
 def make_work(n_joints: int, first: np.ndarray, state_size: int):

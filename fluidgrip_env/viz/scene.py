@@ -17,7 +17,7 @@ def draw_scene(fig, p: GripperParams, phi, obj: ObjectParams, contact=None, titl
     ax = fig.add_subplot(1, 1, 1)
     rf = p.contact.pad_radius / CM
     lw = 2 * rf * 72 / 2.54 * fig.dpi / 72 * 0.35
-    for i, (f, pts) in enumerate(zip(p.fingers, finger_points(p, np.asarray(phi)))):
+    for i, (f, pts) in enumerate(zip(p.fingers, finger_points(p, np.asarray(phi)), strict=True)):
         c = "tab:red" if contact is not None and contact[i] else "tab:blue"
         ax.plot(pts[:, 0] / CM, pts[:, 1] / CM, "-", color=c, lw=max(lw, 3),
                 solid_capstyle="round", alpha=0.8)
