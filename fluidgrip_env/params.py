@@ -184,7 +184,9 @@ class ControllerParams:
     # torque-controlled joints on one frictional contact cannot roll the object away.
     torque_overshoot: float = 20.0 * DEG
     torque_deadband: float = 0.0 * DEG  # overshoot tolerated before the compliance acts
-    symmetric_compliance: bool = True   # also raise the torque where the joint lags phi_s
+    # where the joint lags phi_s the compliance raises the torque too, by at most this fraction
+    # of M_s (0 turns the raise off)
+    compliance_raise: float = 1.0
     keep_open: float = 0.5              # an open valve stays in the group down to this demand
     torque_weight: float = 2.0          # vote weight of torque-controlled joints
     reverse_ratio: float = 2.0          # opposite demand must be this much larger to reverse
@@ -194,6 +196,7 @@ class ControllerParams:
 
     def __post_init__(self):
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
+        check_range("ControllerParams.compliance_raise", self.compliance_raise, 0.0, 10.0)
         _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open",
                                "torque_weight", "reverse_ratio",
                                "flow_gain"])
@@ -394,7 +397,7 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_QE_GUARD] = p.metrics.angle_guard
     S[L.S_ETOL_REL] = ct.torque_tolerance_rel
     S[L.S_TDEAD] = ct.torque_deadband
-    S[L.S_SYMM] = 1.0 if ct.symmetric_compliance else 0.0
+    S[L.S_SYMM] = ct.compliance_raise
     return Packed(J, F, S, finger_of, first)
 
 

@@ -85,8 +85,10 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                 over = phim - phi_s[q]
                 if over > S[S_TDEAD]:
                     target -= J[q, J_KPOS] * (over - S[S_TDEAD])
-                elif over < -S[S_TDEAD] and S[S_SYMM] > 0.5:
-                    target -= J[q, J_KPOS] * (over + S[S_TDEAD])
+                elif over < -S[S_TDEAD] and S[S_SYMM] > 0.0:
+                    # a compliance trims the reference: it may raise it by a fraction at most
+                    target = min(target - J[q, J_KPOS] * (over + S[S_TDEAD]),
+                                 target * (1.0 + S[S_SYMM]))
                 target = max(target, 0.0)
             e = target - cs[C_MHAT * N + q]
             d = e / max(J[q, J_ETOL_M], S[S_ETOL_REL] * abs(target))
