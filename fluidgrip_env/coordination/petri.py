@@ -36,26 +36,29 @@ class GraspPetriNet:
 
     def step(self, contact, k: int) -> np.ndarray:
         """Fire on the contact flags of sample k; returns the phases (a view, do not modify)."""
-        c = np.asarray(contact, dtype=bool)
-        if c.shape != (self.n,):
-            raise ValueError(f"contact must have shape ({self.n},), got {c.shape}")
-        ph = self.phase
-        all_on = bool(c.all())
-        all_off = not bool(c.any())
-        if all_on and np.all((ph == PRESHAPE) | (ph == WAITING_CONTACT)):
-            ph[:] = GRASP
-        elif np.any(ph <= WAITING_CONTACT):
-            ph[(ph == PRESHAPE) & c] = WAITING_CONTACT
-        elif all_off and np.all((ph == GRASP) | (ph == WAITING_RELEASE)):
-            ph[:] = REMOVAL
+        c = [bool(v) for v in contact]
+        if len(c) != self.n:
+            raise ValueError(f"contact must have {self.n} entries, got {len(c)}")
+        ph = [int(v) for v in self.phase]
+        all_on = all(c)
+        all_off = not any(c)
+        if all_on and all(p <= WAITING_CONTACT for p in ph):
+            ph = [GRASP] * self.n
+        elif any(p <= WAITING_CONTACT for p in ph):
+            ph = [WAITING_CONTACT if (p == PRESHAPE and ci) else p
+                  for p, ci in zip(ph, c, strict=True)]
+        elif all_off and all(p in (GRASP, WAITING_RELEASE) for p in ph):
+            ph = [REMOVAL] * self.n
         else:
-            ph[(ph == GRASP) & ~c] = WAITING_RELEASE
-        if self.k_sp3 is None and np.all(ph == GRASP):
+            ph = [WAITING_RELEASE if (p == GRASP and not ci) else p
+                  for p, ci in zip(ph, c, strict=True)]
+        if self.k_sp3 is None and all(p == GRASP for p in ph):
             self.k_sp3 = k
-        if self.k_sp5 is None and np.all(ph == REMOVAL):
+        if self.k_sp5 is None and all(p == REMOVAL for p in ph):
             self.k_sp5 = k
-        self.reached.update(int(v) for v in ph)
-        return ph
+        self.reached.update(ph)
+        self.phase[:] = ph
+        return self.phase
 
     def state(self) -> dict:
         return {"phase": self.phase.copy(), "reached": sorted(self.reached),

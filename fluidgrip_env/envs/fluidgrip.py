@@ -243,6 +243,11 @@ class FluidGripEnv(gym.Env):
         self.monitor = GraspPetriNet(len(self.part_fingers))
         self._fig = None
         self._x = None
+        o = L.offsets(N)
+        self._i_obj = np.array([o["ox"], o["oy"]])
+        self._i_push = o["push"]
+        self._obs_buf = np.zeros(self._obs_lo.shape, dtype=np.float32)
+        self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -295,13 +300,13 @@ class FluidGripEnv(gym.Env):
         a = np.asarray(action)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+        if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         a = a.astype(np.float64)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError("action must be finite (no NaN or inf); accepted range [-1, 1], "
                              "finite values outside it are clipped")
-        return np.clip(a, -1.0, 1.0)
+        return np.clip(a, -1.0, 1.0, out=a)
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -343,9 +348,7 @@ class FluidGripEnv(gym.Env):
         self._m_true = np.zeros(self.N)
         self._touch = np.zeros(self.n)
         self._failure = None
-        self._history = {"phi_s": [], "m_s": [], "phi": [], "m": [], "contact": [],
-                         "true_contact": [], "phase": [], "u_p": [], "u_v": [], "obj": [],
-                         "push": []}
+        self._history = self._new_history()
         info = {
             "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
                      "m_r": self.plan.torque.copy(), "k_pc": self.plan.k_pc.copy(),
@@ -356,6 +359,14 @@ class FluidGripEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return self._obs(), info
+
+    def _new_history(self) -> dict:
+        K, N, n = self.k_max, self.N, self.n
+        return {"phi_s": np.zeros((K, N)), "m_s": np.zeros((K, N)), "phi": np.zeros((K, N)),
+                "m": np.zeros((K, N)), "contact": np.zeros((K, n), bool),
+                "true_contact": np.zeros((K, n), bool),
+                "phase": np.zeros((K, len(self.part_fingers)), np.int64), "u_p": np.zeros(K),
+                "u_v": np.zeros((K, N)), "obj": np.zeros((K, 2)), "push": np.zeros(K)}
 
     def _object_info(self) -> dict:
         o = self.object
@@ -372,7 +383,7 @@ class FluidGripEnv(gym.Env):
         m_s = self.plan.torque[kk].copy()
         phi_s[self.part_joints] = phi_p
         m_s[self.part_joints] = m_p
-        if self.noise[0] > 0.0 or self.noise[1] > 0.0:
+        if self._noisy:
             self._noise_phi = self.np_random.normal(0.0, self.noise[0], self.N)
             self._noise_p = self.np_random.normal(0.0, self.noise[1], self.N)
         x_before = self._x.copy()
@@ -396,9 +407,8 @@ class FluidGripEnv(gym.Env):
                          up, ideal, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
                          ws.aux, ws.out)
         out = ws.out
-        o = L.offsets(self.N)
         terminated = False
-        if out[OUT_OK] < 0.5 or not np.all(np.isfinite(out)):
+        if out[OUT_OK] < 0.5 or not np.isfinite(out).all():
             self._x = x_before
             self._cs = cs_before
             self._failure = "non-finite plant state: the integrator diverged"
@@ -408,8 +418,8 @@ class FluidGripEnv(gym.Env):
         contact = self._cs[c_cf(N):c_cf(N) + n] > 0.5
         phases = self.monitor.step(contact[self.part_fingers], self.k + 1)
         self.k += 1
-        obj = self._x[[o["ox"], o["oy"]]]
-        move_cm = float(np.linalg.norm(obj - self._obj_prev)) / CM
+        obj = self._x[self._i_obj]
+        move_cm = math.hypot(obj[0] - self._obj_prev[0], obj[1] - self._obj_prev[1]) / CM
         self._obj_prev = obj.copy()
         if not terminated:
             self._up = float(out[OUT_UP])
@@ -418,8 +428,8 @@ class FluidGripEnv(gym.Env):
             self._touch = out[NOUT_SCALARS + N:NOUT_SCALARS + N + n].copy()
             # push impulse of the approach: until every finger has touched at the same time
             if not self._all_touched:
-                self._push += float(self._x[o["push"]] - x_before[o["push"]])
-                self._all_touched = bool(np.all(self._touch[self.part_fingers] > 0.5))
+                self._push += float(self._x[self._i_push] - x_before[self._i_push])
+                self._all_touched = bool((self._touch[self.part_fingers] > 0.5).all())
             dev = float(out[OUT_QE_PHI] + out[OUT_QE_M])
             nv = float(out[OUT_NVALVE])
             dch = float(out[OUT_DIRCHG])
@@ -434,14 +444,14 @@ class FluidGripEnv(gym.Env):
         w = self.weights
         grasp = release = 0.0
         hold = 0.0
-        if np.all(phases == GRASP):
+        if (phases == GRASP).all():
             if not self._grasped:
                 grasp = w["grasp"]
                 self._grasped = True
             mh = self._cs[C_MHAT * N:(C_MHAT + 1) * N][self.part_joints]
             mg = self.m_grasp[self.part_joints]
             hold = w["hold"] * float(np.mean(np.exp(-((mh - mg) / mg) ** 2)))
-        if self._grasped and not self._released and np.all(phases == REMOVAL):
+        if self._grasped and not self._released and (phases == REMOVAL).all():
             release = w["release"]
             self._released = True
         terms = {"deviation": -w["deviation"] * dev, "valve": -w["valve"] * nv,
@@ -450,17 +460,19 @@ class FluidGripEnv(gym.Env):
         reward = float(sum(terms.values()))
         acc["return"] += reward
         h = self._history
-        h["phi_s"].append(phi_s)
-        h["m_s"].append(m_s)
-        h["phi"].append(self._x[:N].copy())
-        h["m"].append(self._m_true.copy())
-        h["contact"].append(contact.copy())
-        h["true_contact"].append(self._touch > 0.5)
-        h["phase"].append(phases.copy())
-        h["u_p"].append(self._up)
-        h["u_v"].append(self._uv.copy())
-        h["obj"].append(obj.copy())
-        h["push"].append(self._push)
+        j = self.k - 1
+        if j < self.k_max:
+            h["phi_s"][j] = phi_s
+            h["m_s"][j] = m_s
+            h["phi"][j] = self._x[:N]
+            h["m"][j] = self._m_true
+            h["contact"][j] = contact
+            h["true_contact"][j] = self._touch > 0.5
+            h["phase"][j] = phases
+            h["u_p"][j] = self._up
+            h["u_v"][j] = self._uv
+            h["obj"][j] = obj
+            h["push"][j] = self._push
         info = {
             "object_position": (float(obj[0]), float(obj[1])),
             "true_contact": self._touch > 0.5,
@@ -480,8 +492,7 @@ class FluidGripEnv(gym.Env):
 
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns and more)."""
-        o = L.offsets(self.N)
-        obj = self._x[[o["ox"], o["oy"]]]
+        obj = self._x[self._i_obj]
         reached = sorted(self.monitor.reached)
         success = {1, 3, 5} <= set(reached)
         return {
@@ -501,30 +512,30 @@ class FluidGripEnv(gym.Env):
 
     def history(self) -> dict:
         """Recorded signals of the current episode as arrays (for plots and metrics)."""
-        return {k: np.array(v) for k, v in self._history.items()}
+        kk = min(self.k, self.k_max)
+        return {k: v[:kk].copy() for k, v in self._history.items()}
 
     def _obs(self) -> np.ndarray:
         N, n, La = self.N, self.n, self.lookahead
         cs = self._cs
         kk = min(self.k, self.k_max)
-        ph = np.zeros(n)
+        b = self._obs_buf
+        s = self.obs_slices
+        b[s["angle"]] = cs[C_PHIM * N:(C_PHIM + 1) * N]
+        b[s["velocity"]] = cs[C_OMM * N:(C_OMM + 1) * N]
+        b[s["pressure"]] = cs[C_PAM * N:(C_PAM + 1) * N] / P_SCALE
+        b[s["line_pressure"]] = cs[c_sc(N) + C_PLM] / P_SCALE
+        b[s["torque_estimate"]] = cs[C_MHAT * N:(C_MHAT + 1) * N] / self.m_grasp
+        b[s["contact"]] = cs[c_cf(N):c_cf(N) + n]
+        ph = b[s["phase"]]
+        ph[:] = 0.0
         ph[self.part_fingers] = (self.monitor.phase - 1) / 4.0
-        parts = [
-            cs[C_PHIM * N:(C_PHIM + 1) * N],
-            cs[C_OMM * N:(C_OMM + 1) * N],
-            cs[C_PAM * N:(C_PAM + 1) * N] / P_SCALE,
-            [cs[c_sc(N) + C_PLM] / P_SCALE],
-            cs[C_MHAT * N:(C_MHAT + 1) * N] / self.m_grasp,
-            cs[c_cf(N):c_cf(N) + n],
-            ph,
-            self._plan_phi[kk:kk + La + 1].ravel(),
-            self._plan_m[kk:kk + La + 1].ravel(),
-            self._prev_action,
-            [self._up],
-            [kk / self.k_max],
-        ]
-        obs = np.concatenate(parts).astype(np.float32)
-        return np.clip(obs, self._obs_lo, self._obs_hi)
+        b[s["plan_angle"]] = self._plan_phi[kk:kk + La + 1].ravel()
+        b[s["plan_torque"]] = self._plan_m[kk:kk + La + 1].ravel()
+        b[s["previous_action"]] = self._prev_action
+        b[s["pump_command"]] = self._up
+        b[s["time"]] = kk / self.k_max
+        return np.clip(b, self._obs_lo, self._obs_hi)
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
@@ -538,7 +549,7 @@ class FluidGripEnv(gym.Env):
             "prev_action": self._prev_action.copy(), "up": self._up, "uv": self._uv.copy(),
             "m_true": self._m_true.copy(), "touch": self._touch.copy(),
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(),
-            "history": {k: list(v) for k, v in self._history.items()},
+            "history": {k: v.copy() for k, v in self._history.items()},
             "rng": self.np_random.bit_generator.state,
         }
 
@@ -558,7 +569,7 @@ class FluidGripEnv(gym.Env):
         self._up, self._uv = s["up"], s["uv"].copy()
         self._m_true, self._touch = s["m_true"].copy(), s["touch"].copy()
         self._phi_s, self._m_s = s["phi_s"].copy(), s["m_s"].copy()
-        self._history = {k: list(v) for k, v in s["history"].items()}
+        self._history = {k: v.copy() for k, v in s["history"].items()}
         self._noise_phi = np.zeros(self.N)
         self._noise_p = np.zeros(self.N)
         self._failure = None
