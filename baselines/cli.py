@@ -73,7 +73,8 @@ def _scenarios(args):
 
 def cmd_evaluate(args) -> int:
     policies = args.policy or list(SCRIPTED)
-    env_kwargs = {"detection": args.detection}
+    env_kwargs = {"detection": args.detection, "detection_delay": args.detection_delay,
+                  "detector_model_error": args.model_error}
     if args.noise:
         env_kwargs["sensor_noise"] = True
     t0 = time.perf_counter()
@@ -117,6 +118,10 @@ def main(argv=None) -> int:
                     help="model-based contact detection (default) or the true contacts")
     ev.add_argument("--noise", action="store_true",
                     help="Gaussian sensor noise (0.1 deg, 200 Pa) drawn from the env's RNG")
+    ev.add_argument("--detection-delay", type=int, default=0, metavar="D",
+                    help="contact flags reach controller and policy D samples late (0-10)")
+    ev.add_argument("--model-error", type=float, default=0.0, metavar="E",
+                    help="relative error of the detector's elastic-return model (-0.5..0.5)")
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
     ev.set_defaults(func=cmd_evaluate)

@@ -15,7 +15,7 @@ from numba import njit
 
 from fluidgrip_env.control.controller import NCW, control
 from fluidgrip_env.control.detection import detect
-from fluidgrip_env.control.layout import C_PLM, C_UP, C_VALVE, c_sc, control_state_size
+from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
 from fluidgrip_env.plant.dynamics import A_PL, SC_FN, SC_PA, SC_TAUC
 from fluidgrip_env.plant.integrator import integrate_sample, make_work
 from fluidgrip_env.plant.layout import J_MGRASP, S_NSUB, S_QE_GUARD, S_TA
@@ -41,8 +41,6 @@ class Workspace:
 
 
 def new_control_state(n_joints: int, n_fingers: int, phi0: np.ndarray) -> np.ndarray:
-    from fluidgrip_env.control.layout import C_PHIM
-
     cs = np.zeros(control_state_size(n_joints, n_fingers))
     cs[C_PHIM * n_joints:(C_PHIM + 1) * n_joints] = phi0
     return cs
@@ -54,16 +52,10 @@ def sign(v):
 
 
 @njit(cache=True, error_model="numpy")
-def control_step(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
-    """The controller's part of a sample: u[k] from y[k], C[k] and w_s[k]; returns u_P."""
-    return control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
-
-
-@njit(cache=True, error_model="numpy")
-def measure_step(x, cs, J, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
+def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out):
     """After the plant has been integrated over the sample (sc/aux hold its final outputs):
-    sensors, detection and the per-sample metric terms."""
+    sensors, detection (with the detector's own model Jd) and the per-sample metric terms."""
     N = phi_s.shape[0]
     nf = first.shape[0] - 1
     nsc = c_sc(N)
@@ -84,7 +76,7 @@ def measure_step(x, cs, J, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi
         pam[q] = sc[SC_PA, q] + noise_p[q]
     for f in range(nf):
         touch[f] = 1.0 if sc[SC_FN, f] > 0.0 else 0.0
-    detect(cs, J, S, finger_of, phim, pam, ideal, touch[:nf])
+    detect(cs, Jd, S, finger_of, phim, pam, ideal, touch[:nf])
     # per-sample metric terms (eqs. 18-22) against the true plant outputs
     qphi = 0.0
     qm = 0.0
@@ -113,13 +105,13 @@ def measure_step(x, cs, J, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi
 
 
 @njit(cache=True, error_model="numpy")
-def closed_loop_sample(x, cs, J, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
+def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
                        noise_p, uv_new, cw, sc, aux, stages, out):
     N = phi_s.shape[0]
-    up = control_step(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
+    up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
     nsub = int(S[S_NSUB])
     integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA] / nsub, nsub, sc, aux,
                      stages)
-    measure_step(x, cs, J, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
+    measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out)

@@ -87,8 +87,8 @@ class FingerParams:
     def __post_init__(self):
         if self.mirror not in (-1, 1):
             raise ValueError(f"FingerParams.mirror must be -1 or +1, got {self.mirror!r}")
-        if len(self.joints) < 1:
-            raise ValueError("FingerParams.joints must hold at least one joint")
+        if len(self.joints) < 1 or not all(isinstance(j, JointParams) for j in self.joints):
+            raise ValueError("FingerParams.joints must be a non-empty tuple of JointParams")
         for i, c in enumerate(self.base):
             check_range(f"FingerParams.base[{i}]", c, -1.0, 1.0)
         check_range("FingerParams.splay", self.splay, -math.pi / 2, math.pi / 2)
@@ -201,6 +201,9 @@ class ControllerParams:
                                "torque_weight", "reverse_ratio",
                                "flow_gain"])
         check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
+        for name in ("torque_tolerance", "torque_volume"):
+            for i, v in enumerate(getattr(self, name)):
+                check_range(f"ControllerParams.{name}[{i}]", v, 0.0, 1.0, lo_open=True)
         check_range("ControllerParams.torque_tolerance_rel", self.torque_tolerance_rel, 0.0, 1.0)
 
 
@@ -215,6 +218,10 @@ class DetectionParams:
     off_samples: int = 2                # consecutive samples below M_off before contact is off
 
     def __post_init__(self):
+        if len(self.on_torque) != len(self.off_torque):
+            raise ValueError("DetectionParams.on_torque and off_torque need one value per joint "
+                             f"position each, got {len(self.on_torque)} and "
+                             f"{len(self.off_torque)}")
         for on, off in zip(self.on_torque, self.off_torque, strict=True):
             if not 0.0 < off < on:
                 raise ValueError("DetectionParams needs 0 < off_torque < on_torque per joint, "
@@ -296,8 +303,11 @@ class GripperParams:
     sim: SimParams = field(default_factory=SimParams)
 
     def __post_init__(self):
-        if len(self.fingers) < 1:
-            raise ValueError("GripperParams.fingers must hold at least one finger")
+        if len(self.fingers) < 1 or not all(isinstance(f, FingerParams) for f in self.fingers):
+            raise ValueError("GripperParams.fingers must be a non-empty tuple of FingerParams")
+        names = [f.name for f in self.fingers]
+        if len(set(names)) != len(names):
+            raise ValueError(f"GripperParams.fingers need distinct names, got {names}")
         mmax = max(len(f.joints) for f in self.fingers)
         for name, seq in (("ControllerParams.torque_tolerance", self.controller.torque_tolerance),
                           ("ControllerParams.torque_volume", self.controller.torque_volume),

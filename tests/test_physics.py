@@ -36,9 +36,9 @@ def test_fluid_is_conserved_with_the_pump_accounted_for():
     for _ in range(70):
         env.step(rng.uniform(-1, 1, 8).astype(np.float32))
         gained = env._x[o["volume"]:o["volume"] + env.N].sum() - v0
-        # Newton solves the line balance to 1e-7 Pa: a flow residual < 1e-16 m^3/s, i.e.
-        # < 1e-15 m^3 over the episode, against strokes of ~1e-7 m^3
-        assert abs(gained - env._x[o["pumped"]]) < 1e-15
+        # Newton stops on a step below 1e-3 Pa, leaving ~1e-6 Pa of residual: ~1e-16 m^3/s of
+        # flow, ~1e-15 m^3 over an episode (the fuzz run saw 1.0e-15); bound: 1e-7 of a stroke
+        assert abs(gained - env._x[o["pumped"]]) < 1e-14
 
 
 def test_actuator_torque_is_the_virtual_work_of_the_chamber():

@@ -65,3 +65,29 @@ def test_object_params_validate_ranges():
         ObjectParams(static_friction=0.2, kinetic_friction=0.3)
     with pytest.raises(TypeError, match="radius must be a real number"):
         ObjectParams(radius="big")
+
+
+@pytest.mark.parametrize("build,match", [
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).ControllerParams(
+        torque_tolerance=(0.001, -1.0)), r"torque_tolerance\[1\]"),
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).FingerParams(
+        "f", (0.0, 0.0), 2), "mirror must be -1 or"),
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(substeps=0),
+     r"substeps must be an integer in \[1, 100000\]"),
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).HydraulicParams(
+        pump_flow=float("inf")), "pump_flow"),
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).DetectionParams(
+        on_torque=(0.001, 0.001), off_torque=(0.002, 0.0005)), "off_torque < on_torque"),
+])
+def test_nested_parameters_are_validated(build, match):
+    with pytest.raises(ValueError, match=match):
+        build()
+
+
+def test_constructor_types_are_checked():
+    with pytest.raises(TypeError, match="params must be a GripperParams"):
+        FluidGripEnv(params={"fingers": 2})
+    with pytest.raises(TypeError, match="planned_object must be an ObjectParams"):
+        FluidGripEnv(planned_object=(0.015, 0.0, 0.0475))
+    with pytest.raises(ValueError, match="detector_model_error"):
+        FluidGripEnv(detector_model_error=0.9)

@@ -19,10 +19,10 @@ from fluidgrip_env.closed_loop import (
     OUT_UP,
     Workspace,
     closed_loop_sample,
-    control_step,
     measure_step,
     new_control_state,
 )
+from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
 from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
 from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
@@ -131,6 +131,10 @@ class FluidGripEnv(gym.Env):
     | `sensor_noise`   | bool or (rad, Pa)        | False    | Gaussian noise; True: 0.1 deg, 200Pa|
     | `reward_weights` | dict                     | above    | weights of the reward terms         |
     | `integrator`     | "rk4" or "radau"         | "rk4"    | RK4, or scipy Radau (slow reference)|
+    | `detection_delay`| int, samples             | 0        | contact flags reach controller and  |
+    |                  |                          |          | policy this many samples late       |
+    | `detector_model_error` | float              | 0.0      | relative error of the detector's    |
+    |                  |                          |          | elastic-return model (tau0, k_E)    |
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
@@ -151,7 +155,8 @@ class FluidGripEnv(gym.Env):
                  params: GripperParams | None = None,
                  planned_object: ObjectParams | None = None, detection: str = "model",
                  participating=None, lookahead: int = 3, sensor_noise=False,
-                 reward_weights: dict | None = None, integrator: str = "rk4"):
+                 reward_weights: dict | None = None, integrator: str = "rk4",
+                 detection_delay: int = 0, detector_model_error: float = 0.0):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -167,6 +172,17 @@ class FluidGripEnv(gym.Env):
         if integrator not in ("rk4", "radau"):
             raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
         self.integrator = integrator
+        if isinstance(detection_delay, bool) or not isinstance(detection_delay,
+                                                               (int, np.integer)) \
+                or not 0 <= detection_delay <= 10:
+            raise ValueError(f"detection_delay must be an integer in [0, 10] samples, got "
+                             f"{detection_delay!r}")
+        self.detection_delay = int(detection_delay)
+        self.detector_model_error = check_range("detector_model_error", detector_model_error,
+                                                -0.5, 0.5)
+        if planned_object is not None and not isinstance(planned_object, ObjectParams):
+            raise TypeError(f"planned_object must be an ObjectParams, got "
+                            f"{type(planned_object).__name__}")
         if isinstance(lookahead, bool) or not isinstance(lookahead, (int, np.integer)) \
                 or not 0 <= lookahead <= 20:
             raise ValueError(f"lookahead must be an integer in [0, 20], got {lookahead!r}")
@@ -185,6 +201,10 @@ class FluidGripEnv(gym.Env):
         self.plan = make_plan(params, self.planned_object)
         self.k_max = self.plan.k_max
         self.packed = pack(params, self.plan.grasp_torque)
+        # the detector's actuator model: elastic return torque off by the model error
+        self._J_det = self.packed.joint.copy()
+        self._J_det[:, L.J_TAU0] *= 1.0 + self.detector_model_error
+        self._J_det[:, L.J_KE] *= 1.0 + self.detector_model_error
         self.N = params.n_joints
         self.n = len(params.fingers)
         names = [f.name for f in params.fingers]
@@ -325,12 +345,14 @@ class FluidGripEnv(gym.Env):
         p = self.params
         self._O = object_array(self.object)
         self._x = initial_state(p, self.object)
+        self._v0_total = float(self._x[2 * self.N:3 * self.N].sum())
         self._cs = new_control_state(self.N, self.n, self._x[:self.N])
         self._ws = Workspace(self.N, self.n, self.packed.first, self._x.size)
         self._phi_s = self.plan.phi[0].copy()
         self._m_s = self.plan.torque[0].copy()
         self._noise_phi = np.zeros(self.N)
         self._noise_p = np.zeros(self.N)
+        self._flag_queue = [np.zeros(self.n) for _ in range(self.detection_delay)]
         self.monitor.reset()
         self.k = 0
         self._prev_action = self.reference_to_action(self._phi_s[self.part_joints],
@@ -392,20 +414,20 @@ class FluidGripEnv(gym.Env):
         N, n = self.N, self.n
         ideal = self.detection == "ideal"
         if self.integrator == "rk4":
-            closed_loop_sample(self._x, self._cs, P.joint, P.finger, P.scalar, self._O,
+            closed_loop_sample(self._x, self._cs, P.joint, self._J_det, P.finger, P.scalar,
+                               self._O,
                                P.finger_of, P.first, phi_s, m_s, ideal, self._noise_phi,
                                self._noise_p, ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out)
         else:
             from fluidgrip_env.plant.reference import integrate_sample_radau
 
-            up = control_step(self._cs, P.joint, P.scalar, P.finger_of, phi_s, m_s, ws.uv_new,
-                              ws.cw)
+            up = control(self._cs, P.joint, P.scalar, P.finger_of, phi_s, m_s, ws.uv_new, ws.cw)
             uv_prev = self._cs[:N].copy()
             integrate_sample_radau(self._x, P.joint, P.finger, P.scalar, self._O, P.first, up,
                                    uv_prev, ws.uv_new, ws.sc, ws.aux)
-            measure_step(self._x, self._cs, P.joint, P.scalar, P.finger_of, P.first, phi_s, m_s,
-                         up, ideal, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
-                         ws.aux, ws.out)
+            measure_step(self._x, self._cs, P.joint, self._J_det, P.scalar, P.finger_of,
+                         P.first, phi_s, m_s, up, ideal, self._noise_phi, self._noise_p,
+                         ws.uv_new, ws.cw, ws.sc, ws.aux, ws.out)
         out = ws.out
         terminated = False
         if out[OUT_OK] < 0.5 or not np.isfinite(out).all():
@@ -415,6 +437,10 @@ class FluidGripEnv(gym.Env):
             terminated = True
         self._phi_s, self._m_s = phi_s, m_s
         self._prev_action = a.astype(np.float32)
+        if self.detection_delay:
+            cf = slice(c_cf(N), c_cf(N) + n)
+            self._flag_queue.append(self._cs[cf].copy())
+            self._cs[cf] = self._flag_queue.pop(0)
         contact = self._cs[c_cf(N):c_cf(N) + n] > 0.5
         phases = self.monitor.step(contact[self.part_fingers], self.k + 1)
         self.k += 1
@@ -541,7 +567,7 @@ class FluidGripEnv(gym.Env):
     def get_state(self) -> dict:
         """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode, RNG."""
         return {
-            "x": self._x.copy(), "cs": self._cs.copy(), "k": self.k,
+            "x": self._x.copy(), "cs": self._cs.copy(), "k": self.k, "v0": self._v0_total,
             "object": self.object, "monitor": self.monitor.state(),
             "acc": dict(self._acc), "grasped": self._grasped, "released": self._released,
             "all_touched": self._all_touched, "push": self._push,
@@ -550,6 +576,7 @@ class FluidGripEnv(gym.Env):
             "m_true": self._m_true.copy(), "touch": self._touch.copy(),
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(),
             "history": {k: v.copy() for k, v in self._history.items()},
+            "flag_queue": [f.copy() for f in self._flag_queue],
             "rng": self.np_random.bit_generator.state,
         }
 
@@ -557,6 +584,7 @@ class FluidGripEnv(gym.Env):
         self.object = s["object"]
         self._O = object_array(self.object)
         self._x = s["x"].copy()
+        self._v0_total = s["v0"]
         self._cs = s["cs"].copy()
         self._ws = Workspace(self.N, self.n, self.packed.first, self._x.size)
         self.k = s["k"]
@@ -572,6 +600,7 @@ class FluidGripEnv(gym.Env):
         self._history = {k: v.copy() for k, v in s["history"].items()}
         self._noise_phi = np.zeros(self.N)
         self._noise_p = np.zeros(self.N)
+        self._flag_queue = [f.copy() for f in s["flag_queue"]]
         self._failure = None
         self.np_random.bit_generator.state = s["rng"]
 

@@ -1,0 +1,35 @@
+"""Invariants of a running env, measured after a step (for fuzzing, soak runs and tests)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fluidgrip_env.plant import layout as L
+from fluidgrip_env.plant.kinematics import finger_clearance
+
+
+def measure(env) -> dict:
+    """Physical quantities to bound: pressures, penetration, fluid balance, observation clipping.
+
+    `env` is a FluidGripEnv (unwrapped) right after reset() or step().
+    """
+    u = env.unwrapped
+    N = u.N
+    o = L.offsets(N)
+    x = u._x
+    pa = u._ws.sc[0, :N]  # chamber pressures at the end of the last sample
+    obj = u.object
+    gap = finger_clearance(u.params, x[:N], (x[o["ox"]], x[o["oy"]]), obj.radius)
+    raw = u._obs_buf
+    return {
+        "finite": bool(np.isfinite(x).all() and np.isfinite(raw).all()),
+        "obs_clipped": bool(np.any(raw < u._obs_lo) or np.any(raw > u._obs_hi)),
+        "p_max": float(pa.max()),
+        "p_min": float(pa.min()),
+        "penetration": float(max(0.0, -gap.min())),
+        "penetration_rel": float(max(0.0, -gap.min()) / obj.radius),
+        "fluid_error": float(abs(x[o["volume"]:o["volume"] + N].sum() - u._v0_total
+                                 - x[o["pumped"]])),
+        "angle_min": float(x[:N].min()),
+        "angle_max": float(x[:N].max()),
+    }

@@ -1,0 +1,135 @@
+"""Fuzz FluidGrip-v0 with extreme action patterns on random objects; record what breaks.
+
+    python scripts/fuzz.py --episodes 10000 --workers 2 [--out benchmarks]
+
+Each episode draws an object (scenario "random", plus Table II now and then), an action pattern
+(uniform random, bang-bang per joint, constant +-1, alternation every step, the plan with random
+spikes) and options (sensor noise, detection delay, detector model error), all from one seed per
+episode. After every step it measures `fluidgrip_env.diagnostics.measure`; results go to
+benchmarks/fuzz.json and fuzz.md with the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from multiprocessing import get_context
+
+import numpy as np
+
+PATTERNS = ("uniform", "bang_bang", "constant", "alternate", "plan_spikes")
+
+
+def actions(pattern, rng, env, k_max):
+    n = env.action_space.shape[0]
+    if pattern == "uniform":
+        return rng.uniform(-1, 1, (k_max, n))
+    if pattern == "constant":
+        return np.repeat(rng.choice([-1.0, 1.0], (1, n)), k_max, axis=0)
+    if pattern == "alternate":
+        a = rng.choice([-1.0, 1.0], n)
+        return np.array([a if k % 2 == 0 else -a for k in range(k_max)])
+    if pattern == "bang_bang":
+        out = np.empty((k_max, n))
+        cur = rng.choice([-1.0, 1.0], n)
+        for k in range(k_max):
+            flip = rng.random(n) < 0.2
+            cur = np.where(flip, -cur, cur)
+            out[k] = cur
+        return out
+    plan = env.unwrapped.plan
+    base = np.array([env.unwrapped.reference_to_action(plan.phi[k], plan.torque[k])
+                     for k in range(k_max)], dtype=float)
+    spikes = rng.random(base.shape) < 0.1
+    return np.where(spikes, rng.choice([-1.0, 1.0], base.shape), base)
+
+
+def episode(seed: int) -> dict:
+    import gymnasium as gym
+
+    import fluidgrip_env  # noqa: F401
+    from fluidgrip_env.diagnostics import measure
+
+    rng = np.random.default_rng(seed)
+    scenario = "random" if rng.random() < 0.8 else int(rng.integers(1, 7))
+    kwargs = {"scenario": scenario, "sensor_noise": bool(rng.random() < 0.3),
+              "detection_delay": int(rng.integers(0, 3)),
+              "detector_model_error": float(rng.uniform(-0.2, 0.2))}
+    env = gym.make("FluidGrip-v0", **kwargs)
+    env.reset(seed=seed)
+    pattern = PATTERNS[int(rng.integers(len(PATTERNS)))]
+    acts = actions(pattern, rng, env, env.unwrapped.k_max).astype(np.float32)
+    worst = {"p_max": -1e300, "p_min": 1e300, "penetration_rel": 0.0, "fluid_error": 0.0,
+             "angle_min": 1e300, "angle_max": -1e300}
+    bad = []
+    steps = 0
+    for a in acts:
+        obs, r, term, trunc, info = env.step(a)
+        steps += 1
+        m = measure(env)
+        if not (m["finite"] and np.isfinite(r) and np.all(np.isfinite(obs))):
+            bad.append("non-finite")
+        if m["obs_clipped"] or not env.observation_space.contains(obs):
+            bad.append("observation outside its space")
+        for key in ("p_max", "penetration_rel", "fluid_error", "angle_max"):
+            worst[key] = max(worst[key], m[key])
+        for key in ("p_min", "angle_min"):
+            worst[key] = min(worst[key], m[key])
+        if term:
+            bad.append(info.get("failure", "terminated"))
+            break
+    return {"seed": seed, "pattern": pattern, "kwargs": kwargs, "steps": steps,
+            "findings": sorted(set(bad)), **worst}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--episodes", type=int, default=10000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="benchmarks")
+    args = ap.parse_args(argv)
+    seeds = range(args.seed, args.seed + args.episodes)
+    t0 = time.perf_counter()
+    with get_context("spawn").Pool(args.workers) as pool:
+        results = list(pool.imap_unordered(episode, seeds, chunksize=20))
+    wall = time.perf_counter() - t0
+    findings = [r for r in results if r["findings"]]
+    summary = {
+        "command": "python scripts/fuzz.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        "episodes": len(results), "steps": int(sum(r["steps"] for r in results)),
+        "wall_s": wall, "episodes_with_findings": len(findings),
+        "findings": sorted({f for r in findings for f in r["findings"]}),
+        "examples": findings[:10],
+        "worst": {k: (max if k in ("p_max", "penetration_rel", "fluid_error", "angle_max")
+                      else min)(r[k] for r in results)
+                  for k in ("p_max", "p_min", "penetration_rel", "fluid_error", "angle_min",
+                            "angle_max")},
+        "by_pattern": {p: sum(r["pattern"] == p for r in results) for p in PATTERNS},
+    }
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "fuzz.json"), "w") as fh:
+        json.dump(summary, fh, indent=2)
+    w = summary["worst"]
+    lines = [f"Command: `{summary['command'].strip()}`", "",
+             f"{summary['episodes']} episodes, {summary['steps']} steps in {wall:.0f} s; "
+             f"episodes with findings: {summary['episodes_with_findings']} "
+             f"{summary['findings']}", "",
+             "| bound | worst seen |", "|---|---|",
+             f"| chamber pressure max | {w['p_max'] / 1e5:.2f} bar |",
+             f"| chamber pressure min | {w['p_min'] / 1e5:.2f} bar |",
+             f"| penetration / object radius | {w['penetration_rel']:.3f} |",
+             f"| fluid balance error | {w['fluid_error']:.2e} m^3 |",
+             f"| joint angle range | {np.degrees(w['angle_min']):.1f} .. "
+             f"{np.degrees(w['angle_max']):.1f} deg |", "",
+             "Patterns: " + ", ".join(f"{k} {v}" for k, v in summary["by_pattern"].items())]
+    with open(os.path.join(args.out, "fuzz.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""Soak: many steps in one process; resident memory must not grow.
+
+    python scripts/soak.py [--steps 1000000] [--out benchmarks]
+
+Random scenario, random actions, resets at episode end (so every reset path runs too). Resident
+memory (VmRSS) is read after a warm-up of 20 000 steps and then every 100 000 steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import fluidgrip_env  # noqa: F401
+
+
+def rss_kib() -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return -1
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--out", default="benchmarks")
+    args = ap.parse_args(argv)
+    env = gym.make("FluidGrip-v0", scenario="random", sensor_noise=True)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (4096, 8)).astype(np.float32)
+    warm = 20_000
+    samples = []
+    t0 = time.perf_counter()
+    episodes = 0
+    for i in range(args.steps):
+        _, r, term, trunc, _ = env.step(acts[i % 4096])
+        if term or trunc:
+            env.reset()
+            episodes += 1
+        if i + 1 == warm or (i + 1 > warm and (i + 1 - warm) % 100_000 == 0):
+            samples.append((i + 1, rss_kib()))
+    wall = time.perf_counter() - t0
+    base = samples[0][1]
+    growth_mb = (samples[-1][1] - base) / 1024
+    out = {"command": "python scripts/soak.py " + " ".join(sys.argv[1:] if argv is None
+                                                            else argv),
+           "steps": args.steps, "episodes": episodes, "wall_s": wall,
+           "rss_kib": samples, "growth_mb_after_warmup": growth_mb}
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "soak.json"), "w") as fh:
+        json.dump(out, fh, indent=2)
+    lines = [f"Command: `{out['command'].strip()}`", "",
+             f"{args.steps} steps ({episodes} episodes) in {wall:.0f} s; resident memory "
+             f"{base / 1024:.1f} MB after {warm} steps, {samples[-1][1] / 1024:.1f} MB at the end: "
+             f"growth {growth_mb:+.2f} MB", "", "| steps | VmRSS (MB) |", "|---|---|"]
+    lines += [f"| {s} | {k / 1024:.1f} |" for s, k in samples]
+    with open(os.path.join(args.out, "soak.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
