@@ -102,6 +102,33 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    from baselines.train import train
+
+    try:
+        meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
+                     action_mode=args.action_mode, progress=not args.no_progress,
+                     hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"trained {meta['algo']} seed {meta['seed']} for {meta['timesteps']} steps in "
+          f"{meta['wall_s']:.1f} s -> {args.out}/model.zip")
+    return 0
+
+
+def cmd_benchmark(args) -> int:
+    from baselines.benchmark import format_summary, run_benchmark
+
+    try:
+        summary = run_benchmark(args.runs, args.heldout, args.out)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(format_summary(summary))
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="fluidgrip", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -125,6 +152,24 @@ def main(argv=None) -> int:
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
     ev.set_defaults(func=cmd_evaluate)
+    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v0")
+    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
+    tr.add_argument("--action-mode", default="reference", choices=["reference", "phase"],
+                    help="references w_s (default) or one grasp phase per finger (PPO only)")
+    tr.add_argument("--scenario", default="random", help="'random' (default) or 1-6")
+    tr.add_argument("--timesteps", type=int, required=True)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", required=True, help="run directory (model, logs, checkpoints)")
+    tr.add_argument("--hyperparams", help="RL Zoo YAML (default: the packaged one)")
+    tr.add_argument("--n-envs", type=int, help="override n_envs of the hyperparameters")
+    tr.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=cmd_train)
+    be = sub.add_parser("benchmark", help="scripted baselines vs trained agents, with CIs")
+    be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
+    be.add_argument("--heldout", type=int, default=200, help="held-out random objects (200)")
+    be.add_argument("--out", default="benchmarks/learned")
+    be.set_defaults(func=cmd_benchmark)
     args = parser.parse_args(argv)
     return args.func(args)
 

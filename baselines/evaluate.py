@@ -56,8 +56,9 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
     records = []
     for sc in scenarios:
         obj = SCENARIOS[sc] if isinstance(sc, int) else sc
-        env = make_env(obj, **env_kwargs)
+        base = make_env(obj, **env_kwargs)
         for name in policies:
+            env = policy_env(name, base)
             policy = make_policy(name, env)
             rec, hist = run_episode(env, policy, seed=seed)
             rec = {"policy": name, "scenario": sc if isinstance(sc, int) else "custom", **rec}
@@ -66,8 +67,21 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
                 rec["_plan"] = env.unwrapped.plan
                 rec["_key_times"] = key_times(env.unwrapped, hist, policy)
             records.append(rec)
-        env.close()
+        base.close()
     return records
+
+
+def policy_env(name: str, env):
+    """The env as a policy sees it: phase-action models get the phase interface."""
+    if name in SCRIPTED:
+        return env
+    from baselines.sb3_models import sidecar
+
+    if sidecar(name).get("train", {}).get("action_mode") == "phase":
+        from fluidgrip_env.envs.wrappers import PhaseActionWrapper
+
+        return PhaseActionWrapper(env)
+    return env
 
 
 def key_times(env, hist, policy=None) -> dict:

@@ -17,6 +17,48 @@ from collections import deque
 REQUIRED_MEMBERS = {"data", "policy.pth"}
 
 
+def sidecar(path: str) -> dict:
+    """What `fluidgrip train` wrote beside a model: train.json and vecnormalize.json (JSON)."""
+    d = os.path.dirname(os.path.abspath(path))
+    out = {}
+    for name, key in (("train.json", "train"), ("vecnormalize.json", "normalize")):
+        p = os.path.join(d, name)
+        if os.path.isfile(p):
+            with open(p) as fh:
+                try:
+                    out[key] = json.load(fh)
+                except ValueError as exc:
+                    raise ValueError(f"{p}: not JSON ({exc})") from None
+    return out
+
+
+class NormalizedPolicy:
+    """An SB3 model behind the observation normalisation it was trained with."""
+
+    def __init__(self, model, norm: dict | None, action_mode: str = "reference"):
+        import numpy as np
+
+        self.model = model
+        self.action_mode = action_mode
+        self.observation_space = model.observation_space
+        self.action_space = model.action_space
+        self._np = np
+        if norm is not None:
+            self._mean = np.asarray(norm["mean"], dtype=np.float64)
+            self._std = np.sqrt(np.asarray(norm["var"], dtype=np.float64) + norm["epsilon"])
+            self._clip = float(norm["clip_obs"])
+        self._norm = norm is not None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = observation
+        if self._norm:
+            np = self._np
+            obs = np.clip((np.asarray(obs, dtype=np.float64) - self._mean) / self._std,
+                          -self._clip, self._clip).astype(np.float32)
+        return self.model.predict(obs, state=state, episode_start=episode_start,
+                                  deterministic=deterministic)
+
+
 def _algorithm(data: dict):
     import stable_baselines3 as sb3
 
@@ -59,15 +101,15 @@ def load_model(path: str, env):
     if algo is None:
         raise ValueError(f"--policy {path!r}: not a PPO, SAC, TD3, DDPG or A2C model")
     u = env.unwrapped
-    for key, space in (("observation_space", u.observation_space),
-                       ("action_space", u.action_space)):
+    for key, space in (("observation_space", env.observation_space),
+                       ("action_space", env.action_space)):
         shape = tuple(data.get(key, {}).get("_shape") or ())
         if shape != space.shape:
             raise ValueError(f"--policy {path!r} was trained with {key} of shape {shape}; this "
                              f"env has {space.shape} (other env version or options)")
     custom = {
         "policy_class": algo.policy_aliases["MlpPolicy"],
-        "observation_space": u.observation_space, "action_space": u.action_space,
+        "observation_space": env.observation_space, "action_space": env.action_space,
         "lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
         "clip_range_vf": None, "exploration_schedule": lambda _: 0.0,
         "rollout_buffer_class": None, "replay_buffer_class": None,
@@ -84,7 +126,14 @@ def load_model(path: str, env):
         raise ValueError(f"--policy {path!r} holds pickled entries {pickled} that would run code "
                          "on loading; refused")
     try:
-        return algo.load(path, custom_objects=custom, device="cpu")
+        model = algo.load(path, custom_objects=custom, device="cpu")
     except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the user needs one message
         raise ValueError(f"--policy {path!r} could not be loaded as {algo.__name__} with an "
                          f"MlpPolicy: {type(exc).__name__}: {exc}") from None
+    side = sidecar(path)
+    meta = side.get("train", {})
+    trained_on = meta.get("env_id")
+    if trained_on is not None and u.spec is not None and trained_on != u.spec.id:
+        raise ValueError(f"--policy {path!r} was trained on {trained_on}, not {u.spec.id} "
+                         "(another env version)")
+    return NormalizedPolicy(model, side.get("normalize"), meta.get("action_mode", "reference"))

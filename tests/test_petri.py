@@ -100,3 +100,14 @@ def test_table_I_constants_are_checked():
         TrajectoryModifier(phi, m, [7, 7], [14, 14], [0.0, 0.1], [-0.1, -0.1], [0, 1])
     with pytest.raises(ValueError, match="m_release"):
         TrajectoryModifier(phi, m, [7, 7], [14, 14], [0.1, 0.1], [0.1, -0.1], [0, 1])
+
+
+def test_free_phase_choices_stay_defined():
+    """A learned agent may put one finger in phase 3 or 5 alone (phase actions)."""
+    mod, phi, m = make_mod()
+    ps, ms = mod.reference(3, [3, 1])
+    assert mod.k_sp3 is None and ms[0] == m[7, 0] and ps[0] == phi[3, 0]
+    ps, ms = mod.reference(5, [3, 1])
+    assert ms[0] == m[7 + 2, 0]
+    ps, ms = mod.reference(6, [5, 2])
+    assert mod.k_sp5 is None and ms[0] == -0.3 and ps[0] == phi[mod.k_eq[0], 0]

@@ -4,7 +4,9 @@ Key times per joint: k_PC (planned contact, eq. 1) and k_PDE (predicted disengag
 with the plan; k_RC (real contact, eq. 5) is the sample at which the joint's finger leaves phase 1;
 k_SP3 (eq. 8) and k_SP5 (eq. 11) are the first samples with every participating finger in phase 3
 resp. 5; k_EQ (eq. 10) is the first sample at or after k_PDE whose planned angle has come back down
-to phi_r[k_RC].
+to phi_r[k_RC]. The shifts of phases 3 and 5 use the sample at which each joint entered the phase:
+under the Petri net all fingers enter 3 (and 5) together, so this is k_SP3 (k_SP5) exactly, and it
+stays defined when a learned agent picks phases freely (one finger in 3 alone).
 
 | phase | phi_s[k]                                   | M_s[k]                                  |
 |-------|--------------------------------------------|-----------------------------------------|
@@ -53,6 +55,8 @@ class TrajectoryModifier:
     def reset(self) -> None:
         self.k_rc = np.full(self.n, -1, dtype=np.int64)
         self.k_eq = np.full(self.n, -1, dtype=np.int64)
+        self.k_in3 = np.full(self.n, -1, dtype=np.int64)
+        self.k_in5 = np.full(self.n, -1, dtype=np.int64)
         self.k_sp3: int | None = None
         self.k_sp5: int | None = None
 
@@ -89,8 +93,10 @@ class TrajectoryModifier:
                 phi_s[q] = self.phi_r[self.k_rc[q], q]
                 m_s[q] = self.m_hold[q]
             elif p == GRASP:
+                if self.k_in3[q] < 0:
+                    self.k_in3[q] = int(k)
                 phi_s[q] = self.phi_r[self.k_rc[q], q]
-                idx = self.k_pc[q] + int(k) - self.k_sp3
+                idx = self.k_pc[q] + int(k) - self.k_in3[q]
                 m_s[q] = self.m_r[min(idx, last), q]
             elif p == WAITING_RELEASE:
                 phi_s[q] = self.phi_r[self.k_rc[q], q]
@@ -98,7 +104,9 @@ class TrajectoryModifier:
             elif p == REMOVAL:
                 if self.k_eq[q] < 0:
                     self.k_eq[q] = self._equal_angle_sample(q)
-                idx = self.k_eq[q] + int(k) - self.k_sp5
+                if self.k_in5[q] < 0:
+                    self.k_in5[q] = int(k)
+                idx = self.k_eq[q] + int(k) - self.k_in5[q]
                 phi_s[q] = self.phi_r[min(idx, last), q]
                 m_s[q] = self.m_release[q]
             else:
@@ -106,11 +114,13 @@ class TrajectoryModifier:
         return phi_s, m_s
 
     def state(self) -> dict:
-        return {"k_rc": self.k_rc.copy(), "k_eq": self.k_eq.copy(), "k_sp3": self.k_sp3,
-                "k_sp5": self.k_sp5}
+        return {"k_rc": self.k_rc.copy(), "k_eq": self.k_eq.copy(), "k_in3": self.k_in3.copy(),
+                "k_in5": self.k_in5.copy(), "k_sp3": self.k_sp3, "k_sp5": self.k_sp5}
 
     def set_state(self, s: dict) -> None:
         self.k_rc = np.array(s["k_rc"], dtype=np.int64)
         self.k_eq = np.array(s["k_eq"], dtype=np.int64)
+        self.k_in3 = np.array(s["k_in3"], dtype=np.int64)
+        self.k_in5 = np.array(s["k_in5"], dtype=np.int64)
         self.k_sp3 = s["k_sp3"]
         self.k_sp5 = s["k_sp5"]

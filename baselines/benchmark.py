@@ -1,0 +1,164 @@
+"""Benchmark learned agents against the scripted baselines (`fluidgrip benchmark`).
+
+Every policy -- Petri net, plan, each trained model -- goes through `evaluate()` on (a) the six
+Table II scenarios and (b) a held-out set of random objects drawn from env seeds that training
+never uses (training draws from seeds near its own seed; its evaluation callback from 1e6 + seed;
+the benchmark from 2e6 on). Results are aggregated per policy group with 95 % confidence
+intervals across training seeds (Student t); a group with one member (the scripted policies) gets
+its interval across objects instead.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from baselines.evaluate import evaluate
+from baselines.sb3_models import sidecar
+
+BENCH_SEED = 2_000_000
+METRICS = ("success", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")
+
+
+def heldout_objects(n: int, start: int = BENCH_SEED):
+    from fluidgrip_env import FluidGripEnv
+
+    env = FluidGripEnv(scenario="random")
+    objs = []
+    for i in range(n):
+        env.reset(seed=start + i)
+        objs.append(env.object)
+    return objs
+
+
+def flatten(rec: dict, group: str, member: str, subset: str) -> dict:
+    return {"group": group, "member": member, "set": subset, "scenario": rec["scenario"],
+            "success": float(rec["is_success"]), "phase2": float(2 in rec["phases"]),
+            "q_e": rec["q_e"], "n_uv": rec["n_uv"], "n_up": rec["n_up"],
+            "movement_cm": rec["dx_cm"] + rec["dy_cm"], "return": rec["return"],
+            "phases": " ".join(map(str, rec["phases"]))}
+
+
+def t975(dof: int) -> float:
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))
+
+
+def aggregate(rows: list[dict]) -> list[dict]:
+    """Per (group, set): mean and 95 % CI half-width of every metric.
+
+    Members (training seeds) are averaged over their episodes first; the CI is across members
+    when there are >= 2, else across that member's episodes."""
+    out = []
+    keys = sorted({(r["group"], r["set"]) for r in rows})
+    for group, subset in keys:
+        sel = [r for r in rows if r["group"] == group and r["set"] == subset]
+        members = sorted({r["member"] for r in sel})
+        row = {"group": group, "set": subset, "members": len(members), "episodes": len(sel)}
+        for m in METRICS:
+            if len(members) >= 2:
+                vals = np.array([np.mean([r[m] for r in sel if r["member"] == mem])
+                                 for mem in members])
+            else:
+                vals = np.array([r[m] for r in sel], dtype=float)
+            n = len(vals)
+            mean = float(vals.mean())
+            half = float(t975(n - 1) * vals.std(ddof=1) / math.sqrt(n)) if n >= 2 else float("nan")
+            row[m] = mean
+            row[m + "_ci"] = half
+        out.append(row)
+    return out
+
+
+def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petri-net",
+                  "no-coordination")) -> list[dict]:
+    os.makedirs(out, exist_ok=True)
+    objects = heldout_objects(n_heldout)
+    policies = [(name, name, name) for name in scripted]
+    for d in run_dirs:
+        meta = sidecar(os.path.join(d, "model.zip")).get("train")
+        if meta is None:
+            raise ValueError(f"{d}: no train.json beside model.zip (not a `fluidgrip train` run)")
+        group = meta["algo"] + ("-phase" if meta["action_mode"] == "phase" else "")
+        policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
+    rows = []
+    t0 = time.perf_counter()
+    for name, group, member in policies:
+        for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects)):
+            for rec in evaluate([name], scen, seed=0):
+                rows.append(flatten(rec, group, member, subset))
+    wall = time.perf_counter() - t0
+    summary = aggregate(rows)
+    with open(os.path.join(out, "records.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    with open(os.path.join(out, "summary.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(summary[0]))
+        w.writeheader()
+        w.writerows(summary)
+    with open(os.path.join(out, "summary.md"), "w") as fh:
+        fh.write(format_summary(summary) + f"\n\nEvaluation wall time {wall:.0f} s for "
+                 f"{len(rows)} episodes; held-out objects: {n_heldout} (env seeds from "
+                 f"{BENCH_SEED}).\n")
+    write_plots(summary, run_dirs, out)
+    with open(os.path.join(out, "benchmark.json"), "w") as fh:
+        json.dump({"runs": run_dirs, "heldout": n_heldout, "eval_wall_s": wall,
+                   "summary": summary}, fh, indent=2)
+    return summary
+
+
+def format_summary(summary: list[dict]) -> str:
+    head = ("| set | policy | n | success | phase 2 | Q_e | n_uV | n_uP | movement cm | return |\n"
+            "|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in summary:
+        cells = []
+        for m in METRICS:
+            ci = r[m + "_ci"]
+            fmt = ".2f" if m in ("success", "phase2", "movement_cm") else ".1f"
+            cells.append(f"{r[m]:{fmt}}" + ("" if math.isnan(ci) else f" ± {ci:{fmt}}"))
+        lines.append(f"| {r['set']} | {r['group']} | {r['members']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_plots(summary, run_dirs, out):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    held = [r for r in summary if r["set"] == "heldout"]
+    fig = Figure(figsize=(12, 6), dpi=80)
+    axes = fig.subplots(2, 4).ravel()
+    for ax, m in zip(axes, METRICS, strict=False):
+        names = [r["group"] for r in held]
+        vals = [r[m] for r in held]
+        err = [0 if math.isnan(r[m + "_ci"]) else r[m + "_ci"] for r in held]
+        ax.bar(range(len(held)), vals, yerr=err, color=[f"C{i}" for i in range(len(held))])
+        ax.set_xticks(range(len(held)), names, rotation=30, fontsize=7)
+        ax.set_title(m, fontsize=9)
+    axes[-1].set_visible(False)
+    fig.suptitle("held-out objects: mean and 95 % CI", fontsize=10)
+    fig.tight_layout()
+    FigureCanvasAgg(fig)
+    fig.savefig(os.path.join(out, "bars.png"))
+    fig = Figure(figsize=(6, 4), dpi=80)
+    ax = fig.subplots()
+    for i, d in enumerate(run_dirs):
+        p = os.path.join(d, "eval", "evaluations.npz")
+        if os.path.isfile(p):
+            ev = np.load(p)
+            meta = sidecar(os.path.join(d, "model.zip")).get("train", {})
+            ax.plot(ev["timesteps"], ev["results"].mean(axis=1), color=f"C{i % 10}",
+                    label=f"{meta.get('algo')} seed {meta.get('seed')}")
+    ax.set_xlabel("training steps")
+    ax.set_ylabel("return on held-out objects")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    FigureCanvasAgg(fig)
+    fig.savefig(os.path.join(out, "learning_curves.png"))

@@ -1,0 +1,18 @@
+# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v0
+# --gym-packages fluidgrip_env --conf-file baselines/hyperparams/ppo.yml` reads it, and so does
+# `fluidgrip train --algo ppo`.
+FluidGrip-v0:
+  n_envs: 4
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  env_kwargs:
+    scenario: random

@@ -1,0 +1,136 @@
+"""Training stable-baselines3 agents on FluidGrip-v0 (`fluidgrip train`).
+
+Hyperparameters come from `baselines/hyperparams/<algo>.yml` (RL Zoo's format, keyed by env id,
+read with a safe YAML loader). Observations are normalised with VecNormalize; its statistics are
+saved beside the model as plain JSON (`vecnormalize.json`, what `fluidgrip evaluate --policy`
+reads, no pickle) and as SB3's `vecnormalize.pkl` for SB3 tools. The evaluation callback scores
+held-out random objects (env seeds far from the training seeds) and logs SB3's success rate from
+`info["is_success"]`.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import time
+from importlib import resources
+
+import gymnasium as gym
+import numpy as np
+import yaml
+
+import fluidgrip_env
+from fluidgrip_env.envs.wrappers import PhaseActionWrapper
+
+ENV_ID = "FluidGrip-v0"
+ALGOS = ("ppo", "sac", "td3")
+HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
+
+
+def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None) -> dict:
+    if algo not in ALGOS:
+        raise ValueError(f"--algo must be one of {ALGOS}, got {algo!r}")
+    if path is None:
+        text = resources.files("baselines.hyperparams").joinpath(f"{algo}.yml").read_text()
+    else:
+        with open(path) as fh:
+            text = fh.read()
+    try:
+        table = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"hyperparameter file for {algo}: not valid YAML ({exc})") from None
+    if not isinstance(table, dict) or env_id not in table:
+        raise ValueError(f"hyperparameter file for {algo} has no entry {env_id!r}")
+    return dict(table[env_id])
+
+
+def make_env(env_kwargs: dict, action_mode: str):
+    env = gym.make(ENV_ID, **env_kwargs)
+    if action_mode == "phase":
+        env = PhaseActionWrapper(env)
+    return env
+
+
+def _normalize_kwargs(value) -> dict | None:
+    if value in (None, False):
+        return None
+    if value is True:
+        return {"norm_obs": True, "norm_reward": False}
+    if isinstance(value, str):
+        return dict(ast.literal_eval(value))
+    return dict(value)
+
+
+def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
+          action_mode: str = "reference", progress: bool = True, eval_freq: int | None = None,
+          eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
+          threads: int = 1) -> dict:
+    import stable_baselines3 as sb3
+    import torch
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if action_mode not in ("reference", "phase"):
+        raise ValueError(f"--action-mode must be 'reference' or 'phase', got {action_mode!r}")
+    if action_mode == "phase" and algo != "ppo":
+        raise ValueError(f"--action-mode phase needs discrete actions: use --algo ppo, not {algo}")
+    if timesteps < 1:
+        raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    torch.set_num_threads(threads)
+    hp = load_hyperparams(algo, path=hyperparams)
+    hp.pop("n_timesteps", None)
+    n_envs = int(n_envs or hp.pop("n_envs", 1))
+    hp.pop("n_envs", None)
+    norm = _normalize_kwargs(hp.pop("normalize", None))
+    policy = hp.pop("policy", "MlpPolicy")
+    env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
+    env_kwargs["scenario"] = scenario
+    noise_type = hp.pop("noise_type", None)
+    noise_std = hp.pop("noise_std", 0.1)
+    os.makedirs(out, exist_ok=True)
+
+    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode), n_envs=n_envs, seed=seed)
+    eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode),
+                            n_envs=1, seed=HELDOUT_SEED + seed)
+    if norm:
+        venv = VecNormalize(venv, **norm)
+        eval_env = VecNormalize(eval_env, training=False, **norm)
+    cls = getattr(sb3, algo.upper())
+    if noise_type == "normal":
+        n = venv.action_space.shape[0]
+        hp["action_noise"] = NormalActionNoise(np.zeros(n), noise_std * np.ones(n))
+    if algo == "ppo":
+        hp["n_steps"] = min(int(hp.get("n_steps", 2048)), max(8, timesteps // n_envs))
+        hp["batch_size"] = min(int(hp.get("batch_size", 64)), hp["n_steps"] * n_envs)
+    if "learning_starts" in hp:
+        hp["learning_starts"] = min(int(hp["learning_starts"]), max(1, timesteps // 2))
+    model = cls(policy, venv, seed=seed, device="cpu", verbose=0,
+                tensorboard_log=os.path.join(out, "tb"), **hp)
+    eval_freq = eval_freq or max(timesteps // (10 * n_envs), 1)
+    callbacks = [
+        CheckpointCallback(save_freq=max(timesteps // (4 * n_envs), 1),
+                           save_path=os.path.join(out, "checkpoints"), name_prefix="model",
+                           save_vecnormalize=bool(norm)),
+        EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq,
+                     log_path=os.path.join(out, "eval"), deterministic=True, verbose=0),
+    ]
+    t0 = time.perf_counter()
+    model.learn(timesteps, callback=callbacks, progress_bar=progress)
+    wall = time.perf_counter() - t0
+    model.save(os.path.join(out, "model.zip"))
+    if norm:
+        venv.save(os.path.join(out, "vecnormalize.pkl"))
+        rms = venv.obs_rms
+        with open(os.path.join(out, "vecnormalize.json"), "w") as fh:
+            json.dump({"mean": rms.mean.tolist(), "var": rms.var.tolist(),
+                       "clip_obs": venv.clip_obs, "epsilon": venv.epsilon}, fh)
+    meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": wall,
+            "action_mode": action_mode, "scenario": scenario, "env_id": ENV_ID,
+            "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
+            "normalize": norm, "hyperparams": {k: repr(v) for k, v in hp.items()}}
+    with open(os.path.join(out, "train.json"), "w") as fh:
+        json.dump(meta, fh, indent=2)
+    return meta

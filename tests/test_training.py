@@ -1,0 +1,87 @@
+"""Training through `fluidgrip train`, RL Zoo, and the benchmark's aggregation."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.benchmark import aggregate, flatten  # noqa: E402
+from baselines.cli import main  # noqa: E402
+
+
+@pytest.mark.parametrize("algo,steps", [("ppo", 256), ("sac", 200)])
+def test_short_run_gives_a_model_that_evaluate_scores(tmp_path, capsys, algo, steps):
+    out = tmp_path / algo
+    assert main(["train", "--algo", algo, "--timesteps", str(steps), "--seed", "3",
+                 "--out", str(out), "--no-progress"]) == 0
+    for f in ("model.zip", "vecnormalize.json", "vecnormalize.pkl", "train.json"):
+        assert (out / f).is_file()
+    assert (out / "eval" / "evaluations.npz").is_file()
+    assert any((out / "tb").iterdir())  # TensorBoard logs
+    meta = json.loads((out / "train.json").read_text())
+    assert meta["algo"] == algo and meta["timesteps"] == steps
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", str(out / "model.zip"), "--scenario", "3",
+                 "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert math.isfinite(rec["q_e"]) and rec["policy"].endswith("model.zip")
+
+
+def test_phase_action_ppo_trains_and_evaluates(tmp_path, capsys):
+    out = tmp_path / "phase"
+    assert main(["train", "--algo", "ppo", "--action-mode", "phase", "--timesteps", "128",
+                 "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", str(out / "model.zip"), "--scenario", "5",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[0])["scenario"] == 5
+    assert main(["train", "--algo", "sac", "--action-mode", "phase", "--timesteps", "10",
+                 "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "needs discrete actions" in capsys.readouterr().err
+
+
+def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    from importlib import resources
+
+    conf = resources.files("baselines.hyperparams").joinpath("ppo.yml")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v0",
+           "--gym-packages", "fluidgrip_env", "--conf-file", str(conf), "-n", "256",
+           "--log-folder", str(tmp_path), "--seed", "0", "-params", "n_steps:64",
+           "batch_size:64", "n_envs:2"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
+    assert list(tmp_path.glob("ppo/FluidGrip-v0_*/FluidGrip-v0.zip"))
+
+
+def synthetic(group, member, success, q_e):
+    rec = {"scenario": 1, "is_success": success, "phases": [1, 3, 5] if success else [1],
+           "q_e": q_e, "n_uv": 10, "n_up": 2.0, "dx_cm": 0.1, "dy_cm": 0.2, "return": 1.0}
+    return flatten(rec, group, member, "heldout")
+
+
+def test_aggregation_means_and_confidence_intervals():
+    rows = []
+    # three seeds with success rates 1.0, 0.5, 0.0 and mean Q_e 1, 2, 3
+    for i, (succ, qe) in enumerate([([1, 1], [1, 1]), ([1, 0], [2, 2]), ([0, 0], [3, 3])]):
+        for s, q in zip(succ, qe, strict=True):
+            rows.append(synthetic("ppo", f"seed{i}", bool(s), q))
+    # one scripted policy: CI across its episodes
+    for s, q in [(1, 4.0), (1, 6.0), (0, 5.0), (1, 5.0)]:
+        rows.append(synthetic("petri-net", "petri-net", bool(s), q))
+    summ = {r["group"]: r for r in aggregate(rows)}
+    ppo = summ["ppo"]
+    assert ppo["members"] == 3 and ppo["episodes"] == 6
+    assert ppo["success"] == pytest.approx(0.5) and ppo["q_e"] == pytest.approx(2.0)
+    # t(0.975, 2) = 4.303; sd of (1, 2, 3) = 1 -> half width 4.303 / sqrt(3)
+    assert ppo["q_e_ci"] == pytest.approx(4.3027 / np.sqrt(3), rel=1e-3)
+    assert ppo["success_ci"] == pytest.approx(4.3027 * 0.5 / np.sqrt(3), rel=1e-3)
+    pn = summ["petri-net"]
+    assert pn["members"] == 1 and pn["success"] == pytest.approx(0.75)
+    # across 4 episodes: sd of (4, 6, 5, 5) = 0.8165, t(0.975, 3) = 3.182
+    assert pn["q_e_ci"] == pytest.approx(3.1824 * 0.8165 / 2, rel=1e-3)
+    assert pn["phase2"] == 0.0 and pn["movement_cm"] == pytest.approx(0.3)
