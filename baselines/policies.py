@@ -27,6 +27,7 @@ class _ScriptedPolicy:
         self.part_fingers = u.part_fingers
         self.observation_space = u.observation_space
         self.action_space = u.action_space
+        self._states: dict = {}
 
     def reset(self, info: dict | None = None) -> None:
         """Start a new episode; `info` is the reset info (its plan must match the env's)."""
@@ -44,8 +45,6 @@ class _ScriptedPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
-        if not hasattr(self, "_states"):
-            self._states = {}
         if obs.ndim == 1:
             start = bool(episode_start[0]) if episode_start is not None else False
             return self._act_one(obs, 0, start), state

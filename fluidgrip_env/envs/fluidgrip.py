@@ -44,6 +44,13 @@ REWARD_DEFAULTS = {
 }
 
 
+def _check_int(name: str, value, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+            or not lo <= value <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return int(value)
+
+
 class FluidGripEnv(gym.Env):
     r"""
     ## Description
@@ -116,7 +123,8 @@ class FluidGripEnv(gym.Env):
     ## Episode End
     - Termination: the integrator produced a non-finite state (`info["failure"]` says so; the
       observation is the last finite one).
-    - Truncation: after k_max samples (TimeLimit from the registration).
+    - Truncation: after k_max samples (TimeLimit from the registration, 70 = the default plan's
+      k_max; with other `params.plan` or `params.sim` pass `max_episode_steps=env.k_max`).
 
     ## Arguments
     | Parameter        | Type                     | Default  | Description                         |
@@ -172,21 +180,13 @@ class FluidGripEnv(gym.Env):
         if integrator not in ("rk4", "radau"):
             raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
         self.integrator = integrator
-        if isinstance(detection_delay, bool) or not isinstance(detection_delay,
-                                                               (int, np.integer)) \
-                or not 0 <= detection_delay <= 10:
-            raise ValueError(f"detection_delay must be an integer in [0, 10] samples, got "
-                             f"{detection_delay!r}")
-        self.detection_delay = int(detection_delay)
+        self.detection_delay = _check_int("detection_delay", detection_delay, 0, 10)
         self.detector_model_error = check_range("detector_model_error", detector_model_error,
                                                 -0.5, 0.5)
         if planned_object is not None and not isinstance(planned_object, ObjectParams):
             raise TypeError(f"planned_object must be an ObjectParams, got "
                             f"{type(planned_object).__name__}")
-        if isinstance(lookahead, bool) or not isinstance(lookahead, (int, np.integer)) \
-                or not 0 <= lookahead <= 20:
-            raise ValueError(f"lookahead must be an integer in [0, 20], got {lookahead!r}")
-        self.lookahead = int(lookahead)
+        self.lookahead = _check_int("lookahead", lookahead, 0, 20)
         self.noise = self._check_noise(sensor_noise)
         self.weights = dict(REWARD_DEFAULTS)
         if reward_weights is not None:
@@ -225,7 +225,6 @@ class FluidGripEnv(gym.Env):
         self.stroke = np.array([j.stroke for j in joints])
         self.m_grasp = self.plan.grasp_torque.copy()
         self.m_range = 2.0 * self.m_grasp
-        self._scenario_arg = scenario
         self._scenario = self._resolve_scenario(scenario)
 
         N, n, La = self.N, self.n, self.lookahead
