@@ -112,7 +112,7 @@ def load_model(path: str, env):
         "observation_space": env.observation_space, "action_space": env.action_space,
         "lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
         "clip_range_vf": None, "exploration_schedule": lambda _: 0.0,
-        "rollout_buffer_class": None, "replay_buffer_class": None,
+        "rollout_buffer_class": None, "replay_buffer_class": None, "action_noise": None,
         "_last_obs": None, "_last_original_obs": None, "_last_episode_starts": None,
         "ep_info_buffer": deque(maxlen=100), "ep_success_buffer": deque(maxlen=100),
     }

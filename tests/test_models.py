@@ -23,15 +23,21 @@ def tiny_models(tmp_path_factory):
     sac = sb3.SAC("MlpPolicy", env, learning_starts=10, buffer_size=200, device="cpu", seed=0)
     sac.learn(20)
     sac.save(d / "sac")
-    return d, ppo, sac
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    td3 = sb3.TD3("MlpPolicy", env, learning_starts=10, buffer_size=200, device="cpu", seed=0,
+                  action_noise=NormalActionNoise(np.zeros(8), 0.1 * np.ones(8)))
+    td3.learn(20)
+    td3.save(d / "td3")
+    return d, {"ppo": ppo, "sac": sac, "td3": td3}
 
 
-@pytest.mark.parametrize("name", ["ppo", "sac"])
+@pytest.mark.parametrize("name", ["ppo", "sac", "td3"])
 def test_model_loads_and_acts_like_the_original(tiny_models, name):
-    d, ppo, sac = tiny_models
+    d, models = tiny_models
     env = make_env(1)
     model = load_model(str(d / name), env)
-    orig = {"ppo": ppo, "sac": sac}[name]
+    orig = models[name]
     obs, _ = env.reset(seed=0)
     a1, _ = model.predict(obs, deterministic=True)
     a2, _ = orig.predict(obs, deterministic=True)
