@@ -1,0 +1,20 @@
+"""The examples in the docs run as written."""
+
+import doctest
+import re
+from pathlib import Path
+
+import fluidgrip_env.envs.fluidgrip as env_module
+
+
+def test_env_docstring_example():
+    result = doctest.testmod(env_module)
+    assert result.attempted > 0 and result.failed == 0
+
+
+def test_readme_example(capsys):
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.startswith("[1, 2, 3, 5]") and out.strip().endswith("True")
