@@ -76,8 +76,13 @@ def aggregate(rows: list[dict]) -> list[dict]:
     return out
 
 
+def _task(args) -> list[dict]:
+    name, group, member, subset, scen = args
+    return [flatten(rec, group, member, subset) for rec in evaluate([name], scen, seed=0)]
+
+
 def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petri-net",
-                  "no-coordination")) -> list[dict]:
+                  "no-coordination"), workers: int = 1) -> list[dict]:
     os.makedirs(out, exist_ok=True)
     objects = heldout_objects(n_heldout)
     policies = [(name, name, name) for name in scripted]
@@ -87,12 +92,17 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
             raise ValueError(f"{d}: no train.json beside model.zip (not a `fluidgrip train` run)")
         group = meta["algo"] + ("-phase" if meta["action_mode"] == "phase" else "")
         policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
-    rows = []
+    tasks = [(name, group, member, subset, scen) for name, group, member in policies
+             for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]
     t0 = time.perf_counter()
-    for name, group, member in policies:
-        for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects)):
-            for rec in evaluate([name], scen, seed=0):
-                rows.append(flatten(rec, group, member, subset))
+    if workers > 1:
+        from multiprocessing import get_context
+
+        with get_context("spawn").Pool(workers) as pool:
+            parts = pool.map(_task, tasks, chunksize=1)
+    else:
+        parts = [_task(t) for t in tasks]
+    rows = [r for part in parts for r in part]  # task order: identical for any worker count
     wall = time.perf_counter() - t0
     summary = aggregate(rows)
     with open(os.path.join(out, "records.csv"), "w", newline="") as fh:

@@ -121,7 +121,7 @@ def cmd_benchmark(args) -> int:
     from baselines.benchmark import format_summary, run_benchmark
 
     try:
-        summary = run_benchmark(args.runs, args.heldout, args.out)
+        summary = run_benchmark(args.runs, args.heldout, args.out, workers=args.workers)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -169,6 +169,7 @@ def main(argv=None) -> int:
     be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
     be.add_argument("--heldout", type=int, default=200, help="held-out random objects (200)")
     be.add_argument("--out", default="benchmarks/learned")
+    be.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     be.set_defaults(func=cmd_benchmark)
     args = parser.parse_args(argv)
     return args.func(args)

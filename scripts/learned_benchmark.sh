@@ -14,7 +14,7 @@ for seed in 0 1 2; do
     fluidgrip train --algo td3 --timesteps 30000 --seed $seed --out "$RUNS/td3_s$seed" --no-progress
 done
 trained=$(date +%s)
-fluidgrip benchmark --runs "$RUNS"/*_s* --heldout 200 --out "$OUT"
+fluidgrip benchmark --runs "$RUNS"/*_s* --heldout 200 --out "$OUT" --workers 2
 end=$(date +%s)
 {
     echo "Command: \`bash scripts/learned_benchmark.sh $RUNS $OUT\`"

@@ -85,3 +85,20 @@ def test_aggregation_means_and_confidence_intervals():
     # across 4 episodes: sd of (4, 6, 5, 5) = 0.8165, t(0.975, 3) = 3.182
     assert pn["q_e_ci"] == pytest.approx(3.1824 * 0.8165 / 2, rel=1e-3)
     assert pn["phase2"] == 0.0 and pn["movement_cm"] == pytest.approx(0.3)
+
+
+def test_benchmark_end_to_end_on_a_tiny_run(tmp_path):
+    from baselines.benchmark import run_benchmark
+
+    run = tmp_path / "ppo_s0"
+    assert main(["train", "--algo", "ppo", "--timesteps", "128", "--out", str(run),
+                 "--no-progress"]) == 0
+    out = tmp_path / "bench"
+    summary = run_benchmark([str(run)], 2, str(out), workers=2)
+    groups = {(r["group"], r["set"]) for r in summary}
+    assert groups == {(g, s) for g in ("petri-net", "no-coordination", "ppo")
+                      for s in ("paper", "heldout")}
+    for f in ("records.csv", "summary.csv", "summary.md", "bars.png", "learning_curves.png"):
+        assert (out / f).is_file()
+    pn = next(r for r in summary if r["group"] == "petri-net" and r["set"] == "paper")
+    assert pn["episodes"] == 6 and pn["success"] == pytest.approx(5 / 6)  # all but scenario 2
