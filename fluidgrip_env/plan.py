@@ -11,6 +11,7 @@ first sample with phi_r[k] < phi_r[k-1].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -106,7 +107,18 @@ def contact_levers(p: GripperParams, obj: ObjectParams, phi: np.ndarray) -> np.n
     return out
 
 
+@lru_cache(maxsize=64)
 def make_plan(p: GripperParams, planned: ObjectParams) -> Plan:
+    """The plan for hand `p` and planned object `planned` (cached: both are frozen; the arrays
+    of the returned plan are read-only)."""
+    plan = _make_plan(p, planned)
+    for a in (plan.t, plan.phi, plan.torque, plan.k_pc, plan.k_pde, plan.phi_contact,
+              plan.grasp_torque):
+        a.setflags(write=False)
+    return plan
+
+
+def _make_plan(p: GripperParams, planned: ObjectParams) -> Plan:
     pp = p.plan
     k_max = int(round(pp.duration / p.sim.sample_time))
     t = np.arange(k_max) * p.sim.sample_time
