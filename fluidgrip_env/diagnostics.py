@@ -33,3 +33,26 @@ def measure(env) -> dict:
         "angle_min": float(x[:N].min()),
         "angle_max": float(x[:N].max()),
     }
+
+
+PATTERNS = ("uniform", "bang_bang", "constant", "alternate")
+
+
+def action_pattern(pattern: str, rng: np.random.Generator, n: int, k: int) -> np.ndarray:
+    """k extreme actions of size n: uniform, bang-bang per joint (20 % flips per step),
+    constant +-1, or alternating signs every step."""
+    if pattern == "uniform":
+        return rng.uniform(-1, 1, (k, n))
+    if pattern == "constant":
+        return np.repeat(rng.choice([-1.0, 1.0], (1, n)), k, axis=0)
+    if pattern == "alternate":
+        a = rng.choice([-1.0, 1.0], n)
+        return np.array([a if i % 2 == 0 else -a for i in range(k)])
+    if pattern == "bang_bang":
+        out = np.empty((k, n))
+        cur = rng.choice([-1.0, 1.0], n)
+        for i in range(k):
+            cur = np.where(rng.random(n) < 0.2, -cur, cur)
+            out[i] = cur
+        return out
+    raise ValueError(f"pattern must be one of {PATTERNS}, got {pattern!r}")

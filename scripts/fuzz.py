@@ -24,22 +24,11 @@ PATTERNS = ("uniform", "bang_bang", "constant", "alternate", "plan_spikes")
 
 
 def actions(pattern, rng, env, k_max):
+    from fluidgrip_env.diagnostics import action_pattern
+
     n = env.action_space.shape[0]
-    if pattern == "uniform":
-        return rng.uniform(-1, 1, (k_max, n))
-    if pattern == "constant":
-        return np.repeat(rng.choice([-1.0, 1.0], (1, n)), k_max, axis=0)
-    if pattern == "alternate":
-        a = rng.choice([-1.0, 1.0], n)
-        return np.array([a if k % 2 == 0 else -a for k in range(k_max)])
-    if pattern == "bang_bang":
-        out = np.empty((k_max, n))
-        cur = rng.choice([-1.0, 1.0], n)
-        for k in range(k_max):
-            flip = rng.random(n) < 0.2
-            cur = np.where(flip, -cur, cur)
-            out[k] = cur
-        return out
+    if pattern != "plan_spikes":
+        return action_pattern(pattern, rng, n, k_max)
     plan = env.unwrapped.plan
     base = np.array([env.unwrapped.reference_to_action(plan.phi[k], plan.torque[k])
                      for k in range(k_max)], dtype=float)

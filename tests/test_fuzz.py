@@ -5,7 +5,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fluidgrip_env import FluidGripEnv
-from fluidgrip_env.diagnostics import measure
+from fluidgrip_env.diagnostics import action_pattern, measure
 
 objects = st.fixed_dictionaries({
     "radius": st.floats(0.008, 0.025),
@@ -16,22 +16,6 @@ objects = st.fixed_dictionaries({
 patterns = st.sampled_from(["uniform", "bang_bang", "constant", "alternate"])
 
 
-def action_sequence(pattern, rng, n, k):
-    if pattern == "uniform":
-        return rng.uniform(-1, 1, (k, n))
-    if pattern == "constant":
-        return np.repeat(rng.choice([-1.0, 1.0], (1, n)), k, axis=0)
-    if pattern == "alternate":
-        a = rng.choice([-1.0, 1.0], n)
-        return np.array([a * (-1) ** i for i in range(k)])
-    cur = rng.choice([-1.0, 1.0], n)
-    out = []
-    for _ in range(k):
-        cur = np.where(rng.random(n) < 0.2, -cur, cur)
-        out.append(cur)
-    return np.array(out)
-
-
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(obj=objects, pattern=patterns, seed=st.integers(0, 2**16))
@@ -40,7 +24,7 @@ def test_extreme_actions_keep_the_plant_physical(obj, pattern, seed):
     # a random object may touch an open finger: construction then raises (tested elsewhere)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    for a in action_sequence(pattern, rng, 8, 70).astype(np.float32):
+    for a in action_pattern(pattern, rng, 8, 70).astype(np.float32):
         obs, r, term, trunc, info = env.step(a)
         m = measure(env)
         assert m["finite"] and np.isfinite(r)
