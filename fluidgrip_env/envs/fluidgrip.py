@@ -23,7 +23,7 @@ from fluidgrip_env.closed_loop import (
     new_control_state,
 )
 from fluidgrip_env.control.controller import control
-from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
+from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, C_VALVE, c_cf, c_sc
 from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
 from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
 from fluidgrip_env.plan import make_plan
@@ -266,6 +266,8 @@ class FluidGripEnv(gym.Env):
         self._i_obj = np.array([o["ox"], o["oy"]])
         self._i_push = o["push"]
         self._obs_buf = np.zeros(self._obs_lo.shape, dtype=np.float32)
+        # scratch of the compiled sample (every entry is written before it is read), made once
+        self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
 
     # ----------------------------------------------------------------- helpers
@@ -346,7 +348,6 @@ class FluidGripEnv(gym.Env):
         self._x = initial_state(p, self.object)
         self._v0_total = float(self._x[2 * self.N:3 * self.N].sum())
         self._cs = new_control_state(self.N, self.n, self._x[:self.N])
-        self._ws = Workspace(self.N, self.n, self.packed.first, self._x.size)
         self._phi_s = self.plan.phi[0].copy()
         self._m_s = self.plan.torque[0].copy()
         self._noise_phi = np.zeros(self.N)
@@ -421,7 +422,7 @@ class FluidGripEnv(gym.Env):
             from fluidgrip_env.plant.reference import integrate_sample_radau
 
             up = control(self._cs, P.joint, P.scalar, P.finger_of, phi_s, m_s, ws.uv_new, ws.cw)
-            uv_prev = self._cs[:N].copy()
+            uv_prev = self._cs[C_VALVE * N:(C_VALVE + 1) * N].copy()
             integrate_sample_radau(self._x, P.joint, P.finger, P.scalar, self._O, P.first, up,
                                    uv_prev, ws.uv_new, ws.sc, ws.aux)
             measure_step(self._x, self._cs, P.joint, self._J_det, P.scalar, P.finger_of,
@@ -585,7 +586,6 @@ class FluidGripEnv(gym.Env):
         self._x = s["x"].copy()
         self._v0_total = s["v0"]
         self._cs = s["cs"].copy()
-        self._ws = Workspace(self.N, self.n, self.packed.first, self._x.size)
         self.k = s["k"]
         self.monitor.set_state(s["monitor"])
         self._acc = dict(s["acc"])
