@@ -7,7 +7,10 @@ import json
 import sys
 import time
 
+import numpy as np
+
 from baselines.evaluate import SCRIPTED, claim_verdicts, evaluate, paper_row
+from baselines.sweep import AXES, DEFAULT_AXES
 
 CM = 0.01
 
@@ -129,6 +132,67 @@ def cmd_benchmark(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from baselines.sweep import load_maps, parse_axis, read_results, select, sweep
+    from baselines.sweep_plots import write_maps
+
+    policies = args.policy or list(SCRIPTED)
+    try:
+        axes = {a: parse_axis(a, getattr(args, a) or DEFAULT_AXES[a]) for a in AXES}
+        bar = None
+        if not args.no_progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=0, unit="episode", desc="sweep", file=sys.stderr)
+
+        def progress(done, total):
+            if bar is not None:
+                bar.total = total
+                bar.n = done
+                bar.refresh()
+
+        summary = sweep(policies, axes, args.out, seed=args.seed, backend=args.backend,
+                        workers=args.workers, address=args.address, progress=progress)
+        if bar is not None:
+            bar.close()
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    rows = select(read_results(summary["results"]), policies, axes)
+    paths = write_maps(load_maps(rows, axes), args.out)
+    ok = [r for r in rows if r["status"] == "ok"]
+    print(f"{summary['cells']} cells x {summary['policies']} policies: ran {summary['ran']}, "
+          f"skipped {summary['skipped']} already in {summary['results']}, "
+          f"{summary['wall_s']:.1f} s ({args.backend}, {args.workers or 'all'} workers)")
+    for p in policies:
+        sel = [r for r in ok if r["policy"] == p]
+        if sel:
+            print(f"  {p}: success {np.mean([r['is_success'] for r in sel]):.2f} over {len(sel)} "
+                  f"cells, mean Q_e {np.mean([r['q_e'] for r in sel]):.2f}, mean n_uV "
+                  f"{np.mean([r['n_uv'] for r in sel]):.1f}")
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
+GRID_FLAGS = tuple("--" + a.replace("_", "-") for a in AXES)
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """`--x-cm -1.0:1.0:5` -> `--x-cm=-1.0:1.0:5`: argparse takes '-1.0:1.0:5' for an option."""
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else ""
+        if tok in GRID_FLAGS and nxt[:1] == "-" and (nxt[1:2].isdigit() or nxt[1:2] == "."):
+            out.append(f"{tok}={nxt}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="fluidgrip", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -171,7 +235,25 @@ def main(argv=None) -> int:
     be.add_argument("--out", default="benchmarks/learned")
     be.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     be.set_defaults(func=cmd_benchmark)
-    args = parser.parse_args(argv)
+
+    sw = sub.add_parser("sweep", help="success maps over object radius x position (x stiffness)")
+    sw.add_argument("--policy", action="append",
+                    help="petri-net | no-coordination | PATH to a saved SB3 model; repeatable "
+                         "(default: both scripted baselines)")
+    for name, unit in (("radius_cm", "cm"), ("x_cm", "cm"), ("y_cm", "cm"),
+                       ("stiffness", "N/m, the object's radial k_r")):
+        sw.add_argument("--" + name.replace("_", "-"), dest=name, metavar="A:B:N|V[,V...]",
+                        help=f"grid values, {unit} (default {DEFAULT_AXES[name]})")
+    sw.add_argument("--seed", type=int, default=0, help="reset seed of every cell (default 0)")
+    sw.add_argument("--out", required=True, help="directory: results.csv, sweep.json, PNGs")
+    sw.add_argument("--backend", choices=["local", "ray"], default="local",
+                    help="local: a process pool (default); ray: tasks on a Ray cluster")
+    sw.add_argument("--address", help="Ray cluster address for ray.init (default: start a "
+                                      "local Ray instance with --workers CPUs)")
+    sw.add_argument("--workers", type=int, help="processes / Ray CPUs (default: all cores)")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     return args.func(args)
 
 

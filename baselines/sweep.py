@@ -1,0 +1,302 @@
+"""Success maps over the perturbation space (`fluidgrip sweep`).
+
+A sweep is the product of the policies and a grid of objects (radius, x, y in cm at this edge, the
+radial stiffness k_r in N/m). Every (policy, cell) is one episode from reset seed `seed`, run with
+`run_episode` like `fluidgrip evaluate`, so a cell holding a Table II object gives that scenario's
+result exactly. Cells are grouped into tasks; a task runs in a worker process (local backend) or
+as a Ray task (ray backend) and returns plain rows. The driver appends rows to `results.csv` as
+tasks finish, so an interrupted sweep keeps what it finished and a rerun with the same `--out`
+runs only the cells that are missing. Results do not depend on the backend, the worker count or
+the order in which tasks finish: each episode starts from its own seeded reset.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+CM = 0.01
+AXES = ("radius_cm", "x_cm", "y_cm", "stiffness")
+# Defaults: the issue's radius and x ranges around the planned object (y = 4.75 cm, k_r nominal).
+DEFAULT_AXES = {"radius_cm": "0.8:2.6:10", "x_cm": "-1.0:1.0:10", "y_cm": "4.75",
+                "stiffness": "1000"}
+# Accepted ranges: ObjectParams' own (radius 0-10 cm, |x|, |y| <= 50 cm, k_r 10-1e5 N/m).
+AXIS_RANGES = {"radius_cm": (0.0, 10.0), "x_cm": (-50.0, 50.0), "y_cm": (-50.0, 50.0),
+               "stiffness": (10.0, 1e5)}
+MAX_POINTS = 10_000
+ROW_KEYS = ("policy", *AXES, "status", "phases", "is_success", "phase2", "phase3_not_reached",
+            "n_uv", "n_up", "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return")
+RESULTS = "results.csv"
+SPEC = "sweep.json"
+
+
+def parse_axis(name: str, text: str) -> tuple[float, ...]:
+    """`a:b:N` (N evenly spaced values from a to b, both included), `v` or `v1,v2,...`."""
+    lo, hi = AXIS_RANGES[name]
+    flag = "--" + name.replace("_", "-")
+    parts = text.split(":")
+    try:
+        if len(parts) == 3:
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+        elif len(parts) == 1:
+            values = tuple(float(v) for v in text.split(","))
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"{flag} must be 'a:b:N', a value or a comma list, got {text!r}") from None
+    if len(parts) == 3:
+        if not 1 <= n <= MAX_POINTS:
+            raise ValueError(f"{flag}: the number of points must be 1..{MAX_POINTS}, got {n}")
+        values = tuple(float(v) for v in np.linspace(a, b, n))
+    for v in values:
+        inside = math.isfinite(v) and lo <= v <= hi and not (name == "radius_cm" and v <= 0.0)
+        if not inside:
+            bounds = f"({lo}, {hi}]" if name == "radius_cm" else f"[{lo}, {hi}]"
+            raise ValueError(f"{flag}: every value must lie in {bounds}, got {v!r}")
+    if len(set(values)) != len(values):
+        raise ValueError(f"{flag}: values repeat in {text!r}")
+    return values
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One object of the grid, in the CLI's units (cm, N/m)."""
+
+    radius_cm: float
+    x_cm: float
+    y_cm: float
+    stiffness: float
+
+    def key(self) -> tuple[str, ...]:
+        # repr round-trips a float exactly, so a resumed sweep recognises its cells bit for bit
+        return tuple(repr(float(getattr(self, a))) for a in AXES)
+
+    def object(self):
+        from fluidgrip_env.params import ObjectParams
+
+        return ObjectParams(radius=self.radius_cm * CM, position=(self.x_cm * CM, self.y_cm * CM),
+                            stiffness=self.stiffness)
+
+
+def grid(axes: dict[str, tuple[float, ...]]) -> list[Cell]:
+    return [Cell(r, x, y, k) for k in axes["stiffness"] for y in axes["y_cm"]
+            for r in axes["radius_cm"] for x in axes["x_cm"]]
+
+
+def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> list[dict]:
+    """Evaluate `policy` on each cell; the unit of work of both backends (a pure function)."""
+    from baselines.evaluate import make_env, make_policy, policy_env, run_episode
+
+    rows = []
+    for cell in cells:
+        row = {"policy": policy, **{a: getattr(cell, a) for a in AXES}}
+        try:
+            base = make_env(cell.object(), **env_kwargs)
+        except ValueError as exc:
+            if "overlaps" not in str(exc):
+                raise
+            # An object that a finger already touches at rest is no grasping task: marked, kept
+            # in the file so that resuming does not retry it, drawn grey in the maps.
+            rows.append({**row, "status": "overlap"})
+            continue
+        env = policy_env(policy, base)
+        rec, _ = run_episode(env, make_policy(policy, env), seed=seed)
+        base.close()
+        rows.append({**row, "status": "ok", "phases": " ".join(map(str, rec["phases"])),
+                     "is_success": int(rec["is_success"]), "phase2": int(2 in rec["phases"]),
+                     "phase3_not_reached": int(rec["phase3_not_reached"]),
+                     "n_uv": rec["n_uv"], "n_up": rec["n_up"], "q_e": rec["q_e"],
+                     "dx_cm": rec["dx_cm"], "dy_cm": rec["dy_cm"],
+                     "movement_cm": rec["dx_cm"] + rec["dy_cm"],
+                     "push_impulse_ns": rec["push_impulse_ns"], "return": rec["return"]})
+    return rows
+
+
+def row_key(row: dict) -> tuple[str, ...]:
+    return (row["policy"], *(repr(float(row[a])) for a in AXES))
+
+
+def read_results(path: str) -> list[dict]:
+    """Rows of a results file, typed; a row cut short by an interrupted write is dropped."""
+    if not os.path.isfile(path):
+        return []
+    rows = []
+    with open(path, newline="") as fh:
+        for raw in csv.DictReader(fh):
+            if None in raw or any(raw.get(k) is None for k in ROW_KEYS):
+                continue
+            try:
+                rows.append(_typed(raw))
+            except ValueError:
+                continue
+    return rows
+
+
+def _typed(raw: dict) -> dict:
+    row = {"policy": raw["policy"], "status": raw["status"], "phases": raw["phases"]}
+    for a in AXES:
+        row[a] = float(raw[a])
+    if row["status"] not in ("ok", "overlap"):
+        raise ValueError(row["status"])
+    for k in ("is_success", "phase2", "phase3_not_reached", "n_uv"):
+        row[k] = int(raw[k]) if raw[k] != "" else None
+    for k in ("n_up", "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return"):
+        row[k] = float(raw[k]) if raw[k] != "" else None
+    return row
+
+
+def _write_rows(path: str, rows: Iterable[dict], mode: str) -> None:
+    with open(path, mode, newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=ROW_KEYS, restval="")
+        if mode == "w":
+            w.writeheader()
+        for r in rows:
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _check_spec(out: str, spec: dict) -> None:
+    """A results file holds one seed and one env configuration; grids may grow between runs."""
+    path = os.path.join(out, SPEC)
+    if os.path.isfile(path):
+        with open(path) as fh:
+            old = json.load(fh)
+        for k in ("seed", "env_kwargs"):
+            if old.get(k) != spec[k]:
+                raise ValueError(f"--out {out} holds a sweep with {k}={old.get(k)!r}, this run has "
+                                 f"{k}={spec[k]!r}; use another --out")
+    with open(path, "w") as fh:
+        json.dump(spec, fh, indent=2)
+
+
+def chunks(policies: list[str], cells: list[Cell], size: int) -> list[tuple[str, list[Cell]]]:
+    return [(p, cells[i:i + size]) for p in policies for i in range(0, len(cells), size)]
+
+
+def _local(tasks, seed, env_kwargs, workers) -> Iterator[list[dict]]:
+    if workers == 1:
+        for policy, cells in tasks:
+            yield run_task(policy, cells, seed, env_kwargs)
+        return
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    # spawn: no fork of a driver that may hold threads (numba, torch)
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(run_task, p, c, seed, env_kwargs) for p, c in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
+def _ray(tasks, seed, env_kwargs, workers, address) -> Iterator[list[dict]]:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install 'fluidgrip-env[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(run_task)
+        pending = [remote.remote(p, c, seed, env_kwargs) for p, c in tasks]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, seed: int = 0,
+          env_kwargs: dict | None = None, backend: str = "local", workers: int | None = None,
+          address: str | None = None, chunk: int | None = None,
+          progress: Callable[[int, int], object] | None = None) -> dict:
+    """Run every missing (policy, cell); returns counts and the wall time of this run."""
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if not policies:
+        raise ValueError("at least one --policy is needed")
+    if len(set(policies)) != len(policies):
+        raise ValueError(f"--policy repeats: {policies}")
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    env_kwargs = env_kwargs or {}
+    os.makedirs(out, exist_ok=True)
+    _check_spec(out, {"seed": seed, "env_kwargs": env_kwargs, "policies": policies,
+                      "axes": {a: list(v) for a, v in axes.items()}})
+    path = os.path.join(out, RESULTS)
+    old = read_results(path)
+    # rewrite what survived, so that a row cut short by an interrupted run cannot glue onto a new
+    # one; the temporary file keeps the old one intact until the new one is complete
+    tmp = path + ".tmp"
+    _write_rows(tmp, old, "w")
+    os.replace(tmp, path)
+    done = {row_key(r) for r in old}
+    cells = grid(axes)
+    todo = [c for c in cells if any((p, *c.key()) not in done for p in policies)]
+    per_policy = {p: [c for c in todo if (p, *c.key()) not in done] for p in policies}
+    n_todo = sum(len(v) for v in per_policy.values())
+    # ~8 tasks per worker balance the load and keep the loss of an interruption small
+    size = chunk or max(1, min(32, math.ceil(n_todo / (8 * workers))))
+    tasks = [t for p in policies for t in chunks([p], per_policy[p], size)]
+    t0 = time.perf_counter()
+    stream = (_local(tasks, seed, env_kwargs, workers) if backend == "local"
+              else _ray(tasks, seed, env_kwargs, workers, address))
+    finished = 0
+    for rows in stream:
+        _write_rows(path, rows, "a")
+        finished += len(rows)
+        if progress is not None:
+            progress(finished, n_todo)
+    wall = time.perf_counter() - t0
+    return {"cells": len(cells), "policies": len(policies), "skipped": len(cells) * len(policies)
+            - n_todo, "ran": finished, "wall_s": wall, "results": path}
+
+
+def select(rows: list[dict], policies: list[str], axes: dict[str, tuple[float, ...]]) -> list[dict]:
+    """The rows of this grid and these policies (a results file may hold a larger sweep)."""
+    wanted = {(p, *c.key()) for p in policies for c in grid(axes)}
+    return [r for r in rows if row_key(r) in wanted]
+
+
+def load_maps(rows: list[dict], axes: dict[str, tuple[float, ...]] | None = None) -> dict:
+    """Rows arranged as arrays over (radius, x) for each (policy, y, stiffness) slice.
+
+    Returns {(policy, y_cm, stiffness): {"radius_cm", "x_cm", metric: 2-D array}}, NaN where a
+    cell is missing or overlaps a finger."""
+    out = {}
+    slices = sorted({(r["policy"], r["y_cm"], r["stiffness"]) for r in rows},
+                    key=lambda s: (s[0], s[1], s[2]))
+    for pol, y, k in slices:
+        sel = [r for r in rows if (r["policy"], r["y_cm"], r["stiffness"]) == (pol, y, k)]
+        radii = sorted({r["radius_cm"] for r in sel}) if axes is None else list(axes["radius_cm"])
+        xs = sorted({r["x_cm"] for r in sel}) if axes is None else list(axes["x_cm"])
+        ir = {v: i for i, v in enumerate(radii)}
+        ix = {v: i for i, v in enumerate(xs)}
+        m = {"radius_cm": np.array(radii), "x_cm": np.array(xs), "phases": {}}
+        for key in ("is_success", "phase2", "q_e", "n_uv", "movement_cm", "overlap"):
+            m[key] = np.full((len(radii), len(xs)), np.nan)
+        for r in sel:
+            if r["radius_cm"] not in ir or r["x_cm"] not in ix:
+                continue
+            i, j = ir[r["radius_cm"]], ix[r["x_cm"]]
+            m["overlap"][i, j] = float(r["status"] == "overlap")
+            if r["status"] != "ok":
+                continue
+            for key in ("is_success", "phase2", "q_e", "n_uv", "movement_cm"):
+                m[key][i, j] = r[key]
+            m["phases"][(i, j)] = r["phases"]
+        out[(pol, y, k)] = m
+    return out

@@ -1,0 +1,156 @@
+"""`fluidgrip sweep`: grids, backends (process pool and Ray), resuming, maps, scenario cells."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from baselines.cli import main
+from baselines.evaluate import evaluate
+from baselines.sweep import Cell, load_maps, parse_axis, read_results, sweep
+from baselines.sweep_plots import write_maps
+
+# 3 x 3 grid holding the Table II objects of scenarios 1, 3, 4 (x = 0) and 6 (2.25 cm at +0.25).
+GRID = ["--radius-cm", "1.125,1.5,2.25", "--x-cm", "-0.25:0.25:3"]
+SCENARIO_CELLS = {1: Cell(1.5, 0.0, 4.75, 1000.0), 3: Cell(2.25, 0.0, 4.75, 1000.0),
+                  4: Cell(1.125, 0.0, 4.75, 1000.0), 6: Cell(2.25, 0.25, 4.75, 1000.0)}
+METRICS = ("status", "phases", "is_success", "phase2", "phase3_not_reached", "n_uv", "n_up",
+           "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return")
+
+
+def _sorted(rows):
+    return sorted(rows, key=lambda r: (r["policy"], r["radius_cm"], r["x_cm"], r["y_cm"],
+                                       r["stiffness"]))
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    assert main(["sweep", *GRID, "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    return out, _sorted(read_results(os.path.join(out, "results.csv")))
+
+
+def test_parse_axis_forms_and_errors():
+    assert parse_axis("x_cm", "-1.0:1.0:5") == (-1.0, -0.5, 0.0, 0.5, 1.0)  # both ends included
+    assert parse_axis("radius_cm", "1.5") == (1.5,)
+    assert parse_axis("stiffness", "500,2000") == (500.0, 2000.0)
+    with pytest.raises(ValueError, match=r"--radius-cm: every value must lie in \(0.0, 10.0\]"):
+        parse_axis("radius_cm", "0:2:3")
+    with pytest.raises(ValueError, match=r"--stiffness: every value must lie in \[10.0, 1"):
+        parse_axis("stiffness", "5")
+    with pytest.raises(ValueError, match="--x-cm: the number of points must be 1..10000"):
+        parse_axis("x_cm", "-1:1:0")
+    with pytest.raises(ValueError, match="--y-cm must be 'a:b:N'"):
+        parse_axis("y_cm", "4:5")
+    with pytest.raises(ValueError, match="--x-cm: values repeat"):
+        parse_axis("x_cm", "0,0")
+
+
+def test_local_sweep_covers_the_grid(local_run):
+    out, rows = local_run
+    assert len(rows) == 2 * 9
+    assert {r["policy"] for r in rows} == {"petri-net", "no-coordination"}
+    assert {(r["radius_cm"], r["x_cm"]) for r in rows} == {
+        (r, x) for r in (1.125, 1.5, 2.25) for x in (-0.25, 0.0, 0.25)}
+    assert all(r["status"] == "ok" and np.isfinite(r["q_e"]) for r in rows)
+
+
+def test_cells_match_the_scenario_runs(local_run):
+    """A cell holding a Table II object is that scenario: same episode, same figures."""
+    _, rows = local_run
+    by = {(r["policy"], Cell(r["radius_cm"], r["x_cm"], r["y_cm"], r["stiffness"])): r
+          for r in rows}
+    records = evaluate(["petri-net", "no-coordination"], list(SCENARIO_CELLS), seed=0)
+    for rec in records:
+        row = by[(rec["policy"], SCENARIO_CELLS[rec["scenario"]])]
+        assert row["phases"] == " ".join(map(str, rec["phases"]))
+        assert row["is_success"] == int(rec["is_success"])
+        assert row["n_uv"] == rec["n_uv"] and row["n_up"] == rec["n_up"]
+        # the CSV stores repr(float): exact round trip, so equality is the right test
+        assert row["q_e"] == rec["q_e"] and row["dy_cm"] == rec["dy_cm"]
+
+
+def test_off_grid_scenarios_2_and_5(tmp_path):
+    axes2 = {"radius_cm": (1.5,), "x_cm": (-0.75,), "y_cm": (9.0,), "stiffness": (1000.0,)}
+    axes5 = {"radius_cm": (1.275,), "x_cm": (-0.25,), "y_cm": (4.75,), "stiffness": (1000.0,)}
+    sweep(["petri-net"], axes2, str(tmp_path), workers=1)
+    sweep(["petri-net"], axes5, str(tmp_path), workers=1)  # grows the same results file
+    rows = {r["radius_cm"]: r for r in read_results(str(tmp_path / "results.csv"))}
+    rec2, rec5 = evaluate(["petri-net"], [2, 5], seed=0)
+    assert rows[1.5]["phases"] == "1" and rows[1.5]["phase3_not_reached"] == 1
+    assert rows[1.5]["q_e"] == rec2["q_e"]
+    assert rows[1.275]["phases"] == " ".join(map(str, rec5["phases"])) == "1 2 3 5"
+    assert rows[1.275]["q_e"] == rec5["q_e"]
+
+
+def test_ray_backend_gives_the_same_cells(local_run, tmp_path):
+    _, rows = local_run
+    out = tmp_path / "ray"
+    assert main(["sweep", *GRID, "--out", str(out), "--backend", "ray", "--workers", "2",
+                 "--no-progress"]) == 0
+    ray_rows = _sorted(read_results(str(out / "results.csv")))
+    assert len(ray_rows) == len(rows)
+    for a, b in zip(rows, ray_rows, strict=True):
+        assert a == b  # bit for bit: every float went through repr
+
+
+def test_resume_runs_only_missing_cells(local_run, tmp_path):
+    src, rows = local_run
+    out = tmp_path / "resume"
+    out.mkdir()
+    lines = open(src / "results.csv").read().splitlines(keepends=True)
+    # an interrupted run: 12 complete rows, then one cut in the middle of its line
+    open(out / "results.csv", "w").write("".join(lines[:13]) + lines[13][: len(lines[13]) // 2])
+    axes = {"radius_cm": (1.125, 1.5, 2.25), "x_cm": (-0.25, 0.0, 0.25), "y_cm": (4.75,),
+            "stiffness": (1000.0,)}
+    seen = []
+    summary = sweep(["petri-net", "no-coordination"], axes, str(out), workers=1,
+                    progress=lambda done, total: seen.append((done, total)))
+    assert summary["skipped"] == 12 and summary["ran"] == 6
+    assert seen[-1] == (6, 6)
+    assert _sorted(read_results(str(out / "results.csv"))) == rows
+    with open(out / "results.csv", newline="") as fh:
+        assert len(list(csv.DictReader(fh))) == 18  # the broken line is gone, nothing doubled
+    again = sweep(["petri-net", "no-coordination"], axes, str(out), workers=1)
+    assert again["ran"] == 0 and again["skipped"] == 18
+
+
+def test_other_seed_in_the_same_directory_is_refused(local_run, capsys):
+    out, _ = local_run
+    assert main(["sweep", *GRID, "--out", str(out), "--seed", "3", "--no-progress"]) == 2
+    assert "seed=0" in capsys.readouterr().err
+
+
+def test_overlapping_cells_are_marked_and_masked(tmp_path):
+    axes = {"radius_cm": (1.5, 9.0), "x_cm": (0.0,), "y_cm": (4.75,), "stiffness": (1000.0,)}
+    sweep(["petri-net"], axes, str(tmp_path), workers=1)
+    rows = {r["radius_cm"]: r for r in read_results(str(tmp_path / "results.csv"))}
+    assert rows[9.0]["status"] == "overlap" and rows[9.0]["q_e"] is None
+    m = load_maps(list(rows.values()), axes)[("petri-net", 4.75, 1000.0)]
+    assert m["overlap"][1, 0] == 1.0 and np.isnan(m["q_e"][1, 0])
+    assert m["q_e"][0, 0] == rows[1.5]["q_e"]
+
+
+def test_maps_hold_the_rows_and_the_difference(local_run):
+    out, rows = local_run
+    axes = {"radius_cm": (1.125, 1.5, 2.25), "x_cm": (-0.25, 0.0, 0.25)}
+    maps = load_maps(rows, {**axes, "y_cm": (4.75,), "stiffness": (1000.0,)})
+    lc, nc = maps[("petri-net", 4.75, 1000.0)], maps[("no-coordination", 4.75, 1000.0)]
+    for r in rows:
+        m = lc if r["policy"] == "petri-net" else nc
+        i, j = axes["radius_cm"].index(r["radius_cm"]), axes["x_cm"].index(r["x_cm"])
+        assert m["q_e"][i, j] == r["q_e"] and m["phases"][(i, j)] == r["phases"]
+    # the fingers are mirror images: an object at -x gives the episode of +x mirrored; the
+    # numbers differ by round-off only (1e-9 relative seen; 1e-6 leaves room, a flipped contact
+    # decision would change Q_e by percent)
+    for m in (lc, nc):
+        np.testing.assert_allclose(m["q_e"][:, 0], m["q_e"][:, 2], rtol=1e-6)
+        assert all(m["phases"][(i, 0)] == m["phases"][(i, 2)] for i in range(3))
+    names = {os.path.basename(p) for p in write_maps(maps, str(out))}
+    assert names == {"map_petri-net.png", "map_no-coordination.png",
+                     "diff_petri-net_minus_no-coordination.png"}
+    from matplotlib.image import imread
+
+    img = imread(out / "diff_petri-net_minus_no-coordination.png")
+    assert img.shape[1] > img.shape[0] > 100 and img[..., :3].std() > 0.05  # drawn, not blank
