@@ -9,7 +9,8 @@ import fluidgrip_env  # noqa: F401  (registers the ids)
 from fluidgrip_env.scenarios import SCENARIOS, paper_tables
 
 RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "q_e_torque",
-               "push_impulse_ns", "is_success", "phase3_not_reached", "return")
+               "push_impulse_ns", "push_undetected_ns", "is_success", "phase3_not_reached",
+               "return")
 SCRIPTED = ("petri-net", "no-coordination")
 
 
@@ -145,7 +146,10 @@ def claim_verdicts(records) -> list[tuple[str, bool | None, str]]:
                  for s in pushes)
         out.append(("Push impulse before all fingers touch: LC < half of no LC (5, 6)", ok,
                     "; ".join(f"S{s} {by[(lc, s)]['push_impulse_ns'] * 1e3:.1f}/"
-                              f"{by[(nc, s)]['push_impulse_ns'] * 1e3:.1f} mN s" for s in pushes)))
+                              f"{by[(nc, s)]['push_impulse_ns'] * 1e3:.1f} mN s, of which "
+                              f"{by[(lc, s)]['push_undetected_ns'] * 1e3:.1f}/"
+                              f"{by[(nc, s)]['push_undetected_ns'] * 1e3:.1f} before the first "
+                              "contact was detected (no policy can act on it)" for s in pushes)))
     return out
 
 

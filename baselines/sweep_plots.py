@@ -19,9 +19,11 @@ def _slug(text: str) -> str:
 
 
 def _policy_slug(policy: str) -> str:
-    # a model path names its run directory: runs/ppo_s0/model.zip -> ppo_s0
+    # a model path: runs/ppo_s0/model.zip -> ppo_s0 (a `fluidgrip train` run), dir/ppo.zip -> ppo
     if policy.endswith(".zip"):
-        policy = os.path.basename(os.path.dirname(os.path.abspath(policy))) or policy
+        path = os.path.abspath(policy)
+        stem = os.path.basename(path)[:-4]
+        policy = os.path.basename(os.path.dirname(path)) if stem == "model" else stem
     return _slug(policy)
 
 

@@ -8,6 +8,18 @@ from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.kinematics import finger_clearance
 
 
+def resident_memory_kib() -> int:
+    """This process's resident set size (VmRSS, Linux), KiB; -1 where /proc is missing."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return -1
+
+
 def measure(env) -> dict:
     """Physical quantities to bound: pressures, penetration, fluid balance, observation clipping.
 

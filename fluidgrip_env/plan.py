@@ -46,21 +46,36 @@ def planned_contact_time(pp) -> float:
         pp.t_closed - pp.t_fast_end)
 
 
-def contact_angles(p: GripperParams, obj: ObjectParams, resolution: int = 4000) -> np.ndarray:
-    """Joint angles along the coupled closing path at which each finger first touches `obj`."""
+def contact_angles(p: GripperParams, obj: ObjectParams, resolution: int = 4000,
+                   stride: int = 64) -> np.ndarray:
+    """Joint angles along the coupled closing path at which each finger first touches `obj`.
+
+    The first point of a `resolution`-point grid with no clearance left: found on every
+    `stride`-th point first, then point by point after the last clear one: the same point as a
+    full scan unless a contact window narrower than `stride` points (1.4 deg) opened and closed
+    again before it (tested equal for the planned object and Table II); ~130 instead of up to
+    4000 clearance evaluations, which made gym.make in a fresh process 0.3 s faster."""
     out = np.zeros(p.n_joints)
     q = 0
     for i, f in enumerate(p.fingers):
         m = len(f.joints)
         direction = np.asarray(p.plan.coupling[:m], dtype=float)
         smax = min(jp.stroke for jp in f.joints) / direction.max()
-        found = None
-        for s in np.linspace(0.0, smax, resolution):
+        grid = np.linspace(0.0, smax, resolution)
+
+        def touches(j, q=q, m=m, i=i, direction=direction, grid=grid):
             phi = np.zeros(p.n_joints)
-            phi[q:q + m] = s * direction
-            if finger_clearance(p, phi, obj.position, obj.radius)[i] <= 0.0:
-                found = s
-                break
+            phi[q:q + m] = grid[j] * direction
+            return finger_clearance(p, phi, obj.position, obj.radius)[i] <= 0.0
+
+        found = None
+        coarse = next((j for j in range(0, resolution, stride) if touches(j)), None)
+        last = resolution - 1
+        if coarse is None and touches(last):
+            coarse = last
+        if coarse is not None:
+            j0 = max(coarse - stride + 1, 0)
+            found = grid[next(j for j in range(j0, coarse + 1) if touches(j))]
         if found is None:
             raise ValueError(f"the planned object (radius {obj.radius} m at {obj.position} m) "
                              f"is out of reach of finger {f.name!r}: no plan can be made")

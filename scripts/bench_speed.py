@@ -1,11 +1,15 @@
 """Env-step speed of FluidGrip-v0 against peers run in the same process.
 
-    python scripts/bench_speed.py [--episodes 20] [--out benchmarks]
+    python scripts/bench_speed.py [--rounds 7] [--out benchmarks] [--skip-ppo]
 
 Actions are precomputed (the plan, as the uncoordinated baseline sends it); envs are reset at
 episode end, as in training. Peers: CartPole-v1 always, InvertedPendulum-v5 where MuJoCo is
 installed (`pip install "gymnasium[mujoco]"`). Rounds alternate between envs and the medians are
-compared, because this machine is shared and noisy. Also times the paper evaluation (12 runs).
+compared, because this machine is shared and noisy. Also times the paper evaluation (12 runs),
+import + gym.make + first step in a fresh interpreter (numba cache warm, and cold: an empty cache
+directory) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v0 against
+CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), and the resident-memory growth
+of one env over 1e5 steps.
 """
 
 from __future__ import annotations
@@ -55,10 +59,69 @@ def time_peer(env_id: str, steps: int) -> float:
     return (time.perf_counter() - t0) / steps
 
 
+STARTUP = """
+import time
+t0 = time.perf_counter()
+import gymnasium as gym
+{imp}
+env = gym.make("{env_id}")
+env.reset(seed=0)
+env.step(env.action_space.sample())
+print(time.perf_counter() - t0)
+"""
+
+
+def startup_s(env_id: str, cold: bool) -> float:
+    """Wall time of import + make + reset + first step, seen from the parent (fresh process)."""
+    import subprocess
+    import tempfile
+
+    imp = "import fluidgrip_env" if env_id.startswith("FluidGrip") else ""
+    envv = dict(os.environ)
+    tmp = None
+    if cold:
+        tmp = tempfile.mkdtemp()
+        envv["NUMBA_CACHE_DIR"] = tmp
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", STARTUP.format(imp=imp, env_id=env_id)], check=True,
+                   env=envv, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    if tmp:
+        import shutil
+
+        shutil.rmtree(tmp)
+    return wall
+
+
+def ppo_steps_per_s(env_id: str, steps: int) -> float:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    torch.set_num_threads(1)
+    venv = make_vec_env(env_id, n_envs=4, seed=0)
+    model = PPO("MlpPolicy", venv, device="cpu", seed=0, verbose=0)
+    t0 = time.perf_counter()
+    model.learn(steps)
+    return steps / (time.perf_counter() - t0)
+
+
+def memory_growth_mb(steps: int) -> float:
+    from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
+
+    time_fluidgrip(20000)  # warm-up: allocator pools, caches
+    before = rss_kib()
+    time_fluidgrip(steps)
+    return (rss_kib() - before) / 1024.0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--skip-ppo", action="store_true", help="no PPO throughput (needs SB3)")
+    ap.add_argument("--ppo-steps", type=int, default=16384)
+    ap.add_argument("--memory-steps", type=int, default=100000)
     args = ap.parse_args(argv)
     peers = ["CartPole-v1"]
     try:
@@ -81,6 +144,14 @@ def main(argv=None):
     t0 = time.perf_counter()
     evaluate(["petri-net", "no-coordination"], [1, 2, 3, 4, 5, 6])
     paper = time.perf_counter() - t0
+    start = {f"{e} {kind}": statistics.median(startup_s(e, kind == "cold") for _ in range(3))
+             for e in ("FluidGrip-v0", "CartPole-v1") for kind in ("warm", "cold")}
+    ppo = {}
+    if not args.skip_ppo:
+        for e in ("FluidGrip-v0", "CartPole-v1", "FluidGrip-v0", "CartPole-v1"):
+            ppo.setdefault(e, []).append(ppo_steps_per_s(e, args.ppo_steps))
+        ppo = {e: max(v) for e, v in ppo.items()}
+    mem = memory_growth_mb(args.memory_steps)
     out = {
         "command": "python scripts/bench_speed.py " + " ".join(argv or sys.argv[1:]),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -88,6 +159,11 @@ def main(argv=None):
         "median_step_us": {k: v * 1e6 for k, v in med.items()},
         "ratio_to": {p: med["FluidGrip-v0"] / med[p] for p in peers},
         "paper_evaluation_12_runs_s": paper,
+        "startup_s": start,
+        "ppo_env_steps_per_s": ppo,
+        "ppo_ratio_fluidgrip_to_cartpole": (ppo["FluidGrip-v0"] / ppo["CartPole-v1"]
+                                            if ppo else None),
+        "memory_growth_mb": {"steps": args.memory_steps, "growth": mem},
     }
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "speed.json"), "w") as fh:
@@ -97,7 +173,18 @@ def main(argv=None):
     for k, v in out["median_step_us"].items():
         ratio = "" if k == "FluidGrip-v0" else f"{out['ratio_to'][k]:.1f}x"
         lines.append(f"| {k} | {v:.1f} | {ratio} |")
-    lines += ["", f"Paper evaluation, 12 runs (6 scenarios x 2 baselines): {paper:.2f} s"]
+    lines += ["", f"Paper evaluation, 12 runs (6 scenarios x 2 baselines): {paper:.2f} s", "",
+              "Import + gym.make + reset + first step, fresh interpreter (median of 3, s):", "",
+              "| env | numba cache warm | cold |", "|---|---|---|"]
+    for e in ("FluidGrip-v0", "CartPole-v1"):
+        lines.append(f"| {e} | {start[e + ' warm']:.2f} | {start[e + ' cold']:.2f} |")
+    if ppo:
+        lines += ["", f"SB3 PPO (defaults, 4 envs, DummyVecEnv, 1 torch thread, best of 2 x "
+                      f"{args.ppo_steps} steps): FluidGrip-v0 {ppo['FluidGrip-v0']:.0f} "
+                      f"env-steps/s, CartPole-v1 {ppo['CartPole-v1']:.0f}; ratio "
+                      f"{out['ppo_ratio_fluidgrip_to_cartpole']:.2f}"]
+    lines += ["", f"Resident memory growth of one env over {args.memory_steps} steps (after 2e4 "
+                  f"warm-up steps): {mem:+.2f} MB"]
     with open(os.path.join(args.out, "speed.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print("\n".join(lines))

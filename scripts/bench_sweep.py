@@ -52,7 +52,8 @@ def main() -> int:
     success = {p: sum(r["is_success"] for r in ok if r["policy"] == p) for p in
                ("petri-net", "no-coordination")}
     cells = args.n * args.n
-    result = {"command": "python " + " ".join(sys.argv), "grid": f"{args.n} x {args.n}", "policies": 2,
+    result = {"command": "python " + " ".join(sys.argv), "grid": f"{args.n} x {args.n}",
+              "policies": 2,
               "episodes": len(rows["local"]), "workers": args.workers,
               "cores": os.cpu_count(), "python": platform.python_version(),
               "wall_local_s": wall["local"], "wall_ray_s": wall["ray"],

@@ -18,14 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
-
-
-def rss_kib() -> int:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    return -1
+from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
 
 
 def main(argv=None):

@@ -48,3 +48,16 @@ def test_closed_loop_contact_order(paper_runs):
         assert first(r[3], 0) < first(r[1], 0) < first(r[4], 0)
         assert first(r[5], 0) < first(r[5], 1)
         assert first(r[6], 1) < first(r[6], 0)
+
+
+def test_coarse_contact_search_finds_the_full_scans_point():
+    from fluidgrip_env.params import GripperParams
+    from fluidgrip_env.plan import contact_angles
+    from fluidgrip_env.scenarios import PLANNED_OBJECT, SCENARIOS
+
+    p = GripperParams()
+    for obj in [PLANNED_OBJECT] + [SCENARIOS[s] for s in (1, 3, 4, 5, 6)]:
+        assert np.array_equal(contact_angles(p, obj), contact_angles(p, obj, stride=1))
+    for stride in (1, 64):  # scenario 2 is out of the thumb's reach either way
+        with pytest.raises(ValueError, match="out of reach of finger 'thumb'"):
+            contact_angles(p, SCENARIOS[2], stride=stride)

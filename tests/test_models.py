@@ -76,3 +76,24 @@ def test_models_for_other_spaces_or_with_foreign_pickles_are_refused(tiny_models
         z.writestr("readme.txt", "hello")
     with pytest.raises(ValueError, match="not a saved SB3 model"):
         load_model(str(empty), make_env(1))
+
+
+def test_sweep_scores_a_saved_model_in_worker_processes(tiny_models, tmp_path):
+    """The sweep's worker processes load the model themselves: their rows equal an in-process
+    evaluation of the same model on the same objects."""
+    from baselines.evaluate import evaluate
+    from baselines.sweep import Cell, load_maps, read_results, sweep
+    from baselines.sweep_plots import write_maps
+
+    d, *_ = tiny_models
+    path = str(d / "ppo.zip")
+    axes = {"radius_cm": (1.5,), "x_cm": (-0.25, 0.25), "y_cm": (4.75,), "stiffness": (1000.0,)}
+    sweep([path], axes, str(tmp_path), workers=2, chunk=1)
+    rows = {r["x_cm"]: r for r in read_results(str(tmp_path / "results.csv"))}
+    recs = evaluate([path], [Cell(1.5, x, 4.75, 1000.0).object() for x in (-0.25, 0.25)])
+    for x, rec in zip((-0.25, 0.25), recs, strict=True):
+        assert rows[x]["policy"] == path
+        assert rows[x]["q_e"] == rec["q_e"] and rows[x]["n_uv"] == rec["n_uv"]
+    names = [p.rsplit("/", 1)[-1] for p in write_maps(load_maps(list(rows.values())),
+                                                      str(tmp_path))]
+    assert names == ["map_ppo.png"]

@@ -51,6 +51,22 @@ def test_early_finger_pushes_less_with_coordination_in_scenario_5(paper_runs):
     assert lc["push_impulse_ns"] < 0.75 * nc["push_impulse_ns"]
 
 
+@pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
+def test_push_before_the_first_detection_is_the_same_for_both_baselines(paper_runs, s):
+    """Until a contact is detected both baselines send the plan, so the impulse given until then
+    is one and the same episode prefix (bit for bit); after it coordination can only add to or
+    stop the push. In scenario 6 this prefix is about half of the uncoordinated total, which is
+    why the halving claim of the issue cannot hold there (docs/model.md, section 4)."""
+    lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
+    assert lc["push_undetected_ns"] == nc["push_undetected_ns"]
+    assert 0.0 <= lc["push_undetected_ns"] <= lc["push_impulse_ns"]
+    assert nc["push_undetected_ns"] <= nc["push_impulse_ns"]
+    if s in (5, 6):  # one finger first: its contact starts inside the sample of detection
+        assert lc["push_undetected_ns"] > 0.0
+    else:  # symmetric objects: both fingers touch in the same sample, nothing is pushed alone
+        assert lc["push_impulse_ns"] == nc["push_impulse_ns"] == 0.0
+
+
 def test_no_nan_and_finite_metrics(paper_runs):
     import math
 

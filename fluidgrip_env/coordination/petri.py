@@ -30,6 +30,7 @@ class GraspPetriNet:
 
     def reset(self) -> None:
         self.phase = np.full(self.n, PRESHAPE, dtype=np.int64)
+        self.phase_list = [PRESHAPE] * self.n  # the same phases as a list, for cheap reads
         self.reached = {PRESHAPE}
         self.k_sp3: int | None = None
         self.k_sp5: int | None = None
@@ -37,27 +38,29 @@ class GraspPetriNet:
     def step(self, contact, k: int) -> np.ndarray:
         """Fire on the contact flags of sample k; returns the phases (a view, do not modify)."""
         c = [bool(v) for v in contact]
-        if len(c) != self.n:
-            raise ValueError(f"contact must have {self.n} entries, got {len(c)}")
-        ph = [int(v) for v in self.phase]
-        all_on = all(c)
-        all_off = not any(c)
-        if all_on and all(p <= WAITING_CONTACT for p in ph):
-            ph = [GRASP] * self.n
-        elif any(p <= WAITING_CONTACT for p in ph):
+        n = self.n
+        if len(c) != n:
+            raise ValueError(f"contact must have {n} entries, got {len(c)}")
+        ph = self.phase_list
+        n_on = sum(c)
+        before_grasp = [p <= WAITING_CONTACT for p in ph]
+        if n_on == n and all(before_grasp):
+            ph = [GRASP] * n
+        elif any(before_grasp):
             ph = [WAITING_CONTACT if (p == PRESHAPE and ci) else p
                   for p, ci in zip(ph, c, strict=True)]
-        elif all_off and all(p in (GRASP, WAITING_RELEASE) for p in ph):
-            ph = [REMOVAL] * self.n
+        elif n_on == 0 and all(p == GRASP or p == WAITING_RELEASE for p in ph):
+            ph = [REMOVAL] * n
         else:
             ph = [WAITING_RELEASE if (p == GRASP and not ci) else p
                   for p, ci in zip(ph, c, strict=True)]
-        if self.k_sp3 is None and all(p == GRASP for p in ph):
+        if self.k_sp3 is None and ph.count(GRASP) == n:
             self.k_sp3 = k
-        if self.k_sp5 is None and all(p == REMOVAL for p in ph):
+        if self.k_sp5 is None and ph.count(REMOVAL) == n:
             self.k_sp5 = k
         self.reached.update(ph)
         self.phase[:] = ph
+        self.phase_list = ph
         return self.phase
 
     def state(self) -> dict:
@@ -66,6 +69,7 @@ class GraspPetriNet:
 
     def set_state(self, s: dict) -> None:
         self.phase = np.array(s["phase"], dtype=np.int64)
+        self.phase_list = self.phase.tolist()
         self.reached = set(s["reached"])
         self.k_sp3 = s["k_sp3"]
         self.k_sp5 = s["k_sp5"]

@@ -266,6 +266,38 @@ class FluidGripEnv(gym.Env):
         self._i_obj = np.array([o["ox"], o["oy"]])
         self._i_push = o["push"]
         self._obs_buf = np.zeros(self._obs_lo.shape, dtype=np.float32)
+        # the measured blocks are one gather from the controller state, scaled; the plan blocks
+        # one row of a table made here (the plan is fixed for the env's life)
+        sl = self.obs_slices
+        src = np.concatenate([np.arange(C_PHIM * N, (C_PHIM + 1) * N),
+                              np.arange(C_OMM * N, (C_OMM + 1) * N),
+                              np.arange(C_PAM * N, (C_PAM + 1) * N), [c_sc(N) + C_PLM],
+                              np.arange(C_MHAT * N, (C_MHAT + 1) * N),
+                              np.arange(c_cf(N), c_cf(N) + n)])
+        scale = np.concatenate([np.ones(2 * N), np.full(N + 1, 1.0 / P_SCALE),
+                                1.0 / self.m_grasp, np.ones(n)])
+        assert sl["contact"].stop == src.size == sl["phase"].start
+        self._obs_src, self._obs_scale = src, scale
+        K = self.k_max + 1
+        self._obs_plan = np.stack([
+            np.concatenate([self._plan_phi[k:k + La + 1].ravel(),
+                            self._plan_m[k:k + La + 1].ravel()]) for k in range(K)]
+        ).astype(np.float32)
+        assert sl["plan_angle"].stop == sl["plan_torque"].start
+        self._sl_meas = slice(0, src.size)
+        self._sl_plan = slice(sl["plan_angle"].start, sl["plan_torque"].stop)
+        self._i_phase = sl["phase"].start + np.asarray(self.part_fingers)
+        self._sl_prev = sl["previous_action"]
+        self._i_pump = sl["pump_command"].start
+        self._i_time = sl["time"].start
+        self._i_phase_list = self._i_phase.tolist()
+        self._stroke_p = self.stroke[self.part_joints]
+        self._mrange_p = self.m_range[self.part_joints]
+        self._mgrasp_p = self.m_grasp[self.part_joints].tolist()
+        self._all_part = bool(np.array_equal(self.part_joints, np.arange(N)))
+        self._sl_cf = slice(c_cf(N), c_cf(N) + n)
+        self._sl_mhat = slice(C_MHAT * N, (C_MHAT + 1) * N)
+        self._part_fingers_list = list(self.part_fingers)
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
@@ -313,8 +345,8 @@ class FluidGripEnv(gym.Env):
     def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
         a = np.asarray(action, dtype=float)
         Np = self.Np
-        phi_s = (a[:Np] + 1.0) * 0.5 * self.stroke[self.part_joints]
-        m_s = a[Np:] * self.m_range[self.part_joints]
+        phi_s = (a[:Np] + 1.0) * 0.5 * self._stroke_p
+        m_s = a[Np:] * self._mrange_p
         return phi_s, m_s
 
     def _check_action(self, action) -> np.ndarray:
@@ -324,10 +356,13 @@ class FluidGripEnv(gym.Env):
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         a = a.astype(np.float64)
-        if not np.isfinite(a).all():
+        # a finite sum proves every entry finite (one reduction); only a non-finite sum (NaN,
+        # inf, or finite values near 1e308 overflowing it) needs the element-wise test
+        if not math.isfinite(float(a.sum())) and not np.isfinite(a).all():
             raise ValueError("action must be finite (no NaN or inf); accepted range [-1, 1], "
                              "finite values outside it are clipped")
-        return np.clip(a, -1.0, 1.0, out=a)
+        np.maximum(a, -1.0, out=a)
+        return np.minimum(a, 1.0, out=a)
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -365,6 +400,7 @@ class FluidGripEnv(gym.Env):
         self._released = False
         self._all_touched = False
         self._push = 0.0
+        self._push_undetected = None
         self._up = 0.0
         self._uv = np.zeros(self.N)
         self._m_true = np.zeros(self.N)
@@ -400,11 +436,14 @@ class FluidGripEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
         phi_p, m_p = self.action_to_reference(a)
-        kk = min(self.k, self.k_max - 1)
-        phi_s = self.plan.phi[kk].copy()
-        m_s = self.plan.torque[kk].copy()
-        phi_s[self.part_joints] = phi_p
-        m_s[self.part_joints] = m_p
+        if self._all_part:
+            phi_s, m_s = phi_p, m_p
+        else:
+            kk = min(self.k, self.k_max - 1)
+            phi_s = self.plan.phi[kk].copy()
+            m_s = self.plan.torque[kk].copy()
+            phi_s[self.part_joints] = phi_p
+            m_s[self.part_joints] = m_p
         if self._noisy:
             self._noise_phi = self.np_random.normal(0.0, self.noise[0], self.N)
             self._noise_p = self.np_random.normal(0.0, self.noise[1], self.N)
@@ -430,7 +469,8 @@ class FluidGripEnv(gym.Env):
                          ws.uv_new, ws.cw, ws.sc, ws.aux, ws.out)
         out = ws.out
         terminated = False
-        if out[OUT_OK] < 0.5 or not np.isfinite(out).all():
+        # a finite sum proves every output finite (one reduction instead of two)
+        if out[OUT_OK] < 0.5 or not math.isfinite(float(out.sum())):
             self._x = x_before
             self._cs = cs_before
             self._failure = "non-finite plant state: the integrator diverged"
@@ -441,8 +481,10 @@ class FluidGripEnv(gym.Env):
             cf = slice(c_cf(N), c_cf(N) + n)
             self._flag_queue.append(self._cs[cf].copy())
             self._cs[cf] = self._flag_queue.pop(0)
-        contact = self._cs[c_cf(N):c_cf(N) + n] > 0.5
-        phases = self.monitor.step(contact[self.part_fingers], self.k + 1)
+        flags = self._cs[self._sl_cf].tolist()
+        contact = np.array([f > 0.5 for f in flags])
+        phases = self.monitor.step([flags[f] > 0.5 for f in self._part_fingers_list], self.k + 1)
+        ph_list = self.monitor.phase_list
         self.k += 1
         obj = self._x[self._i_obj]
         move_cm = math.hypot(obj[0] - self._obj_prev[0], obj[1] - self._obj_prev[1]) / CM
@@ -455,7 +497,13 @@ class FluidGripEnv(gym.Env):
             # push impulse of the approach: until every finger has touched at the same time
             if not self._all_touched:
                 self._push += float(self._x[self._i_push] - x_before[self._i_push])
-                self._all_touched = bool((self._touch[self.part_fingers] > 0.5).all())
+                t = self._touch.tolist()
+                self._all_touched = all(t[f] > 0.5 for f in self._part_fingers_list)
+            # the part no policy can act on: up to the end of the sample in which a contact is
+            # first detected (every policy sees the contact only from the next sample on)
+            if self._push_undetected is None and any(
+                    flags[f] > 0.5 for f in self._part_fingers_list):
+                self._push_undetected = self._push
             dev = float(out[OUT_QE_PHI] + out[OUT_QE_M])
             nv = float(out[OUT_NVALVE])
             dch = float(out[OUT_DIRCHG])
@@ -470,14 +518,15 @@ class FluidGripEnv(gym.Env):
         w = self.weights
         grasp = release = 0.0
         hold = 0.0
-        if (phases == GRASP).all():
+        if ph_list.count(GRASP) == len(ph_list):
             if not self._grasped:
                 grasp = w["grasp"]
                 self._grasped = True
-            mh = self._cs[C_MHAT * N:(C_MHAT + 1) * N][self.part_joints]
-            mg = self.m_grasp[self.part_joints]
-            hold = w["hold"] * float(np.mean(np.exp(-((mh - mg) / mg) ** 2)))
-        if self._grasped and not self._released and (phases == REMOVAL).all():
+            mh = self._cs[self._sl_mhat][self.part_joints].tolist()
+            mg = self._mgrasp_p
+            hold = w["hold"] * sum(math.exp(-((a - b) / b) ** 2) for a, b in zip(mh, mg,
+                                                                             strict=True)) / len(mg)
+        if self._grasped and not self._released and ph_list.count(REMOVAL) == len(ph_list):
             release = w["release"]
             self._released = True
         terms = {"deviation": -w["deviation"] * dev, "valve": -w["valve"] * nv,
@@ -533,6 +582,8 @@ class FluidGripEnv(gym.Env):
             "q_e_angle": float(self._acc["q_e_phi"]),
             "q_e_torque": float(self._acc["q_e_m"]),
             "push_impulse_ns": float(self._push),
+            "push_undetected_ns": float(self._push if self._push_undetected is None
+                                        else self._push_undetected),
             "return": float(self._acc["return"]),
         }
 
@@ -542,26 +593,19 @@ class FluidGripEnv(gym.Env):
         return {k: v[:kk].copy() for k, v in self._history.items()}
 
     def _obs(self) -> np.ndarray:
-        N, n, La = self.N, self.n, self.lookahead
-        cs = self._cs
         kk = min(self.k, self.k_max)
         b = self._obs_buf
-        s = self.obs_slices
-        b[s["angle"]] = cs[C_PHIM * N:(C_PHIM + 1) * N]
-        b[s["velocity"]] = cs[C_OMM * N:(C_OMM + 1) * N]
-        b[s["pressure"]] = cs[C_PAM * N:(C_PAM + 1) * N] / P_SCALE
-        b[s["line_pressure"]] = cs[c_sc(N) + C_PLM] / P_SCALE
-        b[s["torque_estimate"]] = cs[C_MHAT * N:(C_MHAT + 1) * N] / self.m_grasp
-        b[s["contact"]] = cs[c_cf(N):c_cf(N) + n]
-        ph = b[s["phase"]]
-        ph[:] = 0.0
-        ph[self.part_fingers] = (self.monitor.phase - 1) / 4.0
-        b[s["plan_angle"]] = self._plan_phi[kk:kk + La + 1].ravel()
-        b[s["plan_torque"]] = self._plan_m[kk:kk + La + 1].ravel()
-        b[s["previous_action"]] = self._prev_action
-        b[s["pump_command"]] = self._up
-        b[s["time"]] = kk / self.k_max
-        return np.clip(b, self._obs_lo, self._obs_hi)
+        np.multiply(self._cs[self._obs_src], self._obs_scale, out=b[self._sl_meas],
+                    casting="same_kind")
+        b[self.obs_slices["phase"]] = 0.0
+        for i, p in zip(self._i_phase_list, self.monitor.phase_list, strict=True):
+            b[i] = (p - 1) / 4.0
+        b[self._sl_plan] = self._obs_plan[kk]
+        b[self._sl_prev] = self._prev_action
+        b[self._i_pump] = self._up
+        b[self._i_time] = kk / self.k_max
+        out = np.maximum(b, self._obs_lo)
+        return np.minimum(out, self._obs_hi, out=out)
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
@@ -571,6 +615,7 @@ class FluidGripEnv(gym.Env):
             "object": self.object, "monitor": self.monitor.state(),
             "acc": dict(self._acc), "grasped": self._grasped, "released": self._released,
             "all_touched": self._all_touched, "push": self._push,
+            "push_undetected": self._push_undetected,
             "obj0": self._obj0.copy(), "obj_prev": self._obj_prev.copy(),
             "prev_action": self._prev_action.copy(), "up": self._up, "uv": self._uv.copy(),
             "m_true": self._m_true.copy(), "touch": self._touch.copy(),
@@ -591,6 +636,7 @@ class FluidGripEnv(gym.Env):
         self._acc = dict(s["acc"])
         self._grasped, self._released = s["grasped"], s["released"]
         self._all_touched, self._push = s["all_touched"], s["push"]
+        self._push_undetected = s["push_undetected"]
         self._obj0, self._obj_prev = s["obj0"].copy(), s["obj_prev"].copy()
         self._prev_action = s["prev_action"].copy()
         self._up, self._uv = s["up"], s["uv"].copy()
