@@ -115,6 +115,17 @@ class FluidGripEnv(gym.Env):
     - `release` [+5]: once, when all reach phase 5 after phase 3.
     Each term (already weighted) is in `info["reward_terms"]`; the reward is their sum.
 
+    ## Info
+    Every step: `object_position` (m, true), `true_contact` and `contact` (detected) per finger,
+    `phases` (the monitor's, per participating finger), `u_p`, `u_v`, `reward_terms`; `failure`
+    on termination. At reset: `plan` (w_r for all samples, k_PC, k_PDE, k_max, participating
+    joints) and `object`. At the episode's end also the paper's criteria, as
+    `episode_metrics()` returns them: `phases` (reached), `is_success` (1, 3 and 5 reached),
+    `phase3_not_reached`, `n_up`, `n_uv`, `dx_cm`, `dy_cm`, `q_e` (with its `q_e_angle` and
+    `q_e_torque` parts), `push_impulse_ns` (contact force on the object integrated while some but
+    not all participating fingers touch it, until all touch), `push_undetected_ns` (its part up
+    to the sample in which a contact is first detected, which no policy can act on), `return`.
+
     ## Starting State
     Fingers on their open stops, chambers at zero gauge pressure, the pump at rest, the object at
     rest where the scenario puts it (Table II, a custom object, or a random perturbation drawn
