@@ -155,7 +155,7 @@ def cmd_sweep(args) -> int:
                         workers=args.workers, address=args.address, progress=progress)
         if bar is not None:
             bar.close()
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, ConnectionError) as exc:  # ConnectionError: Ray
         print(f"error: {exc}", file=sys.stderr)
         return 2
     rows = select(read_results(summary["results"]), policies, axes)

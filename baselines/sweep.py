@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baselines.evaluate import SCRIPTED
+
 CM = 0.01
 AXES = ("radius_cm", "x_cm", "y_cm", "stiffness")
 # Defaults: the issue's radius and x ranges around the planned object (y = 4.75 cm, k_r nominal).
@@ -93,15 +95,14 @@ def grid(axes: dict[str, tuple[float, ...]]) -> list[Cell]:
 def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> list[dict]:
     """Evaluate `policy` on each cell; the unit of work of both backends (a pure function)."""
     from baselines.evaluate import make_env, make_policy, policy_env, run_episode
+    from fluidgrip_env.envs.fluidgrip import ObjectOverlapError
 
     rows = []
     for cell in cells:
         row = {"policy": policy, **{a: getattr(cell, a) for a in AXES}}
         try:
             base = make_env(cell.object(), **env_kwargs)
-        except ValueError as exc:
-            if "overlaps" not in str(exc):
-                raise
+        except ObjectOverlapError:
             # An object that a finger already touches at rest is no grasping task: marked, kept
             # in the file so that resuming does not retry it, drawn grey in the maps.
             rows.append({**row, "status": "overlap"})
@@ -229,9 +230,16 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
         raise ValueError("at least one --policy is needed")
     if len(set(policies)) != len(policies):
         raise ValueError(f"--policy repeats: {policies}")
-    workers = workers or os.cpu_count() or 1
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if not 1 <= workers <= 4096:
+        raise ValueError(f"--workers must be in 1..4096, got {workers}")
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    for p in policies:
+        if p not in SCRIPTED and not (os.path.isfile(p) or os.path.isfile(p + ".zip")):
+            raise FileNotFoundError(f"--policy {p!r}: neither a scripted policy "
+                                    f"({', '.join(SCRIPTED)}) nor a saved model file")
     env_kwargs = env_kwargs or {}
     os.makedirs(out, exist_ok=True)
     _check_spec(out, {"seed": seed, "env_kwargs": env_kwargs, "policies": policies,

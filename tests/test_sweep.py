@@ -154,3 +154,15 @@ def test_maps_hold_the_rows_and_the_difference(local_run):
 
     img = imread(out / "diff_petri-net_minus_no-coordination.png")
     assert img.shape[1] > img.shape[0] > 100 and img[..., :3].std() > 0.05  # drawn, not blank
+
+
+def test_bad_arguments_are_refused_with_their_names(tmp_path, capsys):
+    assert main(["sweep", "--out", str(tmp_path), "--workers", "0", "--no-progress"]) == 2
+    assert "--workers must be in 1..4096, got 0" in capsys.readouterr().err
+    assert main(["sweep", "--out", str(tmp_path), "--policy", "nope.zip", "--no-progress"]) == 2
+    assert "--policy 'nope.zip': neither a scripted policy" in capsys.readouterr().err
+    assert main(["sweep", "--out", str(tmp_path), "--radius-cm", "0:1:3", "--no-progress"]) == 2
+    assert "--radius-cm: every value must lie in" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse's own choices check
+        main(["sweep", "--out", str(tmp_path), "--backend", "dask"])
+    assert "invalid choice: 'dask'" in capsys.readouterr().err

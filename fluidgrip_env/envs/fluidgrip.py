@@ -44,6 +44,10 @@ REWARD_DEFAULTS = {
 }
 
 
+class ObjectOverlapError(ValueError):
+    """The object touches or overlaps an open finger at the start: no grasping task."""
+
+
 def _check_int(name: str, value, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
             or not lo <= value <= hi:
@@ -342,8 +346,9 @@ class FluidGripEnv(gym.Env):
 
     def _check_clear(self, obj: ObjectParams) -> None:
         if not self._fits(obj):
-            raise ValueError(f"the object (radius {obj.radius} m at {obj.position} m) overlaps "
-                             "or touches an open finger at the start (clearance must be > 1 mm)")
+            raise ObjectOverlapError(
+                f"the object (radius {obj.radius} m at {obj.position} m) overlaps or touches an "
+                "open finger at the start (clearance must be > 1 mm)")
 
     def reference_to_action(self, phi_s, m_s) -> np.ndarray:
         """Physical references of the participating joints -> action in [-1, 1] (float32)."""
@@ -535,8 +540,8 @@ class FluidGripEnv(gym.Env):
                 self._grasped = True
             mh = self._cs[self._sl_mhat][self.part_joints].tolist()
             mg = self._mgrasp_p
-            hold = w["hold"] * sum(math.exp(-((a - b) / b) ** 2) for a, b in zip(mh, mg,
-                                                                             strict=True)) / len(mg)
+            closeness = [math.exp(-((m - g) / g) ** 2) for m, g in zip(mh, mg, strict=True)]
+            hold = w["hold"] * sum(closeness) / len(closeness)
         if self._grasped and not self._released and ph_list.count(REMOVAL) == len(ph_list):
             release = w["release"]
             self._released = True
