@@ -158,6 +158,10 @@ def cmd_sweep(args) -> int:
     except (ValueError, FileNotFoundError, ConnectionError) as exc:  # ConnectionError: Ray
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished cells are in {args.out}/results.csv; the same command "
+              "runs the rest", file=sys.stderr)
+        return 130
     rows = select(read_results(summary["results"]), policies, axes)
     paths = write_maps(load_maps(rows, axes), args.out)
     ok = [r for r in rows if r["status"] == "ok"]

@@ -182,19 +182,27 @@ def chunks(policies: list[str], cells: list[Cell], size: int) -> list[tuple[str,
     return [(p, cells[i:i + size]) for p in policies for i in range(0, len(cells), size)]
 
 
+def _task_tuple(args) -> list[dict]:
+    return run_task(*args)
+
+
 def _local(tasks, seed, env_kwargs, workers) -> Iterator[list[dict]]:
     if workers == 1:
         for policy, cells in tasks:
             yield run_task(policy, cells, seed, env_kwargs)
         return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
 
     # spawn: no fork of a driver that may hold threads (numba, torch)
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(run_task, p, c, seed, env_kwargs) for p, c in tasks]
-        for fut in as_completed(futures):
-            yield fut.result()
+    pool = get_context("spawn").Pool(workers)
+    try:
+        yield from pool.imap_unordered(_task_tuple, [(p, c, seed, env_kwargs) for p, c in tasks])
+        pool.close()
+    finally:
+        # on Ctrl-C or an error the workers are stopped at once; what the running tasks would
+        # have returned is lost, and a rerun with the same --out redoes just those cells
+        pool.terminate()
+        pool.join()
 
 
 def _ray(tasks, seed, env_kwargs, workers, address) -> Iterator[list[dict]]:

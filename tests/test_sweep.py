@@ -166,3 +166,35 @@ def test_bad_arguments_are_refused_with_their_names(tmp_path, capsys):
     with pytest.raises(SystemExit):  # argparse's own choices check
         main(["sweep", "--out", str(tmp_path), "--backend", "dask"])
     assert "invalid choice: 'dask'" in capsys.readouterr().err
+
+
+def test_ctrl_c_keeps_finished_cells_and_a_rerun_completes(tmp_path):
+    """SIGINT mid-sweep: exit 130 with a hint, workers gone, finished rows kept; the same command
+    then runs only the rest and the file holds every cell once."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sw"
+    cmd = [sys.executable, "-m", "baselines.cli", "sweep", "--radius-cm", "0.8:2.6:12",
+           "--x-cm=-1:1:12", "--out", str(out), "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    results = out / "results.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (
+            results.exists() and len(results.read_text().splitlines()) > 20):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted: finished cells are in" in err
+    kept = len(read_results(str(results)))
+    assert 20 <= kept < 2 * 144
+    axes = {"radius_cm": parse_axis("radius_cm", "0.8:2.6:12"),
+            "x_cm": parse_axis("x_cm", "-1:1:12"), "y_cm": (4.75,), "stiffness": (1000.0,)}
+    summary = sweep(["petri-net", "no-coordination"], axes, str(out), workers=2)
+    assert summary["skipped"] == kept and summary["ran"] == 2 * 144 - kept
+    rows = read_results(str(results))
+    keys = {(r["policy"], r["radius_cm"], r["x_cm"]) for r in rows}
+    assert len(rows) == len(keys) == 2 * 144
