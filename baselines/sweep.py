@@ -261,8 +261,7 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
     os.replace(tmp, path)
     done = {row_key(r) for r in old}
     cells = grid(axes)
-    todo = [c for c in cells if any((p, *c.key()) not in done for p in policies)]
-    per_policy = {p: [c for c in todo if (p, *c.key()) not in done] for p in policies}
+    per_policy = {p: [c for c in cells if (p, *c.key()) not in done] for p in policies}
     n_todo = sum(len(v) for v in per_policy.values())
     # ~8 tasks per worker balance the load and keep the loss of an interruption small
     size = chunk or max(1, min(32, math.ceil(n_todo / (8 * workers))))
@@ -297,8 +296,9 @@ def load_maps(rows: list[dict], axes: dict[str, tuple[float, ...]] | None = None
                     key=lambda s: (s[0], s[1], s[2]))
     for pol, y, k in slices:
         sel = [r for r in rows if (r["policy"], r["y_cm"], r["stiffness"]) == (pol, y, k)]
-        radii = sorted({r["radius_cm"] for r in sel}) if axes is None else list(axes["radius_cm"])
-        xs = sorted({r["x_cm"] for r in sel}) if axes is None else list(axes["x_cm"])
+        # sorted, whatever order the grid was given in: the maps need monotonic axes
+        radii = sorted({r["radius_cm"] for r in sel} if axes is None else axes["radius_cm"])
+        xs = sorted({r["x_cm"] for r in sel} if axes is None else axes["x_cm"])
         ir = {v: i for i, v in enumerate(radii)}
         ix = {v: i for i, v in enumerate(xs)}
         m = {"radius_cm": np.array(radii), "x_cm": np.array(xs), "phases": {}}
