@@ -28,8 +28,8 @@ import numpy as np
 import fluidgrip_env  # noqa: F401
 
 
-def time_fluidgrip(steps: int) -> float:
-    env = gym.make("FluidGrip-v0", scenario=1)
+def time_fluidgrip(steps: int, env=None) -> float:
+    env = env or gym.make("FluidGrip-v0", scenario=1)
     _, info = env.reset(seed=0)
     u = env.unwrapped
     acts = [u.reference_to_action(info["plan"]["phi_r"][k], info["plan"]["m_r"][k])
@@ -60,14 +60,11 @@ def time_peer(env_id: str, steps: int) -> float:
 
 
 STARTUP = """
-import time
-t0 = time.perf_counter()
 import gymnasium as gym
 {imp}
 env = gym.make("{env_id}")
 env.reset(seed=0)
 env.step(env.action_space.sample())
-print(time.perf_counter() - t0)
 """
 
 
@@ -109,9 +106,10 @@ def ppo_steps_per_s(env_id: str, steps: int) -> float:
 def memory_growth_mb(steps: int) -> float:
     from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
 
-    time_fluidgrip(20000)  # warm-up: allocator pools, caches
+    env = gym.make("FluidGrip-v0", scenario=1)  # one env throughout
+    time_fluidgrip(20000, env)  # warm-up: allocator pools, caches
     before = rss_kib()
-    time_fluidgrip(steps)
+    time_fluidgrip(steps, env)
     return (rss_kib() - before) / 1024.0
 
 
