@@ -87,6 +87,13 @@ def write_maps(maps: dict, out: str, reference=("petri-net", "no-coordination"))
     paths = []
     slices = sorted({(y, k) for _, y, k in maps})
     multi = len(slices) > 1
+    names: dict[str, str] = {}  # policy -> file name part, distinct even for a/ppo.zip, b/ppo.zip
+    for pol in dict.fromkeys(p for p, _, _ in maps):
+        base = _policy_slug(pol)
+        name, i = base, 2
+        while name in names.values():
+            name, i = f"{base}_{i}", i + 1
+        names[pol] = name
     for (pol, y, k), m in maps.items():
         suffix = f"_y{y:g}_k{k:g}" if multi else ""
         fig, axes = _figure(4)
@@ -96,7 +103,7 @@ def write_maps(maps: dict, out: str, reference=("petri-net", "no-coordination"))
         _heat(fig, axes[3], m, m["movement_cm"], "object movement |dx| + |dy|, cm")
         fig.suptitle(f"{pol}: y = {y:g} cm, k_r = {k:g} N/m", fontsize=10)
         fig.tight_layout()
-        paths.append(os.path.join(out, f"map_{_policy_slug(pol)}{suffix}.png"))
+        paths.append(os.path.join(out, f"map_{names[pol]}{suffix}.png"))
         fig.savefig(paths[-1])
     lc, nc = reference
     for y, k in slices:

@@ -15,8 +15,6 @@ from baselines.sweep_plots import write_maps
 GRID = ["--radius-cm", "1.125,1.5,2.25", "--x-cm", "-0.25:0.25:3"]
 SCENARIO_CELLS = {1: Cell(1.5, 0.0, 4.75, 1000.0), 3: Cell(2.25, 0.0, 4.75, 1000.0),
                   4: Cell(1.125, 0.0, 4.75, 1000.0), 6: Cell(2.25, 0.25, 4.75, 1000.0)}
-METRICS = ("status", "phases", "is_success", "phase2", "phase3_not_reached", "n_uv", "n_up",
-           "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return")
 
 
 def _sorted(rows):
@@ -198,3 +196,12 @@ def test_ctrl_c_keeps_finished_cells_and_a_rerun_completes(tmp_path):
     rows = read_results(str(results))
     keys = {(r["policy"], r["radius_cm"], r["x_cm"]) for r in rows}
     assert len(rows) == len(keys) == 2 * 144
+
+
+def test_two_models_with_one_file_name_get_two_maps(tmp_path):
+    row = {"radius_cm": 1.5, "x_cm": 0.0, "y_cm": 4.75, "stiffness": 1000.0, "status": "ok",
+           "phases": "1 3 5", "is_success": 1, "phase2": 0, "q_e": 1.0, "n_uv": 3,
+           "movement_cm": 0.1}
+    rows = [{**row, "policy": p} for p in ("a/ppo.zip", "b/ppo.zip", "runs/td3_s1/model.zip")]
+    names = [os.path.basename(p) for p in write_maps(load_maps(rows), str(tmp_path))]
+    assert names == ["map_ppo.png", "map_ppo_2.png", "map_td3_s1.png"]
