@@ -121,7 +121,7 @@ def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> lis
 
 
 def row_key(row: dict) -> tuple[str, ...]:
-    return (row["policy"], *(repr(float(row[a])) for a in AXES))
+    return (row["policy"], *Cell(*(row[a] for a in AXES)).key())
 
 
 def read_results(path: str) -> list[dict]:

@@ -497,14 +497,15 @@ class FluidGripEnv(gym.Env):
             cf = slice(c_cf(N), c_cf(N) + n)
             self._flag_queue.append(self._cs[cf].copy())
             self._cs[cf] = self._flag_queue.pop(0)
-        flags = self._cs[self._sl_cf].tolist()
-        contact = np.array([f > 0.5 for f in flags])
-        phases = self.monitor.step([flags[f] > 0.5 for f in self._part_fingers_list], self.k + 1)
+        flags = [f > 0.5 for f in self._cs[self._sl_cf].tolist()]
+        contact = np.array(flags)
+        part_contact = [flags[f] for f in self._part_fingers_list]
+        phases = self.monitor.step(part_contact, self.k + 1)
         ph_list = self.monitor.phase_list
         self.k += 1
-        obj = self._x[self._i_obj]
+        obj = self._x[self._i_obj]  # fancy indexing: already a copy
         move_cm = math.hypot(obj[0] - self._obj_prev[0], obj[1] - self._obj_prev[1]) / CM
-        self._obj_prev = obj.copy()
+        self._obj_prev = obj
         if not terminated:
             self._up = float(out[OUT_UP])
             self._uv = ws.uv_new.copy()
@@ -517,18 +518,18 @@ class FluidGripEnv(gym.Env):
                 self._all_touched = all(t[f] > 0.5 for f in self._part_fingers_list)
             # the part no policy can act on: up to the end of the sample in which a contact is
             # first detected (every policy sees the contact only from the next sample on)
-            if self._push_undetected is None and any(
-                    flags[f] > 0.5 for f in self._part_fingers_list):
+            if self._push_undetected is None and any(part_contact):
                 self._push_undetected = self._push
-            dev = float(out[OUT_QE_PHI] + out[OUT_QE_M])
+            q_phi, q_m = float(out[OUT_QE_PHI]), float(out[OUT_QE_M])
             nv = float(out[OUT_NVALVE])
             dch = float(out[OUT_DIRCHG])
         else:
-            dev = nv = dch = 0.0
+            q_phi = q_m = nv = dch = 0.0
+        dev = q_phi + q_m
         acc = self._acc
         acc["q_e"] += dev
-        acc["q_e_phi"] += float(out[OUT_QE_PHI]) if not terminated else 0.0
-        acc["q_e_m"] += float(out[OUT_QE_M]) if not terminated else 0.0
+        acc["q_e_phi"] += q_phi
+        acc["q_e_m"] += q_m
         acc["n_uv"] += nv
         acc["n_up"] += dch
         w = self.weights
@@ -550,6 +551,7 @@ class FluidGripEnv(gym.Env):
                  "grasp": grasp, "hold": hold, "release": release}
         reward = float(sum(terms.values()))
         acc["return"] += reward
+        true_contact = self._touch > 0.5
         h = self._history
         j = self.k - 1
         if j < self.k_max:
@@ -558,7 +560,7 @@ class FluidGripEnv(gym.Env):
             h["phi"][j] = self._x[:N]
             h["m"][j] = self._m_true
             h["contact"][j] = contact
-            h["true_contact"][j] = self._touch > 0.5
+            h["true_contact"][j] = true_contact
             h["phase"][j] = phases
             h["u_p"][j] = self._up
             h["u_v"][j] = self._uv
@@ -566,8 +568,8 @@ class FluidGripEnv(gym.Env):
             h["push"][j] = self._push
         info = {
             "object_position": (float(obj[0]), float(obj[1])),
-            "true_contact": self._touch > 0.5,
-            "contact": contact.copy(),
+            "true_contact": true_contact,
+            "contact": contact,
             "phases": phases.copy(),
             "u_p": self._up,
             "u_v": self._uv.copy(),
