@@ -111,7 +111,7 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
     up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
     nsub = int(S[S_NSUB])
-    integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA] / nsub, nsub, sc, aux,
+    integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], nsub, sc, aux,
                      stages)
     measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out)

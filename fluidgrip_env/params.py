@@ -274,7 +274,7 @@ class SimParams:
     """Sampling and integration."""
 
     sample_time: float = 0.05           # t_a, s
-    substeps: int = 50                  # RK4 steps per sample: h = 1 ms (docs/model.md)
+    substeps: int = 32                  # RK4 steps per sample: h ~ 1.56 ms (docs/model.md)
 
     def __post_init__(self):
         check_range("sample_time", self.sample_time, 0.005, 0.2)

@@ -104,7 +104,7 @@ def test_closed_chambers_without_damping_conserve_energy():
     energies = []
     for _ in range(10):
         integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed,
-                         1e-4, 500, sc, aux, st)
+                         0.05, 500, sc, aux, st)
         energies.append(_energy(p, P, x))
     energies = np.array(energies)
     assert np.abs(x[N:2 * N]).max() > 0.05  # it really moved
@@ -167,7 +167,7 @@ def test_stuck_object_stays_put_under_sub_static_load(overlap, moves):
     start = x[[o["ox"], o["oy"]]].copy()
     closed = np.zeros(4)
     for _ in range(4):
-        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed, 1e-3,
+        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed, 0.05,
                          50, sc, aux, st)
     moved = np.linalg.norm(x[[o["ox"], o["oy"]]] - start)
     if moves:

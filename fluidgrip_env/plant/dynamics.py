@@ -349,8 +349,9 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
             frx = rx
             fry = ry
         else:
-            frx = O[O_MUK] * w * rx / rr
-            fry = O[O_MUK] * w * ry / rr
+            mub = O[O_MUS] + (O[O_MUK] - O[O_MUS]) * speed / S[S_VTOL]
+            frx = mub * w * rx / rr
+            fry = mub * w * ry / rr
     dx[io + 1] = ovx
     dx[io + 2] = ovy
     dx[io + 3] = (fox + frx) / mo
