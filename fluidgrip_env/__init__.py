@@ -23,6 +23,10 @@ def register_envs() -> None:
 
 register_envs()
 
+from fluidgrip_env.kernel_cache import ensure_fresh  # noqa: E402
+
+ensure_fresh()  # before any compiled kernel is loaded from numba's cache
+
 from fluidgrip_env.envs.fluidgrip import FluidGripEnv  # noqa: E402
 from fluidgrip_env.params import GripperParams, ObjectParams  # noqa: E402
 

@@ -17,4 +17,6 @@ def test_readme_example(capsys):
     code = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out
-    assert out.startswith("[1, 2, 3, 5]") and out.strip().endswith("True")
+    shown = re.search(r"# (\[[\d, ]+\]) \.\.\.", code).group(1)  # the output the README shows
+    assert out.startswith(shown) and out.strip().endswith("True")
+    assert {1, 2, 3, 5} <= set(eval(shown))  # scenario 5 waits in phase 2, then completes

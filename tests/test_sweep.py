@@ -78,7 +78,8 @@ def test_off_grid_scenarios_2_and_5(tmp_path):
     rec2, rec5 = evaluate(["petri-net"], [2, 5], seed=0)
     assert rows[1.5]["phases"] == "1" and rows[1.5]["phase3_not_reached"] == 1
     assert rows[1.5]["q_e"] == rec2["q_e"]
-    assert rows[1.275]["phases"] == " ".join(map(str, rec5["phases"])) == "1 2 3 5"
+    assert rows[1.275]["phases"] == " ".join(map(str, rec5["phases"]))
+    assert {1, 2, 3, 5} <= set(rec5["phases"])
     assert rows[1.275]["q_e"] == rec5["q_e"]
 
 

@@ -349,6 +349,9 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
             frx = rx
             fry = ry
         else:
+            # break-away: from mu_s at rest down to mu_k at the band's edge (a Stribeck curve with
+            # v_tol as its velocity), so the friction force has no jump where the object starts
+            # to slip; classical Karnopp drops to mu_k there, which costs RK4 its order
             mub = O[O_MUS] + (O[O_MUK] - O[O_MUS]) * speed / S[S_VTOL]
             frx = mub * w * rx / rr
             fry = mub * w * ry / rr
