@@ -19,7 +19,15 @@ from fluidgrip_env.params import (
 )
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
-from fluidgrip_env.plant.dynamics import A_FOX, A_FOY, SC_TAUC, displacement, geometric_volume, rhs
+from fluidgrip_env.plant.dynamics import (
+    A_FOX,
+    A_FOY,
+    SC_TAUC,
+    displacement,
+    geometric_volume,
+    return_torque,
+    rhs,
+)
 from fluidgrip_env.plant.integrator import integrate_sample, make_work
 from fluidgrip_env.plant.kinematics import finger_points
 from fluidgrip_env.plant.state import initial_state
@@ -175,3 +183,55 @@ def test_stuck_object_stays_put_under_sub_static_load(overlap, moves):
     else:
         # Karnopp holds it exactly: no creep at all
         assert moved < 1e-12
+
+
+def test_friction_has_no_jump_where_the_object_breaks_loose():
+    """Just above the static limit (load mu_s m g (1 + 1e-4)) the object at rest accelerates by
+    ~(load - mu_s m g)/m, not by (mu_s - mu_k) g = 0.98 m/s^2 as with a sudden drop to mu_k:
+    the force is continuous across break-away (the integrator's order depends on it)."""
+    o = L.offsets(4)
+    w = PLANNED_OBJECT.mass * ContactParams().gravity
+    limit = PLANNED_OBJECT.static_friction * w / PLANNED_OBJECT.stiffness  # overlap at mu_s m g
+    acc = {}
+    for f in (1.0 - 1e-4, 1.0 + 1e-4):
+        p, P, x, n = _contact_setup(limit * f)
+        O = object_array(PLANNED_OBJECT)
+        sc, aux, _ = make_work(p.n_joints, P.first, x.size)
+        dx = np.zeros_like(x)
+        rhs(0.0, x, dx, P.joint, P.finger, P.scalar, O, P.first, 0.0, np.zeros(4), np.zeros(4),
+            sc, aux)
+        acc[f] = np.hypot(dx[o["ox"] + 2], dx[o["oy"] + 2])
+    assert acc[1.0 - 1e-4] == 0.0  # stuck
+    # above: 1e-4 of the static load over the mass, ~4e-4 m/s^2; bound 10x that, 1e-3 of the jump
+    assert 0.0 < acc[1.0 + 1e-4] < 10 * 1e-4 * PLANNED_OBJECT.static_friction * 9.81
+
+
+def test_rk4_keeps_fourth_order_over_a_sample_in_which_valves_open():
+    """The valve ramps end inside the sample (3 ms); the steps are placed so that one ends there.
+    Then halving the step cuts the error ~10-16x; with uniform steps the ramp's kink falls inside
+    a step and the same halving (80 -> 160 steps) cuts it only 3.2-3.9x (measured)."""
+    p = GripperParams()
+    P = pack(p, np.full(4, 0.05))
+    far = ObjectParams(radius=0.01, position=(0.0, 0.3))  # no contact, no table friction
+    O = object_array(far)
+    N = p.n_joints
+    o = L.offsets(N)
+    x0 = initial_state(p, far)
+    phi = np.radians([30.0, 20.0, 30.0, 20.0])  # mid-range, at rest: no stop is touched
+    x0[:N] = phi
+    for q in range(N):  # chamber pressure balancing the elastic return
+        pa = return_torque(P.joint, q, phi[q]) / displacement(P.joint, q, phi[q])
+        x0[o["volume"] + q] = geometric_volume(P.joint, q, phi[q]) + P.joint[q, L.J_CA] * pa
+    sc, aux, st = make_work(N, P.first, x0.size)
+
+    def run(nsub, up):
+        x = x0.copy()
+        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, up, np.zeros(N),
+                         np.ones(N), 0.05, nsub, sc, aux, st)
+        return x[:N]
+
+    for up in (0.6, 0.3, -0.6):
+        ref = run(4096, up)
+        e80, e160 = np.abs(run(80, up) - ref).max(), np.abs(run(160, up) - ref).max()
+        assert e160 > 1e-11  # above round-off, so the ratio means something
+        assert e80 / e160 > 8.0

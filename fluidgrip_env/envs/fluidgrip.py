@@ -169,7 +169,10 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
-    - v0: initial release.
+    - v0 (package 0.2.0): table friction falls from mu_s to mu_k across the Karnopp band instead
+      of jumping at break-away, and RK4 takes 32 steps per sample aligned with the valve ramps
+      (was 50); the paper runs' metrics move by <= 2 % (docs/model.md, section 5).
+    - v0 (package 0.1.0): initial release.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
