@@ -18,6 +18,7 @@ def register_envs() -> None:
     for env_id in ENV_IDS:
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point="fluidgrip_env.envs.fluidgrip:FluidGripEnv",
+                         vector_entry_point="fluidgrip_env.envs.vector:FluidGripVectorEnv",
                          max_episode_steps=70)
 
 
@@ -27,8 +28,8 @@ from fluidgrip_env.kernel_cache import ensure_fresh  # noqa: E402
 
 ensure_fresh()  # before any compiled kernel is loaded from numba's cache
 
-from fluidgrip_env.envs.fluidgrip import FluidGripEnv  # noqa: E402
+from fluidgrip_env.envs import FluidGripEnv, FluidGripVectorEnv  # noqa: E402
 from fluidgrip_env.params import GripperParams, ObjectParams  # noqa: E402
 
-__all__ = ["ENV_IDS", "FluidGripEnv", "GripperParams", "ObjectParams", "register_envs",
-           "__version__"]
+__all__ = ["ENV_IDS", "FluidGripEnv", "FluidGripVectorEnv", "GripperParams", "ObjectParams",
+           "register_envs", "__version__"]

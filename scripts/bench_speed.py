@@ -8,8 +8,8 @@ installed (`pip install "gymnasium[mujoco]"`). Rounds alternate between envs and
 compared, because this machine is shared and noisy. Also times the paper evaluation (12 runs),
 import + gym.make + first step in a fresh interpreter (numba cache warm, and cold: an empty cache
 directory) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v0 against
-CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), and the resident-memory growth
-of one env over 1e5 steps.
+CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector env against
+SyncVectorEnv at 64 envs, and the resident-memory growth of one env over 1e5 steps.
 """
 
 from __future__ import annotations
@@ -103,6 +103,21 @@ def ppo_steps_per_s(env_id: str, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def vector_step_us(mode: str, n: int, steps: int) -> float:
+    """Per env-step time of gym.make_vec with `mode` ("sync" or "vector_entry_point"): random
+    objects, the same precomputed uniform actions for both, autoreset as it comes."""
+    env = gym.make_vec("FluidGrip-v0", num_envs=n, vectorization_mode=mode, scenario="random")
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    acts = acts.astype(np.float32)
+    env.step(acts[0])
+    t0 = time.perf_counter()
+    for a in acts:
+        env.step(a)
+    env.close()
+    return (time.perf_counter() - t0) / (steps * n)
+
+
 def memory_growth_mb(steps: int) -> float:
     from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
 
@@ -120,6 +135,7 @@ def main(argv=None):
     ap.add_argument("--skip-ppo", action="store_true", help="no PPO throughput (needs SB3)")
     ap.add_argument("--ppo-steps", type=int, default=16384)
     ap.add_argument("--memory-steps", type=int, default=100000)
+    ap.add_argument("--vector-envs", type=int, default=64)
     args = ap.parse_args(argv)
     peers = ["CartPole-v1"]
     try:
@@ -149,6 +165,11 @@ def main(argv=None):
         for e in ("FluidGrip-v0", "CartPole-v1", "FluidGrip-v0", "CartPole-v1"):
             ppo.setdefault(e, []).append(ppo_steps_per_s(e, args.ppo_steps))
         ppo = {e: max(v) for e, v in ppo.items()}
+    vec = {"sync": [], "vector_entry_point": []}
+    for _ in range(3):
+        for mode in vec:
+            vec[mode].append(vector_step_us(mode, args.vector_envs, 140))
+    vec = {m: statistics.median(v) * 1e6 for m, v in vec.items()}
     mem = memory_growth_mb(args.memory_steps)
     out = {
         "command": "python scripts/bench_speed.py " + " ".join(argv or sys.argv[1:]),
@@ -162,6 +183,8 @@ def main(argv=None):
         "ppo_ratio_fluidgrip_to_cartpole": (ppo["FluidGrip-v0"] / ppo["CartPole-v1"]
                                             if ppo else None),
         "memory_growth_mb": {"steps": args.memory_steps, "growth": mem},
+        "vector_env_us_per_env_step": {"num_envs": args.vector_envs, **vec,
+                                       "speedup": vec["sync"] / vec["vector_entry_point"]},
     }
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "speed.json"), "w") as fh:
@@ -181,6 +204,10 @@ def main(argv=None):
                       f"{args.ppo_steps} steps): FluidGrip-v0 {ppo['FluidGrip-v0']:.0f} "
                       f"env-steps/s, CartPole-v1 {ppo['CartPole-v1']:.0f}; ratio "
                       f"{out['ppo_ratio_fluidgrip_to_cartpole']:.2f}"]
+    lines += ["", f"gym.make_vec, {args.vector_envs} envs, random objects and actions, 3 x 140 "
+                  f"steps (median, us per env-step): native FluidGripVectorEnv "
+                  f"{vec['vector_entry_point']:.1f}, SyncVectorEnv {vec['sync']:.1f}; speed-up "
+                  f"{vec['sync'] / vec['vector_entry_point']:.2f}x"]
     lines += ["", f"Resident memory growth of one env over {args.memory_steps} steps (after 2e4 "
                   f"warm-up steps): {mem:+.2f} MB"]
     with open(os.path.join(args.out, "speed.md"), "w") as fh:

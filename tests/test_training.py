@@ -46,8 +46,11 @@ def test_phase_action_ppo_trains_and_evaluates(tmp_path, capsys):
 
 
 def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
-    pytest.importorskip("rl_zoo3")
-    from importlib import resources
+    from importlib import resources, util
+
+    # find, not import: importing rl_zoo3 patches Gymnasium's TimeLimit for the whole process
+    if util.find_spec("rl_zoo3") is None:
+        pytest.skip("rl_zoo3 is not installed")
 
     conf = resources.files("baselines.hyperparams").joinpath("ppo.yml")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v0",

@@ -1,3 +1,4 @@
 from fluidgrip_env.envs.fluidgrip import FluidGripEnv
+from fluidgrip_env.envs.vector import FluidGripVectorEnv
 
-__all__ = ["FluidGripEnv"]
+__all__ = ["FluidGripEnv", "FluidGripVectorEnv"]

@@ -38,10 +38,17 @@ PRESSURE_BOUND = (-1.0, 4.0)  # in P_SCALE units: -5 bar .. 20 bar, beyond anyth
 TORQUE_BOUND = 50.0      # in units of M_grasp of the joint
 ANGLE_BOUND = (-0.5, 2.5)  # rad; the stops hold the joints within about [-0.02, 1.6]
 DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
+FAILURE = "non-finite plant state: the integrator diverged"
 REWARD_DEFAULTS = {
     "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 1.0,
     "grasp": 5.0, "hold": 0.2, "release": 5.0,
 }
+
+
+def closeness_to_grasp(m_hat: np.ndarray, m_grasp: np.ndarray) -> np.ndarray:
+    """exp(-((M_hat - M_grasp)/M_grasp)^2) per joint, the `hold` reward's measure (any shape:
+    the vector env evaluates the same expression over a batch, element for element)."""
+    return np.exp(-(((m_hat - m_grasp) / m_grasp) ** 2))
 
 
 class ObjectOverlapError(ValueError):
@@ -120,15 +127,16 @@ class FluidGripEnv(gym.Env):
     Each term (already weighted) is in `info["reward_terms"]`; the reward is their sum.
 
     ## Info
-    Every step: `object_position` (m, true), `true_contact` and `contact` (detected) per finger,
-    `phases` (the monitor's, per participating finger), `u_p`, `u_v`, `reward_terms`; `failure`
-    on termination. At reset: `plan` (w_r for all samples, k_PC, k_PDE, k_max, participating
-    joints) and `object`. At the episode's end also the paper's criteria, as
-    `episode_metrics()` returns them: `phases` (reached), `is_success` (1, 3 and 5 reached),
-    `phase3_not_reached`, `n_up`, `n_uv`, `dx_cm`, `dy_cm`, `q_e` (with its `q_e_angle` and
-    `q_e_torque` parts), `push_impulse_ns` (contact force on the object integrated while some but
-    not all participating fingers touch it, until all touch), `push_undetected_ns` (its part up
-    to the sample in which a contact is first detected, which no policy can act on), `return`.
+    Every step: `object_position` (m, true, array (2,)), `true_contact` and `contact` (detected)
+    per finger, `phase` (the monitor's current phase per participating finger), `u_p`, `u_v`,
+    `reward_terms`; `failure` on termination. At reset: `plan` (w_r for all samples, k_PC,
+    k_PDE, k_max, participating joints) and `object`. At the episode's end also the paper's
+    criteria, as `episode_metrics()` returns them: `phases` (reached), `is_success` (1, 3 and 5
+    reached), `phase3_not_reached`, `n_up`, `n_uv`, `dx_cm`, `dy_cm`, `q_e` (with its
+    `q_e_angle` and `q_e_torque` parts), `push_impulse_ns` (contact force on the object
+    integrated while some but not all participating fingers touch it, until all touch),
+    `push_undetected_ns` (its part up to the sample in which a contact is first detected, which
+    no policy can act on), `return`.
 
     ## Starting State
     Fingers on their open stops, chambers at zero gauge pressure, the pump at rest, the object at
@@ -169,7 +177,10 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
-    - v0 (package 0.2.0): table friction falls from mu_s to mu_k across the Karnopp band instead
+    - v0 (package 0.2.0): the per-step info key `phases` is now `phase` (at the episode's end
+      `phases` is the list of phases reached, as before) and `object_position` an array, so the
+      keys keep one type for Gymnasium's vector envs; `gym.make_vec` gives the native
+      `FluidGripVectorEnv`. Table friction falls from mu_s to mu_k across the Karnopp band instead
       of jumping at break-away, and RK4 takes 32 steps per sample aligned with the valve ramps
       (was 50); the paper runs' metrics move by <= 2 % (docs/model.md, section 5).
     - v0 (package 0.1.0): initial release.
@@ -311,7 +322,7 @@ class FluidGripEnv(gym.Env):
         self._i_phase_list = self._i_phase.tolist()
         self._stroke_p = self.stroke[self.part_joints]
         self._mrange_p = self.m_range[self.part_joints]
-        self._mgrasp_p = self.m_grasp[self.part_joints].tolist()
+        self._mgrasp_parr = self.m_grasp[self.part_joints]
         self._all_part = bool(np.array_equal(self.part_joints, np.arange(N)))
         self._sl_cf = slice(c_cf(N), c_cf(N) + n)
         self._sl_mhat = slice(C_MHAT * N, (C_MHAT + 1) * N)
@@ -492,7 +503,7 @@ class FluidGripEnv(gym.Env):
         if out[OUT_OK] < 0.5 or not math.isfinite(float(out.sum())):
             self._x = x_before
             self._cs = cs_before
-            self._failure = "non-finite plant state: the integrator diverged"
+            self._failure = FAILURE
             terminated = True
         self._phi_s, self._m_s = phi_s, m_s
         self._prev_action = a.astype(np.float32)
@@ -507,7 +518,10 @@ class FluidGripEnv(gym.Env):
         ph_list = self.monitor.phase_list
         self.k += 1
         obj = self._x[self._i_obj]  # fancy indexing: already a copy
-        move_cm = math.hypot(obj[0] - self._obj_prev[0], obj[1] - self._obj_prev[1]) / CM
+        # sqrt of the sum of squares rather than hypot: the vector env computes the same in numpy,
+        # and both round sqrt correctly, so the two agree bit for bit
+        ddx, ddy = float(obj[0] - self._obj_prev[0]), float(obj[1] - self._obj_prev[1])
+        move_cm = math.sqrt(ddx * ddx + ddy * ddy) / CM
         self._obj_prev = obj
         if not terminated:
             self._up = float(out[OUT_UP])
@@ -542,10 +556,9 @@ class FluidGripEnv(gym.Env):
             if not self._grasped:
                 grasp = w["grasp"]
                 self._grasped = True
-            mh = self._cs[self._sl_mhat][self.part_joints].tolist()
-            mg = self._mgrasp_p
-            closeness = [math.exp(-((m - g) / g) ** 2) for m, g in zip(mh, mg, strict=True)]
-            hold = w["hold"] * sum(closeness) / len(closeness)
+            mh = self._cs[self._sl_mhat][self.part_joints]
+            closeness = closeness_to_grasp(mh, self._mgrasp_parr)
+            hold = w["hold"] * sum(closeness.tolist()) / len(closeness)
         if self._grasped and not self._released and ph_list.count(REMOVAL) == len(ph_list):
             release = w["release"]
             self._released = True
@@ -570,10 +583,10 @@ class FluidGripEnv(gym.Env):
             h["obj"][j] = obj
             h["push"][j] = self._push
         info = {
-            "object_position": (float(obj[0]), float(obj[1])),
+            "object_position": obj,
             "true_contact": true_contact,
             "contact": contact,
-            "phases": phases.copy(),
+            "phase": phases.copy(),
             "u_p": self._up,
             "u_v": self._uv.copy(),
             "reward_terms": terms,

@@ -1,0 +1,101 @@
+"""The native vector env against SyncVectorEnv of single envs: the same results, bit for bit."""
+
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from fluidgrip_env.envs.vector import FluidGripVectorEnv
+from fluidgrip_env.params import SimParams
+from tests.test_configurations import three_joint_hand
+
+
+def _same(a, b, path=""):
+    """Infos equal key for key (masks included), arrays equal in dtype, shape and every bit."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (path, sorted(set(a) ^ set(b)))
+        for k in a:
+            _same(a[k], b[k], f"{path}/{k}")
+        return
+    if a is None or b is None:
+        assert a is b, path
+        return
+    a, b = np.asarray(a), np.asarray(b)
+    assert (a.dtype, a.shape) == (b.dtype, b.shape), (path, a.dtype, b.dtype, a.shape, b.shape)
+    if a.dtype == object:
+        for x, y in zip(a.ravel(), b.ravel(), strict=True):
+            _same(x, y, path + "[]")
+    else:
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), path
+
+
+def _run_both(n, steps, seed, **kwargs):
+    vec = gym.make_vec("FluidGrip-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                       **kwargs)
+    ref = gym.make_vec("FluidGrip-v0", num_envs=n, vectorization_mode="sync", **kwargs)
+    assert isinstance(vec, FluidGripVectorEnv)
+    o1, i1 = vec.reset(seed=seed)
+    o2, i2 = ref.reset(seed=seed)
+    assert np.array_equal(o1, o2)
+    _same(i1, i2)
+    rng = np.random.default_rng(seed)
+    ends = 0
+    for t in range(steps):
+        # beyond [-1, 1] too: both clip the same way
+        a = rng.uniform(-1.2, 1.2, vec.action_space.shape).astype(np.float32)
+        r1, r2 = vec.step(a), ref.step(a)
+        for x, y in zip(r1[:4], r2[:4], strict=True):
+            assert x.dtype == y.dtype and np.array_equal(x, y), t
+        _same(r1[4], r2[4], f"step {t}")
+        ends += int(np.sum(r1[2] | r1[3]))
+    return ends
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"scenario": "random"},
+    {"scenario": "random", "sensor_noise": True, "detection_delay": 2},
+    {"scenario": 5, "participating": ("thumb",), "detection": "ideal"},
+])
+def test_vector_env_equals_sync_vector_env(kwargs):
+    # 150 steps: two whole episodes of 70 per env and the autoresets between them
+    assert _run_both(3, 150, seed=3, **kwargs) == 6
+
+
+def test_vector_env_equals_sync_vector_env_through_failures():
+    """A plant that diverges in its first sample: termination, failure info and episode
+    metrics every other step, autoreset in between."""
+    p = replace(three_joint_hand(), sim=SimParams(substeps=50))
+    assert _run_both(2, 6, seed=0, scenario="random", params=p) == 6
+
+
+def test_make_vec_defaults_to_the_native_env():
+    env = gym.make_vec("FluidGrip-v0", num_envs=2)
+    assert isinstance(env, FluidGripVectorEnv) and env.observation_space.shape == (2, 63)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"num_envs": 0}, r"num_envs must be an integer in \[1, 100000\]"),
+    ({"num_envs": 2, "max_episode_steps": 0}, r"max_episode_steps must be an integer"),
+    ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode must be None"),
+    ({"num_envs": 2, "integrator": "radau"}, "integrator must be 'rk4'"),
+    ({"num_envs": 2, "lookahead": -1}, r"lookahead must be an integer in \[0, 20\]"),
+])
+def test_bad_arguments_are_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        FluidGripVectorEnv(**kwargs)
+
+
+def test_bad_actions_and_order_are_refused():
+    env = FluidGripVectorEnv(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((2, 8), np.float32))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2, 8\)"):
+        env.step(np.zeros((3, 8), np.float32))
+    a = np.zeros((2, 8), np.float32)
+    a[1, 3] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        env.step(a)
+    with pytest.raises(ValueError, match="2 seeds"):
+        env.reset(seed=[1, 2, 3])
