@@ -462,6 +462,8 @@ class FluidGripEnv(gym.Env):
                 "stiffness": o.stiffness, "static_friction": o.static_friction}
 
     def step(self, action):
+        # FluidGripVectorEnv._step_rows does the same over a batch; tests/test_vector.py holds
+        # the two equal bit for bit, so a change here needs its twin there
         if self._x is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
