@@ -27,6 +27,7 @@ from fluidgrip_env.closed_loop import (
     OUT_UP,
     closed_loop_batch,
 )
+from fluidgrip_env.control.layout import control_state_size
 from fluidgrip_env.coordination.petri import (
     GRASP,
     PRESHAPE,
@@ -35,6 +36,8 @@ from fluidgrip_env.coordination.petri import (
     WAITING_RELEASE,
 )
 from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int, closeness_to_grasp
+from fluidgrip_env.params import object_array
+from fluidgrip_env.plant import layout as L
 from fluidgrip_env.scenarios import CM
 
 TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
@@ -63,7 +66,9 @@ class FluidGripVectorEnv(VectorEnv):
     |                     |      |         | `integrator` only "rk4"                           |
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
-    SyncVectorEnv does; `options` go to every row.
+    SyncVectorEnv does; `options` go to every row. `envs[i]` is row i's FluidGripEnv: its
+    configuration, its RNG, and its state as of the row's last reset or episode end (in between,
+    the batch arrays hold the state).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -95,35 +100,31 @@ class FluidGripVectorEnv(VectorEnv):
         self._noise_phi = np.zeros((B, N))
         self._noise_p = np.zeros((B, N))
         self._queue = np.zeros((B, d, n))
+        # per-row state: the FluidGripEnv attributes that step() changes, one row per env
+        self._X = np.zeros((B, L.state_size(N)))
+        self._CS = np.zeros((B, control_state_size(N, n)))
+        self._O = np.zeros((B, object_array(e.planned_object).size))
+        self._k = np.zeros(B, np.int64)
+        self._phase = np.zeros((B, len(e.part_fingers)), np.int64)
+        self._reached = np.zeros((B, REMOVAL + 1), bool)  # column p: phase p reached
+        self._prev_action = np.zeros((B, e.action_space.shape[0]), np.float32)
+        self._obj_prev = np.zeros((B, 2))
+        self._acc = {k: np.zeros(B) for k in ("q_e", "q_e_phi", "q_e_m", "n_uv", "n_up",
+                                              "return")}
+        self._grasped = np.zeros(B, bool)
+        self._released = np.zeros(B, bool)
+        self._all_touched = np.zeros(B, bool)
+        self._push = np.zeros(B)
+        self._push_undet = np.full(B, np.nan)  # NaN: no contact detected yet (None there)
+        self._up = np.zeros(B)
+        self._uv = np.zeros((B, N))
+        self._touch = np.zeros((B, n))
         self._started = False
 
     # ----------------------------------------------------------------- rows <-> single envs
     def _load_row(self, i: int) -> None:
         """Copy row i's state from its FluidGripEnv just after that env's reset."""
         e = self.envs[i]
-        if not self._started:
-            B = self.num_envs
-            self._X = np.zeros((B, e._x.size))
-            self._CS = np.zeros((B, e._cs.size))
-            self._O = np.zeros((B, e._O.size))
-            np_ = len(e.part_fingers)
-            self._k = np.zeros(B, np.int64)
-            self._phase = np.zeros((B, np_), np.int64)
-            self._reached = np.zeros((B, 6), bool)
-            self._prev_action = np.zeros((B, e.action_space.shape[0]), np.float32)
-            self._obj0 = np.zeros((B, 2))
-            self._obj_prev = np.zeros((B, 2))
-            self._acc = {k: np.zeros(B) for k in e._acc}
-            self._grasped = np.zeros(B, bool)
-            self._released = np.zeros(B, bool)
-            self._all_touched = np.zeros(B, bool)
-            self._push = np.zeros(B)
-            self._push_undet = np.full(B, np.nan)
-            self._up = np.zeros(B)
-            self._uv = np.zeros((B, e.N))
-            self._m_true = np.zeros((B, e.N))
-            self._touch = np.zeros((B, e.n))
-            self._started = True
         self._X[i] = e._x
         self._CS[i] = e._cs
         self._O[i] = e._O
@@ -132,7 +133,6 @@ class FluidGripVectorEnv(VectorEnv):
         self._reached[i] = False
         self._reached[i, PRESHAPE] = True
         self._prev_action[i] = e._prev_action
-        self._obj0[i] = e._obj0
         self._obj_prev[i] = e._obj_prev
         for k in self._acc:
             self._acc[k][i] = e._acc[k]
@@ -141,7 +141,6 @@ class FluidGripVectorEnv(VectorEnv):
         self._push_undet[i] = np.nan
         self._up[i] = e._up
         self._uv[i] = e._uv
-        self._m_true[i] = e._m_true
         self._touch[i] = e._touch
         self._queue[i] = 0.0
 
@@ -159,7 +158,7 @@ class FluidGripVectorEnv(VectorEnv):
         u = self._push_undet[i]
         e._push_undetected = None if np.isnan(u) else float(u)
 
-    def _reset_rows(self, rows, seeds, options, infos) -> None:
+    def _reset_rows(self, rows, seeds, options, infos) -> dict:
         for i in rows:
             obs, info = self.envs[i].reset(seed=seeds[i], options=options)
             self._load_row(i)
@@ -181,6 +180,7 @@ class FluidGripVectorEnv(VectorEnv):
         self._obs = np.zeros(self.observation_space.shape, np.float32)
         infos = self._reset_rows(range(self.num_envs), seeds, options, {})
         self._autoreset = np.zeros(self.num_envs, bool)
+        self._started = True
         return self._obs.copy(), infos
 
     def step(self, actions):
@@ -266,7 +266,6 @@ class FluidGripVectorEnv(VectorEnv):
         okr = rows[ok]
         self._up[okr] = out[ok, OUT_UP]
         self._uv[okr] = ws["uv"][okr]
-        self._m_true[okr] = out[ok, NOUT_SCALARS:NOUT_SCALARS + N]
         self._touch[okr] = out[ok, NOUT_SCALARS + N:NOUT_SCALARS + N + n]
         approach = ok & ~self._all_touched[rows]
         ar = rows[approach]
