@@ -60,7 +60,9 @@ def ensure_fresh() -> bool:
                 f.unlink(missing_ok=True)
                 removed = True
         stamp.parent.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest + "\n")
+        tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
+        tmp.write_text(digest + "\n")
+        os.replace(tmp, stamp)  # atomic: a process starting meanwhile never reads half a stamp
         return removed
     except OSError:
         return False
