@@ -182,7 +182,8 @@ class FluidGripEnv(gym.Env):
       keys keep one type for Gymnasium's vector envs; `gym.make_vec` gives the native
       `FluidGripVectorEnv`. Table friction falls from mu_s to mu_k across the Karnopp band instead
       of jumping at break-away, and RK4 takes 32 steps per sample aligned with the valve ramps
-      (was 50); the paper runs' metrics move by <= 2 % (docs/model.md, section 5).
+      (was 50); the paper runs' Q_e move by up to 9 %, every claim verdict stays (docs/model.md,
+      section 5).
     - v0 (package 0.1.0): initial release.
     """
 
