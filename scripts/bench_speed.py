@@ -1,6 +1,6 @@
 """Env-step speed of FluidGrip-v0 against peers run in the same process.
 
-    python scripts/bench_speed.py [--rounds 7] [--out benchmarks] [--skip-ppo]
+    python scripts/bench_speed.py [--rounds 7] [--out benchmarks] [--skip-ppo] [--vector-envs 64]
 
 Actions are precomputed (the plan, as the uncoordinated baseline sends it); envs are reset at
 episode end, as in training. Peers: CartPole-v1 always, InvertedPendulum-v5 where MuJoCo is

@@ -586,7 +586,7 @@ class FluidGripEnv(gym.Env):
             h["obj"][j] = obj
             h["push"][j] = self._push
         info = {
-            "object_position": obj,
+            "object_position": obj.copy(),  # obj is kept as _obj_prev: the caller gets its own
             "true_contact": true_contact,
             "contact": contact,
             "phase": phases.copy(),
