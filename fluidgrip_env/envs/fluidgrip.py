@@ -374,10 +374,12 @@ class FluidGripEnv(gym.Env):
         return a.astype(np.float32)
 
     def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
+        """Action (or a batch of actions along the last axis) -> (phi_s, M_s) of the
+        participating joints."""
         a = np.asarray(action, dtype=float)
         Np = self.Np
-        phi_s = (a[:Np] + 1.0) * 0.5 * self._stroke_p
-        m_s = a[Np:] * self._mrange_p
+        phi_s = (a[..., :Np] + 1.0) * 0.5 * self._stroke_p
+        m_s = a[..., Np:] * self._mrange_p
         return phi_s, m_s
 
     def _check_action(self, action) -> np.ndarray:

@@ -213,11 +213,9 @@ class FluidGripVectorEnv(VectorEnv):
 
     def _step_rows(self, rows, a, rewards, terminated, infos):
         e = self.envs[0]
-        N, n, Np, K = e.N, e.n, e.Np, e.k_max
+        N, n, K = e.N, e.n, e.k_max
         P = e.packed
-        # references (FluidGripEnv.action_to_reference, row by row)
-        phi_p = (a[:, :Np] + 1.0) * 0.5 * e._stroke_p
-        m_p = a[:, Np:] * e._mrange_p
+        phi_p, m_p = e.action_to_reference(a)
         if e._all_part:
             phi_s, m_s = phi_p, m_p
         else:
