@@ -17,8 +17,8 @@ from fluidgrip_env.control.controller import NCW, control
 from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
 from fluidgrip_env.plant.dynamics import A_PL, SC_FN, SC_PA, SC_TAUC
-from fluidgrip_env.plant.integrator import integrate_sample, make_work
-from fluidgrip_env.plant.layout import J_MGRASP, S_NSUB, S_QE_GUARD, S_TA
+from fluidgrip_env.plant.integrator import integrate_sample, make_work, stop_clearance
+from fluidgrip_env.plant.layout import J_MGRASP, S_NCLEAR, S_NSUB, S_QE_GUARD, S_STOPMARGIN, S_TA
 
 # layout of `out`: scalars, then the true joint torques M[N], then per finger: true contact
 # flag[n] and total normal force[n]
@@ -111,8 +111,20 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
     up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
     nsub = int(S[S_NSUB])
-    integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], nsub, sc, aux,
-                     stages)
+    ncl = int(S[S_NCLEAR])
+    done = False
+    if ncl < nsub and stop_clearance(x, J, N) >= S[S_STOPMARGIN]:
+        # clear of the stops, the stiffest mode is the slower one: try the longer step, and keep
+        # it unless a joint reached a stop on the way (then the sample is redone)
+        backup = stages[5]
+        backup[:] = x
+        done = integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], ncl, sc,
+                                aux, stages) >= 0.0
+        if not done:
+            x[:] = backup
+    if not done:
+        integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], nsub, sc, aux,
+                         stages)
     measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out)
 

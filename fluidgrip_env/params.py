@@ -271,19 +271,34 @@ class MetricParams:
 
 @dataclass(frozen=True)
 class SimParams:
-    """Sampling and integration."""
+    """Sampling and integration.
+
+    Off the joint stops the plant's stiffest mode is ~1.6x slower than on them (docs/model.md,
+    section 5), so a sample that starts with every joint at least `stop_margin` clear of its
+    stops is integrated in `clear_fraction * substeps` steps; it is integrated again with
+    `substeps` if a joint reaches a stop on the way.
+    """
 
     sample_time: float = 0.05           # t_a, s
     substeps: int = 32                  # RK4 steps per sample: h ~ 1.56 ms (docs/model.md)
+    clear_fraction: float = 0.875       # of substeps, clear of the stops: 28 steps, h ~ 1.79 ms
+    stop_margin: float = 0.05           # rad, clearance from the stops for the longer step
 
     def __post_init__(self):
         check_range("sample_time", self.sample_time, 0.005, 0.2)
         if not 1 <= int(self.substeps) <= 100000:
             raise ValueError(f"substeps must be an integer in [1, 100000], got {self.substeps}")
+        check_range("clear_fraction", self.clear_fraction, 0.0, 1.0, lo_open=True)
+        check_range("stop_margin", self.stop_margin, 0.0, 1.0)
 
     @property
     def step(self) -> float:
         return self.sample_time / int(self.substeps)
+
+    @property
+    def substeps_clear(self) -> int:
+        """RK4 steps of a sample that starts clear of the stops."""
+        return max(1, round(int(self.substeps) * self.clear_fraction))
 
 
 def default_fingers() -> tuple[FingerParams, ...]:
@@ -396,6 +411,8 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_TSTICK] = c.stick_time
     S[L.S_TA] = p.sim.sample_time
     S[L.S_NSUB] = int(p.sim.substeps)
+    S[L.S_NCLEAR] = p.sim.substeps_clear
+    S[L.S_STOPMARGIN] = p.sim.stop_margin
     S[L.S_ETOL_PHI] = ct.angle_tolerance
     S[L.S_KEEP] = ct.keep_open
     S[L.S_WTORQUE] = ct.torque_weight

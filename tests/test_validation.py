@@ -74,6 +74,10 @@ def test_object_params_validate_ranges():
         "f", (0.0, 0.0), 2), "mirror must be -1 or"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(substeps=0),
      r"substeps must be an integer in \[1, 100000\]"),
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(clear_fraction=0.0),
+     r"clear_fraction must be finite and in \(0, 1\]"),
+    (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(stop_margin=-0.1),
+     r"stop_margin must be finite and in \[0, 1\]"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).HydraulicParams(
         pump_flow=float("inf")), "pump_flow"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).DetectionParams(

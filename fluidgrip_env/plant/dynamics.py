@@ -62,6 +62,11 @@ from fluidgrip_env.plant.layout import (
     S_VTOL,
 )
 
+# Compile options of the plant kernel. "contract" lets LLVM fuse a*b + c into one FMA, rounded
+# once instead of twice (never less accurate); it makes rhs ~10 % cheaper. No flag that assumes
+# finite values (nnan, ninf): a diverging integration must still show up as NaN or inf.
+KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
+
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
 SC_PA, SC_S, SC_UX, SC_UY, SC_DUX, SC_DUY, SC_JX, SC_JY, SC_THD, SC_TAU, SC_TAUC = range(11)
 SC_GX, SC_GY, SC_M, SC_B, SC_FN = range(11, 16)
@@ -72,34 +77,34 @@ A_PL, A_FOX, A_FOY, A_NTOUCH, A_QSUM = range(5)
 NA = 5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def orifice(dp, pcr):
     """Regularised square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4): odd, smooth, monotone."""
     return dp / math.sqrt(math.sqrt(dp * dp + pcr * pcr))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def displacement(J, q, phi):
     """a(phi) = dV_g/dphi."""
     return J[q, J_A0] * (1.0 - J[q, J_TAPER] * phi / J[q, J_SPAN])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def geometric_volume(J, q, phi):
     return J[q, J_V0] + J[q, J_A0] * (phi - J[q, J_TAPER] * phi * phi / (2.0 * J[q, J_SPAN]))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def chamber_pressure(J, q, phi, volume, pmin):
     return max((volume - geometric_volume(J, q, phi)) / J[q, J_CA], pmin)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def return_torque(J, q, phi):
     return J[q, J_TAU0] + J[q, J_KE] * phi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def flow_residual(p, supply, slope, pa, s, n, kv, pcr):
     """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp (one sqrt pair per valve)."""
     f = supply - slope * p
@@ -114,7 +119,7 @@ def flow_residual(p, supply, slope, pa, s, n, kv, pcr):
     return f, df
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
     """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p.
 
@@ -152,7 +157,7 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
     return p
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def line_pressure(S, nu, sc, n, p0):
     """Quasi-static pump-line pressure for chamber pressures sc[SC_PA] and openings sc[SC_S],
     floored at the cavitation pressure p_min."""
@@ -177,7 +182,7 @@ def line_pressure(S, nu, sc, n, p0):
     return solve_flow(qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], p0, lo, hi, False)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def valve_opening(u_prev, u_now, t_rel, tau):
     f = t_rel / tau
     if f > 1.0:
@@ -185,7 +190,7 @@ def valve_opening(u_prev, u_now, t_rel, tau):
     return u_prev + (u_now - u_prev) * f
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def solve_small(sc, m):
     """Solve A x = b in place for one finger's small SPD mass matrix, A = sc[SC_M] (row-major
     m x m) and b = sc[SC_B], which becomes x. Gaussian elimination without pivoting (SPD)."""
@@ -203,7 +208,7 @@ def solve_small(sc, m):
         sc[SC_B, k] = acc / sc[SC_M, k * m + k]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**KERNEL)
 def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
     """dx/dt for the whole plant; also fills `aux` and the contact torques sc[SC_TAUC].
 

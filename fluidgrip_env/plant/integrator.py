@@ -1,26 +1,30 @@
 """Fixed-step classical RK4 over one sample with the inputs held (eq. 17).
 
-Fixed steps keep runs bit-reproducible; with the quasi-static pump line the stiffest remaining
-modes along the paper's runs (|lambda| <= 1.6e3 1/s: fingers on their stops or against the contact
-spring, damped) leave |R(h lambda)| <= 0.6 at the default h ~ 1.56 ms (32 steps per sample); the
-accuracy, not stability, sets the step (docs/model.md, section 5).
+Fixed steps keep runs bit-reproducible. With the quasi-static pump line the stiffest mode along
+the paper's runs is a distal joint resting on its stop (|lambda| ~ 1.6e3 1/s, damped), where RK4
+needs at least 29.2 steps per 50 ms sample and 32 leave |R(h lambda)| = 0.64; clear of the stops
+the stiffest mode needs 19, and the closed loop takes 28 there (`closed_loop_sample`), a count set
+by agreement with the Radau reference, not by stability (docs/model.md, section 5).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from fluidgrip_env.plant.dynamics import A_PL, NA, NSC, SC_PA, rhs
-from fluidgrip_env.plant.layout import S_TAUV
+from fluidgrip_env.plant.dynamics import A_PL, NA, NSC, rhs
+from fluidgrip_env.plant.layout import J_SPAN, S_TAUV
 
 
 def make_work(n_joints: int, first: np.ndarray, state_size: int):
-    """Scratch arrays for `integrate_sample`: (sc, aux, k1..k4 + stage in one (6, n) array)."""
+    """Scratch arrays for `integrate_sample`: (sc, aux, stages); the (6, n) stages hold k1..k4,
+    the stage state and the backup of a sample that may be integrated again."""
     m_max = int(np.max(np.diff(first)))
     sc = np.zeros((NSC, max(n_joints, m_max * m_max)))
     aux = np.zeros(NA)
-    stages = np.zeros((5, state_size))
+    stages = np.zeros((6, state_size))
     return sc, aux, stages
 
 
@@ -36,8 +40,21 @@ def ramp_steps(ta, tv, nsub):
 
 
 @njit(cache=True)
+def stop_clearance(x, J, n_joints):
+    """Smallest distance (rad) of a joint angle from its stops; negative when one is on a stop,
+    -inf for a non-finite angle (a diverged state never passes for a clear one)."""
+    c = np.inf
+    for q in range(n_joints):
+        if not math.isfinite(x[q]):
+            return -np.inf
+        c = min(c, x[q], J[q, J_SPAN] - x[q])
+    return c
+
+
+@njit(cache=True)
 def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, aux, stages):
-    """Advance x in place over [0, ta] in nsub RK4 steps; leaves aux/sc at the final state.
+    """Advance x in place over [0, ta] in nsub RK4 steps; leaves aux/sc at the final state and
+    returns the smallest stop clearance (stop_clearance) over the step ends.
 
     The valve openings are linear ramps that end at t = valve_time: the steps are sized so that
     one step ends there (ramp_steps), since a kink inside a step costs RK4 its order.
@@ -49,6 +66,8 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
     na = ramp_steps(ta, tv, nsub)
     ha = min(tv, ta) / na if na > 0 else 0.0
     hb = (ta - na * ha) / (nsub - na) if nsub > na else 0.0
+    nq = first[first.shape[0] - 1]
+    clear = np.inf
     for istep in range(nsub):
         if istep < na:
             h = ha
@@ -69,7 +88,8 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
         for i in range(n):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         x[io_pl] = aux[A_PL]  # Newton's start value for the next step, not a dynamic state
+        clear = min(clear, stop_clearance(x, J, nq))
     # outputs (contact torques, forces, line pressure) at the final state
     rhs(ta, x, k1, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
     x[io_pl] = aux[A_PL]
-    return sc[SC_PA]
+    return clear

@@ -1,0 +1,90 @@
+"""The stop-aware step count: clear of the joint stops a sample takes clear_fraction * substeps
+RK4 steps, and is integrated again with substeps when a joint reaches a stop on the way."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.closed_loop import Workspace, closed_loop_sample
+from fluidgrip_env.params import GripperParams, SimParams
+
+BASE = GripperParams()
+
+
+def _sample(env: FluidGripEnv, x: np.ndarray, cs: np.ndarray, params: GripperParams):
+    """One closed-loop sample from (x, cs) with the plant of `params`; returns the new x."""
+    from fluidgrip_env.params import pack
+
+    P = pack(params, env.plan.grasp_torque)
+    ws = Workspace(env.N, env.n, P.first, x.size)
+    x, cs = x.copy(), cs.copy()
+    k = min(env.k, env.k_max - 1)
+    closed_loop_sample(x, cs, P.joint, env._J_det, P.finger, P.scalar, env._O, P.finger_of,
+                       P.first, env.plan.phi[k].copy(), env.plan.torque[k].copy(), False,
+                       np.zeros(env.N), np.zeros(env.N), ws.uv_new, ws.cw, ws.sc, ws.aux,
+                       ws.stages, ws.out)
+    return x
+
+
+def _steps(n: int) -> GripperParams:
+    """A plant that always integrates with n steps (the longer step turned off)."""
+    return replace(BASE, sim=SimParams(substeps=n, clear_fraction=1.0))
+
+
+@pytest.fixture
+def env():
+    e = FluidGripEnv(scenario=1)
+    e.reset(seed=0)
+    return e
+
+
+def test_defaults_take_28_steps_clear_of_the_stops_and_32_on_them():
+    assert (BASE.sim.substeps, BASE.sim.substeps_clear) == (32, 28)
+    assert replace(BASE.sim, substeps=64).substeps_clear == 56  # halving the step halves both
+
+
+def _run_until_clear(env, clearance):
+    """Step the plan until every joint is more than `clearance` (rad) from its lower stop."""
+    while env.k < env.k_max and env._x[:env.N].min() <= clearance:
+        env.step(env.reference_to_action(env.plan.phi[env.k][env.part_joints],
+                                         env.plan.torque[env.k][env.part_joints]))
+    assert env._x[:env.N].min() > clearance
+
+
+def test_a_sample_clear_of_the_stops_takes_the_longer_step(env):
+    _run_until_clear(env, 3 * BASE.sim.stop_margin)
+    x = _sample(env, env._x, env._cs, BASE)
+    # bit for bit the 28-step integration, and measurably not the 32-step one
+    assert np.array_equal(x, _sample(env, env._x, env._cs, _steps(28)))
+    assert not np.array_equal(x, _sample(env, env._x, env._cs, _steps(32)))
+
+
+def test_a_sample_on_a_stop_takes_the_short_step(env):
+    # at the start every finger rests on its open stop (phi0 < 0)
+    assert env._x[:env.N].min() < 0.0
+    x = _sample(env, env._x, env._cs, BASE)
+    assert np.array_equal(x, _sample(env, env._x, env._cs, _steps(32)))
+
+
+def test_a_joint_that_reaches_its_stop_on_the_way_is_integrated_again(env):
+    x0 = env._x.copy()
+    q = 1  # the thumb's distal joint: just clear of the margin, swinging back onto its stop
+    x0[:env.N] = 2 * BASE.sim.stop_margin
+    x0[q] = 1.2 * BASE.sim.stop_margin
+    x0[env.N + q] = -5.0  # rad/s: reaches phi = 0 after ~12 ms of the 50 ms sample
+    x = _sample(env, x0, env._cs, BASE)
+    assert x[q] < 0.05 * BASE.sim.stop_margin  # it did reach the stop
+    assert np.array_equal(x, _sample(env, x0, env._cs, _steps(32)))
+    assert not np.array_equal(x, _sample(env, x0, env._cs, _steps(28)))
+
+
+def test_the_stop_margin_is_where_the_longer_step_starts(env):
+    _run_until_clear(env, 3 * BASE.sim.stop_margin)
+    c = env._x[:env.N].min()
+    inside = replace(BASE, sim=SimParams(stop_margin=1.01 * c))  # the state is inside it
+    outside = replace(BASE, sim=SimParams(stop_margin=0.99 * c))
+    x = env._x
+    assert np.array_equal(_sample(env, x, env._cs, inside), _sample(env, x, env._cs, _steps(32)))
+    assert np.array_equal(_sample(env, x, env._cs, outside), _sample(env, x, env._cs, _steps(28)))
