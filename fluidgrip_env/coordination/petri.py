@@ -15,8 +15,51 @@ the episode ends before it.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 PRESHAPE, WAITING_CONTACT, GRASP, WAITING_RELEASE, REMOVAL = 1, 2, 3, 4, 5
+
+
+@njit(cache=True)
+def fire(phase, contact):
+    """Fire the enabled transitions once: `phase` (int64, one token per finger) is updated in
+    place from the contact flags `contact` (bool, one per finger). The net's only copy of its
+    rules: GraspPetriNet and the vector env both call it."""
+    n = phase.shape[0]
+    n_on = 0
+    all_before = True
+    any_before = False
+    all_held = True
+    for i in range(n):
+        if contact[i]:
+            n_on += 1
+        before = phase[i] <= WAITING_CONTACT
+        all_before = all_before and before
+        any_before = any_before or before
+        all_held = all_held and (phase[i] == GRASP or phase[i] == WAITING_RELEASE)
+    if n_on == n and all_before:
+        phase[:] = GRASP
+    elif any_before:
+        for i in range(n):
+            if phase[i] == PRESHAPE and contact[i]:
+                phase[i] = WAITING_CONTACT
+    elif n_on == 0 and all_held:
+        phase[:] = REMOVAL
+    else:
+        for i in range(n):
+            if phase[i] == GRASP and not contact[i]:
+                phase[i] = WAITING_RELEASE
+
+
+@njit(cache=True)
+def fire_rows(phase, rows, contact, reached):
+    """`fire` for the batch rows `rows` of phase (B, n); contact row j belongs to rows[j];
+    reached (B, REMOVAL + 1) gets column p set once a finger of the row is in phase p."""
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        fire(phase[i], contact[j])
+        for f in range(phase.shape[1]):
+            reached[i, phase[i, f]] = True
 
 
 class GraspPetriNet:
@@ -37,29 +80,17 @@ class GraspPetriNet:
 
     def step(self, contact, k: int) -> np.ndarray:
         """Fire on the contact flags of sample k; returns the phases (a view, do not modify)."""
-        c = [bool(v) for v in contact]
+        c = np.asarray(contact, dtype=bool)
+        if c.shape != (self.n,):
+            raise ValueError(f"contact must have {self.n} entries, got {c.size}")
+        fire(self.phase, c)
+        ph = self.phase.tolist()
         n = self.n
-        if len(c) != n:
-            raise ValueError(f"contact must have {n} entries, got {len(c)}")
-        ph = self.phase_list
-        n_on = sum(c)
-        before_grasp = [p <= WAITING_CONTACT for p in ph]
-        if n_on == n and all(before_grasp):
-            ph = [GRASP] * n
-        elif any(before_grasp):
-            ph = [WAITING_CONTACT if (p == PRESHAPE and ci) else p
-                  for p, ci in zip(ph, c, strict=True)]
-        elif n_on == 0 and all(p == GRASP or p == WAITING_RELEASE for p in ph):
-            ph = [REMOVAL] * n
-        else:
-            ph = [WAITING_RELEASE if (p == GRASP and not ci) else p
-                  for p, ci in zip(ph, c, strict=True)]
         if self.k_sp3 is None and ph.count(GRASP) == n:
             self.k_sp3 = k
         if self.k_sp5 is None and ph.count(REMOVAL) == n:
             self.k_sp5 = k
         self.reached.update(ph)
-        self.phase[:] = ph
         self.phase_list = ph
         return self.phase
 

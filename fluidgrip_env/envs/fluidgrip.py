@@ -25,6 +25,7 @@ from fluidgrip_env.closed_loop import (
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, C_VALVE, c_cf, c_sc
 from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
+from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
@@ -300,7 +301,6 @@ class FluidGripEnv(gym.Env):
         o = L.offsets(N)
         self._i_obj = np.array([o["ox"], o["oy"]])
         self._i_push = o["push"]
-        self._obs_buf = np.zeros(self._obs_lo.shape, dtype=np.float32)
         # the measured blocks are one gather from the controller state, scaled; the plan blocks
         # one row of a table made here (the plan is fixed for the env's life)
         sl = self.obs_slices
@@ -325,7 +325,11 @@ class FluidGripEnv(gym.Env):
         self._sl_prev = sl["previous_action"]
         self._i_pump = sl["pump_command"].start
         self._i_time = sl["time"].start
-        self._i_phase_list = self._i_phase.tolist()
+        ix = np.zeros(enc.NIX, np.int64)
+        ix[enc.IX_PHASE], ix[enc.IX_NPHASE] = sl["phase"].start, n
+        ix[enc.IX_PLAN], ix[enc.IX_PREV] = self._sl_plan.start, self._sl_prev.start
+        ix[enc.IX_PUMP], ix[enc.IX_TIME] = self._i_pump, self._i_time
+        self._ix = ix
         self._stroke_p = self.stroke[self.part_joints]
         self._mrange_p = self.m_range[self.part_joints]
         self._mgrasp_parr = self.m_grasp[self.part_joints]
@@ -382,10 +386,15 @@ class FluidGripEnv(gym.Env):
         """Action (or a batch of actions along the last axis) -> (phi_s, M_s) of the
         participating joints."""
         a = np.asarray(action, dtype=float)
-        Np = self.Np
-        phi_s = (a[..., :Np] + 1.0) * 0.5 * self._stroke_p
-        m_s = a[..., Np:] * self._mrange_p
-        return phi_s, m_s
+        if a.ndim == 0 or a.shape[-1] != 2 * self.Np:
+            raise ValueError(f"action must have {2 * self.Np} entries along its last axis, got "
+                             f"shape {a.shape}")
+        A = np.ascontiguousarray(a.reshape(-1, 2 * self.Np))
+        phi = np.empty((A.shape[0], self.Np))
+        m = np.empty((A.shape[0], self.Np))
+        enc.map_action_rows(A, self._stroke_p, self._mrange_p, phi, m)
+        shape = a.shape[:-1] + (self.Np,)
+        return phi.reshape(shape), m.reshape(shape)
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action)
@@ -394,13 +403,10 @@ class FluidGripEnv(gym.Env):
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         a = a.astype(np.float64)
-        # a finite sum proves every entry finite (one reduction); only a non-finite sum (NaN,
-        # inf, or finite values near 1e308 overflowing it) needs the element-wise test
-        if not math.isfinite(float(a.sum())) and not np.isfinite(a).all():
+        if not enc.clip_action(a):
             raise ValueError("action must be finite (no NaN or inf); accepted range [-1, 1], "
                              "finite values outside it are clipped")
-        np.maximum(a, -1.0, out=a)
-        return np.minimum(a, 1.0, out=a)
+        return a
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -475,7 +481,9 @@ class FluidGripEnv(gym.Env):
         if self._x is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
-        phi_p, m_p = self.action_to_reference(a)
+        phi_p = np.empty(self.Np)
+        m_p = np.empty(self.Np)
+        enc.map_action(a, self._stroke_p, self._mrange_p, phi_p, m_p)
         if self._all_part:
             phi_s, m_s = phi_p, m_p
         else:
@@ -509,8 +517,7 @@ class FluidGripEnv(gym.Env):
                          ws.uv_new, ws.cw, ws.sc, ws.aux, ws.out)
         out = ws.out
         terminated = False
-        # a finite sum proves every output finite (one reduction instead of two)
-        if out[OUT_OK] < 0.5 or not math.isfinite(float(out.sum())):
+        if out[OUT_OK] < 0.5:  # the kernel checked the state and every output for NaN/inf
             self._x = x_before
             self._cs = cs_before
             self._failure = FAILURE
@@ -521,9 +528,8 @@ class FluidGripEnv(gym.Env):
             cf = slice(c_cf(N), c_cf(N) + n)
             self._flag_queue.append(self._cs[cf].copy())
             self._cs[cf] = self._flag_queue.pop(0)
-        flags = [f > 0.5 for f in self._cs[self._sl_cf].tolist()]
-        contact = np.array(flags)
-        part_contact = [flags[f] for f in self._part_fingers_list]
+        contact = self._cs[self._sl_cf] > 0.5
+        part_contact = contact[self.part_fingers]
         phases = self.monitor.step(part_contact, self.k + 1)
         ph_list = self.monitor.phase_list
         self.k += 1
@@ -542,10 +548,10 @@ class FluidGripEnv(gym.Env):
             if not self._all_touched:
                 self._push += float(self._x[self._i_push] - x_before[self._i_push])
                 t = self._touch.tolist()
-                self._all_touched = all(t[f] > 0.5 for f in self._part_fingers_list)
+                self._all_touched = min([t[f] for f in self._part_fingers_list]) > 0.5
             # the part no policy can act on: up to the end of the sample in which a contact is
             # first detected (every policy sees the contact only from the next sample on)
-            if self._push_undetected is None and any(part_contact):
+            if self._push_undetected is None and True in part_contact.tolist():
                 self._push_undetected = self._push
             q_phi, q_m = float(out[OUT_QE_PHI]), float(out[OUT_QE_M])
             nv = float(out[OUT_NVALVE])
@@ -638,18 +644,11 @@ class FluidGripEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         kk = min(self.k, self.k_max)
-        b = self._obs_buf
-        np.multiply(self._cs[self._obs_src], self._obs_scale, out=b[self._sl_meas],
-                    casting="same_kind")
-        b[self.obs_slices["phase"]] = 0.0
-        for i, p in zip(self._i_phase_list, self.monitor.phase_list, strict=True):
-            b[i] = (p - 1) / 4.0
-        b[self._sl_plan] = self._obs_plan[kk]
-        b[self._sl_prev] = self._prev_action
-        b[self._i_pump] = self._up
-        b[self._i_time] = kk / self.k_max
-        out = np.maximum(b, self._obs_lo)
-        return np.minimum(out, self._obs_hi, out=out)
+        out = np.empty(self._obs_lo.shape, np.float32)
+        enc.encode(self._cs, self._obs_src, self._obs_scale, self.monitor.phase, self._i_phase,
+                   self._obs_plan[kk], self._prev_action, self._up, kk / self.k_max, self._ix,
+                   self._obs_lo, self._obs_hi, out)
+        return out
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:

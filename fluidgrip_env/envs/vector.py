@@ -28,13 +28,8 @@ from fluidgrip_env.closed_loop import (
     closed_loop_batch,
 )
 from fluidgrip_env.control.layout import control_state_size
-from fluidgrip_env.coordination.petri import (
-    GRASP,
-    PRESHAPE,
-    REMOVAL,
-    WAITING_CONTACT,
-    WAITING_RELEASE,
-)
+from fluidgrip_env.coordination.petri import GRASP, PRESHAPE, REMOVAL, fire_rows
+from fluidgrip_env.envs.encoding import encode_rows
 from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int, closeness_to_grasp
 from fluidgrip_env.params import object_array
 from fluidgrip_env.plant import layout as L
@@ -238,7 +233,7 @@ class FluidGripVectorEnv(VectorEnv):
                           self._noise_p, ws["uv"], ws["cw"], ws["sc"], ws["aux"], ws["stages"],
                           ws["out"])
         out = ws["out"][rows]
-        fail = (out[:, OUT_OK] < 0.5) | ~np.isfinite(out.sum(axis=1))
+        fail = out[:, OUT_OK] < 0.5  # state and outputs finite, checked in the kernel
         if fail.any():
             X[rows[fail]] = x_before[fail]
             CS[rows[fail]] = cs_before[fail]
@@ -306,7 +301,7 @@ class FluidGripVectorEnv(VectorEnv):
             reward = reward + terms[t]
         acc["return"][rows] += reward
         rewards[rows] = reward
-        self._obs[rows] = self._observe(rows)
+        self._observe(rows)
         # infos: the keys FluidGripEnv.step returns, as SyncVectorEnv would batch them
         infos = self._put(infos, "object_position", rows, obj, (2,), np.float64)
         infos = self._put(infos, "true_contact", rows, self._touch[rows] > 0.5, (n,), bool)
@@ -327,43 +322,16 @@ class FluidGripVectorEnv(VectorEnv):
         return infos
 
     def _monitor_step(self, rows, c):
-        """GraspPetriNet.step over the rows (the same rules, as array logic)."""
-        ph = self._phase[rows]
-        nf = ph.shape[1]
-        n_on = c.sum(axis=1)
-        before = ph <= WAITING_CONTACT
-        all_before = before.all(axis=1)
-        to_grasp = (n_on == nf) & all_before
-        waiting = ~to_grasp & before.any(axis=1)
-        to_removal = ~to_grasp & ~waiting & (n_on == 0) \
-            & ((ph == GRASP) | (ph == WAITING_RELEASE)).all(axis=1)
-        releasing = ~to_grasp & ~waiting & ~to_removal
-        new = ph.copy()
-        new[to_grasp] = GRASP
-        new[waiting] = np.where((ph[waiting] == PRESHAPE) & c[waiting], WAITING_CONTACT,
-                                ph[waiting])
-        new[to_removal] = REMOVAL
-        new[releasing] = np.where((ph[releasing] == GRASP) & ~c[releasing], WAITING_RELEASE,
-                                  ph[releasing])
-        self._phase[rows] = new
-        r = self._reached[rows]
-        np.put_along_axis(r, new, True, axis=1)
-        self._reached[rows] = r
-        return new
+        """GraspPetriNet.step over the rows (the same compiled rule, `petri.fire`)."""
+        fire_rows(self._phase, rows, np.ascontiguousarray(c), self._reached)
+        return self._phase[rows]
 
-    def _observe(self, rows) -> np.ndarray:
-        """FluidGripEnv._obs over the rows."""
+    def _observe(self, rows) -> None:
+        """FluidGripEnv._obs over the rows, into self._obs (the same compiled encoding)."""
         e = self.envs[0]
-        kk = np.minimum(self._k[rows], e.k_max)
-        b = np.zeros((len(rows), e._obs_buf.size), np.float32)
-        b[:, e._sl_meas] = self._CS[rows][:, e._obs_src] * e._obs_scale
-        b[:, e._i_phase] = (self._phase[rows] - 1) / 4.0
-        b[:, e._sl_plan] = e._obs_plan[kk]
-        b[:, e._sl_prev] = self._prev_action[rows]
-        b[:, e._i_pump] = self._up[rows]
-        b[:, e._i_time] = kk / e.k_max
-        out = np.maximum(b, e._obs_lo)
-        return np.minimum(out, e._obs_hi, out=out)
+        encode_rows(rows, self._CS, e._obs_src, e._obs_scale, self._phase, e._i_phase,
+                    e._obs_plan, self._k, e.k_max, self._prev_action, self._up, e._ix,
+                    e._obs_lo, e._obs_hi, self._obs)
 
     def _mask(self, infos, key, rows):
         m = infos.get(key)

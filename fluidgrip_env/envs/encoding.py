@@ -1,0 +1,85 @@
+"""The action -> reference map and the observation encoding, compiled.
+
+FluidGripEnv and FluidGripVectorEnv both call these (the vector env row by row in `*_rows`), so
+the two encode actions and observations with the same code, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+# entries of the int64 layout array `ix` of `encode`
+IX_PHASE, IX_NPHASE, IX_PLAN, IX_PREV, IX_PUMP, IX_TIME = range(6)
+NIX = 6
+
+
+@njit(cache=True)
+def clip_action(a):
+    """Clip the float64 action `a` to [-1, 1] in place; False (a untouched) if it holds NaN or
+    inf."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    for i in range(a.shape[0]):
+        if a[i] < -1.0:
+            a[i] = -1.0
+        elif a[i] > 1.0:
+            a[i] = 1.0
+    return True
+
+
+@njit(cache=True)
+def map_action(a, stroke, mrange, phi, m):
+    """phi = (a[:Np] + 1) / 2 * stroke and m = a[Np:] * mrange (Np = stroke.size): the affine map
+    of the action box onto the participating joints' reference ranges."""
+    n = stroke.shape[0]
+    for i in range(n):
+        phi[i] = (a[i] + 1.0) * 0.5 * stroke[i]
+        m[i] = a[n + i] * mrange[i]
+
+
+@njit(cache=True)
+def map_action_rows(A, stroke, mrange, PHI, M):
+    for j in range(A.shape[0]):
+        map_action(A[j], stroke, mrange, PHI[j], M[j])
+
+
+@njit(cache=True)
+def encode(cs, src, scale, phase, i_phase, plan_row, prev, up, t, ix, lo, hi, out):
+    """Write the observation into `out` (float32): the measured blocks cs[src] * scale, the
+    phases (p - 1) / 4 at i_phase (0 for fingers that do not participate), the plan row, the
+    previous action, the pump command and the time, each clipped to [lo, hi]."""
+    nm = src.shape[0]
+    for i in range(nm):
+        out[i] = cs[src[i]] * scale[i]
+    p0 = ix[IX_PHASE]
+    for i in range(ix[IX_NPHASE]):
+        out[p0 + i] = 0.0
+    for f in range(i_phase.shape[0]):
+        out[i_phase[f]] = (phase[f] - 1) / 4.0
+    p0 = ix[IX_PLAN]
+    for i in range(plan_row.shape[0]):
+        out[p0 + i] = plan_row[i]
+    p0 = ix[IX_PREV]
+    for i in range(prev.shape[0]):
+        out[p0 + i] = prev[i]
+    out[ix[IX_PUMP]] = up
+    out[ix[IX_TIME]] = t
+    for i in range(out.shape[0]):
+        if out[i] < lo[i]:
+            out[i] = lo[i]
+        elif out[i] > hi[i]:
+            out[i] = hi[i]
+
+
+@njit(cache=True)
+def encode_rows(rows, CS, src, scale, PHASE, i_phase, PLAN, K, k_max, PREV, UP, ix, lo, hi,
+                OUT):
+    """`encode` for the batch rows `rows`; the plan row of env i is PLAN[min(K[i], k_max)]."""
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        kk = min(K[i], k_max)
+        encode(CS[i], src, scale, PHASE[i], i_phase, PLAN[kk], PREV[i], UP[i], kk / k_max, ix,
+               lo, hi, OUT[i])
