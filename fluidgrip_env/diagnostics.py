@@ -32,7 +32,8 @@ def measure(env) -> dict:
     pa = u._ws.sc[0, :N]  # chamber pressures at the end of the last sample
     obj = u.object
     gap = finger_clearance(u.params, x[:N], (x[o["ox"]], x[o["oy"]]), obj.radius)
-    raw = u._obs_buf
+    inf = np.full(u._obs_lo.shape, np.inf, np.float32)
+    raw = u._encode(-inf, inf)  # the observation before clipping
     return {
         "finite": bool(np.isfinite(x).all() and np.isfinite(raw).all()),
         "obs_clipped": bool(np.any(raw < u._obs_lo) or np.any(raw > u._obs_hi)),

@@ -318,17 +318,12 @@ class FluidGripEnv(gym.Env):
             np.concatenate([self._plan_phi[k:k + La + 1].ravel(),
                             self._plan_m[k:k + La + 1].ravel()]) for k in range(K)]
         ).astype(np.float32)
-        assert sl["plan_angle"].stop == sl["plan_torque"].start
-        self._sl_meas = slice(0, src.size)
-        self._sl_plan = slice(sl["plan_angle"].start, sl["plan_torque"].stop)
+        assert sl["plan_angle"].stop == sl["plan_torque"].start  # one block, one row copy
         self._i_phase = sl["phase"].start + np.asarray(self.part_fingers)
-        self._sl_prev = sl["previous_action"]
-        self._i_pump = sl["pump_command"].start
-        self._i_time = sl["time"].start
         ix = np.zeros(enc.NIX, np.int64)
         ix[enc.IX_PHASE], ix[enc.IX_NPHASE] = sl["phase"].start, n
-        ix[enc.IX_PLAN], ix[enc.IX_PREV] = self._sl_plan.start, self._sl_prev.start
-        ix[enc.IX_PUMP], ix[enc.IX_TIME] = self._i_pump, self._i_time
+        ix[enc.IX_PLAN], ix[enc.IX_PREV] = sl["plan_angle"].start, sl["previous_action"].start
+        ix[enc.IX_PUMP], ix[enc.IX_TIME] = sl["pump_command"].start, sl["time"].start
         self._ix = ix
         self._stroke_p = self.stroke[self.part_joints]
         self._mrange_p = self.m_range[self.part_joints]
@@ -643,11 +638,16 @@ class FluidGripEnv(gym.Env):
         return {k: v[:kk].copy() for k, v in self._history.items()}
 
     def _obs(self) -> np.ndarray:
+        return self._encode(self._obs_lo, self._obs_hi)
+
+    def _encode(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """The observation clipped to [lo, hi] (float32 arrays; +-inf: unclipped, which
+        `diagnostics.measure` reads to see what clipping hides)."""
         kk = min(self.k, self.k_max)
         out = np.empty(self._obs_lo.shape, np.float32)
         enc.encode(self._cs, self._obs_src, self._obs_scale, self.monitor.phase, self._i_phase,
                    self._obs_plan[kk], self._prev_action, self._up, kk / self.k_max, self._ix,
-                   self._obs_lo, self._obs_hi, out)
+                   lo, hi, out)
         return out
 
     # ----------------------------------------------------------------- state
