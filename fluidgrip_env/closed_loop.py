@@ -121,11 +121,15 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
         # clear of the stops, the stiffest mode is the slower one: try the longer step, and keep
         # it unless a joint reached a stop on the way (then the sample is redone)
         backup = stages[5]
-        backup[:] = x
+        # element loops, not slice assignment: numba compiles the latter's shape-error message
+        # formatting, which costs seconds of cold start
+        for i in range(x.shape[0]):
+            backup[i] = x[i]
         done = integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], ncl, sc,
                                 aux, stages) >= 0.0
         if not done:
-            x[:] = backup
+            for i in range(x.shape[0]):
+                x[i] = backup[i]
     if not done:
         integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], nsub, sc, aux,
                          stages)

@@ -471,8 +471,9 @@ class FluidGripEnv(gym.Env):
                 "stiffness": o.stiffness, "static_friction": o.static_friction}
 
     def step(self, action):
-        # FluidGripVectorEnv._step_rows does the same over a batch; tests/test_vector.py holds
-        # the two equal bit for bit, so a change here needs its twin there
+        # FluidGripVectorEnv._step_rows does the same over a batch (the kernel, the monitor and
+        # the observation encoding are shared code; the bookkeeping in between is written twice):
+        # tests/test_vector.py holds the two equal bit for bit, so a change here needs its twin
         if self._x is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
