@@ -3,9 +3,10 @@
 The compiled closed-loop samples of all envs run in one compiled loop, and so do the Petri-net
 monitor (`petri.fire_rows`) and the observation encoding (`encoding.encode_rows`), the same
 compiled functions FluidGripEnv calls; the rest of the bookkeeping (push impulse, accumulators,
-reward terms, infos) runs as numpy over the batch, where FluidGripEnv spends Python per env. Everything else (validation, plan, reset, the episode's
-metrics) is the single env's own code: the vector env holds one FluidGripEnv per row and writes a
-row's state back into it at the episode's end. Each row gives exactly what
+reward terms, infos) runs as numpy over the batch, where FluidGripEnv spends Python per env.
+Everything else (validation, plan, reset, the episode's metrics) is the single env's own code:
+the vector env holds one FluidGripEnv per row and writes a row's state back into it at the
+episode's end. Each row gives exactly what
 `gym.make_vec("FluidGrip-v0", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
