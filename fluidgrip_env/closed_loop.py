@@ -101,8 +101,7 @@ def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise
     out[OUT_QE_PHI] = qphi
     out[OUT_QE_M] = qm
     out[OUT_PL] = aux[A_PL]
-    out[OUT_OK] = 0.0
-    for i in range(out.shape[0]):
+    for i in range(out.shape[0]):  # OUT_OK still holds the last sample's 0 or 1: finite
         if not math.isfinite(out[i]):
             ok = 0.0
     out[OUT_OK] = ok  # 1: the plant state and every output are finite
