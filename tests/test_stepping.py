@@ -8,15 +8,13 @@ import pytest
 
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.closed_loop import Workspace, closed_loop_sample
-from fluidgrip_env.params import GripperParams, SimParams
+from fluidgrip_env.params import GripperParams, SimParams, pack
 
 BASE = GripperParams()
 
 
 def _sample(env: FluidGripEnv, x: np.ndarray, cs: np.ndarray, params: GripperParams):
     """One closed-loop sample from (x, cs) with the plant of `params`; returns the new x."""
-    from fluidgrip_env.params import pack
-
     P = pack(params, env.plan.grasp_torque)
     ws = Workspace(env.N, env.n, P.first, x.size)
     x, cs = x.copy(), cs.copy()
