@@ -180,9 +180,10 @@ class FluidGripEnv(gym.Env):
     ## Version History
     - v0 (package 0.3.0): a sample that starts with every joint clear of its stops takes 28 RK4
       steps instead of 32 (`SimParams.clear_fraction`, `stop_margin`; redone with 32 if a joint
-      reaches a stop), and the right-hand side is compiled with FMA contraction; the paper runs'
-      figures move by about 1 % or less (S6 no LC push impulse 29.0 -> 28.8 mN s), every claim
-      verdict stays (docs/model.md, section 5).
+      reaches a stop), the right-hand side is compiled with FMA contraction and the line-pressure
+      Newton stops at steps below 0.1 Pa (error < 1e-6 Pa); the paper runs' figures move by
+      about 1 % or less (S6 no LC push impulse 29.0 -> 28.8 mN s), every claim verdict stays
+      (docs/model.md, section 5).
     - v0 (package 0.2.0): the per-step info key `phases` is now `phase` (at the episode's end
       `phases` is the list of phases reached, as before) and `object_position` an array, so the
       keys keep one type for Gymnasium's vector envs; `gym.make_vec` gives the native

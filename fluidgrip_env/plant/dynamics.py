@@ -124,8 +124,10 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
     """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p.
 
     [lo, hi] must bracket the root unless `widen`, which widens it first. Newton steps, bisection
-    whenever Newton would leave the bracket; stops once a step is below 1e-3 Pa, which leaves the
-    returned iterate within ~1e-9 Pa of the root (quadratic convergence).
+    whenever Newton would leave the bracket; stops once a Newton step is below 0.1 Pa. The error
+    after a Newton step d is ~|f''/2f'| d^2, and |g''/2g'| <= 0.31 / p_cr for the orifice law
+    (each valve's term; the pump's is linear), so the returned iterate is within ~6e-7 Pa of the
+    root at p_cr = 5 kPa: a flow residual below 2e-16 m^3/s (|f'| <= 3.1e-10 m^3/(s Pa)).
     """
     if widen:
         step = 1.0e4
@@ -147,11 +149,14 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
             lo = p
         else:
             hi = p
-        pn = p - f / df if df < 0.0 else 0.5 * (lo + hi)
+        newton = df < 0.0
+        pn = p - f / df if newton else 0.5 * (lo + hi)
         if pn <= lo or pn >= hi:
             pn = 0.5 * (lo + hi)
-        # quadratic convergence: after a step below 1e-3 Pa the new iterate is within ~1e-9 Pa
-        if abs(pn - p) < 1.0e-3 or hi - lo < 1.0e-7:
+            newton = False
+        # a Newton step below 0.1 Pa leaves < 1e-6 Pa (quadratic convergence; docstring); a small
+        # bisection step proves nothing, only a small bracket does
+        if (newton and abs(pn - p) < 0.1) or hi - lo < 1.0e-7:
             return pn
         p = pn
     return p
