@@ -7,7 +7,7 @@ Modelling choices (derivations and sources in docs/model.md):
 - the pump line is quasi-static: its time constant C_L / (sum K_v/sqrt(p_cr) + G_P) is ~0.2 ms,
   250x shorter than a sample, so its pressure solves the flow balance
   Q_max nu - G_P p_L = sum_q s_q K_v g(p_L - p_A,q) at every evaluation (safeguarded Newton).
-  Fluid is then conserved between pump and chambers to Newton's tolerance (~1e-16 m^3/s);
+  Fluid is then conserved between pump and chambers to Newton's tolerance (< 2e-16 m^3/s);
 - valve openings ramp linearly between their commands over `valve_time`, so a closed valve passes
   exactly nothing and needs no state;
 - pad friction is a Dahl element (a pure ODE, bounded by mu_c F_n), table friction Karnopp's
