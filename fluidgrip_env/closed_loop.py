@@ -1,6 +1,6 @@
 """One sample of the closed loop (paper Fig. 4): controller -> plant -> sensors -> detection.
 
-`closed_loop_sample` is the whole inner work of `env.step`, in one compiled call: the controller
+`closed_loop_sample` is the plant's part of `env.step` (`envs/episode.py` wraps it): the controller
 computes u[k] from y[k], C[k] and w_s[k]; the plant integrates over [k t_a, (k+1) t_a] with u held;
 the sensors read y[k+1] (plus the noise the caller drew from the env's RNG); the detection updates
 M_hat and C; the per-sample metric terms are written to `out`.
@@ -134,15 +134,3 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
                          stages)
     measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out)
-
-
-@njit(cache=True, error_model="numpy")
-def closed_loop_batch(rows, X, CS, J, Jd, F, S, O, finger_of, first, PHI_S, M_S, ideal, NOISE_PHI,
-                      NOISE_P, UV, CW, SC, AUX, STAGES, OUT):
-    """closed_loop_sample for the batch rows `rows` (vector env); row j of PHI_S/M_S belongs to
-    rows[j], every other array has one row per env."""
-    for j in range(rows.shape[0]):
-        i = rows[j]
-        closed_loop_sample(X[i], CS[i], J, Jd, F, S, O[i], finger_of, first, PHI_S[j], M_S[j],
-                           ideal, NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
-                           STAGES[i], OUT[i])

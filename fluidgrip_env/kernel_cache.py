@@ -18,7 +18,8 @@ PACKAGE = Path(__file__).resolve().parent
 # every module with @njit code, and the layouts they read constants from
 KERNEL_SOURCES = ("closed_loop.py", "plant/dynamics.py", "plant/integrator.py",
                   "plant/layout.py", "control/controller.py", "control/detection.py",
-                  "control/layout.py", "coordination/petri.py", "envs/encoding.py")
+                  "control/layout.py", "coordination/petri.py", "envs/encoding.py",
+                  "envs/episode.py")
 STAMP = "kernel-sources.sha1"
 
 

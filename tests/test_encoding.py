@@ -7,6 +7,7 @@ import pytest
 
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
+from fluidgrip_env.envs.episode import E_UP
 from fluidgrip_env.envs.fluidgrip import P_SCALE
 
 
@@ -27,7 +28,7 @@ def _expected_obs(env: FluidGripEnv) -> np.ndarray:
     b[sl["plan_angle"]] = env.plan.phi[rows].ravel()
     b[sl["plan_torque"]] = (env.plan.torque[rows] / env.m_grasp).ravel()
     b[sl["previous_action"]] = env._prev_action
-    b[sl["pump_command"]] = env._up
+    b[sl["pump_command"]] = env._ep[E_UP]
     b[sl["time"]] = kk / env.k_max
     return np.clip(b, env.observation_space.low, env.observation_space.high)
 

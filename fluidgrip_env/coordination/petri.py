@@ -52,46 +52,65 @@ def fire(phase, contact):
 
 
 @njit(cache=True)
-def fire_rows(phase, rows, contact, reached):
-    """`fire` for the batch rows `rows` of phase (B, n); contact row j belongs to rows[j];
-    reached (B, REMOVAL + 1) gets column p set once a finger of the row is in phase p."""
-    for j in range(rows.shape[0]):
-        i = rows[j]
-        fire(phase[i], contact[j])
-        for f in range(phase.shape[1]):
-            reached[i, phase[i, f]] = True
+def advance(phase, contact, reached, k_sp, k):
+    """`fire` on the contact flags of sample k, then the record kept beside the tokens:
+    reached[p] (bool, REMOVAL + 1 entries) set once a finger is in phase p, and k_sp[0] / k_sp[1]
+    (int64; -1 = not yet) the first sample with every finger in Grasp / in Removal."""
+    fire(phase, contact)
+    all3 = True
+    all5 = True
+    for i in range(phase.shape[0]):
+        reached[phase[i]] = True
+        all3 = all3 and phase[i] == GRASP
+        all5 = all5 and phase[i] == REMOVAL
+    if k_sp[0] < 0 and all3:
+        k_sp[0] = k
+    if k_sp[1] < 0 and all5:
+        k_sp[1] = k
 
 
 class GraspPetriNet:
-    """Token positions (phases) of n fingers; `step(contact)` fires the enabled transitions."""
+    """Token positions (phases) of n fingers; `step(contact, k)` fires the enabled transitions.
+
+    State in arrays, which the envs' compiled step updates in place through `advance`:
+    `phase` (int64, per finger), `reached_mask` (bool, index = phase), `k_sp` (int64: the
+    first samples with every finger in Grasp and in Removal, -1 = not yet)."""
 
     def __init__(self, n_fingers: int):
         if n_fingers < 1:
             raise ValueError(f"n_fingers must be >= 1, got {n_fingers}")
         self.n = n_fingers
+        self.phase = np.full(self.n, PRESHAPE, dtype=np.int64)
+        self.reached_mask = np.zeros(REMOVAL + 1, dtype=bool)
+        self.k_sp = np.zeros(2, dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
-        self.phase = np.full(self.n, PRESHAPE, dtype=np.int64)
-        self.phase_list = [PRESHAPE] * self.n  # the same phases as a list, for cheap reads
-        self.reached = {PRESHAPE}
-        self.k_sp3: int | None = None
-        self.k_sp5: int | None = None
+        # in place: the envs hold these arrays in their compiled step's argument list
+        self.phase[:] = PRESHAPE
+        self.reached_mask[:] = False
+        self.reached_mask[PRESHAPE] = True
+        self.k_sp[:] = -1
+
+    @property
+    def reached(self) -> set[int]:
+        return {int(p) for p in np.flatnonzero(self.reached_mask)}
+
+    @property
+    def k_sp3(self) -> int | None:
+        return None if self.k_sp[0] < 0 else int(self.k_sp[0])
+
+    @property
+    def k_sp5(self) -> int | None:
+        return None if self.k_sp[1] < 0 else int(self.k_sp[1])
 
     def step(self, contact, k: int) -> np.ndarray:
-        """Fire on the contact flags of sample k; returns the phases (a view, do not modify)."""
+        """Fire on the contact flags of sample k; returns the phases (a view, do not
+        modify)."""
         c = np.asarray(contact, dtype=bool)
         if c.shape != (self.n,):
             raise ValueError(f"contact must have {self.n} entries, got {c.size}")
-        fire(self.phase, c)
-        ph = self.phase.tolist()
-        n = self.n
-        if self.k_sp3 is None and ph.count(GRASP) == n:
-            self.k_sp3 = k
-        if self.k_sp5 is None and ph.count(REMOVAL) == n:
-            self.k_sp5 = k
-        self.reached.update(ph)
-        self.phase_list = ph
+        advance(self.phase, c, self.reached_mask, self.k_sp, int(k))
         return self.phase
 
     def state(self) -> dict:
@@ -99,8 +118,7 @@ class GraspPetriNet:
                 "k_sp3": self.k_sp3, "k_sp5": self.k_sp5}
 
     def set_state(self, s: dict) -> None:
-        self.phase = np.array(s["phase"], dtype=np.int64)
-        self.phase_list = self.phase.tolist()
-        self.reached = set(s["reached"])
-        self.k_sp3 = s["k_sp3"]
-        self.k_sp5 = s["k_sp5"]
+        self.phase[:] = s["phase"]
+        self.reached_mask[:] = False
+        self.reached_mask[list(s["reached"])] = True
+        self.k_sp[:] = [-1 if s[key] is None else s[key] for key in ("k_sp3", "k_sp5")]

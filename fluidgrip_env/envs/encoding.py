@@ -1,7 +1,7 @@
 """The action -> reference map and the observation encoding, compiled.
 
-FluidGripEnv and FluidGripVectorEnv both call these (the vector env row by row in `*_rows`), so
-the two encode actions and observations with the same code, bit for bit.
+Called from the compiled env step (`episode.step_sample`, which FluidGripEnv and, row by row,
+FluidGripVectorEnv run), and from FluidGripEnv's own helpers for batches of actions.
 """
 
 from __future__ import annotations
@@ -72,14 +72,3 @@ def encode(cs, src, scale, phase, i_phase, plan_row, prev, up, t, ix, lo, hi, ou
             out[i] = lo[i]
         elif out[i] > hi[i]:
             out[i] = hi[i]
-
-
-@njit(cache=True)
-def encode_rows(rows, CS, src, scale, PHASE, i_phase, PLAN, K, k_max, PREV, UP, ix, lo, hi,
-                OUT):
-    """`encode` for the batch rows `rows`; the plan row of env i is PLAN[min(K[i], k_max)]."""
-    for j in range(rows.shape[0]):
-        i = rows[j]
-        kk = min(K[i], k_max)
-        encode(CS[i], src, scale, PHASE[i], i_phase, PLAN[kk], PREV[i], UP[i], kk / k_max, ix,
-               lo, hi, OUT[i])

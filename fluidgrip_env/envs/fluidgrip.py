@@ -9,23 +9,22 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from fluidgrip_env.closed_loop import (
-    NOUT_SCALARS,
-    OUT_DIRCHG,
-    OUT_NVALVE,
-    OUT_OK,
-    OUT_QE_M,
-    OUT_QE_PHI,
-    OUT_UP,
-    Workspace,
-    closed_loop_sample,
-    measure_step,
-    new_control_state,
-)
+from fluidgrip_env.closed_loop import Workspace, measure_step, new_control_state
 from fluidgrip_env.control.controller import control
-from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, C_VALVE, c_cf, c_sc
-from fluidgrip_env.coordination.petri import GRASP, REMOVAL, GraspPetriNet
+from fluidgrip_env.control.layout import (
+    C_MHAT,
+    C_OMM,
+    C_PAM,
+    C_PHIM,
+    C_PLM,
+    C_VALVE,
+    c_cf,
+    c_sc,
+    control_state_size,
+)
+from fluidgrip_env.coordination.petri import GRASP, GraspPetriNet
 from fluidgrip_env.envs import encoding as enc
+from fluidgrip_env.envs import episode as E
 from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
@@ -44,12 +43,6 @@ REWARD_DEFAULTS = {
     "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 1.0,
     "grasp": 5.0, "hold": 0.2, "release": 5.0,
 }
-
-
-def closeness_to_grasp(m_hat: np.ndarray, m_grasp: np.ndarray) -> np.ndarray:
-    """exp(-((M_hat - M_grasp)/M_grasp)^2) per joint, the `hold` reward's measure (any shape:
-    the vector env evaluates the same expression over a batch, element for element)."""
-    return np.exp(-(((m_hat - m_grasp) / m_grasp) ** 2))
 
 
 class ObjectOverlapError(ValueError):
@@ -178,6 +171,10 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v0 (package 0.4.0): the whole step (references, sample, monitor, criteria, reward terms,
+      history, observation) is one compiled call, `envs/episode.py`, which the vector env runs row
+      by row. Observations, episode criteria and the paper runs' figures are unchanged bit for
+      bit; the `hold` term now uses libm's exp instead of numpy's and can differ in its last bit.
     - v0 (package 0.3.0): a sample that starts with every joint clear of its stops takes 28 RK4
       steps instead of 32 (`SimParams.clear_fraction`, `stop_margin`; redone with 32 if a joint
       reaches a stop), the right-hand side is compiled with FMA contraction and the line-pressure
@@ -253,9 +250,10 @@ class FluidGripEnv(gym.Env):
             raise ValueError(f"participating must be distinct finger names from {names}, "
                              f"got {participating!r}")
         self.participating = participating
-        self.part_fingers = np.array([names.index(f) for f in participating])
+        self.part_fingers = np.array([names.index(f) for f in participating], np.int64)
         self.part_joints = np.array([q for q in range(self.N)
-                                     if names[self.packed.finger_of[q]] in participating])
+                                     if names[self.packed.finger_of[q]] in participating],
+                                    np.int64)
         self.Np = len(self.part_joints)
 
         joints = params.joints()
@@ -300,8 +298,6 @@ class FluidGripEnv(gym.Env):
         self._fig = None
         self._x = None
         o = L.offsets(N)
-        self._i_obj = np.array([o["ox"], o["oy"]])
-        self._i_push = o["push"]
         # the measured blocks are one gather from the controller state, scaled; the plan blocks
         # one row of a table made here (the plan is fixed for the env's life)
         sl = self.obs_slices
@@ -329,13 +325,37 @@ class FluidGripEnv(gym.Env):
         self._stroke_p = self.stroke[self.part_joints]
         self._mrange_p = self.m_range[self.part_joints]
         self._mgrasp_parr = self.m_grasp[self.part_joints]
-        self._all_part = bool(np.array_equal(self.part_joints, np.arange(N)))
         self._sl_cf = slice(c_cf(N), c_cf(N) + n)
-        self._sl_mhat = slice(C_MHAT * N, (C_MHAT + 1) * N)
-        self._part_fingers_list = list(self.part_fingers)
+        lay = np.zeros(E.NLAY, np.int64)
+        lay[E.LAY_OX], lay[E.LAY_OY], lay[E.LAY_PUSH] = o["ox"], o["oy"], o["push"]
+        lay[E.LAY_CF], lay[E.LAY_MHAT] = c_cf(N), C_MHAT * N
+        e_uv = E.NE_SCALARS
+        self._sl_uv, self._sl_touch = slice(e_uv, e_uv + N), slice(e_uv + 2 * N, e_uv + 2 * N + n)
+        self._sl_m = slice(e_uv + N, e_uv + 2 * N)
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
+        # the fixed tables of `episode.step_sample`, in its argument order
+        P = self.packed
+        self._tables = (
+            P.joint, self._J_det, P.finger, P.scalar, P.finger_of, P.first,
+            self.detection == "ideal", self._stroke_p, self._mrange_p, self.part_joints,
+            np.ascontiguousarray(self.plan.phi), np.ascontiguousarray(self.plan.torque),
+            self.part_fingers, np.ascontiguousarray(self._mgrasp_parr),
+            np.array([self.weights[t] for t in E.TERMS]), lay, self._obs_src, self._obs_scale,
+            self._i_phase, self._obs_plan, self._ix, self._obs_lo, self._obs_hi)
+        self._hist_cols = self._history_columns()
+        # the episode's arrays, updated in place by the compiled step (reset() fills them)
+        self._ep = np.zeros(E.episode_size(N, n))
+        self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
+        self._queue = np.zeros((self.detection_delay, n))
+        self._x_before = np.zeros(L.state_size(N))
+        self._cs_before = np.zeros(control_state_size(N, n))
+        self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
+        self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
+        self._prev_action = np.zeros(self.action_space.shape, np.float32)
+        self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
+        self._state_args = None
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -423,30 +443,20 @@ class FluidGripEnv(gym.Env):
         self._x = initial_state(p, self.object)
         self._v0_total = float(self._x[2 * self.N:3 * self.N].sum())
         self._cs = new_control_state(self.N, self.n, self._x[:self.N])
-        self._phi_s = self.plan.phi[0].copy()
-        self._m_s = self.plan.torque[0].copy()
-        self._noise_phi = np.zeros(self.N)
-        self._noise_p = np.zeros(self.N)
-        self._flag_queue = [np.zeros(self.n) for _ in range(self.detection_delay)]
+        self._phi_s[:] = self.plan.phi[0]
+        self._m_s[:] = self.plan.torque[0]
+        self._noise_phi[:] = 0.0
+        self._noise_p[:] = 0.0
+        self._queue[:] = 0.0
         self.monitor.reset()
-        self.k = 0
-        self._prev_action = self.reference_to_action(self._phi_s[self.part_joints],
-                                                     self._m_s[self.part_joints])
+        self._prev_action[:] = self.reference_to_action(self._phi_s[self.part_joints],
+                                                        self._m_s[self.part_joints])
         self._obj0 = np.array(self.object.position)
-        self._obj_prev = self._obj0.copy()
-        self._acc = {"q_e": 0.0, "q_e_phi": 0.0, "q_e_m": 0.0, "n_uv": 0.0, "n_up": 0.0,
-                     "return": 0.0}
-        self._grasped = False
-        self._released = False
-        self._all_touched = False
-        self._push = 0.0
-        self._push_undetected = None
-        self._up = 0.0
-        self._uv = np.zeros(self.N)
-        self._m_true = np.zeros(self.N)
-        self._touch = np.zeros(self.n)
+        self._ep[:] = 0.0
+        self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
         self._failure = None
-        self._history = self._new_history()
+        self._hist[:] = 0.0
+        self._bind()
         info = {
             "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
                      "m_r": self.plan.torque.copy(), "k_pc": self.plan.k_pc.copy(),
@@ -458,13 +468,31 @@ class FluidGripEnv(gym.Env):
             self.render()
         return self._obs(), info
 
-    def _new_history(self) -> dict:
-        K, N, n = self.k_max, self.N, self.n
-        return {"phi_s": np.zeros((K, N)), "m_s": np.zeros((K, N)), "phi": np.zeros((K, N)),
-                "m": np.zeros((K, N)), "contact": np.zeros((K, n), bool),
-                "true_contact": np.zeros((K, n), bool),
-                "phase": np.zeros((K, len(self.part_fingers)), np.int64), "u_p": np.zeros(K),
-                "u_v": np.zeros((K, N)), "obj": np.zeros((K, 2)), "push": np.zeros(K)}
+    def _history_columns(self) -> dict:
+        """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""
+        w = {"N": self.N, "n": self.n, "np": len(self.part_fingers)}
+        cols, c = {}, 0
+        for name, size in E.HISTORY:
+            width = w.get(size, size)
+            dtype = bool if "contact" in name else (np.int64 if name == "phase" else np.float64)
+            cols[name] = (c if size == 1 else slice(c, c + width), dtype)
+            c += width
+        return cols
+
+    def _bind(self) -> None:
+        """The per-env arrays of `episode.step_sample`, in its argument order (after the
+        action). Rebuilt whenever an array is replaced (reset, set_state, unpickling)."""
+        ws = self._ws
+        self._state_args = (
+            self._x, self._cs, self._O, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
+            ws.aux, ws.stages, ws.out, self._x_before, self._cs_before, self._phi_s, self._m_s,
+            self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
+            self._queue, self._hist, self._prev_action, self._obs_out)
+
+    @property
+    def k(self) -> int:
+        """Samples taken in this episode."""
+        return int(self._ep[E.E_K])
 
     def _object_info(self) -> dict:
         o = self.object
@@ -472,172 +500,88 @@ class FluidGripEnv(gym.Env):
                 "stiffness": o.stiffness, "static_friction": o.static_friction}
 
     def step(self, action):
-        # FluidGripVectorEnv._step_rows does the same over a batch (the kernel, the monitor and
-        # the observation encoding are shared code; the bookkeeping in between is written twice):
-        # tests/test_vector.py holds the two equal bit for bit, so a change here needs its twin
+        # one compiled call (episode.step_sample) does the work; FluidGripVectorEnv runs the
+        # same function over its batch, so what is left here is what has to be Python
         if self._x is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
-        phi_p = np.empty(self.Np)
-        m_p = np.empty(self.Np)
-        enc.map_action(a, self._stroke_p, self._mrange_p, phi_p, m_p)
-        if self._all_part:
-            phi_s, m_s = phi_p, m_p
-        else:
-            kk = min(self.k, self.k_max - 1)
-            phi_s = self.plan.phi[kk].copy()
-            m_s = self.plan.torque[kk].copy()
-            phi_s[self.part_joints] = phi_p
-            m_s[self.part_joints] = m_p
         if self._noisy:
-            self._noise_phi = self.np_random.normal(0.0, self.noise[0], self.N)
-            self._noise_p = self.np_random.normal(0.0, self.noise[1], self.N)
-        x_before = self._x.copy()
-        cs_before = self._cs.copy()
-        P, ws = self.packed, self._ws
-        N, n = self.N, self.n
-        ideal = self.detection == "ideal"
+            self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
+            self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
         if self.integrator == "rk4":
-            closed_loop_sample(self._x, self._cs, P.joint, self._J_det, P.finger, P.scalar,
-                               self._O,
-                               P.finger_of, P.first, phi_s, m_s, ideal, self._noise_phi,
-                               self._noise_p, ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out)
+            failed = E.step_sample(a, *self._state_args, *self._tables)
         else:
-            from fluidgrip_env.plant.reference import integrate_sample_radau
-
-            up = control(self._cs, P.joint, P.scalar, P.finger_of, phi_s, m_s, ws.uv_new, ws.cw)
-            uv_prev = self._cs[C_VALVE * N:(C_VALVE + 1) * N].copy()
-            integrate_sample_radau(self._x, P.joint, P.finger, P.scalar, self._O, P.first, up,
-                                   uv_prev, ws.uv_new, ws.sc, ws.aux)
-            measure_step(self._x, self._cs, P.joint, self._J_det, P.scalar, P.finger_of,
-                         P.first, phi_s, m_s, up, ideal, self._noise_phi, self._noise_p,
-                         ws.uv_new, ws.cw, ws.sc, ws.aux, ws.out)
-        out = ws.out
-        terminated = False
-        if out[OUT_OK] < 0.5:  # the kernel checked the state and every output for NaN/inf
-            self._x = x_before
-            self._cs = cs_before
+            failed = self._step_radau(a)
+        if failed:
             self._failure = FAILURE
-            terminated = True
-        self._phi_s, self._m_s = phi_s, m_s
-        self._prev_action = a.astype(np.float32)
-        if self.detection_delay:
-            cf = slice(c_cf(N), c_cf(N) + n)
-            self._flag_queue.append(self._cs[cf].copy())
-            self._cs[cf] = self._flag_queue.pop(0)
-        contact = self._cs[self._sl_cf] > 0.5
-        part_contact = contact[self.part_fingers]
-        phases = self.monitor.step(part_contact, self.k + 1)
-        ph_list = self.monitor.phase_list
-        self.k += 1
-        obj = self._x[self._i_obj]  # fancy indexing: already a copy
-        # sqrt of the sum of squares rather than hypot: the vector env computes the same in numpy,
-        # and both round sqrt correctly, so the two agree bit for bit
-        ddx, ddy = float(obj[0] - self._obj_prev[0]), float(obj[1] - self._obj_prev[1])
-        move_cm = math.sqrt(ddx * ddx + ddy * ddy) / CM
-        self._obj_prev = obj
-        if not terminated:
-            self._up = float(out[OUT_UP])
-            self._uv = ws.uv_new.copy()
-            self._m_true = out[NOUT_SCALARS:NOUT_SCALARS + N].copy()
-            self._touch = out[NOUT_SCALARS + N:NOUT_SCALARS + N + n].copy()
-            # push impulse of the approach: until every finger has touched at the same time
-            if not self._all_touched:
-                self._push += float(self._x[self._i_push] - x_before[self._i_push])
-                t = self._touch.tolist()
-                self._all_touched = min([t[f] for f in self._part_fingers_list]) > 0.5
-            # the part no policy can act on: up to the end of the sample in which a contact is
-            # first detected (every policy sees the contact only from the next sample on)
-            if self._push_undetected is None and True in part_contact.tolist():
-                self._push_undetected = self._push
-            q_phi, q_m = float(out[OUT_QE_PHI]), float(out[OUT_QE_M])
-            nv = float(out[OUT_NVALVE])
-            dch = float(out[OUT_DIRCHG])
-        else:
-            q_phi = q_m = nv = dch = 0.0
-        dev = q_phi + q_m
-        acc = self._acc
-        acc["q_e"] += dev
-        acc["q_e_phi"] += q_phi
-        acc["q_e_m"] += q_m
-        acc["n_uv"] += nv
-        acc["n_up"] += dch
-        w = self.weights
-        grasp = release = 0.0
-        hold = 0.0
-        if ph_list.count(GRASP) == len(ph_list):
-            if not self._grasped:
-                grasp = w["grasp"]
-                self._grasped = True
-            mh = self._cs[self._sl_mhat][self.part_joints]
-            closeness = closeness_to_grasp(mh, self._mgrasp_parr)
-            hold = w["hold"] * sum(closeness.tolist()) / len(closeness)
-        if self._grasped and not self._released and ph_list.count(REMOVAL) == len(ph_list):
-            release = w["release"]
-            self._released = True
-        terms = {"deviation": -w["deviation"] * dev, "valve": -w["valve"] * nv,
-                 "pump": -w["pump"] * dch, "movement": -w["movement"] * move_cm,
-                 "grasp": grasp, "hold": hold, "release": release}
-        reward = float(sum(terms.values()))
-        acc["return"] += reward
-        true_contact = self._touch > 0.5
-        h = self._history
-        j = self.k - 1
-        if j < self.k_max:
-            h["phi_s"][j] = phi_s
-            h["m_s"][j] = m_s
-            h["phi"][j] = self._x[:N]
-            h["m"][j] = self._m_true
-            h["contact"][j] = contact
-            h["true_contact"][j] = true_contact
-            h["phase"][j] = phases
-            h["u_p"][j] = self._up
-            h["u_v"][j] = self._uv
-            h["obj"][j] = obj
-            h["push"][j] = self._push
+        ep = self._ep
         info = {
-            "object_position": obj.copy(),  # obj is kept as _obj_prev: the caller gets its own
-            "true_contact": true_contact,
-            "contact": contact,
-            "phase": phases.copy(),
-            "u_p": self._up,
-            "u_v": self._uv.copy(),
-            "reward_terms": terms,
+            "object_position": ep[E.E_OBJ_X:E.E_OBJ_Y + 1].copy(),
+            "true_contact": ep[self._sl_touch] > 0.5,
+            "contact": self._cs[self._sl_cf] > 0.5,
+            "phase": self.monitor.phase.copy(),
+            "u_p": float(ep[E.E_UP]),
+            "u_v": ep[self._sl_uv].copy(),
+            "reward_terms": dict(zip(E.TERMS, ep[E.E_TERMS:E.NE_SCALARS].tolist(), strict=True)),
         }
-        if terminated:
+        if failed:
             info["failure"] = self._failure
-        if self.k >= self.k_max or terminated:
+        if failed or ep[E.E_K] >= self.k_max:
             info.update(self.episode_metrics())
         if self.render_mode == "human":
             self.render()
-        return self._obs(), reward, terminated, False, info
+        return self._obs_out.copy(), float(ep[E.E_REWARD]), bool(failed), False, info
+
+    def _step_radau(self, a) -> bool:
+        """step_sample with scipy's Radau for the plant (the fidelity reference)."""
+        from fluidgrip_env.plant.reference import integrate_sample_radau
+
+        (x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before, cs_before,
+         phi_s, m_s, ep, phase, reached, k_sp, queue, hist, prev, obs) = self._state_args
+        (J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi,
+         plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo,
+         hi) = self._tables
+        E.prepare(a, self.k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
+        x_before[:] = x
+        cs_before[:] = cs
+        up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
+        uv_prev = cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
+        integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_new, sc, aux)
+        measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
+                     noise_p, uv_new, cw, sc, aux, out)
+        failed = E.finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before,
+                          out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p,
+                          w, lay)
+        E.observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
+        return failed
 
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns and more)."""
-        obj = self._x[self._i_obj]
+        ep = self._ep
         reached = sorted(self.monitor.reached)
         success = {1, 3, 5} <= set(reached)
+        push = float(ep[E.E_PUSH])
         return {
             "phases": reached,
             "is_success": bool(success),
             "phase3_not_reached": GRASP not in reached,
-            "n_up": float(self._acc["n_up"]),
-            "n_uv": int(round(self._acc["n_uv"])),
-            "dx_cm": float(abs(obj[0] - self._obj0[0]) / CM),
-            "dy_cm": float(abs(obj[1] - self._obj0[1]) / CM),
-            "q_e": float(self._acc["q_e"]),
-            "q_e_angle": float(self._acc["q_e_phi"]),
-            "q_e_torque": float(self._acc["q_e_m"]),
-            "push_impulse_ns": float(self._push),
-            "push_undetected_ns": float(self._push if self._push_undetected is None
-                                        else self._push_undetected),
-            "return": float(self._acc["return"]),
+            "n_up": float(ep[E.E_NUP]),
+            "n_uv": int(round(ep[E.E_NUV])),
+            "dx_cm": float(abs(ep[E.E_OBJ_X] - self._obj0[0]) / CM),
+            "dy_cm": float(abs(ep[E.E_OBJ_Y] - self._obj0[1]) / CM),
+            "q_e": float(ep[E.E_QE]),
+            "q_e_angle": float(ep[E.E_QE_PHI]),
+            "q_e_torque": float(ep[E.E_QE_M]),
+            "push_impulse_ns": push,
+            "push_undetected_ns": float(ep[E.E_PUSH_UNDET]) if ep[E.E_DETECTED] else push,
+            "return": float(ep[E.E_RETURN]),
         }
 
     def history(self) -> dict:
         """Recorded signals of the current episode as arrays (for plots and metrics)."""
         kk = min(self.k, self.k_max)
-        return {k: v[:kk].copy() for k, v in self._history.items()}
+        return {name: self._hist[:kk, col].astype(dtype)
+                for name, (col, dtype) in self._hist_cols.items()}
 
     def _obs(self) -> np.ndarray:
         return self._encode(self._obs_lo, self._obs_hi)
@@ -645,29 +589,20 @@ class FluidGripEnv(gym.Env):
     def _encode(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """The observation clipped to [lo, hi] (float32 arrays; +-inf: unclipped, which
         `diagnostics.measure` reads to see what clipping hides)."""
-        kk = min(self.k, self.k_max)
         out = np.empty(self._obs_lo.shape, np.float32)
-        enc.encode(self._cs, self._obs_src, self._obs_scale, self.monitor.phase, self._i_phase,
-                   self._obs_plan[kk], self._prev_action, self._up, kk / self.k_max, self._ix,
-                   lo, hi, out)
+        E.observe(self._ep, self._cs, self.monitor.phase, self._prev_action, self._obs_src,
+                  self._obs_scale, self._i_phase, self._obs_plan, self._ix, lo, hi, out)
         return out
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
         """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode, RNG."""
         return {
-            "x": self._x.copy(), "cs": self._cs.copy(), "k": self.k, "v0": self._v0_total,
-            "object": self.object, "monitor": self.monitor.state(),
-            "acc": dict(self._acc), "grasped": self._grasped, "released": self._released,
-            "all_touched": self._all_touched, "push": self._push,
-            "push_undetected": self._push_undetected,
-            "obj0": self._obj0.copy(), "obj_prev": self._obj_prev.copy(),
-            "prev_action": self._prev_action.copy(), "up": self._up, "uv": self._uv.copy(),
-            "m_true": self._m_true.copy(), "touch": self._touch.copy(),
-            "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(),
-            "history": {k: v.copy() for k, v in self._history.items()},
-            "flag_queue": [f.copy() for f in self._flag_queue],
-            "rng": self.np_random.bit_generator.state,
+            "x": self._x.copy(), "cs": self._cs.copy(), "v0": self._v0_total,
+            "object": self.object, "monitor": self.monitor.state(), "episode": self._ep.copy(),
+            "obj0": self._obj0.copy(), "prev_action": self._prev_action.copy(),
+            "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
+            "flag_queue": self._queue.copy(), "rng": self.np_random.bit_generator.state,
         }
 
     def set_state(self, s: dict) -> None:
@@ -676,23 +611,18 @@ class FluidGripEnv(gym.Env):
         self._x = s["x"].copy()
         self._v0_total = s["v0"]
         self._cs = s["cs"].copy()
-        self.k = s["k"]
         self.monitor.set_state(s["monitor"])
-        self._acc = dict(s["acc"])
-        self._grasped, self._released = s["grasped"], s["released"]
-        self._all_touched, self._push = s["all_touched"], s["push"]
-        self._push_undetected = s["push_undetected"]
-        self._obj0, self._obj_prev = s["obj0"].copy(), s["obj_prev"].copy()
-        self._prev_action = s["prev_action"].copy()
-        self._up, self._uv = s["up"], s["uv"].copy()
-        self._m_true, self._touch = s["m_true"].copy(), s["touch"].copy()
-        self._phi_s, self._m_s = s["phi_s"].copy(), s["m_s"].copy()
-        self._history = {k: v.copy() for k, v in s["history"].items()}
-        self._noise_phi = np.zeros(self.N)
-        self._noise_p = np.zeros(self.N)
-        self._flag_queue = [f.copy() for f in s["flag_queue"]]
+        self._ep[:] = s["episode"]
+        self._obj0 = s["obj0"].copy()
+        self._prev_action[:] = s["prev_action"]
+        self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
+        self._hist[:] = s["history"]
+        self._noise_phi[:] = 0.0
+        self._noise_p[:] = 0.0
+        self._queue[:] = s["flag_queue"]
         self._failure = None
         self.np_random.bit_generator.state = s["rng"]
+        self._bind()
 
     # ----------------------------------------------------------------- render
     def render(self):
@@ -738,4 +668,10 @@ class FluidGripEnv(gym.Env):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_fig"] = None
+        d["_state_args"] = None  # references into the other arrays: rebuilt on unpickling
         return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        if self._x is not None:
+            self._bind()

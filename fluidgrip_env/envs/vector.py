@@ -1,11 +1,10 @@
 """FluidGripVectorEnv: many FluidGrip-v0 envs stepped as one batch.
 
-The compiled closed-loop samples of all envs run in one compiled loop, and so do the Petri-net
-monitor (`petri.fire_rows`) and the observation encoding (`encoding.encode_rows`), the same
-compiled functions FluidGripEnv calls; the rest of the bookkeeping (push impulse, accumulators,
-reward terms, infos) runs as numpy over the batch, where FluidGripEnv spends Python per env.
-Everything else (validation, plan, reset, the episode's metrics) is the single env's own code:
-the vector env holds one FluidGripEnv per row and writes a row's state back into it at the
+The steps of all envs run in one compiled loop (`episode.step_rows`) over the function that
+FluidGripEnv.step calls once (`episode.step_sample`: references, closed-loop sample, monitor,
+criteria, reward terms, observation); only the infos are assembled here, as numpy over the
+batch. Everything else (validation, plan, reset, the episode's metrics) is the single env's own
+code: the vector env holds one FluidGripEnv per row and writes a row's state back into it at the
 episode's end. Each row gives exactly what
 `gym.make_vec("FluidGrip-v0", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
@@ -19,25 +18,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fluidgrip_env.closed_loop import (
-    NOUT_SCALARS,
-    OUT_DIRCHG,
-    OUT_NVALVE,
-    OUT_OK,
-    OUT_QE_M,
-    OUT_QE_PHI,
-    OUT_UP,
-    closed_loop_batch,
-)
-from fluidgrip_env.control.layout import control_state_size
-from fluidgrip_env.coordination.petri import GRASP, PRESHAPE, REMOVAL, fire_rows
-from fluidgrip_env.envs.encoding import encode_rows
-from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int, closeness_to_grasp
+from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int
 from fluidgrip_env.params import object_array
-from fluidgrip_env.plant import layout as L
-from fluidgrip_env.scenarios import CM
-
-TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
 
 
 class FluidGripVectorEnv(VectorEnv):
@@ -88,72 +71,55 @@ class FluidGripVectorEnv(VectorEnv):
         self.observation_space = batch_space(e.observation_space, self.num_envs)
         self.action_space = batch_space(e.action_space, self.num_envs)
         self.render_mode = None
-        B, N, n, d = self.num_envs, e.N, e.n, e.detection_delay
+        B = self.num_envs
+
+        def rows_of(a):
+            return np.zeros((B, *a.shape), a.dtype)
+
         ws = e._ws
-        self._ws = {"cw": np.zeros((B, *ws.cw.shape)), "uv": np.zeros((B, N)),
-                    "sc": np.zeros((B, *ws.sc.shape)), "aux": np.zeros((B, *ws.aux.shape)),
-                    "stages": np.zeros((B, *ws.stages.shape)),
-                    "out": np.zeros((B, *ws.out.shape))}
-        self._noise_phi = np.zeros((B, N))
-        self._noise_p = np.zeros((B, N))
-        self._queue = np.zeros((B, d, n))
-        # per-row state: the FluidGripEnv attributes that step() changes, one row per env
-        self._X = np.zeros((B, L.state_size(N)))
-        self._CS = np.zeros((B, control_state_size(N, n)))
-        self._O = np.zeros((B, object_array(e.planned_object).size))
-        self._k = np.zeros(B, np.int64)
-        self._phase = np.zeros((B, len(e.part_fingers)), np.int64)
-        self._reached = np.zeros((B, REMOVAL + 1), bool)  # column p: phase p reached
-        self._prev_action = np.zeros((B, e.action_space.shape[0]), np.float32)
-        self._obj_prev = np.zeros((B, 2))
-        self._acc = {k: np.zeros(B) for k in ("q_e", "q_e_phi", "q_e_m", "n_uv", "n_up",
-                                              "return")}
-        self._grasped = np.zeros(B, bool)
-        self._released = np.zeros(B, bool)
-        self._all_touched = np.zeros(B, bool)
-        self._push = np.zeros(B)
-        self._push_undet = np.full(B, np.nan)  # NaN: no contact detected yet (None there)
-        self._up = np.zeros(B)
-        self._uv = np.zeros((B, N))
-        self._touch = np.zeros((B, n))
+        n_obj = object_array(e.planned_object).size
+        # per-row state: the arrays of FluidGripEnv's compiled step, one row per env, in
+        # `episode.step_rows`' argument order (after rows and actions)
+        (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch, self._EP,
+         self._PHASE, self._REACHED, self._KSP, self._QUEUE) = (
+            rows_of(e._x_before), rows_of(e._cs_before), np.zeros((B, n_obj)),
+            rows_of(e._noise_phi), rows_of(e._noise_p), rows_of(ws.uv_new), rows_of(ws.cw),
+            rows_of(ws.sc), rows_of(ws.aux), rows_of(ws.stages), rows_of(ws.out),
+            rows_of(e._x_before), rows_of(e._cs_before), rows_of(e._phi_s), rows_of(e._m_s),
+            rows_of(e._ep), rows_of(e.monitor.phase), rows_of(e.monitor.reached_mask),
+            rows_of(e.monitor.k_sp), rows_of(e._queue))
+        self._PREV = rows_of(e._prev_action)
+        self._obs = np.zeros(self.observation_space.shape, np.float32)
+        self._UV, self._OUT = scratch[0], scratch[5]
+        # the rows' histories are not recorded: a table without rows
+        self._batch = (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch,
+                       self._EP, self._PHASE, self._REACHED, self._KSP, self._QUEUE,
+                       np.zeros((0, e._hist.shape[1])), self._PREV, self._obs)
         self._started = False
 
     # ----------------------------------------------------------------- rows <-> single envs
     def _load_row(self, i: int) -> None:
         """Copy row i's state from its FluidGripEnv just after that env's reset."""
         e = self.envs[i]
-        self._X[i] = e._x
-        self._CS[i] = e._cs
-        self._O[i] = e._O
-        self._k[i] = 0
-        self._phase[i] = e.monitor.phase
-        self._reached[i] = False
-        self._reached[i, PRESHAPE] = True
-        self._prev_action[i] = e._prev_action
-        self._obj_prev[i] = e._obj_prev
-        for k in self._acc:
-            self._acc[k][i] = e._acc[k]
-        self._grasped[i] = self._released[i] = self._all_touched[i] = False
-        self._push[i] = 0.0
-        self._push_undet[i] = np.nan
-        self._up[i] = e._up
-        self._uv[i] = e._uv
-        self._touch[i] = e._touch
-        self._queue[i] = 0.0
+        for dst, src in zip(self._row_arrays(), self._env_arrays(e), strict=True):
+            dst[i] = src
 
     def _store_row(self, i: int) -> None:
-        """Write what `episode_metrics` reads back into row i's FluidGripEnv."""
+        """Write row i's state back into its FluidGripEnv (what `episode_metrics` reads)."""
         e = self.envs[i]
-        e._x = self._X[i].copy()
-        e._cs = self._CS[i].copy()
-        e.k = int(self._k[i])
-        e.monitor.phase = self._phase[i].copy()
-        e.monitor.phase_list = e.monitor.phase.tolist()
-        e.monitor.reached = {int(p) for p in np.flatnonzero(self._reached[i])}
-        e._acc = {k: float(v[i]) for k, v in self._acc.items()}
-        e._push = float(self._push[i])
-        u = self._push_undet[i]
-        e._push_undetected = None if np.isnan(u) else float(u)
+        e._x, e._cs = self._X[i].copy(), self._CS[i].copy()
+        for src, dst in zip(self._row_arrays(), self._env_arrays(e), strict=True):
+            dst[...] = src[i]
+        e._bind()
+
+    def _row_arrays(self):
+        return (self._X, self._CS, self._O, self._EP, self._PHASE, self._REACHED, self._KSP,
+                self._QUEUE, self._PREV)
+
+    @staticmethod
+    def _env_arrays(e):
+        return (e._x, e._cs, e._O, e._ep, e.monitor.phase, e.monitor.reached_mask, e.monitor.k_sp,
+                e._queue, e._prev_action)
 
     def _reset_rows(self, rows, seeds, options, infos) -> dict:
         for i in rows:
@@ -174,7 +140,7 @@ class FluidGripVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be None, an int or a list of {self.num_envs} seeds, "
                                  f"got {len(seeds)} seeds")
-        self._obs = np.zeros(self.observation_space.shape, np.float32)
+        self._obs[:] = 0.0
         infos = self._reset_rows(range(self.num_envs), seeds, options, {})
         self._autoreset = np.zeros(self.num_envs, bool)
         self._started = True
@@ -204,136 +170,43 @@ class FluidGripVectorEnv(VectorEnv):
         rows = np.flatnonzero(active)
         if rows.size:
             infos = self._step_rows(rows, a[rows], rewards, terminated, infos)
-        truncated = active & (self._k >= self.max_episode_steps)
+        truncated = active & (self._EP[:, E.E_K] >= self.max_episode_steps)
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     def _step_rows(self, rows, a, rewards, terminated, infos):
         e = self.envs[0]
-        N, n, K = e.N, e.n, e.k_max
-        P = e.packed
-        phi_p, m_p = e.action_to_reference(a)
-        if e._all_part:
-            phi_s, m_s = phi_p, m_p
-        else:
-            kk = np.minimum(self._k[rows], K - 1)
-            phi_s = e.plan.phi[kk]
-            m_s = e.plan.torque[kk]
-            phi_s[:, e.part_joints] = phi_p
-            m_s[:, e.part_joints] = m_p
+        N, n = e.N, e.n
         if e._noisy:
             for i in rows:
                 g = self.envs[i].np_random
-                self._noise_phi[i] = g.normal(0.0, e.noise[0], N)
-                self._noise_p[i] = g.normal(0.0, e.noise[1], N)
-        X, CS, ws = self._X, self._CS, self._ws
-        x_before = X[rows]
-        cs_before = CS[rows]
-        closed_loop_batch(rows, X, CS, P.joint, e._J_det, P.finger, P.scalar, self._O,
-                          P.finger_of, P.first, np.ascontiguousarray(phi_s),
-                          np.ascontiguousarray(m_s), e.detection == "ideal", self._noise_phi,
-                          self._noise_p, ws["uv"], ws["cw"], ws["sc"], ws["aux"], ws["stages"],
-                          ws["out"])
-        out = ws["out"][rows]
-        fail = out[:, OUT_OK] < 0.5  # state and outputs finite, checked in the kernel
-        if fail.any():
-            X[rows[fail]] = x_before[fail]
-            CS[rows[fail]] = cs_before[fail]
-            terminated[rows[fail]] = True
-        ok = ~fail
-        self._prev_action[rows] = a.astype(np.float32)
-        cf = e._sl_cf
-        if e.detection_delay:
-            q = self._queue[rows]
-            delayed = q[:, 0].copy()
-            q[:, :-1] = q[:, 1:]
-            q[:, -1] = CS[rows, cf]
-            self._queue[rows] = q
-            CS[rows, cf] = delayed
-        contact = CS[rows, cf] > 0.5
-        part_contact = contact[:, e.part_fingers]
-        phase = self._monitor_step(rows, part_contact)
-        self._k[rows] += 1
-        obj = X[rows][:, e._i_obj]
-        dd = obj - self._obj_prev[rows]
-        move_cm = np.sqrt(dd[:, 0] * dd[:, 0] + dd[:, 1] * dd[:, 1]) / CM
-        self._obj_prev[rows] = obj
-        okr = rows[ok]
-        self._up[okr] = out[ok, OUT_UP]
-        self._uv[okr] = ws["uv"][okr]
-        self._touch[okr] = out[ok, NOUT_SCALARS + N:NOUT_SCALARS + N + n]
-        approach = ok & ~self._all_touched[rows]
-        ar = rows[approach]
-        self._push[ar] += X[ar, e._i_push] - x_before[approach, e._i_push]
-        self._all_touched[ar] = (self._touch[ar][:, e.part_fingers] > 0.5).all(axis=1)
-        first = ok & np.isnan(self._push_undet[rows]) & part_contact.any(axis=1)
-        self._push_undet[rows[first]] = self._push[rows[first]]
-        zero = np.zeros(len(rows))
-        q_phi = np.where(ok, out[:, OUT_QE_PHI], zero)
-        q_m = np.where(ok, out[:, OUT_QE_M], zero)
-        nv = np.where(ok, out[:, OUT_NVALVE], zero)
-        dch = np.where(ok, out[:, OUT_DIRCHG], zero)
-        dev = q_phi + q_m
-        acc = self._acc
-        acc["q_e"][rows] += dev
-        acc["q_e_phi"][rows] += q_phi
-        acc["q_e_m"][rows] += q_m
-        acc["n_uv"][rows] += nv
-        acc["n_up"][rows] += dch
-        w = e.weights
-        in_grasp = (phase == GRASP).all(axis=1)
-        grasp = np.where(in_grasp & ~self._grasped[rows], w["grasp"], 0.0)
-        self._grasped[rows[in_grasp]] = True
-        hold = zero.copy()
-        if in_grasp.any():
-            gr = rows[in_grasp]
-            c = closeness_to_grasp(CS[gr][:, e._sl_mhat][:, e.part_joints], e._mgrasp_parr)
-            s = 0.0
-            for j in range(c.shape[1]):
-                s = s + c[:, j]  # the single env's sum over joints, in the same order
-            hold[in_grasp] = w["hold"] * s / c.shape[1]
-        rel = self._grasped[rows] & ~self._released[rows] & (phase == REMOVAL).all(axis=1)
-        release = np.where(rel, w["release"], 0.0)
-        self._released[rows[rel]] = True
-        terms = {"deviation": -w["deviation"] * dev, "valve": -w["valve"] * nv,
-                 "pump": -w["pump"] * dch, "movement": -w["movement"] * move_cm,
-                 "grasp": grasp, "hold": hold, "release": release}
-        reward = terms["deviation"]
-        for t in TERMS[1:]:
-            reward = reward + terms[t]
-        acc["return"][rows] += reward
-        rewards[rows] = reward
-        self._observe(rows)
+                self._NOISE_PHI[i] = g.normal(0.0, e.noise[0], N)
+                self._NOISE_P[i] = g.normal(0.0, e.noise[1], N)
+        E.step_rows(rows, np.ascontiguousarray(a), *self._batch, *e._tables)
+        ep = self._EP[rows]
+        fail = ep[:, E.E_OK] < 0.5
+        terminated[rows] = fail
+        rewards[rows] = ep[:, E.E_REWARD]
         # infos: the keys FluidGripEnv.step returns, as SyncVectorEnv would batch them
-        infos = self._put(infos, "object_position", rows, obj, (2,), np.float64)
-        infos = self._put(infos, "true_contact", rows, self._touch[rows] > 0.5, (n,), bool)
-        infos = self._put(infos, "contact", rows, contact, (n,), bool)
-        infos = self._put(infos, "phase", rows, phase, (phase.shape[1],), np.int64)
-        infos = self._put(infos, "u_p", rows, self._up[rows], (), np.float64)
-        infos = self._put(infos, "u_v", rows, self._uv[rows], (N,), np.float64)
+        infos = self._put(infos, "object_position", rows, ep[:, E.E_OBJ_X:E.E_OBJ_Y + 1], (2,),
+                          np.float64)
+        infos = self._put(infos, "true_contact", rows, ep[:, e._sl_touch] > 0.5, (n,), bool)
+        infos = self._put(infos, "contact", rows, self._CS[rows, e._sl_cf] > 0.5, (n,), bool)
+        infos = self._put(infos, "phase", rows, self._PHASE[rows], (self._PHASE.shape[1],),
+                          np.int64)
+        infos = self._put(infos, "u_p", rows, ep[:, E.E_UP], (), np.float64)
+        infos = self._put(infos, "u_v", rows, ep[:, e._sl_uv], (N,), np.float64)
         rt = infos.get("reward_terms", {})
-        for t in TERMS:
-            rt = self._put(rt, t, rows, terms[t], (), np.float64)
+        for j, t in enumerate(E.TERMS):
+            rt = self._put(rt, t, rows, ep[:, E.E_TERMS + j], (), np.float64)
         infos["reward_terms"] = rt
         infos["_reward_terms"] = self._mask(infos, "_reward_terms", rows)
-        done_rows = rows[(self._k[rows] >= K) | fail]
+        done_rows = rows[(ep[:, E.E_K] >= e.k_max) | fail]
         for i in done_rows:
             extra = {"failure": FAILURE} if terminated[i] else {}
             self._store_row(i)
             infos = self._add_info(infos, {**extra, **self.envs[i].episode_metrics()}, i)
         return infos
-
-    def _monitor_step(self, rows, c):
-        """GraspPetriNet.step over the rows (the same compiled rule, `petri.fire`)."""
-        fire_rows(self._phase, rows, np.ascontiguousarray(c), self._reached)
-        return self._phase[rows]
-
-    def _observe(self, rows) -> None:
-        """FluidGripEnv._obs over the rows, into self._obs (the same compiled encoding)."""
-        e = self.envs[0]
-        encode_rows(rows, self._CS, e._obs_src, e._obs_scale, self._phase, e._i_phase,
-                    e._obs_plan, self._k, e.k_max, self._prev_action, self._up, e._ix,
-                    e._obs_lo, e._obs_hi, self._obs)
 
     def _mask(self, infos, key, rows):
         m = infos.get(key)
