@@ -37,14 +37,18 @@ def fire(phase, contact):
         all_before = all_before and before
         any_before = any_before or before
         all_held = all_held and (phase[i] == GRASP or phase[i] == WAITING_RELEASE)
+    # element loops, not `phase[:] = GRASP`: numba compiles a broadcasting setitem for that, at
+    # seconds of cold start
     if n_on == n and all_before:
-        phase[:] = GRASP
+        for i in range(n):
+            phase[i] = GRASP
     elif any_before:
         for i in range(n):
             if phase[i] == PRESHAPE and contact[i]:
                 phase[i] = WAITING_CONTACT
     elif n_on == 0 and all_held:
-        phase[:] = REMOVAL
+        for i in range(n):
+            phase[i] = REMOVAL
     else:
         for i in range(n):
             if phase[i] == GRASP and not contact[i]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from fluidgrip_env.closed_loop import (
@@ -67,8 +68,8 @@ def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
         m_s[q] = plan_m[kk, q]
     n = part_joints.shape[0]
     # map_action's own formula, through scratch the size of the participating joints
-    phi_p = stroke_p.copy()
-    m_p = mrange_p.copy()
+    phi_p = np.empty(n)
+    m_p = np.empty(n)
     map_action(a, stroke_p, mrange_p, phi_p, m_p)
     for j in range(n):
         phi_s[part_joints[j]] = phi_p[j]
@@ -103,7 +104,7 @@ def finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before, ou
                 queue[r, f] = queue[r + 1, f]
             queue[d - 1, f] = now
     nf = part_fingers.shape[0]
-    contact = part_fingers < 0  # all False, the participating fingers' detected contacts
+    contact = np.zeros(nf, np.bool_)  # the participating fingers' detected contacts
     any_contact = False
     for j in range(nf):
         contact[j] = cs[cf + part_fingers[j]] > 0.5
