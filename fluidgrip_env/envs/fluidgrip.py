@@ -331,7 +331,6 @@ class FluidGripEnv(gym.Env):
         lay[E.LAY_CF], lay[E.LAY_MHAT] = c_cf(N), C_MHAT * N
         e_uv = E.NE_SCALARS
         self._sl_uv, self._sl_touch = slice(e_uv, e_uv + N), slice(e_uv + 2 * N, e_uv + 2 * N + n)
-        self._sl_m = slice(e_uv + N, e_uv + 2 * N)
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0

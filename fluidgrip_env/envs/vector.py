@@ -77,21 +77,20 @@ class FluidGripVectorEnv(VectorEnv):
             return np.zeros((B, *a.shape), a.dtype)
 
         ws = e._ws
-        n_obj = object_array(e.planned_object).size
-        # per-row state: the arrays of FluidGripEnv's compiled step, one row per env, in
-        # `episode.step_rows`' argument order (after rows and actions)
-        (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch, self._EP,
-         self._PHASE, self._REACHED, self._KSP, self._QUEUE) = (
-            rows_of(e._x_before), rows_of(e._cs_before), np.zeros((B, n_obj)),
-            rows_of(e._noise_phi), rows_of(e._noise_p), rows_of(ws.uv_new), rows_of(ws.cw),
-            rows_of(ws.sc), rows_of(ws.aux), rows_of(ws.stages), rows_of(ws.out),
-            rows_of(e._x_before), rows_of(e._cs_before), rows_of(e._phi_s), rows_of(e._m_s),
-            rows_of(e._ep), rows_of(e.monitor.phase), rows_of(e.monitor.reached_mask),
-            rows_of(e.monitor.k_sp), rows_of(e._queue))
-        self._PREV = rows_of(e._prev_action)
+        # per-row state: FluidGripEnv's arrays (its `_state_args`), one row per env
+        self._X, self._CS = rows_of(e._x_before), rows_of(e._cs_before)
+        self._O = np.zeros((B, object_array(e.planned_object).size))
+        self._NOISE_PHI, self._NOISE_P = rows_of(e._noise_phi), rows_of(e._noise_p)
+        self._EP, self._QUEUE, self._PREV = rows_of(e._ep), rows_of(e._queue), rows_of(
+            e._prev_action)
+        self._PHASE, self._REACHED, self._KSP = (rows_of(e.monitor.phase),
+                                                 rows_of(e.monitor.reached_mask),
+                                                 rows_of(e.monitor.k_sp))
         self._obs = np.zeros(self.observation_space.shape, np.float32)
-        self._UV, self._OUT = scratch[0], scratch[5]
-        # the rows' histories are not recorded: a table without rows
+        scratch = tuple(rows_of(a) for a in (ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out,
+                                             e._x_before, e._cs_before, e._phi_s, e._m_s))
+        # in `episode.step_rows`' order (after rows and actions); the rows' histories are not
+        # recorded: a table without rows
         self._batch = (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch,
                        self._EP, self._PHASE, self._REACHED, self._KSP, self._QUEUE,
                        np.zeros((0, e._hist.shape[1])), self._PREV, self._obs)
@@ -107,10 +106,8 @@ class FluidGripVectorEnv(VectorEnv):
     def _store_row(self, i: int) -> None:
         """Write row i's state back into its FluidGripEnv (what `episode_metrics` reads)."""
         e = self.envs[i]
-        e._x, e._cs = self._X[i].copy(), self._CS[i].copy()
         for src, dst in zip(self._row_arrays(), self._env_arrays(e), strict=True):
             dst[...] = src[i]
-        e._bind()
 
     def _row_arrays(self):
         return (self._X, self._CS, self._O, self._EP, self._PHASE, self._REACHED, self._KSP,
