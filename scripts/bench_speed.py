@@ -8,8 +8,8 @@ installed (`pip install "gymnasium[mujoco]"`). Rounds alternate between envs and
 compared, because this machine is shared and noisy. Also times the paper evaluation (12 runs),
 import + gym.make + first step in a fresh interpreter (numba cache warm, and cold: an empty cache
 directory) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v0 against
-CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector env against
-SyncVectorEnv at 64 envs, and the resident-memory growth of one env over 1e5 steps.
+CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector env (on
+all of numba's threads, and on one) against SyncVectorEnv at 64 envs, and the resident-memory growth of one env over 1e5 steps.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import sys
 import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
@@ -104,9 +105,12 @@ def ppo_steps_per_s(env_id: str, steps: int) -> float:
 
 
 def vector_step_us(mode: str, n: int, steps: int) -> float:
-    """Per env-step time of gym.make_vec with `mode` ("sync" or "vector_entry_point"): random
-    objects, the same precomputed uniform actions for both, autoreset as it comes."""
-    env = gym.make_vec("FluidGrip-v0", num_envs=n, vectorization_mode=mode, scenario="random")
+    """Per env-step time of gym.make_vec with `mode` ("sync", "vector_entry_point", or
+    "vector_entry_point/1": the native env on one thread): random objects, the same precomputed
+    uniform actions for all, autoreset as it comes."""
+    kw = {"num_threads": 1} if mode.endswith("/1") else {}
+    env = gym.make_vec("FluidGrip-v0", num_envs=n, vectorization_mode=mode.split("/")[0],
+                       scenario="random", **kw)
     env.reset(seed=0)
     acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
     acts = acts.astype(np.float32)
@@ -165,7 +169,7 @@ def main(argv=None):
         for e in ("FluidGrip-v0", "CartPole-v1", "FluidGrip-v0", "CartPole-v1"):
             ppo.setdefault(e, []).append(ppo_steps_per_s(e, args.ppo_steps))
         ppo = {e: max(v) for e, v in ppo.items()}
-    vec = {"sync": [], "vector_entry_point": []}
+    vec = {"sync": [], "vector_entry_point": [], "vector_entry_point/1": []}
     for _ in range(3):
         for mode in vec:
             vec[mode].append(vector_step_us(mode, args.vector_envs, 140))
@@ -183,8 +187,10 @@ def main(argv=None):
         "ppo_ratio_fluidgrip_to_cartpole": (ppo["FluidGrip-v0"] / ppo["CartPole-v1"]
                                             if ppo else None),
         "memory_growth_mb": {"steps": args.memory_steps, "growth": mem},
-        "vector_env_us_per_env_step": {"num_envs": args.vector_envs, **vec,
-                                       "speedup": vec["sync"] / vec["vector_entry_point"]},
+        "vector_env_us_per_env_step": {
+            "num_envs": args.vector_envs, "threads": numba.config.NUMBA_NUM_THREADS, **vec,
+            "speedup": vec["sync"] / vec["vector_entry_point"],
+            "speedup_one_thread": vec["sync"] / vec["vector_entry_point/1"]},
     }
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "speed.json"), "w") as fh:
@@ -204,10 +210,12 @@ def main(argv=None):
                       f"{args.ppo_steps} steps): FluidGrip-v0 {ppo['FluidGrip-v0']:.0f} "
                       f"env-steps/s, CartPole-v1 {ppo['CartPole-v1']:.0f}; ratio "
                       f"{out['ppo_ratio_fluidgrip_to_cartpole']:.2f}"]
+    v = out["vector_env_us_per_env_step"]
     lines += ["", f"gym.make_vec, {args.vector_envs} envs, random objects and actions, 3 x 140 "
                   f"steps (median, us per env-step): native FluidGripVectorEnv "
-                  f"{vec['vector_entry_point']:.1f}, SyncVectorEnv {vec['sync']:.1f}; speed-up "
-                  f"{vec['sync'] / vec['vector_entry_point']:.2f}x"]
+                  f"{vec['vector_entry_point']:.1f} on {v['threads']} threads (default) and "
+                  f"{vec['vector_entry_point/1']:.1f} on one, SyncVectorEnv {vec['sync']:.1f}; "
+                  f"speed-up {v['speedup']:.2f}x ({v['speedup_one_thread']:.2f}x on one thread)"]
     lines += ["", f"Resident memory growth of one env over {args.memory_steps} steps (after 2e4 "
                   f"warm-up steps): {mem:+.2f} MB"]
     with open(os.path.join(args.out, "speed.md"), "w") as fh:

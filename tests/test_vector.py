@@ -3,6 +3,7 @@
 from dataclasses import replace
 
 import gymnasium as gym
+import numba
 import numpy as np
 import pytest
 
@@ -69,6 +70,26 @@ def test_vector_env_equals_sync_vector_env_through_failures():
     assert _run_both(2, 6, seed=0, scenario="random", params=p) == 6
 
 
+def test_rows_on_one_thread_equal_rows_on_all():
+    """The rows are stepped on numba's threads; one thread must give the same bits (each row
+    writes only its own state), including autoresets and the noise drawn per row."""
+    kw = {"num_envs": 5, "vectorization_mode": "vector_entry_point", "scenario": "random",
+          "sensor_noise": True}
+    one = gym.make_vec("FluidGrip-v0", num_threads=1, **kw)
+    many = gym.make_vec("FluidGrip-v0", **kw)
+    assert many.num_threads == numba.config.NUMBA_NUM_THREADS and one.num_threads == 1
+    o1, _ = one.reset(seed=7)
+    o2, _ = many.reset(seed=7)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(7)
+    for t in range(80):
+        a = rng.uniform(-1, 1, one.action_space.shape).astype(np.float32)
+        r1, r2 = one.step(a), many.step(a)
+        for x, y in zip(r1[:4], r2[:4], strict=True):
+            assert np.array_equal(x, y), t
+        _same(r1[4], r2[4], f"step {t}")
+
+
 def test_make_vec_defaults_to_the_native_env():
     env = gym.make_vec("FluidGrip-v0", num_envs=2)
     assert isinstance(env, FluidGripVectorEnv) and env.observation_space.shape == (2, 63)
@@ -80,6 +101,9 @@ def test_make_vec_defaults_to_the_native_env():
     ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode must be None"),
     ({"num_envs": 2, "integrator": "radau"}, "integrator must be 'rk4'"),
     ({"num_envs": 2, "lookahead": -1}, r"lookahead must be an integer in \[0, 20\]"),
+    ({"num_envs": 2, "num_threads": 0}, r"num_threads must be an integer in \[1, "),
+    ({"num_envs": 2, "num_threads": numba.config.NUMBA_NUM_THREADS + 1},
+     r"num_threads must be an integer in \[1, "),
 ])
 def test_bad_arguments_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):

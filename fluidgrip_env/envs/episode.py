@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from fluidgrip_env.closed_loop import (
     NOUT_SCALARS,
@@ -231,14 +231,16 @@ def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, ou
     return failed
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def step_rows(rows, A, X, CS, O, NOISE_PHI, NOISE_P, UV, CW, SC, AUX, STAGES, OUT, XB, CSB, PHI_S,
               M_S, EP, PHASE, REACHED, K_SP, QUEUE, hist, PREV, OBS, J, Jd, F, S, finger_of,
               first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m, part_fingers,
               mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
     """`step_sample` for the batch rows `rows` (action row j belongs to rows[j]; every other
-    batch array has one row per env; `hist` is shared and may have no rows)."""
-    for j in range(rows.shape[0]):
+    batch array has one row per env; `hist` is shared and may have no rows). The rows run on
+    numba's threads (`numba.set_num_threads` before the call sets how many): each row reads the
+    shared tables and writes only its own rows, so the result does not depend on the threads."""
+    for j in prange(rows.shape[0]):
         i = rows[j]
         step_sample(A[j], X[i], CS[i], O[i], NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
                     STAGES[i], OUT[i], XB[i], CSB[i], PHI_S[i], M_S[i], EP[i], PHASE[i],

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -42,6 +43,9 @@ class FluidGripVectorEnv(VectorEnv):
     |---------------------|------|---------|---------------------------------------------------|
     | `num_envs`          | int  | 1       | rows of the batch                                 |
     | `max_episode_steps` | int  | 70      | truncation                                        |
+    | `num_threads`       | int  | all     | threads the rows are stepped on (numba's, at most |
+    |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); results do not |
+    |                     |      |         | depend on it                                      |
     | every FluidGrip-v0 argument | |     | the same for all rows; not `render_mode`, and     |
     |                     |      |         | `integrator` only "rk4"                           |
 
@@ -53,9 +57,13 @@ class FluidGripVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int = 70, **env_kwargs):
+    def __init__(self, num_envs: int = 1, max_episode_steps: int = 70,
+                 num_threads: int | None = None, **env_kwargs):
         num_envs = _check_int("num_envs", num_envs, 1, 100000)
         max_episode_steps = _check_int("max_episode_steps", max_episode_steps, 1, 100000)
+        cores = numba.config.NUMBA_NUM_THREADS
+        self.num_threads = cores if num_threads is None else _check_int("num_threads",
+                                                                         num_threads, 1, cores)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
                              "envs: gym.make('FluidGrip-v0', render_mode='rgb_array'))")
@@ -179,6 +187,7 @@ class FluidGripVectorEnv(VectorEnv):
                 g = self.envs[i].np_random
                 self._NOISE_PHI[i] = g.normal(0.0, e.noise[0], N)
                 self._NOISE_P[i] = g.normal(0.0, e.noise[1], N)
+        numba.set_num_threads(self.num_threads)
         E.step_rows(rows, np.ascontiguousarray(a), *self._batch, *e._tables)
         ep = self._EP[rows]
         fail = ep[:, E.E_OK] < 0.5
