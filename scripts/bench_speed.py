@@ -9,7 +9,8 @@ compared, because this machine is shared and noisy. Also times the paper evaluat
 import + gym.make + first step in a fresh interpreter (numba cache warm, and cold: an empty cache
 directory) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v0 against
 CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector env (on
-all of numba's threads, and on one) against SyncVectorEnv at 64 envs, and the resident-memory growth of one env over 1e5 steps.
+all of numba's threads, and on one) against SyncVectorEnv at 64 envs, and the resident-memory
+growth of one env over 1e5 steps.
 """
 
 from __future__ import annotations
