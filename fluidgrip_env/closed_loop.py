@@ -16,6 +16,7 @@ from numba import njit
 from fluidgrip_env.control.controller import NCW, control
 from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
+from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.dynamics import A_PL, SC_FN, SC_PA, SC_TAUC
 from fluidgrip_env.plant.integrator import integrate_sample, make_work, stop_clearance
 from fluidgrip_env.plant.layout import J_MGRASP, S_NCLEAR, S_NSUB, S_QE_GUARD, S_STOPMARGIN, S_TA
@@ -46,12 +47,12 @@ def new_control_state(n_joints: int, n_fingers: int, phi0: np.ndarray) -> np.nda
     return cs
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def sign(v):
     return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out):
     """After the plant has been integrated over the sample (sc/aux hold its final outputs):
@@ -107,7 +108,7 @@ def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise
     out[OUT_OK] = ok  # 1: the plant state and every output are finite
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
                        noise_p, uv_new, cw, sc, aux, stages, out):
     N = phi_s.shape[0]

@@ -33,6 +33,7 @@ from fluidgrip_env.control.layout import (
     c_cf,
     c_sc,
 )
+from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.dynamics import displacement, solve_flow
 from fluidgrip_env.plant.layout import (
     J_CA,
@@ -62,7 +63,7 @@ CW_D, CW_DV, CW_CAND, CW_PA, CW_OPEN = range(5)
 NCW = 5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     """Compute the valve commands (into uv_new) and return the pump command u_P in [-1, 1]."""
     N = phi_s.shape[0]

@@ -14,16 +14,17 @@ from __future__ import annotations
 from numba import njit
 
 from fluidgrip_env.control.layout import C_CJ, C_MHAT, C_OFF, C_OMM, C_PAM, C_PHIM, c_cf
+from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.dynamics import displacement, return_torque
 from fluidgrip_env.plant.layout import J_D, J_M_OFF, J_M_ON, S_OFFN, S_TA
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def torque_estimate(J, q, phim, pam, omm):
     return pam * displacement(J, q, phim) - return_torque(J, q, phim) - J[q, J_D] * omm
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def detect(cs, J, S, finger_of, phi_meas, pa_meas, ideal, true_touch):
     """Update measured outputs, estimates and contact flags in cs from one new measurement."""
     N = phi_meas.shape[0]

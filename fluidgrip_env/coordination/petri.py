@@ -17,10 +17,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from fluidgrip_env.jit import NO_RUNTIME
+
 PRESHAPE, WAITING_CONTACT, GRASP, WAITING_RELEASE, REMOVAL = 1, 2, 3, 4, 5
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def fire(phase, contact):
     """Fire the enabled transitions once: `phase` (int64, one token per finger) is updated in
     place from the contact flags `contact` (bool, one per finger). The net's only copy of its
@@ -55,7 +57,7 @@ def fire(phase, contact):
                 phase[i] = WAITING_RELEASE
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def advance(phase, contact, reached, k_sp, k):
     """`fire` on the contact flags of sample k, then the record kept beside the tokens:
     reached[p] (bool, REMOVAL + 1 entries) set once a finger is in phase p, and k_sp[0] / k_sp[1]
@@ -87,6 +89,7 @@ class GraspPetriNet:
         self.phase = np.full(self.n, PRESHAPE, dtype=np.int64)
         self.reached_mask = np.zeros(REMOVAL + 1, dtype=bool)
         self.k_sp = np.zeros(2, dtype=np.int64)
+        self.contact = np.zeros(self.n, dtype=bool)  # the flags fired on, written by the caller
         self.reset()
 
     def reset(self) -> None:
@@ -114,7 +117,8 @@ class GraspPetriNet:
         c = np.asarray(contact, dtype=bool)
         if c.shape != (self.n,):
             raise ValueError(f"contact must have {self.n} entries, got {c.size}")
-        advance(self.phase, c, self.reached_mask, self.k_sp, int(k))
+        self.contact[:] = c
+        advance(self.phase, self.contact, self.reached_mask, self.k_sp, int(k))
         return self.phase
 
     def state(self) -> dict:

@@ -10,12 +10,14 @@ import math
 
 from numba import njit
 
+from fluidgrip_env.jit import NO_RUNTIME
+
 # entries of the int64 layout array `ix` of `encode`
 IX_PHASE, IX_NPHASE, IX_PLAN, IX_PREV, IX_PUMP, IX_TIME = range(6)
 NIX = 6
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def clip_action(a):
     """Clip the float64 action `a` to [-1, 1] in place; False (a untouched) if it holds NaN or
     inf."""
@@ -30,23 +32,23 @@ def clip_action(a):
     return True
 
 
-@njit(cache=True)
-def map_action(a, stroke, mrange, phi, m):
-    """phi = (a[:Np] + 1) / 2 * stroke and m = a[Np:] * mrange (Np = stroke.size): the affine map
-    of the action box onto the participating joints' reference ranges."""
+@njit(cache=True, **NO_RUNTIME)
+def map_action(a, stroke, mrange, q, phi, m):
+    """phi[q] = (a[:Np] + 1) / 2 * stroke and m[q] = a[Np:] * mrange (Np = stroke.size): the
+    affine map of the action box onto the reference ranges of the joints q."""
     n = stroke.shape[0]
     for i in range(n):
-        phi[i] = (a[i] + 1.0) * 0.5 * stroke[i]
-        m[i] = a[n + i] * mrange[i]
+        phi[q[i]] = (a[i] + 1.0) * 0.5 * stroke[i]
+        m[q[i]] = a[n + i] * mrange[i]
 
 
-@njit(cache=True)
-def map_action_rows(A, stroke, mrange, PHI, M):
+@njit(cache=True, **NO_RUNTIME)
+def map_action_rows(A, stroke, mrange, q, PHI, M):
     for j in range(A.shape[0]):
-        map_action(A[j], stroke, mrange, PHI[j], M[j])
+        map_action(A[j], stroke, mrange, q, PHI[j], M[j])
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def encode(cs, src, scale, phase, i_phase, plan_row, prev, up, t, ix, lo, hi, out):
     """Write the observation into `out` (float32): the measured blocks cs[src] * scale, the
     phases (p - 1) / 4 at i_phase (0 for fingers that do not participate), the plan row, the

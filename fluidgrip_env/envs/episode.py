@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from fluidgrip_env.closed_loop import (
@@ -30,6 +29,7 @@ from fluidgrip_env.closed_loop import (
 )
 from fluidgrip_env.coordination.petri import GRASP, REMOVAL, advance
 from fluidgrip_env.envs.encoding import encode, map_action
+from fluidgrip_env.jit import NO_RUNTIME
 
 CM = 0.01  # m; the movement term is in cm (scenarios.CM, repeated: kernels read no Python state)
 
@@ -58,7 +58,7 @@ def history_width(n_joints: int, n_fingers: int, n_part: int) -> int:
     return sum(w.get(s, s) for _, s in HISTORY)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s):
     """The references w_s of sample k: the plan's row for every joint (k clamped to the plan),
     then the action's affine map over the participating joints."""
@@ -66,18 +66,11 @@ def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
     for q in range(phi_s.shape[0]):
         phi_s[q] = plan_phi[kk, q]
         m_s[q] = plan_m[kk, q]
-    n = part_joints.shape[0]
-    # map_action's own formula, through scratch the size of the participating joints
-    phi_p = np.empty(n)
-    m_p = np.empty(n)
-    map_action(a, stroke_p, mrange_p, phi_p, m_p)
-    for j in range(n):
-        phi_s[part_joints[j]] = phi_p[j]
-        m_s[part_joints[j]] = m_p[j]
+    map_action(a, stroke_p, mrange_p, part_joints, phi_s, m_s)
 
 
-@njit(cache=True)
-def finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before, out, uv_new,
+@njit(cache=True, **NO_RUNTIME)
+def finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_before, out, uv_new,
            phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay):
     """Everything after the plant's sample: failure roll-back, delayed flags, the monitor, the
     criteria and reward terms into `ep`, the history row. Returns True if the sample failed
@@ -104,8 +97,7 @@ def finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before, ou
                 queue[r, f] = queue[r + 1, f]
             queue[d - 1, f] = now
     nf = part_fingers.shape[0]
-    contact = np.zeros(nf, np.bool_)  # the participating fingers' detected contacts
-    any_contact = False
+    any_contact = False  # `contact` gets the participating fingers' detected flags
     for j in range(nf):
         contact[j] = cs[cf + part_fingers[j]] > 0.5
         any_contact = any_contact or contact[j]
@@ -200,7 +192,7 @@ def finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before, ou
     return not ok
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs):
     """The observation after sample k (encoding.encode with the plan row and time of k)."""
     k_max = obs_plan.shape[0] - 1
@@ -209,9 +201,9 @@ def observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
            obs)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before,
-                cs_before, phi_s, m_s, ep, phase, reached, k_sp, queue, hist, prev, obs,
+                cs_before, phi_s, m_s, ep, phase, reached, k_sp, contact, queue, hist, prev, obs,
                 J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi,
                 plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo,
                 hi):
@@ -225,25 +217,26 @@ def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, ou
         cs_before[i] = cs[i]
     closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
                        noise_p, uv_new, cw, sc, aux, stages, out)
-    failed = finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before, out,
-                    uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay)
+    failed = finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_before,
+                    out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay)
     observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
     return failed
 
 
 @njit(cache=True, parallel=True)
 def step_rows(rows, A, X, CS, O, NOISE_PHI, NOISE_P, UV, CW, SC, AUX, STAGES, OUT, XB, CSB, PHI_S,
-              M_S, EP, PHASE, REACHED, K_SP, QUEUE, hist, PREV, OBS, J, Jd, F, S, finger_of,
-              first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m, part_fingers,
-              mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
+              M_S, EP, PHASE, REACHED, K_SP, CONTACT, QUEUE, hist, PREV, OBS, J, Jd, F, S,
+              finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
+              part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
     """`step_sample` for the batch rows `rows` (action row j belongs to rows[j]; every other
-    batch array has one row per env; `hist` is shared and may have no rows). The rows run on
+    batch array has one row per env; `hist` is shared and may have no rows). Compiled with the
+    runtime, which numba's threads need; the functions it calls are not. The rows run on
     numba's threads (`numba.set_num_threads` before the call sets how many): each row reads the
     shared tables and writes only its own rows, so the result does not depend on the threads."""
     for j in prange(rows.shape[0]):
         i = rows[j]
         step_sample(A[j], X[i], CS[i], O[i], NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
                     STAGES[i], OUT[i], XB[i], CSB[i], PHI_S[i], M_S[i], EP[i], PHASE[i],
-                    REACHED[i], K_SP[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S,
+                    REACHED[i], K_SP[i], CONTACT[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S,
                     finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
                     part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi)

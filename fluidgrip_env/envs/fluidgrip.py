@@ -324,6 +324,7 @@ class FluidGripEnv(gym.Env):
         self._ix = ix
         self._stroke_p = self.stroke[self.part_joints]
         self._mrange_p = self.m_range[self.part_joints]
+        self._iota_p = np.arange(self.Np, dtype=np.int64)
         self._mgrasp_parr = self.m_grasp[self.part_joints]
         self._sl_cf = slice(c_cf(N), c_cf(N) + n)
         lay = np.zeros(E.NLAY, np.int64)
@@ -407,7 +408,7 @@ class FluidGripEnv(gym.Env):
         A = np.ascontiguousarray(a.reshape(-1, 2 * self.Np))
         phi = np.empty((A.shape[0], self.Np))
         m = np.empty((A.shape[0], self.Np))
-        enc.map_action_rows(A, self._stroke_p, self._mrange_p, phi, m)
+        enc.map_action_rows(A, self._stroke_p, self._mrange_p, self._iota_p, phi, m)
         shape = a.shape[:-1] + (self.Np,)
         return phi.reshape(shape), m.reshape(shape)
 
@@ -486,7 +487,7 @@ class FluidGripEnv(gym.Env):
             self._x, self._cs, self._O, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
             ws.aux, ws.stages, ws.out, self._x_before, self._cs_before, self._phi_s, self._m_s,
             self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
-            self._queue, self._hist, self._prev_action, self._obs_out)
+            self.monitor.contact, self._queue, self._hist, self._prev_action, self._obs_out)
 
     @property
     def k(self) -> int:
@@ -536,7 +537,7 @@ class FluidGripEnv(gym.Env):
         from fluidgrip_env.plant.reference import integrate_sample_radau
 
         (x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before, cs_before,
-         phi_s, m_s, ep, phase, reached, k_sp, queue, hist, prev, obs) = self._state_args
+         phi_s, m_s, ep, phase, reached, k_sp, contact, queue, hist, prev, obs) = self._state_args
         (J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi,
          plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo,
          hi) = self._tables
@@ -548,9 +549,9 @@ class FluidGripEnv(gym.Env):
         integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_new, sc, aux)
         measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
                      noise_p, uv_new, cw, sc, aux, out)
-        failed = E.finish(ep, phase, reached, k_sp, queue, hist, x, x_before, cs, cs_before,
-                          out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p,
-                          w, lay)
+        failed = E.finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs,
+                          cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
+                          mgrasp_p, w, lay)
         E.observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
         return failed
 

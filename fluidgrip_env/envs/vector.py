@@ -94,13 +94,14 @@ class FluidGripVectorEnv(VectorEnv):
         self._PHASE, self._REACHED, self._KSP = (rows_of(e.monitor.phase),
                                                  rows_of(e.monitor.reached_mask),
                                                  rows_of(e.monitor.k_sp))
+        contact = rows_of(e.monitor.contact)
         self._obs = np.zeros(self.observation_space.shape, np.float32)
         scratch = tuple(rows_of(a) for a in (ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out,
                                              e._x_before, e._cs_before, e._phi_s, e._m_s))
         # in `episode.step_rows`' order (after rows and actions); the rows' histories are not
         # recorded: a table without rows
         self._batch = (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch,
-                       self._EP, self._PHASE, self._REACHED, self._KSP, self._QUEUE,
+                       self._EP, self._PHASE, self._REACHED, self._KSP, contact, self._QUEUE,
                        np.zeros((0, e._hist.shape[1])), self._PREV, self._obs)
         self._started = False
 

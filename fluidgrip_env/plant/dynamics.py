@@ -20,6 +20,7 @@ import math
 
 from numba import njit
 
+from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.layout import (
     F_BX,
     F_BY,
@@ -64,8 +65,9 @@ from fluidgrip_env.plant.layout import (
 
 # Compile options of the plant kernel. "contract" lets LLVM fuse a*b + c into one FMA, rounded
 # once instead of twice (never less accurate); it makes rhs ~10 % cheaper. No flag that assumes
-# finite values (nnan, ninf): a diverging integration must still show up as NaN or inf.
-KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}}
+# finite values (nnan, ninf): a diverging integration must still show up as NaN or inf. No
+# reference counting (fluidgrip_env.jit).
+KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_RUNTIME}
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
 SC_PA, SC_S, SC_UX, SC_UY, SC_DUX, SC_DUY, SC_JX, SC_JY, SC_THD, SC_TAU, SC_TAUC = range(11)

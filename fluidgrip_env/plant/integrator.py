@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.dynamics import A_PL, NA, NSC, rhs
 from fluidgrip_env.plant.layout import J_SPAN, S_TAUV
 
@@ -28,7 +29,7 @@ def make_work(n_joints: int, first: np.ndarray, state_size: int):
     return sc, aux, stages
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def ramp_steps(ta, tv, nsub):
     """Steps on the valve ramp [0, tv] out of nsub over [0, ta], in proportion to its length,
     at least one on each side: RK4 then never steps across the ramp's end (its kink)."""
@@ -39,7 +40,7 @@ def ramp_steps(ta, tv, nsub):
     return min(max(int(round(nsub * tv / ta)), 1), nsub - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def stop_clearance(x, J, n_joints):
     """Smallest distance (rad) of a joint angle from its stops; negative when one is on a stop,
     -inf for a non-finite angle (a diverged state never passes for a clear one)."""
@@ -51,7 +52,7 @@ def stop_clearance(x, J, n_joints):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_RUNTIME)
 def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, aux, stages):
     """Advance x in place over [0, ta] in nsub RK4 steps; leaves aux/sc at the final state and
     returns the smallest stop clearance (stop_clearance) over the step ends.
