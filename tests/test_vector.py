@@ -123,3 +123,26 @@ def test_bad_actions_and_order_are_refused():
         env.step(a)
     with pytest.raises(ValueError, match="2 seeds"):
         env.reset(seed=[1, 2, 3])
+
+
+def _child_steps(q):
+    env = gym.make_vec("FluidGrip-v0", num_envs=3)
+    env.reset(seed=2)
+    q.put(env.step(np.zeros(env.action_space.shape, np.float32))[0])
+
+
+def test_a_child_forked_after_threaded_steps_still_steps():
+    """numba's GNU OpenMP layer terminates a forked child that starts threads after its parent
+    did; the vector env then steps the child's rows on one thread, with the same result."""
+    import multiprocessing as mp
+
+    env = gym.make_vec("FluidGrip-v0", num_envs=3)
+    env.reset(seed=2)
+    obs = env.step(np.zeros(env.action_space.shape, np.float32))[0]
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_child_steps, args=(q,))
+    p.start()
+    child_obs = q.get(timeout=120)
+    p.join(60)
+    assert p.exitcode == 0 and np.array_equal(child_obs, obs)

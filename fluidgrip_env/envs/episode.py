@@ -223,20 +223,33 @@ def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, ou
     return failed
 
 
+@njit(cache=True, **NO_RUNTIME)
+def step_row(j, rows, A, X, CS, O, NOISE_PHI, NOISE_P, UV, CW, SC, AUX, STAGES, OUT, XB, CSB,
+             PHI_S, M_S, EP, PHASE, REACHED, K_SP, CONTACT, QUEUE, hist, PREV, OBS, J, Jd, F, S,
+             finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
+             part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
+    """`step_sample` for batch row rows[j] (action row j; every other batch array has one row
+    per env; `hist` is shared and may have no rows)."""
+    i = rows[j]
+    step_sample(A[j], X[i], CS[i], O[i], NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
+                STAGES[i], OUT[i], XB[i], CSB[i], PHI_S[i], M_S[i], EP[i], PHASE[i], REACHED[i],
+                K_SP[i], CONTACT[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S, finger_of,
+                first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m, part_fingers,
+                mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi)
+
+
+@njit(cache=True, **NO_RUNTIME)
+def step_rows(*args):
+    """`step_row` for every j of the rows args[0], one after the other (arguments as
+    step_row's after j)."""
+    for j in range(args[0].shape[0]):
+        step_row(j, *args)
+
+
 @njit(cache=True, parallel=True)
-def step_rows(rows, A, X, CS, O, NOISE_PHI, NOISE_P, UV, CW, SC, AUX, STAGES, OUT, XB, CSB, PHI_S,
-              M_S, EP, PHASE, REACHED, K_SP, CONTACT, QUEUE, hist, PREV, OBS, J, Jd, F, S,
-              finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
-              part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
-    """`step_sample` for the batch rows `rows` (action row j belongs to rows[j]; every other
-    batch array has one row per env; `hist` is shared and may have no rows). Compiled with the
-    runtime, which numba's threads need; the functions it calls are not. The rows run on
-    numba's threads (`numba.set_num_threads` before the call sets how many): each row reads the
-    shared tables and writes only its own rows, so the result does not depend on the threads."""
-    for j in prange(rows.shape[0]):
-        i = rows[j]
-        step_sample(A[j], X[i], CS[i], O[i], NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
-                    STAGES[i], OUT[i], XB[i], CSB[i], PHI_S[i], M_S[i], EP[i], PHASE[i],
-                    REACHED[i], K_SP[i], CONTACT[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S,
-                    finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
-                    part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi)
+def step_rows_threaded(*args):
+    """`step_rows` on numba's threads (`numba.set_num_threads` before the call sets how many);
+    compiled with the runtime, which the threads need. Each row reads the shared tables and
+    writes only its own rows, so the result does not depend on the threads."""
+    for j in prange(args[0].shape[0]):
+        step_row(j, *args)

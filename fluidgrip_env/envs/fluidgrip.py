@@ -173,8 +173,10 @@ class FluidGripEnv(gym.Env):
     ## Version History
     - v0 (package 0.4.0): the whole step (references, sample, monitor, criteria, reward terms,
       history, observation) is one compiled call, `envs/episode.py`, which the vector env runs row
-      by row. Observations, episode criteria and the paper runs' figures are unchanged bit for
-      bit; the `hold` term now uses libm's exp instead of numpy's and can differ in its last bit.
+      by row, on numba's threads (`num_threads`); the kernels are compiled without numba's
+      reference counting (`fluidgrip_env/jit.py`). Observations, episode criteria and the paper
+      runs' figures are unchanged bit for bit; the `hold` term now uses libm's exp instead of
+      numpy's and can differ in its last bit.
     - v0 (package 0.3.0): a sample that starts with every joint clear of its stops takes 28 RK4
       steps instead of 32 (`SimParams.clear_fraction`, `stop_margin`; redone with 32 if a joint
       reaches a stop), the right-hand side is compiled with FMA contraction and the line-pressure

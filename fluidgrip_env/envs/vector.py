@@ -12,6 +12,7 @@ terminations, truncations and infos, bit for bit (tested).
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numba
@@ -22,6 +23,24 @@ from gymnasium.vector.utils import batch_space
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int
 from fluidgrip_env.params import object_array
+
+# numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
+# parent has: in a child forked after this process stepped rows on threads, rows run on one.
+_threads_started = False
+_threads_forbidden = False
+
+
+def _threads_used() -> None:
+    global _threads_started
+    _threads_started = True
+
+
+def _after_fork_in_child() -> None:
+    global _threads_forbidden
+    _threads_forbidden = _threads_forbidden or _threads_started
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 class FluidGripVectorEnv(VectorEnv):
@@ -44,8 +63,10 @@ class FluidGripVectorEnv(VectorEnv):
     | `num_envs`          | int  | 1       | rows of the batch                                 |
     | `max_episode_steps` | int  | 70      | truncation                                        |
     | `num_threads`       | int  | all     | threads the rows are stepped on (numba's, at most |
-    |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); results do not |
-    |                     |      |         | depend on it                                      |
+    |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); 1: no threads. |
+    |                     |      |         | Results do not depend on it. A child process      |
+    |                     |      |         | forked after its parent stepped on threads steps  |
+    |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
     | every FluidGrip-v0 argument | |     | the same for all rows; not `render_mode`, and     |
     |                     |      |         | `integrator` only "rk4"                           |
 
@@ -188,8 +209,13 @@ class FluidGripVectorEnv(VectorEnv):
                 g = self.envs[i].np_random
                 self._NOISE_PHI[i] = g.normal(0.0, e.noise[0], N)
                 self._NOISE_P[i] = g.normal(0.0, e.noise[1], N)
-        numba.set_num_threads(self.num_threads)
-        E.step_rows(rows, np.ascontiguousarray(a), *self._batch, *e._tables)
+        args = (rows, np.ascontiguousarray(a), *self._batch, *e._tables)
+        if self.num_threads > 1 and not _threads_forbidden:
+            _threads_used()
+            numba.set_num_threads(self.num_threads)
+            E.step_rows_threaded(*args)
+        else:
+            E.step_rows(*args)
         ep = self._EP[rows]
         fail = ep[:, E.E_OK] < 0.5
         terminated[rows] = fail
