@@ -1,8 +1,9 @@
 """One env step in one compiled call: action -> references, the closed-loop sample, the episode's
 bookkeeping (monitor, push impulse, criteria, reward terms, history) and the observation.
 
-FluidGripEnv.step calls `step_sample` once; FluidGripVectorEnv calls `step_rows`, which runs the
-same function row by row, so a batch row is the single env bit for bit. What is left to Python
+FluidGripEnv.step calls `step_sample` once; FluidGripVectorEnv calls `step_rows` (or
+`step_rows_threaded`, on numba's threads), which run the same function row by row, so a batch row
+is the single env bit for bit. What is left to Python
 is what has to be Python: checking the action, drawing sensor noise from the env's RNG, and
 building the info dict from the arrays written here.
 
@@ -31,7 +32,8 @@ from fluidgrip_env.coordination.petri import GRASP, REMOVAL, advance
 from fluidgrip_env.envs.encoding import encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
 
-CM = 0.01  # m; the movement term is in cm (scenarios.CM, repeated: kernels read no Python state)
+CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the compiled code
+# depends only on the kernel sources kernel_cache.py watches)
 
 # scalars of the episode state `ep`
 (E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
