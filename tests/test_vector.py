@@ -125,6 +125,18 @@ def test_bad_actions_and_order_are_refused():
         env.reset(seed=[1, 2, 3])
 
 
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_the_callers_numba_thread_count_is_left_as_it_was():
+    env = gym.make_vec("FluidGrip-v0", num_envs=2, num_threads=2)
+    env.reset(seed=0)
+    numba.set_num_threads(1)
+    try:
+        env.step(np.zeros(env.action_space.shape, np.float32))
+        assert numba.get_num_threads() == 1
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
 def _child_steps(q):
     env = gym.make_vec("FluidGrip-v0", num_envs=3)
     env.reset(seed=2)

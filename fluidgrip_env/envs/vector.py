@@ -1,11 +1,11 @@
 """FluidGripVectorEnv: many FluidGrip-v0 envs stepped as one batch.
 
-The steps of all envs run in one compiled loop (`episode.step_rows`) over the function that
-FluidGripEnv.step calls once (`episode.step_sample`: references, closed-loop sample, monitor,
-criteria, reward terms, observation); only the infos are assembled here, as numpy over the
-batch. Everything else (validation, plan, reset, the episode's metrics) is the single env's own
-code: the vector env holds one FluidGripEnv per row and writes a row's state back into it at the
-episode's end. Each row gives exactly what
+The steps of all envs run in one compiled loop (`episode.step_rows`, or `step_rows_threaded` on
+numba's threads) over the function that FluidGripEnv.step calls once (`episode.step_sample`:
+references, closed-loop sample, monitor, criteria, reward terms, observation); only the infos
+are assembled here, as numpy over the batch. Everything else (validation, plan, reset, the
+episode's metrics) is the single env's own code: the vector env holds one FluidGripEnv per row
+and writes a row's state back into it at the episode's end. Each row gives exactly what
 `gym.make_vec("FluidGrip-v0", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
@@ -212,8 +212,12 @@ class FluidGripVectorEnv(VectorEnv):
         args = (rows, np.ascontiguousarray(a), *self._batch, *e._tables)
         if self.num_threads > 1 and not _threads_forbidden:
             _threads_used()
+            before = numba.get_num_threads()  # numba's setting is the caller's: put it back
             numba.set_num_threads(self.num_threads)
-            E.step_rows_threaded(*args)
+            try:
+                E.step_rows_threaded(*args)
+            finally:
+                numba.set_num_threads(before)
         else:
             E.step_rows(*args)
         ep = self._EP[rows]
