@@ -61,7 +61,8 @@ def fire(phase, contact):
 def advance(phase, contact, reached, k_sp, k):
     """`fire` on the contact flags of sample k, then the record kept beside the tokens:
     reached[p] (bool, REMOVAL + 1 entries) set once a finger is in phase p, and k_sp[0] / k_sp[1]
-    (int64; -1 = not yet) the first sample with every finger in Grasp / in Removal."""
+    (int64; -1 = not yet) the first sample with every finger in Grasp / in Removal. Returns
+    (every finger in Grasp now, every finger in Removal now)."""
     fire(phase, contact)
     all3 = True
     all5 = True
@@ -73,6 +74,7 @@ def advance(phase, contact, reached, k_sp, k):
         k_sp[0] = k
     if k_sp[1] < 0 and all5:
         k_sp[1] = k
+    return all3, all5
 
 
 class GraspPetriNet:

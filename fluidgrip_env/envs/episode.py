@@ -28,7 +28,7 @@ from fluidgrip_env.closed_loop import (
     OUT_UP,
     closed_loop_sample,
 )
-from fluidgrip_env.coordination.petri import GRASP, REMOVAL, advance
+from fluidgrip_env.coordination.petri import advance
 from fluidgrip_env.envs.encoding import encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
 
@@ -104,7 +104,7 @@ def finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_b
         contact[j] = cs[cf + part_fingers[j]] > 0.5
         any_contact = any_contact or contact[j]
     k = int(ep[E_K]) + 1
-    advance(phase, contact, reached, k_sp, k)
+    all3, all5 = advance(phase, contact, reached, k_sp, k)
     ep[E_K] = k
     ox, oy = x[lay[LAY_OX]], x[lay[LAY_OY]]
     ddx, ddy = ox - ep[E_OBJ_X], oy - ep[E_OBJ_Y]
@@ -140,11 +140,6 @@ def finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_b
     ep[E_QE_M] += q_m
     ep[E_NUV] += nv
     ep[E_NUP] += dch
-    all3 = True
-    all5 = True
-    for j in range(nf):
-        all3 = all3 and phase[j] == GRASP
-        all5 = all5 and phase[j] == REMOVAL
     grasp = hold = release = 0.0
     if all3:
         if ep[E_GRASPED] < 0.5:
