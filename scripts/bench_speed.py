@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
+from fluidgrip_env import aot
 
 
 def time_fluidgrip(steps: int, env=None) -> float:
@@ -70,13 +71,16 @@ env.step(env.action_space.sample())
 """
 
 
-def startup_s(env_id: str, cold: bool) -> float:
-    """Wall time of import + make + reset + first step, seen from the parent (fresh process)."""
+def startup_s(env_id: str, cold: bool, jit: bool = False) -> float:
+    """Wall time of import + make + reset + first step, seen from the parent (fresh process).
+    cold: an empty numba cache; jit: FLUIDGRIP_JIT=1, numba's JIT instead of the kernels
+    compiled ahead of time at install (fluidgrip_env/aot.py)."""
     import subprocess
     import tempfile
 
     imp = "import fluidgrip_env" if env_id.startswith("FluidGrip") else ""
     envv = dict(os.environ)
+    envv["FLUIDGRIP_JIT"] = "1" if jit else "0"
     tmp = None
     if cold:
         tmp = tempfile.mkdtemp()
@@ -163,8 +167,11 @@ def main(argv=None):
     t0 = time.perf_counter()
     evaluate(["petri-net", "no-coordination"], [1, 2, 3, 4, 5, 6])
     paper = time.perf_counter() - t0
-    start = {f"{e} {kind}": statistics.median(startup_s(e, kind == "cold") for _ in range(3))
-             for e in ("FluidGrip-v0", "CartPole-v1") for kind in ("warm", "cold")}
+    starters = {"FluidGrip-v0": ("FluidGrip-v0", False), "CartPole-v1": ("CartPole-v1", False),
+                "FluidGrip-v0, JIT only": ("FluidGrip-v0", True)}
+    start = {f"{name} {kind}": statistics.median(startup_s(e, kind == "cold", jit)
+                                                 for _ in range(3))
+             for name, (e, jit) in starters.items() for kind in ("warm", "cold")}
     ppo = {}
     if not args.skip_ppo:
         for e in ("FluidGrip-v0", "CartPole-v1", "FluidGrip-v0", "CartPole-v1"):
@@ -180,6 +187,7 @@ def main(argv=None):
         "command": "python scripts/bench_speed.py " + " ".join(argv or sys.argv[1:]),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                    f"Python {platform.python_version()}",
+        "ahead_of_time_kernels": aot.compiled_module() is not None,
         "median_step_us": {k: v * 1e6 for k, v in med.items()},
         "ratio_to": {p: med["FluidGrip-v0"] / med[p] for p in peers},
         "paper_evaluation_12_runs_s": paper,
@@ -202,9 +210,12 @@ def main(argv=None):
         ratio = "" if k == "FluidGrip-v0" else f"{out['ratio_to'][k]:.1f}x"
         lines.append(f"| {k} | {v:.1f} | {ratio} |")
     lines += ["", f"Paper evaluation, 12 runs (6 scenarios x 2 baselines): {paper:.2f} s", "",
-              "Import + gym.make + reset + first step, fresh interpreter (median of 3, s):", "",
-              "| env | numba cache warm | cold |", "|---|---|---|"]
-    for e in ("FluidGrip-v0", "CartPole-v1"):
+              "Import + gym.make + reset + first step, fresh interpreter (median of 3, s). "
+              "FluidGrip-v0 steps with the kernels compiled ahead of time at install "
+              f"(built and current here: {out['ahead_of_time_kernels']}); "
+              "'JIT only' sets FLUIDGRIP_JIT=1:", "",
+              "| env | numba cache warm | cold (empty numba cache) |", "|---|---|---|"]
+    for e in starters:
         lines.append(f"| {e} | {start[e + ' warm']:.2f} | {start[e + ' cold']:.2f} |")
     if ppo:
         lines += ["", f"SB3 PPO (defaults, 4 envs, DummyVecEnv, 1 torch thread, best of 2 x "

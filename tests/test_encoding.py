@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
-from fluidgrip_env.control.layout import C_MHAT, C_OMM, C_PAM, C_PHIM, C_PLM, c_cf, c_sc
+from fluidgrip_env.control.layout import (
+    C_MHAT,
+    C_OMM,
+    C_PAM,
+    C_PHIM,
+    C_PLM,
+    finger_contacts_at,
+    scalars_at,
+)
 from fluidgrip_env.envs.episode import E_UP
 from fluidgrip_env.envs.fluidgrip import P_SCALE
 
@@ -18,9 +26,9 @@ def _expected_obs(env: FluidGripEnv) -> np.ndarray:
     b[sl["angle"]] = cs[C_PHIM * N:(C_PHIM + 1) * N]
     b[sl["velocity"]] = cs[C_OMM * N:(C_OMM + 1) * N]
     b[sl["pressure"]] = cs[C_PAM * N:(C_PAM + 1) * N] * (1.0 / P_SCALE)
-    b[sl["line_pressure"]] = cs[c_sc(N) + C_PLM] * (1.0 / P_SCALE)
+    b[sl["line_pressure"]] = cs[scalars_at(N) + C_PLM] * (1.0 / P_SCALE)
     b[sl["torque_estimate"]] = cs[C_MHAT * N:(C_MHAT + 1) * N] * (1.0 / env.m_grasp)
-    b[sl["contact"]] = cs[c_cf(N):c_cf(N) + n]
+    b[sl["contact"]] = cs[finger_contacts_at(N):finger_contacts_at(N) + n]
     phase = np.zeros(n)
     phase[env.part_fingers] = (env.monitor.phase - 1) / 4.0
     b[sl["phase"]] = phase

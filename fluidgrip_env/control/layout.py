@@ -14,14 +14,20 @@ C_SIG, C_INTEG, C_UP, C_PLM = range(4)
 NSCAL = 4
 
 
-@njit(cache=True)
-def c_sc(n_joints: int) -> int:
+def scalars_at(n_joints: int) -> int:
+    """Index of the first scalar (C_SIG) in `cs`."""
     return NBLOCK * n_joints
 
 
-@njit(cache=True)
-def c_cf(n_joints: int) -> int:
+def finger_contacts_at(n_joints: int) -> int:
+    """Index of the first finger contact flag in `cs`."""
     return NBLOCK * n_joints + NSCAL
+
+
+# the kernels' copies; Python calls the plain functions, since calling a jitted one from Python
+# would start numba's compiler (about half a second) where the kernels were compiled ahead of time
+c_sc = njit(cache=True)(scalars_at)
+c_cf = njit(cache=True)(finger_contacts_at)
 
 
 def control_state_size(n_joints: int, n_fingers: int) -> int:

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from fluidgrip_env import aot
 from fluidgrip_env.closed_loop import Workspace, measure_step, new_control_state
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import (
@@ -18,9 +19,9 @@ from fluidgrip_env.control.layout import (
     C_PHIM,
     C_PLM,
     C_VALVE,
-    c_cf,
-    c_sc,
     control_state_size,
+    finger_contacts_at,
+    scalars_at,
 )
 from fluidgrip_env.coordination.petri import GRASP, GraspPetriNet
 from fluidgrip_env.envs import encoding as enc
@@ -305,9 +306,9 @@ class FluidGripEnv(gym.Env):
         sl = self.obs_slices
         src = np.concatenate([np.arange(C_PHIM * N, (C_PHIM + 1) * N),
                               np.arange(C_OMM * N, (C_OMM + 1) * N),
-                              np.arange(C_PAM * N, (C_PAM + 1) * N), [c_sc(N) + C_PLM],
+                              np.arange(C_PAM * N, (C_PAM + 1) * N), [scalars_at(N) + C_PLM],
                               np.arange(C_MHAT * N, (C_MHAT + 1) * N),
-                              np.arange(c_cf(N), c_cf(N) + n)])
+                              np.arange(finger_contacts_at(N), finger_contacts_at(N) + n)])
         scale = np.concatenate([np.ones(2 * N), np.full(N + 1, 1.0 / P_SCALE),
                                 1.0 / self.m_grasp, np.ones(n)])
         assert sl["contact"].stop == src.size == sl["phase"].start
@@ -328,10 +329,10 @@ class FluidGripEnv(gym.Env):
         self._mrange_p = self.m_range[self.part_joints]
         self._iota_p = np.arange(self.Np, dtype=np.int64)
         self._mgrasp_parr = self.m_grasp[self.part_joints]
-        self._sl_cf = slice(c_cf(N), c_cf(N) + n)
+        self._sl_cf = slice(finger_contacts_at(N), finger_contacts_at(N) + n)
         lay = np.zeros(E.NLAY, np.int64)
         lay[E.LAY_OX], lay[E.LAY_OY], lay[E.LAY_PUSH] = o["ox"], o["oy"], o["push"]
-        lay[E.LAY_CF], lay[E.LAY_MHAT] = c_cf(N), C_MHAT * N
+        lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
         e_uv = E.NE_SCALARS
         self._sl_uv, self._sl_touch = slice(e_uv, e_uv + N), slice(e_uv + 2 * N, e_uv + 2 * N + n)
         # scratch of the compiled sample (every entry is written before it is read), made once
@@ -358,6 +359,7 @@ class FluidGripEnv(gym.Env):
         self._prev_action = np.zeros(self.action_space.shape, np.float32)
         self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
         self._state_args = None
+        self._step_fn, self._clip_fn = E.step_sample, enc.clip_action  # _bind picks them
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -421,7 +423,7 @@ class FluidGripEnv(gym.Env):
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         a = a.astype(np.float64)
-        if not enc.clip_action(a):
+        if not self._clip_fn(a):
             raise ValueError("action must be finite (no NaN or inf); accepted range [-1, 1], "
                              "finite values outside it are clipped")
         return a
@@ -490,6 +492,23 @@ class FluidGripEnv(gym.Env):
             ws.aux, ws.stages, ws.out, self._x_before, self._cs_before, self._phi_s, self._m_s,
             self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
             self.monitor.contact, self._queue, self._hist, self._prev_action, self._obs_out)
+        # the ahead-of-time entry points where they were compiled for these arrays (aot.py)
+        calls = self._kernel_calls()
+        self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
+        self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
+
+    def _kernel_calls(self) -> dict:
+        """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`),
+        with stand-ins for the action and the observation buffer; `aot_build` compiles the
+        exports for these types."""
+        a = np.zeros(self.action_space.shape)  # what _check_action makes of any action
+        return {"step_sample": (a, *self._state_args, *self._tables),
+                "observe": self._observe_args(self._obs_lo, self._obs_hi, self._obs_out),
+                "clip_action": (a,)}
+
+    def _observe_args(self, lo, hi, out) -> tuple:
+        return (self._ep, self._cs, self.monitor.phase, self._prev_action, self._obs_src,
+                self._obs_scale, self._i_phase, self._obs_plan, self._ix, lo, hi, out)
 
     @property
     def k(self) -> int:
@@ -511,7 +530,7 @@ class FluidGripEnv(gym.Env):
             self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
             self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
         if self.integrator == "rk4":
-            failed = E.step_sample(a, *self._state_args, *self._tables)
+            failed = self._step_fn(a, *self._state_args, *self._tables)
         else:
             failed = self._step_radau(a)
         if failed:
@@ -592,8 +611,8 @@ class FluidGripEnv(gym.Env):
         """The observation clipped to [lo, hi] (float32 arrays; +-inf: unclipped, which
         `diagnostics.measure` reads to see what clipping hides)."""
         out = np.empty(self._obs_lo.shape, np.float32)
-        E.observe(self._ep, self._cs, self.monitor.phase, self._prev_action, self._obs_src,
-                  self._obs_scale, self._i_phase, self._obs_plan, self._ix, lo, hi, out)
+        args = self._observe_args(lo, hi, out)
+        aot.pick("observe", E.observe, args)(*args)
         return out
 
     # ----------------------------------------------------------------- state
@@ -645,7 +664,7 @@ class FluidGripEnv(gym.Env):
                 self._fig = plt.figure(figsize=(4, 4), dpi=80)
         o = L.offsets(self.N)
         obj = replace(self.object, position=(float(self._x[o["ox"]]), float(self._x[o["oy"]])))
-        contact = self._cs[c_cf(self.N):c_cf(self.N) + self.n] > 0.5
+        contact = self._cs[finger_contacts_at(self.N):finger_contacts_at(self.N) + self.n] > 0.5
         draw_scene(self._fig, self.params, self._x[:self.N], obj, contact,
                    title=f"t = {self.k * self.params.sim.sample_time:.2f} s  phases "
                          f"{self.monitor.phase.tolist()}")
@@ -670,7 +689,8 @@ class FluidGripEnv(gym.Env):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_fig"] = None
-        d["_state_args"] = None  # references into the other arrays: rebuilt on unpickling
+        # references into the other arrays, and the functions picked for them: rebuilt on unpickling
+        d["_state_args"] = d["_step_fn"] = d["_clip_fn"] = None
         return d
 
     def __setstate__(self, d):

@@ -1,0 +1,84 @@
+"""The env's entry points compiled ahead of time, and the choice between them and numba's JIT.
+
+`python -m fluidgrip_env.aot_build` (run by the package build, `setup.py`) compiles the jitted
+functions that FluidGripEnv calls from Python, `EXPORTS`, with `numba.pycc` into the extension
+module `fluidgrip_env._kernels`: the same Python source, the same numba and LLVM, the same
+options (no reference counting, FMA contraction, the host's CPU). The module needs no numba at run
+time, so a process that uses only these entry points never starts numba's compiler: that start is
+about 0.5 s (its typing and lowering registries, and scipy.linalg, which numba imports to look
+for BLAS), the first step on a cold cache about 25 s.
+
+An ahead-of-time function does not check its arguments: an array of another dtype or layout is
+read as if it were of the compiled one. So `pick` takes it only where the arguments' dtypes,
+dimensions, contiguity and writeability are the ones it was compiled for, and the kernel sources
+are the ones it was compiled from (one key over both, returned by the module's `<name>_key()`);
+anywhere else it returns the jitted function. `FLUIDGRIP_JIT=1` in the environment, or
+`ENABLED = False`, always takes the JIT.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+import warnings
+
+import numpy as np
+
+from fluidgrip_env.kernel_cache import sources_digest
+
+MODULE = "fluidgrip_env._kernels"
+# (exported name, module of the jitted function, its return type as numba spells it)
+EXPORTS = (("step_sample", "fluidgrip_env.envs.episode", "boolean"),
+           ("observe", "fluidgrip_env.envs.episode", "none"),
+           ("clip_action", "fluidgrip_env.envs.encoding", "boolean"))
+ENABLED = os.environ.get("FLUIDGRIP_JIT", "") in ("", "0")
+
+_loaded: dict = {}
+
+
+def arg_spec(args) -> str:
+    """What an ahead-of-time function's machine code assumes of its arguments."""
+    parts = []
+    for x in args:
+        if isinstance(x, np.ndarray):
+            f = x.flags
+            parts.append(f"{x.dtype.str}:{x.ndim}:{int(f.c_contiguous)}{int(f.writeable)}"
+                         f"{int(f.aligned)}")
+        else:
+            parts.append(type(x).__name__)
+    return ",".join(parts)
+
+
+def key(name: str, args) -> int:
+    """The key of entry point `name` for these arguments and the present kernel sources."""
+    if "digest" not in _loaded:  # the sources do not change under a process that loaded them
+        _loaded["digest"] = sources_digest()
+    h = hashlib.sha1(f"{_loaded['digest']}|{name}|{arg_spec(args)}".encode())
+    return int(h.hexdigest()[:15], 16)  # fits an int64, the exported function's return type
+
+
+def compiled_module():
+    """The extension module if it is built and was built from the present kernel sources, else
+    None (warning once where it is stale)."""
+    if "module" not in _loaded:
+        mod = None
+        try:
+            mod = importlib.import_module(MODULE)
+        except ImportError:
+            pass
+        if mod is not None and mod.sources_key() != key("sources", ()):
+            warnings.warn("fluidgrip_env: the ahead-of-time kernels were built from other kernel "
+                          "sources; numba's JIT is used instead (rebuild them with "
+                          "`python -m fluidgrip_env.aot_build` or by reinstalling)", stacklevel=2)
+            mod = None
+        _loaded["module"] = mod
+    return _loaded["module"]
+
+
+def pick(name: str, jitted, args):
+    """The ahead-of-time `name` where it was compiled for `args`, else `jitted`."""
+    mod = compiled_module() if ENABLED else None
+    if mod is not None and getattr(mod, f"{name}_key")() == key(name, args):
+        return getattr(mod, name)
+    return jitted

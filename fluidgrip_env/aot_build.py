@@ -1,0 +1,108 @@
+"""Compiles the env's entry points (`aot.EXPORTS`) ahead of time into `fluidgrip_env._kernels`.
+
+    python -m fluidgrip_env.aot_build [OUTPUT]    # default: beside this file
+
+The package build runs it (`setup.py`); run it again after editing a kernel source in an editable
+install (until then `aot.pick` sees the stale key and takes numba's JIT, with a warning).
+
+The argument types come from a real env: a child process with `NUMBA_DISABLE_JIT=1` makes one,
+resets it and reports `numba.typeof` of the arguments `FluidGripEnv._kernel_calls` gives each
+entry point, with their `aot.key`. The compile itself runs with a throw-away `NUMBA_CACHE_DIR`:
+numba links the callees' JIT libraries into the module, and a library loaded from the cache
+holds machine code only, not the IR that linking needs.
+"""
+
+from __future__ import annotations
+
+import base64
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _child_env(**extra) -> dict:
+    env = dict(os.environ, **extra)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, (str(ROOT), env.get("PYTHONPATH"))))
+    env.pop("FLUIDGRIP_JIT", None)
+    return env
+
+
+def report_types() -> None:
+    """(In the NUMBA_DISABLE_JIT child.) Print name -> (argument types, key), pickled."""
+    import numba
+
+    from fluidgrip_env import aot
+    from fluidgrip_env.envs.fluidgrip import FluidGripEnv
+
+    env = FluidGripEnv()
+    env.reset(seed=0)
+    out = {name: (tuple(numba.typeof(x) for x in args), aot.key(name, args))
+           for name, args in env._kernel_calls().items()}
+    out["sources"] = ((), aot.key("sources", ()))
+    sys.stdout.write(base64.b64encode(pickle.dumps(out)).decode())
+
+
+def _constant(value: int):
+    def constant():
+        return value
+    return constant
+
+
+def build(output: Path) -> None:
+    """Compile the exports into the extension module file `output` (its name decides the module
+    name, e.g. `_kernels.cpython-311-x86_64-linux-gnu.so`)."""
+    output = Path(output).resolve()
+    child = subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--report-types"],
+                           env=_child_env(NUMBA_DISABLE_JIT="1"), cwd=ROOT, check=True,
+                           capture_output=True, text=True)
+    with tempfile.TemporaryDirectory() as cache:
+        subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--compile",
+                        str(output), child.stdout.strip()],
+                       env=_child_env(NUMBA_CACHE_DIR=cache), cwd=ROOT, check=True)
+
+
+def compile_module(output: Path, reported: str) -> None:
+    """(In the compiling child.) pycc over the exports with the reported types."""
+    import importlib
+
+    from numba.core import types
+    from numba.pycc import CC
+
+    from fluidgrip_env.aot import EXPORTS
+
+    found = pickle.loads(base64.b64decode(reported))
+    cc = CC(output.name.split(".")[0])
+    cc.output_dir, cc.output_file = str(output.parent), output.name
+    cc.use_nrt = False  # as jit.NO_RUNTIME: the kernels allocate nothing
+    cc.target_cpu = "host"  # as the JIT: the same instructions (FMA), the same results
+    for name, module, ret in EXPORTS:
+        jitted = getattr(importlib.import_module(module), name)
+        argtypes, k = found[name]
+        cc.export(name, getattr(types, ret)(*argtypes))(jitted.py_func)
+        cc.export(f"{name}_key", "int64()")(_constant(k))
+    cc.export("sources_key", "int64()")(_constant(found["sources"][1]))
+    t0 = time.perf_counter()
+    cc.compile()
+    print(f"fluidgrip_env: compiled {len(EXPORTS)} entry points ahead of time into {output} "
+          f"in {time.perf_counter() - t0:.1f} s")
+
+
+def default_output() -> Path:
+    import sysconfig
+
+    return Path(__file__).resolve().parent / f"_kernels{sysconfig.get_config_var('EXT_SUFFIX')}"
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--report-types"]:
+        report_types()
+    elif sys.argv[1:2] == ["--compile"]:
+        compile_module(Path(sys.argv[2]), sys.argv[3])
+    else:
+        build(Path(sys.argv[1]) if len(sys.argv) > 1 else default_output())

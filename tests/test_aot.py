@@ -1,0 +1,123 @@
+"""The entry points compiled ahead of time (fluidgrip_env/aot.py) against numba's JIT."""
+
+import os
+
+import numpy as np
+import pytest
+
+from fluidgrip_env import FluidGripEnv, aot
+from fluidgrip_env.envs import encoding as enc
+from fluidgrip_env.envs import episode as E
+
+CONFIGS = [
+    {"scenario": "random"},
+    {"scenario": "random", "sensor_noise": True, "detection_delay": 2},
+    {"scenario": "random", "participating": ("thumb",), "detection": "ideal"},
+    {"scenario": 3},
+]
+
+
+def _module():
+    mod = aot.compiled_module()
+    assert mod is not None, ("fluidgrip_env._kernels is missing or was built from other kernel "
+                             "sources: run scripts/install.sh or python -m fluidgrip_env.aot_build")
+    return mod
+
+
+@pytest.mark.skipif(os.environ.get("FLUIDGRIP_JIT", "") not in ("", "0"),
+                    reason="FLUIDGRIP_JIT asks for the JIT")
+def test_an_installed_env_steps_with_the_compiled_module():
+    mod = _module()
+    env = FluidGripEnv()
+    env.reset(seed=0)
+    assert env._step_fn is mod.step_sample and env._clip_fn is mod.clip_action
+
+
+def _episodes(env, seed, episodes=2):
+    """Everything the env hands out over whole episodes with actions also outside [-1, 1]."""
+    rng = np.random.default_rng(seed)
+    out = []
+    env.reset(seed=seed)
+    for _ in range(episodes):
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(rng.uniform(-1.2, 1.2, env.action_space.shape))
+            done = term or env.k >= env.k_max
+            out.append((obs, r, term, info))
+        out.append(env.history())
+        env.reset()
+    return out
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and np.array_equal(a, b)
+    return a == b
+
+
+@pytest.mark.parametrize("kwargs", CONFIGS)
+def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monkeypatch):
+    """The same source, numba, LLVM, options and CPU: the same machine code, so every value is
+    the same, not merely close."""
+    _module()
+    ahead = FluidGripEnv(**kwargs)
+    got = _episodes(ahead, seed=11)
+    assert ahead._step_fn is not E.step_sample
+    monkeypatch.setattr(aot, "ENABLED", False)
+    jit = FluidGripEnv(**kwargs)
+    want = _episodes(jit, seed=11)
+    assert jit._step_fn is E.step_sample and jit._clip_fn is enc.clip_action
+    assert len(got) == len(want) and _same(got, want)
+
+
+def test_arguments_of_another_type_get_the_jit():
+    """The compiled code reads its arguments as the types it was built for; anything else must
+    go to the JIT (a float32 action would otherwise be read as float64: garbage or a crash)."""
+    mod = _module()
+    good = (np.zeros(4),)
+    assert aot.pick("clip_action", enc.clip_action, good) is mod.clip_action
+    for bad in [(np.zeros(4, np.float32),), (np.zeros(8)[::2],), (np.zeros((2, 2)),),
+                (np.zeros(4, np.int64),), ([0.0] * 4,)]:
+        assert aot.pick("clip_action", enc.clip_action, bad) is enc.clip_action, bad
+    ro = np.zeros(4)
+    ro.flags.writeable = False
+    assert aot.pick("clip_action", enc.clip_action, (ro,)) is enc.clip_action
+
+
+def test_a_module_built_from_other_sources_is_not_used(monkeypatch):
+    _module()
+    monkeypatch.setattr(aot, "_loaded", {"digest": "0" * 40})  # as if a kernel were edited
+    with pytest.warns(UserWarning, match="other kernel sources"):
+        assert aot.pick("clip_action", enc.clip_action, (np.zeros(4),)) is enc.clip_action
+    assert aot.compiled_module() is None
+
+
+def test_the_diagnostics_unclipped_observation_takes_the_jit():
+    """`_encode(-inf, inf)` passes floats where the export takes arrays."""
+    mod = _module()
+    env = FluidGripEnv()
+    env.reset(seed=0)
+    args = env._observe_args(-np.inf, np.inf, np.empty(env._obs_lo.shape, np.float32))
+    assert aot.pick("observe", E.observe, args) is E.observe
+    assert aot.pick("observe", E.observe, env._kernel_calls()["observe"]) is mod.observe
+
+
+def test_install_script_installs_the_build_requirements_first():
+    """scripts/install.sh builds without isolation, so it must install exactly the
+    [build-system] requires of pyproject.toml first, or the build would miss numba and leave
+    the env on the JIT."""
+    import re
+    from pathlib import Path
+
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+
+    root = Path(__file__).resolve().parent.parent
+    requires = tomllib.loads((root / "pyproject.toml").read_text())["build-system"]["requires"]
+    script = (root / "scripts" / "install.sh").read_text()
+    listed = re.search(r"BUILD_REQUIRES=\(([^)]*)\)", script).group(1)
+    assert re.findall(r'"([^"]+)"', listed) == requires
+    assert "--no-build-isolation" in script
