@@ -28,10 +28,13 @@ import numpy as np
 from fluidgrip_env.kernel_cache import sources_digest
 
 MODULE = "fluidgrip_env._kernels"
-# (exported name, module of the jitted function, its return type as numba spells it)
+# (exported name, module of the jitted function, its return type as numba spells it): what
+# FluidGripEnv calls from Python, and GraspPetriNet.step, which the scripted Petri-net policy
+# calls every sample
 EXPORTS = (("step_sample", "fluidgrip_env.envs.episode", "boolean"),
            ("observe", "fluidgrip_env.envs.episode", "none"),
-           ("clip_action", "fluidgrip_env.envs.encoding", "boolean"))
+           ("clip_action", "fluidgrip_env.envs.encoding", "boolean"),
+           ("advance", "fluidgrip_env.coordination.petri", "UniTuple(boolean, 2)"))
 ENABLED = os.environ.get("FLUIDGRIP_JIT", "") in ("", "0")
 
 _loaded: dict = {}

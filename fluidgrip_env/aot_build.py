@@ -7,7 +7,8 @@ install (until then `aot.pick` sees the stale key and takes numba's JIT, with a 
 
 The argument types come from a real env: a child process with `NUMBA_DISABLE_JIT=1` makes one,
 resets it and reports `numba.typeof` of the arguments `FluidGripEnv._kernel_calls` gives each
-entry point, with their `aot.key`. The compile itself runs with a throw-away `NUMBA_CACHE_DIR`:
+entry point, with their `aot.key`;
+GraspPetriNet's for `advance`. The compile itself runs with a throw-away `NUMBA_CACHE_DIR`:
 numba links the callees' JIT libraries into the module, and a library loaded from the cache
 holds machine code only, not the IR that linking needs.
 """
@@ -38,12 +39,14 @@ def report_types() -> None:
     import numba
 
     from fluidgrip_env import aot
+    from fluidgrip_env.coordination.petri import GraspPetriNet
     from fluidgrip_env.envs.fluidgrip import FluidGripEnv
 
     env = FluidGripEnv()
     env.reset(seed=0)
+    calls = env._kernel_calls() | GraspPetriNet(env.n)._kernel_calls()
     out = {name: (tuple(numba.typeof(x) for x in args), aot.key(name, args))
-           for name, args in env._kernel_calls().items()}
+           for name, args in calls.items()}
     out["sources"] = ((), aot.key("sources", ()))
     sys.stdout.write(base64.b64encode(pickle.dumps(out)).decode())
 
@@ -84,7 +87,8 @@ def compile_module(output: Path, reported: str) -> None:
     for name, module, ret in EXPORTS:
         jitted = getattr(importlib.import_module(module), name)
         argtypes, k = found[name]
-        cc.export(name, getattr(types, ret)(*argtypes))(jitted.py_func)
+        restype = eval(ret, {"__builtins__": {}}, vars(types))  # as numba reads signatures
+        cc.export(name, restype(*argtypes))(jitted.py_func)
         cc.export(f"{name}_key", "int64()")(_constant(k))
     cc.export("sources_key", "int64()")(_constant(found["sources"][1]))
     t0 = time.perf_counter()

@@ -1,6 +1,7 @@
 """The entry points compiled ahead of time (fluidgrip_env/aot.py) against numba's JIT."""
 
 import os
+import pickle
 
 import numpy as np
 import pytest
@@ -31,6 +32,9 @@ def test_an_installed_env_steps_with_the_compiled_module():
     env = FluidGripEnv()
     env.reset(seed=0)
     assert env._step_fn is mod.step_sample and env._clip_fn is mod.clip_action
+    # the compiled functions cannot be pickled: a copy picks them again
+    copy = pickle.loads(pickle.dumps(env))
+    assert copy._step_fn is mod.step_sample and copy.monitor._advance is mod.advance
 
 
 def _episodes(env, seed, episodes=2):
@@ -72,6 +76,34 @@ def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monk
     want = _episodes(jit, seed=11)
     assert jit._step_fn is E.step_sample and jit._clip_fn is enc.clip_action
     assert len(got) == len(want) and _same(got, want)
+
+
+@pytest.mark.parametrize("scenario", [5, 6])
+def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, monkeypatch):
+    """GraspPetriNet.step fires through the compiled `advance`; the scripted policy's episodes
+    (scenarios 5 and 6 pass through phase 2) must be the JIT's exactly."""
+    from baselines.policies import PetriNetCoordination
+
+    mod = _module()
+
+    def episode():
+        env = FluidGripEnv(scenario=scenario)
+        policy = PetriNetCoordination(env)
+        obs, _ = env.reset(seed=0)
+        out, done, start = [], False, True
+        while not done:
+            a, _ = policy.predict(obs, episode_start=np.array([start]))
+            obs, r, term, trunc, info = env.step(a)
+            out.append((a, obs, r, policy.phases()))
+            done, start = term or env.k >= env.k_max, False
+        return out, policy._states[0][0]._advance
+
+    got, fn = episode()
+    assert fn is mod.advance
+    monkeypatch.setattr(aot, "ENABLED", False)
+    want, fn = episode()
+    assert fn is not mod.advance
+    assert _same(got, want)
 
 
 def test_arguments_of_another_type_get_the_jit():

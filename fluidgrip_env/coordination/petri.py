@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from fluidgrip_env import aot
 from fluidgrip_env.jit import NO_RUNTIME
 
 PRESHAPE, WAITING_CONTACT, GRASP, WAITING_RELEASE, REMOVAL = 1, 2, 3, 4, 5
@@ -93,6 +94,22 @@ class GraspPetriNet:
         self.k_sp = np.zeros(2, dtype=np.int64)
         self.contact = np.zeros(self.n, dtype=bool)  # the flags fired on, written by the caller
         self.reset()
+        self._pick()
+
+    def _pick(self) -> None:
+        # the arrays are only ever written in place, so the pick holds for the net's life
+        self._advance = aot.pick("advance", advance, self._kernel_calls()["advance"])
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k != "_advance"}  # not picklable
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._pick()
+
+    def _kernel_calls(self) -> dict:
+        """name -> arguments of the jitted function `step` calls (see aot.EXPORTS)."""
+        return {"advance": (self.phase, self.contact, self.reached_mask, self.k_sp, 0)}
 
     def reset(self) -> None:
         # in place: the envs hold these arrays in their compiled step's argument list
@@ -120,7 +137,7 @@ class GraspPetriNet:
         if c.shape != (self.n,):
             raise ValueError(f"contact must have {self.n} entries, got {c.size}")
         self.contact[:] = c
-        advance(self.phase, self.contact, self.reached_mask, self.k_sp, int(k))
+        self._advance(self.phase, self.contact, self.reached_mask, self.k_sp, int(k))
         return self.phase
 
     def state(self) -> dict:

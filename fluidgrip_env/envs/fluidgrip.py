@@ -343,12 +343,14 @@ class FluidGripEnv(gym.Env):
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
-        # the fixed tables of `episode.step_sample`, in its argument order
+        # the fixed tables of `episode.step_sample`, in its argument order; the plan's arrays
+        # are read-only, these copies writeable like every other argument, as they are after
+        # unpickling (aot.pick takes the compiled step only for the types it was built for)
         P = self.packed
         self._tables = (
             P.joint, self._J_det, P.finger, P.scalar, P.finger_of, P.first,
             self.detection == "ideal", self._stroke_p, self._mrange_p, self.part_joints,
-            np.ascontiguousarray(self.plan.phi), np.ascontiguousarray(self.plan.torque),
+            np.array(self.plan.phi, order="C"), np.array(self.plan.torque, order="C"),
             self.part_fingers, np.ascontiguousarray(self._mgrasp_parr),
             np.array([self.weights[t] for t in E.TERMS]), lay, self._obs_src, self._obs_scale,
             self._i_phase, self._obs_plan, self._ix, self._obs_lo, self._obs_hi)
