@@ -1,19 +1,21 @@
 """The env's entry points compiled ahead of time, and the choice between them and numba's JIT.
 
 `python -m fluidgrip_env.aot_build` (run by the package build, `setup.py`) compiles the jitted
-functions that FluidGripEnv calls from Python, `EXPORTS`, with `numba.pycc` into the extension
-module `fluidgrip_env._kernels`: the same Python source, the same numba and LLVM, the same
-options (no reference counting, FMA contraction, the host's CPU). The module needs no numba at run
-time, so a process that uses only these entry points never starts numba's compiler: that start is
-about 0.5 s (its typing and lowering registries, and scipy.linalg, which numba imports to look
-for BLAS), the first step on a cold cache about 25 s.
+functions that FluidGripEnv and GraspPetriNet call from Python, `EXPORTS`, with `numba.pycc`
+into the extension module `fluidgrip_env._kernels`: the same Python source, the same numba and
+LLVM, the same options (no reference counting, FMA contraction, the host's CPU). The module needs
+no numba at run time, so a process that uses only these entry points never starts numba's
+compiler: that start is about 0.5 s (its typing and lowering registries, and scipy.linalg, which
+numba imports to look for BLAS), the first step on a cold cache 15-25 s. numba.pycc has been
+"pending deprecation" since numba 0.57 while its replacement is developed; a numba without it
+fails the build, which then warns, and the JIT remains.
 
 An ahead-of-time function does not check its arguments: an array of another dtype or layout is
 read as if it were of the compiled one. So `pick` takes it only where the arguments' dtypes,
 dimensions, contiguity and writeability are the ones it was compiled for, and the kernel sources
-are the ones it was compiled from (one key over both, returned by the module's `<name>_key()`);
-anywhere else it returns the jitted function. `FLUIDGRIP_JIT=1` in the environment, or
-`ENABLED = False`, always takes the JIT.
+are the ones it was compiled from, on this CPU (one key over all three, returned by the module's
+`<name>_key()`); anywhere else it returns the jitted function. `FLUIDGRIP_JIT=1` in the
+environment, or `ENABLED = False`, always takes the JIT.
 """
 
 from __future__ import annotations
@@ -53,17 +55,25 @@ def arg_spec(args) -> str:
     return ",".join(parts)
 
 
+def host_cpu() -> str:
+    """The CPU as LLVM names it, with its features: the module is compiled for the host's
+    instructions (AVX-512, FMA, ...), so one built on another machine could crash here."""
+    import llvmlite.binding as ll  # imported by numba already, which every kernel module imports
+
+    return f"{ll.get_host_cpu_name()}:{ll.get_host_cpu_features().flatten()}"
+
+
 def key(name: str, args) -> int:
     """The key of entry point `name` for these arguments and the present kernel sources."""
     if "digest" not in _loaded:  # the sources do not change under a process that loaded them
-        _loaded["digest"] = sources_digest()
+        _loaded["digest"] = f"{sources_digest()}|{host_cpu()}"
     h = hashlib.sha1(f"{_loaded['digest']}|{name}|{arg_spec(args)}".encode())
     return int(h.hexdigest()[:15], 16)  # fits an int64, the exported function's return type
 
 
 def compiled_module():
-    """The extension module if it is built and was built from the present kernel sources, else
-    None (warning once where it is stale)."""
+    """The extension module if it is built and was built from the present kernel sources for
+    this CPU, else None (warning once where it is stale)."""
     if "module" not in _loaded:
         mod = None
         try:
@@ -72,8 +82,9 @@ def compiled_module():
             pass
         if mod is not None and mod.sources_key() != key("sources", ()):
             warnings.warn("fluidgrip_env: the ahead-of-time kernels were built from other kernel "
-                          "sources; numba's JIT is used instead (rebuild them with "
-                          "`python -m fluidgrip_env.aot_build` or by reinstalling)", stacklevel=2)
+                          "sources or for another CPU; numba's JIT is used instead (rebuild "
+                          "them with `python -m fluidgrip_env.aot_build` or by reinstalling)",
+                          stacklevel=2)
             mod = None
         _loaded["module"] = mod
     return _loaded["module"]

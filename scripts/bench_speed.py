@@ -7,10 +7,11 @@ episode end, as in training. Peers: CartPole-v1 always, InvertedPendulum-v5 wher
 installed (`pip install "gymnasium[mujoco]"`). Rounds alternate between envs and the medians are
 compared, because this machine is shared and noisy. Also times the paper evaluation (12 runs),
 import + gym.make + first step in a fresh interpreter (numba cache warm, and cold: an empty cache
-directory) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v0 against
-CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector env (on
-all of numba's threads, and on one) against SyncVectorEnv at 64 envs, and the resident-memory
-growth of one env over 1e5 steps.
+directory; FluidGrip-v0 with the kernels compiled ahead of time at install, and with numba's JIT
+only, FLUIDGRIP_JIT=1) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v0
+against CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector
+env (on all of numba's threads, and on one) against SyncVectorEnv at 64 envs, and the
+resident-memory growth of one env over 1e5 steps.
 """
 
 from __future__ import annotations

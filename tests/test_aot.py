@@ -128,6 +128,15 @@ def test_a_module_built_from_other_sources_is_not_used(monkeypatch):
     assert aot.compiled_module() is None
 
 
+def test_a_module_built_for_another_cpu_is_not_used(monkeypatch):
+    """It holds the build host's instructions (target_cpu="host"): elsewhere they may not exist."""
+    _module()
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setattr(aot, "host_cpu", lambda: "some-other-cpu:+avx2")
+    with pytest.warns(UserWarning, match="another CPU"):
+        assert aot.compiled_module() is None
+
+
 def test_the_diagnostics_unclipped_observation_takes_the_jit():
     """`_encode(-inf, inf)` passes floats where the export takes arrays."""
     mod = _module()
