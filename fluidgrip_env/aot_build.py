@@ -6,11 +6,11 @@ The package build runs it (`setup.py`); run it again after editing a kernel sour
 install (until then `aot.pick` sees the stale key and takes numba's JIT, with a warning).
 
 The argument types come from a real env: a child process with `NUMBA_DISABLE_JIT=1` makes one,
-resets it and reports `numba.typeof` of the arguments `FluidGripEnv._kernel_calls` gives each
-entry point, with their `aot.key`;
-GraspPetriNet's for `advance`. The compile itself runs with a throw-away `NUMBA_CACHE_DIR`:
-numba links the callees' JIT libraries into the module, and a library loaded from the cache
-holds machine code only, not the IR that linking needs.
+resets it and reports `numba.typeof` of the arguments `FluidGripEnv._kernel_calls` (and
+`GraspPetriNet._kernel_calls`, for `advance`) gives each entry point, with their `aot.key`.
+The compile itself runs in a second child with a throw-away `NUMBA_CACHE_DIR`: numba links the
+callees' JIT libraries into the module, and a library loaded from the cache holds machine code
+only, not the IR that linking needs.
 """
 
 from __future__ import annotations
@@ -62,12 +62,18 @@ def build(output: Path) -> None:
     name, e.g. `_kernels.cpython-311-x86_64-linux-gnu.so`)."""
     output = Path(output).resolve()
     child = subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--report-types"],
-                           env=_child_env(NUMBA_DISABLE_JIT="1"), cwd=ROOT, check=True,
+                           env=_child_env(NUMBA_DISABLE_JIT="1"), cwd=ROOT,
                            capture_output=True, text=True)
+    if child.returncode != 0:
+        raise RuntimeError(f"reporting the argument types failed: {child.stderr[-2000:]}")
     with tempfile.TemporaryDirectory() as cache:
-        subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--compile",
-                        str(output), child.stdout.strip()],
-                       env=_child_env(NUMBA_CACHE_DIR=cache), cwd=ROOT, check=True)
+        done = subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--compile",
+                               str(output), child.stdout.strip()],
+                              env=_child_env(NUMBA_CACHE_DIR=cache), cwd=ROOT,
+                              capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling failed: {done.stderr[-2000:]}")
+    print(done.stdout.strip().splitlines()[-1])
 
 
 def compile_module(output: Path, reported: str) -> None:

@@ -1,6 +1,5 @@
 """The entry points compiled ahead of time (fluidgrip_env/aot.py) against numba's JIT."""
 
-import os
 import pickle
 
 import numpy as np
@@ -18,6 +17,10 @@ CONFIGS = [
 ]
 
 
+# these compare the compiled module with the JIT; FLUIDGRIP_JIT=1 switches the module off
+needs_aot = pytest.mark.skipif(not aot.ENABLED, reason="FLUIDGRIP_JIT asks for the JIT only")
+
+
 def _module():
     mod = aot.compiled_module()
     assert mod is not None, ("fluidgrip_env._kernels is missing or was built from other kernel "
@@ -25,8 +28,7 @@ def _module():
     return mod
 
 
-@pytest.mark.skipif(os.environ.get("FLUIDGRIP_JIT", "") not in ("", "0"),
-                    reason="FLUIDGRIP_JIT asks for the JIT")
+@needs_aot
 def test_an_installed_env_steps_with_the_compiled_module():
     mod = _module()
     env = FluidGripEnv()
@@ -63,6 +65,7 @@ def _same(a, b) -> bool:
     return a == b
 
 
+@needs_aot
 @pytest.mark.parametrize("kwargs", CONFIGS)
 def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monkeypatch):
     """The same source, numba, LLVM, options and CPU: the same machine code, so every value is
@@ -78,6 +81,7 @@ def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monk
     assert len(got) == len(want) and _same(got, want)
 
 
+@needs_aot
 @pytest.mark.parametrize("scenario", [5, 6])
 def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, monkeypatch):
     """GraspPetriNet.step fires through the compiled `advance`; the scripted policy's episodes
@@ -106,6 +110,7 @@ def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, 
     assert _same(got, want)
 
 
+@needs_aot
 def test_arguments_of_another_type_get_the_jit():
     """The compiled code reads its arguments as the types it was built for; anything else must
     go to the JIT (a float32 action would otherwise be read as float64: garbage or a crash)."""
@@ -120,6 +125,7 @@ def test_arguments_of_another_type_get_the_jit():
     assert aot.pick("clip_action", enc.clip_action, (ro,)) is enc.clip_action
 
 
+@needs_aot
 def test_a_module_built_from_other_sources_is_not_used(monkeypatch):
     _module()
     monkeypatch.setattr(aot, "_loaded", {"digest": "0" * 40})  # as if a kernel were edited
@@ -128,6 +134,7 @@ def test_a_module_built_from_other_sources_is_not_used(monkeypatch):
     assert aot.compiled_module() is None
 
 
+@needs_aot
 def test_a_module_built_for_another_cpu_is_not_used(monkeypatch):
     """It holds the build host's instructions (target_cpu="host"): elsewhere they may not exist."""
     _module()
@@ -137,6 +144,7 @@ def test_a_module_built_for_another_cpu_is_not_used(monkeypatch):
         assert aot.compiled_module() is None
 
 
+@needs_aot
 def test_the_diagnostics_unclipped_observation_takes_the_jit():
     """`_encode(-inf, inf)` passes floats where the export takes arrays."""
     mod = _module()
