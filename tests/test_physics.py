@@ -24,9 +24,11 @@ from fluidgrip_env.plant.dynamics import (
     A_FOY,
     SC_TAUC,
     displacement,
+    finger_accelerations,
     geometric_volume,
     return_torque,
     rhs,
+    two_link_accelerations,
 )
 from fluidgrip_env.plant.integrator import integrate_sample, make_work
 from fluidgrip_env.plant.kinematics import finger_points
@@ -235,3 +237,36 @@ def test_rk4_keeps_fourth_order_over_a_sample_in_which_valves_open():
         e80, e160 = np.abs(run(80, up) - ref).max(), np.abs(run(160, up) - ref).max()
         assert e160 > 1e-11  # above round-off, so the ratio means something
         assert e80 / e160 > 8.0
+
+
+def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
+    """rhs takes `two_link_accelerations` for two-link fingers (the default gripper's) instead of
+    the generic `finger_accelerations`. Same operations; only FMA fusion and vectorisation may
+    round differently: a few ulps, times the mass matrix's condition number (~30), so agreement
+    to 1e-12 relative; a wrong or missing term would be off by far more."""
+    env = FluidGripEnv(scenario="random")
+    P, N = env.packed, env.N
+    rng = np.random.default_rng(3)
+    checked = 0
+    for ep in range(4):
+        env.reset(seed=ep)
+        for _ in range(env.k_max):
+            x = env._x.copy()
+            x[N:2 * N] += rng.normal(0.0, 3.0, N)  # fast joints: the centripetal bias matters
+            sc, aux, _ = make_work(N, P.first, x.size)
+            uv = rng.integers(-1, 2, N).astype(float)
+            rhs(0.01, x, np.zeros_like(x), P.joint, P.finger, P.scalar, env._O, P.first, 0.5,
+                uv, uv, sc, aux)
+            for f in range(P.first.size - 1):
+                q0 = P.first[f]
+                assert P.first[f + 1] - q0 == 2
+                want, got = np.zeros_like(x), np.zeros_like(x)
+                finger_accelerations(x, want, P.joint, sc.copy(), N, q0, 2)
+                two_link_accelerations(x, got, P.joint, sc.copy(), N, q0)
+                sl = np.r_[q0:q0 + 2, N + q0:N + q0 + 2]
+                scale = np.abs(want[sl]).max()
+                assert np.abs(got[sl] - want[sl]).max() <= 1e-12 * scale
+                assert np.array_equal(np.delete(got, sl), np.zeros(x.size - 4))
+                checked += 1
+            env.step(rng.uniform(-1, 1, env.action_space.shape))
+    assert checked == 4 * env.k_max * 2

@@ -175,8 +175,10 @@ class FluidGripEnv(gym.Env):
     - v0 (package 0.5.0): the entry points the env calls from Python are compiled ahead of time
       at install (`fluidgrip_env/aot.py`: numba.pycc, the same source and options), so making
       and stepping an env starts neither numba's compiler nor its cache; numba's JIT takes over
-      where they are missing, stale or given arrays of other types. Every value is unchanged bit
-      for bit (tested against the JIT).
+      where they are missing, stale or given arrays of other types, with the same values bit for
+      bit (tested). The mass-matrix solve of a two-link finger is written out (-16 % per step);
+      FMA fusion rounds it differently, so values move in their last digits against 0.4.0 (the
+      paper runs' Q_e, dx, dy by ~1e-15 relative); every discrete outcome is the same.
     - v0 (package 0.4.0): the whole step (references, sample, monitor, criteria, reward terms,
       history, observation) is one compiled call, `envs/episode.py`, which the vector env runs row
       by row, on numba's threads (`num_threads`); the kernels are compiled without numba's

@@ -216,6 +216,92 @@ def solve_small(sc, m):
 
 
 @njit(**KERNEL)
+def finger_accelerations(x, dx, J, sc, N, q0, m):
+    """dx of finger q0..q0+m-1's joints: its mass matrix M(phi) and bias from the link geometry in
+    `sc` (unit vectors, their derivatives, absolute angular rates), then M domega = tau - bias
+    (eq. 13) with the joint torques sc[SC_TAU]."""
+    for i in range(m * m):
+        sc[SC_M, i] = 0.0
+    for i in range(m):
+        sc[SC_B, i] = sc[SC_TAU, q0 + i]
+    for k in range(m):
+        qk = q0 + k
+        mk = J[qk, J_MASS]
+        # COM Jacobian columns (in gx, gy) and the centripetal acceleration of link k's COM
+        sc[SC_GX, qk] = 0.5 * J[qk, J_LEN] * sc[SC_DUX, qk]
+        sc[SC_GY, qk] = 0.5 * J[qk, J_LEN] * sc[SC_DUY, qk]
+        ax = -0.5 * J[qk, J_LEN] * sc[SC_THD, qk] * sc[SC_THD, qk] * sc[SC_UX, qk]
+        ay = -0.5 * J[qk, J_LEN] * sc[SC_THD, qk] * sc[SC_THD, qk] * sc[SC_UY, qk]
+        for i in range(k - 1, -1, -1):
+            qi = q0 + i
+            sc[SC_GX, qi] = sc[SC_GX, qi + 1] + J[qi, J_LEN] * sc[SC_DUX, qi]
+            sc[SC_GY, qi] = sc[SC_GY, qi + 1] + J[qi, J_LEN] * sc[SC_DUY, qi]
+            ax -= J[qi, J_LEN] * sc[SC_THD, qi] * sc[SC_THD, qi] * sc[SC_UX, qi]
+            ay -= J[qi, J_LEN] * sc[SC_THD, qi] * sc[SC_THD, qi] * sc[SC_UY, qi]
+        for i in range(k + 1):
+            gi_x = sc[SC_GX, q0 + i]
+            gi_y = sc[SC_GY, q0 + i]
+            sc[SC_B, i] -= mk * (gi_x * ax + gi_y * ay)
+            for j in range(k + 1):
+                sc[SC_M, i * m + j] += mk * (gi_x * sc[SC_GX, q0 + j]
+                                             + gi_y * sc[SC_GY, q0 + j]) + J[qk, J_INERTIA]
+    solve_small(sc, m)
+    for i in range(m):
+        dx[q0 + i] = x[N + q0 + i]
+        dx[N + q0 + i] = sc[SC_B, i]
+
+
+@njit(**KERNEL)
+def two_link_accelerations(x, dx, J, sc, N, q0):
+    """`finger_accelerations` for m = 2, written out: the generic loops cost a two-link finger
+    several times its arithmetic (-16 % per sample). The same operations in the same order;
+    LLVM may fuse (FMA) or vectorise them otherwise, so dx can differ in the last bits
+    (tests/test_physics.py). m10 is m01: the generic code computes both as the same fma.
+    Writes no scratch."""
+    q1 = q0 + 1
+    l0 = J[q0, J_LEN]
+    l1 = J[q1, J_LEN]
+    # link 0
+    mk = J[q0, J_MASS]
+    gx0 = 0.5 * l0 * sc[SC_DUX, q0]
+    gy0 = 0.5 * l0 * sc[SC_DUY, q0]
+    ax = -0.5 * l0 * sc[SC_THD, q0] * sc[SC_THD, q0] * sc[SC_UX, q0]
+    ay = -0.5 * l0 * sc[SC_THD, q0] * sc[SC_THD, q0] * sc[SC_UY, q0]
+    b0 = sc[SC_TAU, q0]
+    b0 -= mk * (gx0 * ax + gy0 * ay)
+    m00 = 0.0
+    m00 += mk * (gx0 * gx0 + gy0 * gy0) + J[q0, J_INERTIA]
+    # link 1
+    mk = J[q1, J_MASS]
+    gx1 = 0.5 * l1 * sc[SC_DUX, q1]
+    gy1 = 0.5 * l1 * sc[SC_DUY, q1]
+    ax = -0.5 * l1 * sc[SC_THD, q1] * sc[SC_THD, q1] * sc[SC_UX, q1]
+    ay = -0.5 * l1 * sc[SC_THD, q1] * sc[SC_THD, q1] * sc[SC_UY, q1]
+    gx0 = gx1 + l0 * sc[SC_DUX, q0]
+    gy0 = gy1 + l0 * sc[SC_DUY, q0]
+    ax -= l0 * sc[SC_THD, q0] * sc[SC_THD, q0] * sc[SC_UX, q0]
+    ay -= l0 * sc[SC_THD, q0] * sc[SC_THD, q0] * sc[SC_UY, q0]
+    ink = J[q1, J_INERTIA]
+    b0 -= mk * (gx0 * ax + gy0 * ay)
+    m00 += mk * (gx0 * gx0 + gy0 * gy0) + ink
+    m01 = 0.0
+    m01 += mk * (gx0 * gx1 + gy0 * gy1) + ink
+    b1 = sc[SC_TAU, q1]
+    b1 -= mk * (gx1 * ax + gy1 * ay)
+    m11 = 0.0
+    m11 += mk * (gx1 * gx1 + gy1 * gy1) + ink
+    # solve_small, m = 2
+    f = m01 / m00  # m10 / m00
+    m11 -= f * m01
+    b1 -= f * b0
+    b1 = b1 / m11
+    dx[q0] = x[N + q0]
+    dx[q1] = x[N + q1]
+    dx[N + q0] = (b0 - m01 * b1) / m00
+    dx[N + q1] = b1
+
+
+@njit(**KERNEL)
 def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
     """dx/dt for the whole plant; also fills `aux` and the contact torques sc[SC_TAUC].
 
@@ -392,32 +478,7 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
     for f in range(nf):
         q0 = first[f]
         m = first[f + 1] - q0
-        for i in range(m * m):
-            sc[SC_M, i] = 0.0
-        for i in range(m):
-            sc[SC_B, i] = sc[SC_TAU, q0 + i]
-        for k in range(m):
-            qk = q0 + k
-            mk = J[qk, J_MASS]
-            # COM Jacobian columns (in gx, gy) and the centripetal acceleration of link k's COM
-            sc[SC_GX, qk] = 0.5 * J[qk, J_LEN] * sc[SC_DUX, qk]
-            sc[SC_GY, qk] = 0.5 * J[qk, J_LEN] * sc[SC_DUY, qk]
-            ax = -0.5 * J[qk, J_LEN] * sc[SC_THD, qk] * sc[SC_THD, qk] * sc[SC_UX, qk]
-            ay = -0.5 * J[qk, J_LEN] * sc[SC_THD, qk] * sc[SC_THD, qk] * sc[SC_UY, qk]
-            for i in range(k - 1, -1, -1):
-                qi = q0 + i
-                sc[SC_GX, qi] = sc[SC_GX, qi + 1] + J[qi, J_LEN] * sc[SC_DUX, qi]
-                sc[SC_GY, qi] = sc[SC_GY, qi + 1] + J[qi, J_LEN] * sc[SC_DUY, qi]
-                ax -= J[qi, J_LEN] * sc[SC_THD, qi] * sc[SC_THD, qi] * sc[SC_UX, qi]
-                ay -= J[qi, J_LEN] * sc[SC_THD, qi] * sc[SC_THD, qi] * sc[SC_UY, qi]
-            for i in range(k + 1):
-                gi_x = sc[SC_GX, q0 + i]
-                gi_y = sc[SC_GY, q0 + i]
-                sc[SC_B, i] -= mk * (gi_x * ax + gi_y * ay)
-                for j in range(k + 1):
-                    sc[SC_M, i * m + j] += mk * (gi_x * sc[SC_GX, q0 + j]
-                                                 + gi_y * sc[SC_GY, q0 + j]) + J[qk, J_INERTIA]
-        solve_small(sc, m)
-        for i in range(m):
-            dx[q0 + i] = x[N + q0 + i]
-            dx[N + q0 + i] = sc[SC_B, i]
+        if m == 2:
+            two_link_accelerations(x, dx, J, sc, N, q0)
+        else:
+            finger_accelerations(x, dx, J, sc, N, q0, m)
