@@ -178,7 +178,7 @@ class FluidGripEnv(gym.Env):
       where they are missing, stale or given arrays of other types, with the same values bit for
       bit (tested). The mass-matrix solve of a two-link finger is written out (-16 % per step);
       FMA fusion rounds it differently, so values move in their last digits against 0.4.0 (the
-      paper runs' Q_e, dx, dy by ~1e-15 relative); every discrete outcome is the same.
+      paper runs' Q_e, dx, dy by 1e-16 to 1.5e-14 relative); every discrete outcome is the same.
     - v0 (package 0.4.0): the whole step (references, sample, monitor, criteria, reward terms,
       history, observation) is one compiled call, `envs/episode.py`, which the vector env runs row
       by row, on numba's threads (`num_threads`); the kernels are compiled without numba's
