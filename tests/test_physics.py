@@ -263,10 +263,13 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
                 want, got = np.zeros_like(x), np.zeros_like(x)
                 finger_accelerations(x, want, P.joint, sc.copy(), N, q0, 2)
                 two_link_accelerations(x, got, P.joint, sc.copy(), N, q0)
-                sl = np.r_[q0:q0 + 2, N + q0:N + q0 + 2]
-                scale = np.abs(want[sl]).max()
-                assert np.abs(got[sl] - want[sl]).max() <= 1e-12 * scale
-                assert np.array_equal(np.delete(got, sl), np.zeros(x.size - 4))
+                acc = slice(N + q0, N + q0 + 2)
+                scale = np.abs(want[acc]).max()
+                assert np.abs(got[acc] - want[acc]).max() <= 1e-12 * scale
+                # the angle rates are copied, and nothing else is written
+                assert np.array_equal(got[q0:q0 + 2], x[N + q0:N + q0 + 2])
+                got[acc], got[q0:q0 + 2] = 0.0, 0.0
+                assert not got.any()
                 checked += 1
             env.step(rng.uniform(-1, 1, env.action_space.shape))
     assert checked == 4 * env.k_max * 2
