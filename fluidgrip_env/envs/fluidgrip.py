@@ -176,7 +176,7 @@ class FluidGripEnv(gym.Env):
       at install (`fluidgrip_env/aot.py`: numba.pycc, the same source and options), so making
       and stepping an env starts neither numba's compiler nor its cache; numba's JIT takes over
       where they are missing, stale or given arrays of other types, with the same values bit for
-      bit (tested). The mass-matrix solve of a two-link finger is written out (-16 % per step);
+      bit (tested). The mass-matrix solve of a two-link finger is written out (-16 % a sample);
       FMA fusion rounds it differently, so values move in their last digits against 0.4.0 (the
       paper runs' Q_e, dx, dy by 1e-16 to 1.5e-14 relative); every discrete outcome is the same.
     - v0 (package 0.4.0): the whole step (references, sample, monitor, criteria, reward terms,
