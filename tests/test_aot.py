@@ -34,6 +34,7 @@ def test_an_installed_env_steps_with_the_compiled_module():
     env = FluidGripEnv()
     env.reset(seed=0)
     assert env._step_fn is mod.step_sample and env._clip_fn is mod.clip_action
+    assert env._observe_fn is mod.observe
     # the compiled functions cannot be pickled: a copy picks them again
     copy = pickle.loads(pickle.dumps(env))
     assert copy._step_fn is mod.step_sample and copy.monitor._advance is mod.advance

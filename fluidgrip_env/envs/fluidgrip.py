@@ -368,7 +368,8 @@ class FluidGripEnv(gym.Env):
         self._prev_action = np.zeros(self.action_space.shape, np.float32)
         self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
         self._state_args = None
-        self._step_fn, self._clip_fn = E.step_sample, enc.clip_action  # _bind picks them
+        # _bind picks them
+        self._step_fn, self._clip_fn, self._observe_fn = E.step_sample, enc.clip_action, E.observe
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -505,6 +506,7 @@ class FluidGripEnv(gym.Env):
         calls = self._kernel_calls()
         self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
         self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
+        self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
 
     def _kernel_calls(self) -> dict:
         """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`),
@@ -614,11 +616,14 @@ class FluidGripEnv(gym.Env):
                 for name, (col, dtype) in self._hist_cols.items()}
 
     def _obs(self) -> np.ndarray:
-        return self._encode(self._obs_lo, self._obs_hi)
+        out = np.empty(self._obs_lo.shape, np.float32)
+        self._observe_fn(*self._observe_args(self._obs_lo, self._obs_hi, out))
+        return out
 
     def _encode(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """The observation clipped to [lo, hi] (float32 arrays; +-inf: unclipped, which
-        `diagnostics.measure` reads to see what clipping hides)."""
+        `diagnostics.measure` reads to see what clipping hides; the bounds' types decide
+        whether the compiled observe fits, so it is picked here)."""
         out = np.empty(self._obs_lo.shape, np.float32)
         args = self._observe_args(lo, hi, out)
         aot.pick("observe", E.observe, args)(*args)
@@ -699,7 +704,7 @@ class FluidGripEnv(gym.Env):
         d = self.__dict__.copy()
         d["_fig"] = None
         # references into the other arrays, and the functions picked for them: rebuilt on unpickling
-        d["_state_args"] = d["_step_fn"] = d["_clip_fn"] = None
+        d["_state_args"] = d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
         return d
 
     def __setstate__(self, d):

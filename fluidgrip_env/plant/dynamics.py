@@ -254,10 +254,9 @@ def finger_accelerations(x, dx, J, sc, N, q0, m):
 @njit(**KERNEL)
 def two_link_accelerations(x, dx, J, sc, N, q0):
     """`finger_accelerations` for m = 2, written out: the generic loops cost a two-link finger
-    several times its arithmetic (-16 % per sample). The same operations in the same order;
-    LLVM may fuse (FMA) or vectorise them otherwise, so dx can differ in the last bits
-    (tests/test_physics.py). m10 is m01: the generic code computes both as the same fma.
-    Writes no scratch."""
+    several times its arithmetic (-16 % per sample). The same operations in the same order
+    (the symmetric m10 not computed twice); LLVM may fuse (FMA) or vectorise them otherwise,
+    so dx can differ in the last bits (tests/test_physics.py). Writes no scratch."""
     q1 = q0 + 1
     l0 = J[q0, J_LEN]
     l1 = J[q1, J_LEN]
@@ -269,8 +268,7 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
     ay = -0.5 * l0 * sc[SC_THD, q0] * sc[SC_THD, q0] * sc[SC_UY, q0]
     b0 = sc[SC_TAU, q0]
     b0 -= mk * (gx0 * ax + gy0 * ay)
-    m00 = 0.0
-    m00 += mk * (gx0 * gx0 + gy0 * gy0) + J[q0, J_INERTIA]
+    m00 = mk * (gx0 * gx0 + gy0 * gy0) + J[q0, J_INERTIA]
     # link 1
     mk = J[q1, J_MASS]
     gx1 = 0.5 * l1 * sc[SC_DUX, q1]
@@ -284,14 +282,12 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
     ink = J[q1, J_INERTIA]
     b0 -= mk * (gx0 * ax + gy0 * ay)
     m00 += mk * (gx0 * gx0 + gy0 * gy0) + ink
-    m01 = 0.0
-    m01 += mk * (gx0 * gx1 + gy0 * gy1) + ink
+    m01 = mk * (gx0 * gx1 + gy0 * gy1) + ink  # = m10
     b1 = sc[SC_TAU, q1]
     b1 -= mk * (gx1 * ax + gy1 * ay)
-    m11 = 0.0
-    m11 += mk * (gx1 * gx1 + gy1 * gy1) + ink
+    m11 = mk * (gx1 * gx1 + gy1 * gy1) + ink
     # solve_small, m = 2
-    f = m01 / m00  # m10 / m00
+    f = m01 / m00
     m11 -= f * m01
     b1 -= f * b0
     b1 = b1 / m11
