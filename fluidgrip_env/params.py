@@ -378,6 +378,8 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
             row[L.J_SPAN] = jp.stroke
             row[L.J_V0] = jp.dead_volume
             row[L.J_CA] = jp.compliance
+            row[L.J_TAPER_RATE] = jp.displacement_taper / jp.stroke
+            row[L.J_CA_INV] = 1.0 / jp.compliance
             row[L.J_TAU0] = jp.return_torque
             row[L.J_KE] = jp.return_stiffness
             row[L.J_D] = jp.damping
@@ -396,6 +398,7 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_QMAX] = h.pump_flow
     S[L.S_GP] = h.pump_slip
     S[L.S_TAUM] = h.pump_lag
+    S[L.S_TAUM_INV] = 1.0 / h.pump_lag
     S[L.S_TAUV] = h.valve_time
     S[L.S_PMIN] = h.p_min
     S[L.S_RF] = c.pad_radius
@@ -404,6 +407,7 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_CT] = c.pad_damping
     S[L.S_FFLOOR] = c.pad_force_floor
     S[L.S_TRELAX] = c.pad_relax_time
+    S[L.S_TRELAX_INV] = 1.0 / c.pad_relax_time
     S[L.S_KSTOP] = c.stop_stiffness
     S[L.S_DSTOP] = c.stop_damping
     S[L.S_G] = c.gravity

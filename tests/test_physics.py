@@ -22,6 +22,7 @@ from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.dynamics import (
     A_FOX,
     A_FOY,
+    A_PL,
     SC_TAUC,
     displacement,
     finger_accelerations,
@@ -46,9 +47,66 @@ def test_fluid_is_conserved_with_the_pump_accounted_for():
     for _ in range(70):
         env.step(rng.uniform(-1, 1, 8).astype(np.float32))
         gained = env._x[o["volume"]:o["volume"] + env.N].sum() - v0
-        # Newton stops on a step below 0.1 Pa, leaving < 6e-7 Pa: < 2e-16 m^3/s of flow,
-        # < 1e-15 m^3 over an episode (10^4 fuzz episodes: worst 2.3e-17); bound: 1e-7 of a stroke
+        # the valve flows are Newton's last linearisation, which sums to the pump's flow at the
+        # line pressure it returns: what remains is rounding, ~1e-16 of ~1e-6 m^3/s flows over
+        # 3.5 s (10^4 fuzz episodes: worst 2.3e-17 m^3); bound: 1e-7 of a stroke
         assert abs(gained - env._x[o["pumped"]]) < 1e-14
+
+
+def test_line_pressure_and_valve_flows_are_the_flow_balance_to_newtons_bound():
+    """rhs solves Q_max nu - G_P p_L = sum_q s_q K_v g(p_L - p_A,q) for p_L and takes the valve
+    flows from Newton's last linearisation: compared with an exact root (brentq) of the same
+    balance and the orifice law evaluated there, on random chamber pressures, openings and pump
+    speeds."""
+    from scipy.optimize import brentq
+
+    p = GripperParams()
+    P = pack(p, np.full(4, 0.05))
+    N = p.n_joints
+    h = p.hydraulics
+    x = initial_state(p, ObjectParams(radius=0.01, position=(0.0, 0.3)))
+    O = object_array(ObjectParams(radius=0.01, position=(0.0, 0.3)))
+    sc, aux, _ = make_work(N, P.first, x.size)
+    dx = np.zeros_like(x)
+    io = 4 * N
+    rng = np.random.default_rng(7)
+
+    def g(d):
+        return d / (d * d + h.p_cr ** 2) ** 0.25
+
+    checked = 0
+    for _ in range(300):
+        pa = rng.uniform(0.0, 4e5, N)
+        u = (rng.random(N) < 0.6).astype(float)
+        if not u.any():
+            continue
+        x[:N] = rng.uniform(0.0, 1.2, N)
+        for q in range(N):
+            x[2 * N + q] = geometric_volume(P.joint, q, x[q]) + pa[q] * P.joint[q, L.J_CA]
+        x[io] = rng.uniform(-1.0, 1.0)
+        x[io + 7] = rng.uniform(-1e5, 5e5)  # Newton's start, anywhere
+        # t_rel past the valve ramp: the openings are the commands
+        rhs(0.01, x, dx, P.joint, P.finger, P.scalar, O, P.first, 0.0, u, u, sc, aux)
+        pl = aux[A_PL]
+        if pl <= h.p_min:
+            continue  # cavitation: the pump delivers what the valves pass, by definition
+        def balance(pp, nu=x[io], u=u, pa=pa):
+            return h.pump_flow * nu - h.pump_slip * pp - np.sum(u * h.valve_conductance
+                                                                * g(pp - pa))
+
+        root = brentq(balance, -1e7, 1e7, xtol=1e-9, rtol=1e-15)
+        # Newton stops on a step d < 10 Pa; its error is then <= |g''/2g'| d^2 <= 0.31/p_cr d^2
+        # = 6.2e-3 Pa at p_cr = 5 kPa (dynamics.solve_flow)
+        assert abs(pl - root) < 6.2e-3
+        flows = dx[2 * N:3 * N]
+        exact = u * h.valve_conductance * g(pl - pa)
+        # linearised over that last step: error <= |g''|/2 K_v d^2 <= 0.31/p_cr K_v/sqrt(p_cr)
+        # d^2 = 4.6e-13 m^3/s (against flows of ~1e-6 m^3/s)
+        assert np.all(np.abs(flows - exact) < 4.6e-13)
+        # and they sum to the pump's delivery at p_L: rounding of ~1e-6 m^3/s terms only
+        assert abs(flows.sum() - dx[io + 5]) < 1e-20
+        checked += 1
+    assert checked > 100
 
 
 def test_actuator_torque_is_the_virtual_work_of_the_chamber():

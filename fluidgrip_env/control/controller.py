@@ -59,8 +59,8 @@ from fluidgrip_env.plant.layout import (
 )
 
 # rows of the controller's scratch array `cw` (shape (NCW, N))
-CW_D, CW_DV, CW_CAND, CW_PA, CW_OPEN = range(5)
-NCW = 5
+CW_D, CW_DV, CW_CAND, CW_PA, CW_OPEN, CW_Q, CW_DQ = range(7)
+NCW = 7
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
@@ -152,7 +152,8 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             p0 += cw[CW_PA, q] / nopen
             lo = min(lo, cw[CW_PA, q])
             hi = max(hi, cw[CW_PA, q])
-    pt = solve_flow(qd, 0.0, cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], p0, lo, hi, True)
+    pt = solve_flow(qd, 0.0, cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], p0, lo, hi, True,
+                    cw[CW_Q], cw[CW_DQ])[0]
     if pt < S[S_PGUARD]:
         pt = S[S_PGUARD]
     # pump law inverted for that pressure and flow (quasi-static line), then the integral part

@@ -6,8 +6,9 @@ One source serves production and reference: `rhs` is what the fixed-step RK4 of
 Modelling choices (derivations and sources in docs/model.md):
 - the pump line is quasi-static: its time constant C_L / (sum K_v/sqrt(p_cr) + G_P) is ~0.2 ms,
   250x shorter than a sample, so its pressure solves the flow balance
-  Q_max nu - G_P p_L = sum_q s_q K_v g(p_L - p_A,q) at every evaluation (safeguarded Newton).
-  Fluid is then conserved between pump and chambers to Newton's tolerance (< 2e-16 m^3/s);
+  Q_max nu - G_P p_L = sum_q s_q K_v g(p_L - p_A,q) at every evaluation (safeguarded Newton,
+  within 6.2e-3 Pa). The valve flows are Newton's last linearisation, which sums to the pump's
+  flow at that p_L: fluid is conserved between pump and chambers to rounding;
 - valve openings ramp linearly between their commands over `valve_time`, so a closed valve passes
   exactly nothing and needs no state;
 - pad friction is a Dahl element (a pure ODE, bounded by mu_c F_n), table friction Karnopp's
@@ -27,14 +28,14 @@ from fluidgrip_env.plant.layout import (
     F_MIRROR,
     F_SPLAY,
     J_A0,
-    J_CA,
+    J_CA_INV,
     J_D,
     J_INERTIA,
     J_KE,
     J_LEN,
     J_MASS,
     J_SPAN,
-    J_TAPER,
+    J_TAPER_RATE,
     J_TAU0,
     J_V0,
     O_C,
@@ -56,9 +57,9 @@ from fluidgrip_env.plant.layout import (
     S_PMIN,
     S_QMAX,
     S_RF,
-    S_TAUM,
+    S_TAUM_INV,
     S_TAUV,
-    S_TRELAX,
+    S_TRELAX_INV,
     S_TSTICK,
     S_VTOL,
 )
@@ -71,8 +72,8 @@ KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
 SC_PA, SC_S, SC_UX, SC_UY, SC_DUX, SC_DUY, SC_JX, SC_JY, SC_THD, SC_TAU, SC_TAUC = range(11)
-SC_GX, SC_GY, SC_M, SC_B, SC_FN = range(11, 16)
-NSC = 16  # SC_M needs N*N entries in a row of N: it holds one finger's m x m matrix (m*m <= N*N)
+SC_GX, SC_GY, SC_M, SC_B, SC_FN, SC_Q, SC_DQ = range(11, 18)
+NSC = 18  # SC_M needs N*N entries in a row of N: it holds one finger's m x m matrix (m*m <= N*N)
 
 # indices of the auxiliary output vector `aux` written by rhs
 A_PL, A_FOX, A_FOY, A_NTOUCH, A_QSUM = range(5)
@@ -80,25 +81,19 @@ NA = 5
 
 
 @njit(**KERNEL)
-def orifice(dp, pcr):
-    """Regularised square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4): odd, smooth, monotone."""
-    return dp / math.sqrt(math.sqrt(dp * dp + pcr * pcr))
-
-
-@njit(**KERNEL)
 def displacement(J, q, phi):
     """a(phi) = dV_g/dphi."""
-    return J[q, J_A0] * (1.0 - J[q, J_TAPER] * phi / J[q, J_SPAN])
+    return J[q, J_A0] * (1.0 - J[q, J_TAPER_RATE] * phi)
 
 
 @njit(**KERNEL)
 def geometric_volume(J, q, phi):
-    return J[q, J_V0] + J[q, J_A0] * (phi - J[q, J_TAPER] * phi * phi / (2.0 * J[q, J_SPAN]))
+    return J[q, J_V0] + J[q, J_A0] * (phi - 0.5 * J[q, J_TAPER_RATE] * phi * phi)
 
 
 @njit(**KERNEL)
 def chamber_pressure(J, q, phi, volume, pmin):
-    return max((volume - geometric_volume(J, q, phi)) / J[q, J_CA], pmin)
+    return max((volume - geometric_volume(J, q, phi)) * J[q, J_CA_INV], pmin)
 
 
 @njit(**KERNEL)
@@ -107,46 +102,58 @@ def return_torque(J, q, phi):
 
 
 @njit(**KERNEL)
-def flow_residual(p, supply, slope, pa, s, n, kv, pcr):
-    """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp (one sqrt pair per valve)."""
+def flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv):
+    """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp, with the regularised
+    square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4) (odd, smooth, monotone; one sqrt pair and one
+    division per open valve); each open valve's flow s_q kv g and its derivative go to qv, dqv."""
     f = supply - slope * p
     df = -slope
     for q in range(n):
         if s[q] > 0.0:
             d = p - pa[q]
             r2 = d * d + pcr * pcr
-            r4 = math.sqrt(math.sqrt(r2))
-            f -= s[q] * kv * d / r4
-            df -= s[q] * kv * (0.5 * d * d + pcr * pcr) / (r2 * r4)
+            # 1/r2 = (1/r4)^4: one division instead of two, a few ulps apart
+            i4 = 1.0 / math.sqrt(math.sqrt(r2))
+            i2 = i4 * i4
+            qv[q] = s[q] * kv * d * i4
+            dqv[q] = s[q] * kv * (0.5 * d * d + pcr * pcr) * (i4 * i2 * i2)
+            f -= qv[q]
+            df -= dqv[q]
     return f, df
 
 
 @njit(**KERNEL)
-def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
-    """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p.
+def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
+    """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p;
+    returns (p, pe), pe the last iterate where flow_residual wrote the valve flows qv and their
+    derivatives dqv (the flows at p are then qv + dqv (p - pe) to O(|p - pe|^2)).
 
     [lo, hi] must bracket the root unless `widen`, which widens it first. Newton steps, bisection
-    whenever Newton would leave the bracket; stops once a Newton step is below 0.1 Pa. The error
+    whenever Newton would leave the bracket; stops once a Newton step is below 10 Pa. The error
     after a Newton step d is ~|f''/2f'| d^2, and |g''/2g'| <= 0.31 / p_cr for the orifice law
-    (each valve's term; the pump's is linear), so the returned iterate is within ~6e-7 Pa of the
-    root at p_cr = 5 kPa: a flow residual below 2e-16 m^3/s (|f'| <= 3.1e-10 m^3/(s Pa)).
+    (each valve's term; the pump's is linear), so the returned iterate is within ~6.2e-3 Pa of
+    the root at p_cr = 5 kPa, 1.5e-8 of the 4 bar working range (Radau's rtol in the fidelity
+    tests is 1e-8); the flows linearised from pe are within 0.31/p_cr K_v/sqrt(p_cr) d^2 =
+    4.6e-13 m^3/s of the orifice law there (tests/test_physics.py).
     """
     if widen:
         step = 1.0e4
         for _ in range(200):
-            if flow_residual(lo, supply, slope, pa, s, n, kv, pcr)[0] >= 0.0:
+            if flow_residual(lo, supply, slope, pa, s, n, kv, pcr, qv, dqv)[0] >= 0.0:
                 break
             lo -= step
             step *= 2.0
         step = 1.0e4
         for _ in range(200):
-            if flow_residual(hi, supply, slope, pa, s, n, kv, pcr)[0] <= 0.0:
+            if flow_residual(hi, supply, slope, pa, s, n, kv, pcr, qv, dqv)[0] <= 0.0:
                 break
             hi += step
             step *= 2.0
     p = min(max(p0, lo), hi)
+    pe = p
     for _ in range(100):
-        f, df = flow_residual(p, supply, slope, pa, s, n, kv, pcr)
+        pe = p
+        f, df = flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv)
         if f > 0.0:
             lo = p
         else:
@@ -156,18 +163,19 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen):
         if pn <= lo or pn >= hi:
             pn = 0.5 * (lo + hi)
             newton = False
-        # a Newton step below 0.1 Pa leaves < 1e-6 Pa (quadratic convergence; docstring); a small
-        # bisection step proves nothing, only a small bracket does
-        if (newton and abs(pn - p) < 0.1) or hi - lo < 1.0e-7:
-            return pn
+        # a Newton step below 10 Pa leaves < 6.2e-3 Pa (quadratic convergence; docstring); a
+        # small bisection step proves nothing, only a small bracket does
+        if (newton and abs(pn - p) < 10.0) or hi - lo < 1.0e-7:
+            return pn, pe
         p = pn
-    return p
+    return p, pe
 
 
 @njit(**KERNEL)
 def line_pressure(S, nu, sc, n, p0):
     """Quasi-static pump-line pressure for chamber pressures sc[SC_PA] and openings sc[SC_S],
-    floored at the cavitation pressure p_min."""
+    floored at the cavitation pressure p_min; returns it with the pressure where the valve flows
+    sc[SC_Q] and their derivatives sc[SC_DQ] were evaluated (solve_flow)."""
     qmax, gp, pmin = S[S_QMAX], S[S_GP], S[S_PMIN]
     pa = sc[SC_PA]
     s = sc[SC_S]
@@ -181,20 +189,15 @@ def line_pressure(S, nu, sc, n, p0):
             lo = min(lo, pa[q])
             hi = max(hi, pa[q])
     if not any_open:
-        return max(pst, pmin)
+        p = max(pst, pmin)
+        return p, p
+    qv = sc[SC_Q]
+    dqv = sc[SC_DQ]
     if lo < pmin:
-        if flow_residual(pmin, qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR])[0] <= 0.0:
-            return pmin  # the pump cavitates: it delivers only what the valves pass at p_min
+        if flow_residual(pmin, qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], qv, dqv)[0] <= 0.0:
+            return pmin, pmin  # the pump cavitates: it delivers only what the valves pass there
         lo = pmin
-    return solve_flow(qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], p0, lo, hi, False)
-
-
-@njit(**KERNEL)
-def valve_opening(u_prev, u_now, t_rel, tau):
-    f = t_rel / tau
-    if f > 1.0:
-        f = 1.0
-    return u_prev + (u_now - u_prev) * f
+    return solve_flow(qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], p0, lo, hi, False, qv, dqv)
 
 
 @njit(**KERNEL)
@@ -308,22 +311,26 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
     N = first[N]
     nf = first.shape[0] - 1
     io = 4 * N
-    kv, pcr, pmin = S[S_KV], S[S_PCR], S[S_PMIN]
+    pmin = S[S_PMIN]
 
     # --- hydraulics (eqs. 14-16)
+    ramp = min(t_rel / S[S_TAUV], 1.0)  # the same for every valve: one division, not N
     for q in range(N):
         sc[SC_PA, q] = chamber_pressure(J, q, x[q], x[2 * N + q], pmin)
-        sc[SC_S, q] = valve_opening(uv_prev[q], uv_now[q], t_rel, S[S_TAUV])
+        sc[SC_S, q] = uv_prev[q] + (uv_now[q] - uv_prev[q]) * ramp
     nu = x[io]
-    pl = line_pressure(S, nu, sc, N, x[io + 7])
+    pl, pe = line_pressure(S, nu, sc, N, x[io + 7])
     qsum = 0.0
     for q in range(N):
         qv = 0.0
         if sc[SC_S, q] > 0.0:
-            qv = sc[SC_S, q] * kv * orifice(pl - sc[SC_PA, q], pcr)
+            # Newton's last linearisation, from its last iterate pe to pl (< 0.1 Pa apart):
+            # no square roots again, and the flows sum to the pump's at pl (pumped volume and
+            # chambers agree to rounding); the linearisation's own error is ~g''(pl - pe)^2
+            qv = sc[SC_Q, q] + sc[SC_DQ, q] * (pl - pe)
         dx[2 * N + q] = qv
         qsum += qv
-    dx[io] = (up - nu) / S[S_TAUM]
+    dx[io] = (up - nu) * S[S_TAUM_INV]
     if pl <= pmin:
         dx[io + 5] = qsum
     else:
@@ -371,15 +378,21 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
             ll = J[q, J_LEN]
             ex = ox - sc[SC_JX, q]
             ey = oy - sc[SC_JY, q]
+            ixi = 3 * N + q
+            # the distance to the segment is at least the distance to its line: a link farther
+            # than that (1 nm to spare for rounding) is out of contact without the division and
+            # square root below, and the outcome is the one they would give
+            if abs(ey * sc[SC_UX, q] - ex * sc[SC_UY, q]) > R + rf + 1e-9:
+                dx[ixi] = -x[ixi] * S[S_TRELAX_INV]
+                continue
             tt = (ex * sc[SC_UX, q] + ey * sc[SC_UY, q]) / ll
             tt = min(max(tt, 0.0), 1.0)
             cx = sc[SC_JX, q] + tt * ll * sc[SC_UX, q] - ox
             cy = sc[SC_JY, q] + tt * ll * sc[SC_UY, q] - oy
             dist = math.sqrt(cx * cx + cy * cy) + 1e-12
             delta = R + rf - dist
-            ixi = 3 * N + q
             if delta <= 0.0:
-                dx[ixi] = -x[ixi] / S[S_TRELAX]
+                dx[ixi] = -x[ixi] * S[S_TRELAX_INV]
                 continue
             nx = cx / dist
             ny = cy / dist

@@ -10,7 +10,10 @@ its time derivative is zero).
 # per-joint columns
 J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
 J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS = range(11, 17)
-NJ = 17
+# derived per-joint constants, so that the right-hand side multiplies where it would divide:
+# taper / span (1/rad) and the chamber's stiffness 1 / C_A (Pa/m^3)
+J_TAPER_RATE, J_CA_INV = range(17, 19)
+NJ = 19
 
 # per-finger columns
 F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)
@@ -20,8 +23,8 @@ NF = 4
 (S_KV, S_PCR, S_QMAX, S_GP, S_TAUM, S_TAUV, S_PMIN, S_RF, S_MUC, S_KT, S_CT, S_FFLOOR, S_TRELAX,
  S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP, S_WTORQUE, S_REVERSE,
  S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD, S_ETOL_REL, S_TDEAD, S_SYMM, S_NCLEAR,
- S_STOPMARGIN) = range(34)
-NS = 34
+ S_STOPMARGIN, S_TRELAX_INV, S_TAUM_INV) = range(36)
+NS = 36  # the last two: 1/t_relax and 1/tau_m (the right-hand side multiplies)
 
 # object columns
 O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK = range(8)
