@@ -175,7 +175,8 @@ class FluidGripEnv(gym.Env):
     - v0 (package 0.6.0): the line-pressure Newton stops on a step below 10 Pa (within 6.2e-3 Pa
       of the root, was 6e-7 Pa), takes the valve flows from its last linearisation and starts each
       RK4 stage from the earlier stages' pressures; the right-hand side multiplies by precomputed
-      reciprocals where it divided. The step kernel takes 0.80 of its time; the paper runs' Q_e,
+      reciprocals where it divided, and a two-link finger's 2 x 2 solve is Cramer's rule. The
+      step kernel takes 0.78 of its time; the paper runs' Q_e,
       dx, dy and push impulses move by at most 3.3e-8 relative, every discrete outcome is the same.
     - v0 (package 0.5.0): the entry points the env calls from Python are compiled ahead of time
       at install (`fluidgrip_env/aot.py`: numba.pycc, the same source and options), so making

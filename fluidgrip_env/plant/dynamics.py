@@ -257,9 +257,9 @@ def finger_accelerations(x, dx, J, sc, N, q0, m):
 @njit(**KERNEL)
 def two_link_accelerations(x, dx, J, sc, N, q0):
     """`finger_accelerations` for m = 2, written out: the generic loops cost a two-link finger
-    several times its arithmetic (-16 % per sample). The same operations in the same order
-    (the symmetric m10 not computed twice); LLVM may fuse (FMA) or vectorise them otherwise,
-    so dx can differ in the last bits (tests/test_physics.py). Writes no scratch."""
+    several times its arithmetic (-16 % per sample). The same mass matrix and bias (the
+    symmetric m10 not computed twice), solved by Cramer's rule, so dx differs from the generic
+    elimination in the last bits (tests/test_physics.py). Writes no scratch."""
     q1 = q0 + 1
     l0 = J[q0, J_LEN]
     l1 = J[q1, J_LEN]
@@ -289,15 +289,13 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
     b1 = sc[SC_TAU, q1]
     b1 -= mk * (gx1 * ax + gy1 * ay)
     m11 = mk * (gx1 * gx1 + gy1 * gy1) + ink
-    # solve_small, m = 2
-    f = m01 / m00
-    m11 -= f * m01
-    b1 -= f * b0
-    b1 = b1 / m11
+    # Cramer's rule: one division instead of elimination's three in a row (their latencies add
+    # up); the matrix is SPD with a condition number of ~30, so it loses nothing measurable
+    inv = 1.0 / (m00 * m11 - m01 * m01)
     dx[q0] = x[N + q0]
     dx[q1] = x[N + q1]
-    dx[N + q0] = (b0 - m01 * b1) / m00
-    dx[N + q1] = b1
+    dx[N + q0] = (m11 * b0 - m01 * b1) * inv
+    dx[N + q1] = (m00 * b1 - m01 * b0) * inv
 
 
 @njit(**KERNEL)
