@@ -373,7 +373,7 @@ class FluidGripEnv(gym.Env):
         self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
         self._prev_action = np.zeros(self.action_space.shape, np.float32)
         self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
-        self._state_args = None
+        self._state_args = self._call_args = self._info_views = None
         # _bind picks them
         self._step_fn, self._clip_fn, self._observe_fn = E.step_sample, enc.clip_action, E.observe
 
@@ -508,6 +508,12 @@ class FluidGripEnv(gym.Env):
             ws.aux, ws.stages, ws.out, self._x_before, self._cs_before, self._phi_s, self._m_s,
             self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
             self.monitor.contact, self._queue, self._hist, self._prev_action, self._obs_out)
+        self._call_args = self._state_args + self._tables
+        # views into the arrays the step writes, which `step` copies into the info dict (slicing
+        # them anew on every step was a quarter of the info's cost)
+        ep = self._ep
+        self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], ep[self._sl_touch], self._cs[self._sl_cf],
+                            ep[self._sl_uv], ep[E.E_TERMS:E.NE_SCALARS])
         # the ahead-of-time entry points where they were compiled for these arrays (aot.py)
         calls = self._kernel_calls()
         self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
@@ -547,20 +553,21 @@ class FluidGripEnv(gym.Env):
             self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
             self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
         if self.integrator == "rk4":
-            failed = self._step_fn(a, *self._state_args, *self._tables)
+            failed = self._step_fn(a, *self._call_args)
         else:
             failed = self._step_radau(a)
         if failed:
             self._failure = FAILURE
         ep = self._ep
+        obj, touch, contact, uv, terms = self._info_views
         info = {
-            "object_position": ep[E.E_OBJ_X:E.E_OBJ_Y + 1].copy(),
-            "true_contact": ep[self._sl_touch] > 0.5,
-            "contact": self._cs[self._sl_cf] > 0.5,
+            "object_position": obj.copy(),
+            "true_contact": touch > 0.5,
+            "contact": contact > 0.5,
             "phase": self.monitor.phase.copy(),
             "u_p": float(ep[E.E_UP]),
-            "u_v": ep[self._sl_uv].copy(),
-            "reward_terms": dict(zip(E.TERMS, ep[E.E_TERMS:E.NE_SCALARS].tolist(), strict=True)),
+            "u_v": uv.copy(),
+            "reward_terms": dict(zip(E.TERMS, terms.tolist(), strict=True)),
         }
         if failed:
             info["failure"] = self._failure
@@ -710,7 +717,8 @@ class FluidGripEnv(gym.Env):
         d = self.__dict__.copy()
         d["_fig"] = None
         # references into the other arrays, and the functions picked for them: rebuilt on unpickling
-        d["_state_args"] = d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
+        d["_state_args"] = d["_call_args"] = d["_info_views"] = None
+        d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
         return d
 
     def __setstate__(self, d):
