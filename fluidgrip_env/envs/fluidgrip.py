@@ -459,10 +459,17 @@ class FluidGripEnv(gym.Env):
         else:
             self.object = self._scenario
         p = self.params
-        self._O = object_array(self.object)
-        self._x = initial_state(p, self.object)
+        O = object_array(self.object)
+        x = initial_state(p, self.object)
+        cs = new_control_state(self.N, self.n, x[:self.N])
+        if self._x is None:
+            self._O, self._x, self._cs = O, x, cs
+        else:
+            # in place: the compiled step's argument list holds these arrays, and binding it
+            # anew (_bind: the types of 48 arguments checked against the compiled module's)
+            # would cost two thirds of a reset
+            self._O[:], self._x[:], self._cs[:] = O, x, cs
         self._v0_total = float(self._x[2 * self.N:3 * self.N].sum())
-        self._cs = new_control_state(self.N, self.n, self._x[:self.N])
         self._phi_s[:] = self.plan.phi[0]
         self._m_s[:] = self.plan.torque[0]
         self._noise_phi[:] = 0.0
@@ -476,7 +483,8 @@ class FluidGripEnv(gym.Env):
         self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
         self._failure = None
         self._hist[:] = 0.0
-        self._bind()
+        if self._state_args is None:
+            self._bind()
         info = {
             "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
                      "m_r": self.plan.torque.copy(), "k_pc": self.plan.k_pc.copy(),
