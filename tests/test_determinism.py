@@ -35,6 +35,19 @@ def test_two_envs_same_seeds_identical(kwargs):
         assert a[1] == b[1] and a[2] == b[2]
 
 
+def test_an_env_reused_after_episodes_runs_the_next_as_a_fresh_one():
+    """reset refills the arrays the compiled step is bound to, in place: a new object, plant and
+    controller state must reach it, also after set_state replaced those arrays."""
+    used = FluidGripEnv(scenario="random")
+    rollout(used, 0)
+    used.set_state(used.get_state())
+    rollout(used, 3)
+    again = rollout(used, 7)
+    fresh = rollout(FluidGripEnv(scenario="random"), 7)
+    assert np.array_equal(again[0], fresh[0])
+    assert again[1] == fresh[1] and again[2] == fresh[2]
+
+
 def test_different_seeds_differ_for_random_objects():
     env = FluidGripEnv(scenario="random")
     env.reset(seed=1)
