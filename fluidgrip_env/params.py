@@ -281,7 +281,8 @@ class SimParams:
 
     sample_time: float = 0.05           # t_a, s
     substeps: int = 32                  # RK4 steps per sample: h ~ 1.56 ms (docs/model.md)
-    clear_fraction: float = 0.875       # of substeps, clear of the stops: 28 steps, h ~ 1.79 ms
+    clear_fraction: float = 0.71875     # of substeps, clear of the stops: 23 steps, 2 of 1.5 ms
+    #                                     on the valve ramp, then 21 of 2.24 ms
     stop_margin: float = 0.05           # rad, clearance from the stops for the longer step
 
     def __post_init__(self):

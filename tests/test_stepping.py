@@ -38,9 +38,9 @@ def env():
     return e
 
 
-def test_defaults_take_28_steps_clear_of_the_stops_and_32_on_them():
-    assert (BASE.sim.substeps, BASE.sim.substeps_clear) == (32, 28)
-    assert replace(BASE.sim, substeps=64).substeps_clear == 56  # halving the step halves both
+def test_defaults_take_23_steps_clear_of_the_stops_and_32_on_them():
+    assert (BASE.sim.substeps, BASE.sim.substeps_clear) == (32, 23)
+    assert replace(BASE.sim, substeps=64).substeps_clear == 46  # halving the step halves both
 
 
 def _run_until_clear(env, clearance):
@@ -54,8 +54,8 @@ def _run_until_clear(env, clearance):
 def test_a_sample_clear_of_the_stops_takes_the_longer_step(env):
     _run_until_clear(env, 3 * BASE.sim.stop_margin)
     x = _sample(env, env._x, env._cs, BASE)
-    # bit for bit the 28-step integration, and measurably not the 32-step one
-    assert np.array_equal(x, _sample(env, env._x, env._cs, _steps(28)))
+    # bit for bit the 23-step integration, and measurably not the 32-step one
+    assert np.array_equal(x, _sample(env, env._x, env._cs, _steps(23)))
     assert not np.array_equal(x, _sample(env, env._x, env._cs, _steps(32)))
 
 
@@ -75,7 +75,7 @@ def test_a_joint_that_reaches_its_stop_on_the_way_is_integrated_again(env):
     x = _sample(env, x0, env._cs, BASE)
     assert x[q] < 0.05 * BASE.sim.stop_margin  # it did reach the stop
     assert np.array_equal(x, _sample(env, x0, env._cs, _steps(32)))
-    assert not np.array_equal(x, _sample(env, x0, env._cs, _steps(28)))
+    assert not np.array_equal(x, _sample(env, x0, env._cs, _steps(23)))
 
 
 def test_the_stop_margin_is_where_the_longer_step_starts(env):
@@ -85,4 +85,17 @@ def test_the_stop_margin_is_where_the_longer_step_starts(env):
     outside = replace(BASE, sim=SimParams(stop_margin=0.99 * c))
     x = env._x
     assert np.array_equal(_sample(env, x, env._cs, inside), _sample(env, x, env._cs, _steps(32)))
-    assert np.array_equal(_sample(env, x, env._cs, outside), _sample(env, x, env._cs, _steps(28)))
+    assert np.array_equal(_sample(env, x, env._cs, outside), _sample(env, x, env._cs, _steps(23)))
+
+
+def test_the_valve_ramp_takes_two_steps_at_least_and_its_share_of_more():
+    """One RK4 step across an opening valve broke the agreement with Radau (docs/model.md §5)."""
+    from fluidgrip_env.plant.integrator import ramp_steps
+
+    ta, tv = BASE.sim.sample_time, BASE.hydraulics.valve_time
+    for nsub in range(3, 400):
+        na = ramp_steps(ta, tv, nsub)
+        assert 2 <= na <= nsub - 1
+        # in proportion to the ramp's length once that asks for more than two
+        assert na == max(2, round(nsub * tv / ta))
+    assert ramp_steps(ta, tv, 2) == 1  # still one step on each side of the ramp's end

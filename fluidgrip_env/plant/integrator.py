@@ -3,7 +3,7 @@
 Fixed steps keep runs bit-reproducible. With the quasi-static pump line the stiffest mode along
 the paper's runs is a distal joint resting on its stop (|lambda| ~ 1.6e3 1/s, damped), where RK4
 needs at least 29.2 steps per 50 ms sample and 32 leave |R(h lambda)| = 0.64; clear of the stops
-the stiffest mode needs 19, and the closed loop takes 28 there (`closed_loop_sample`), a count set
+the stiffest mode needs 19, and the closed loop takes 23 there (`closed_loop_sample`), a count set
 by agreement with the Radau reference, not by stability (docs/model.md, section 5).
 """
 
@@ -32,12 +32,15 @@ def make_work(n_joints: int, first: np.ndarray, state_size: int):
 @njit(cache=True, **NO_RUNTIME)
 def ramp_steps(ta, tv, nsub):
     """Steps on the valve ramp [0, tv] out of nsub over [0, ta], in proportion to its length,
-    at least one on each side: RK4 then never steps across the ramp's end (its kink)."""
+    at least two on it (where nsub allows) and at least one after it: RK4 then never steps across
+    the ramp's end (its kink), and never crosses an opening or closing valve in one step. One
+    3 ms step over the ramp, what proportion gives at 25 steps a sample and below, was what broke
+    the agreement with the Radau reference there (docs/model.md, section 5)."""
     if nsub < 2 or tv <= 0.0:
         return 0
     if tv >= ta:
         return nsub
-    return min(max(int(round(nsub * tv / ta)), 1), nsub - 1)
+    return min(max(int(round(nsub * tv / ta)), 2), nsub - 1)
 
 
 @njit(cache=True, **NO_RUNTIME)
