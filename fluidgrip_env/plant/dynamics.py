@@ -69,6 +69,12 @@ from fluidgrip_env.plant.layout import (
 # finite values (nnan, ninf): a diverging integration must still show up as NaN or inf. No
 # reference counting (fluidgrip_env.jit).
 KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_RUNTIME}
+# The hot callees are inlined into their callers in numba's IR: a call passes every array as a
+# struct of 7-9 words, which the callee unpacks again, and LLVM could not optimise across the
+# call. Inlining flow_residual, line_pressure and two_link_accelerations made a step 0.94 of its
+# time, rhs then (one call site in integrate_sample's loop) 0.92 of that; the price is compile
+# time (the ahead-of-time build 17 -> 23 s, numba's JIT on an empty cache 12-17 -> ~28 s).
+INLINE = {**KERNEL, "inline": "always"}
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
 SC_PA, SC_S, SC_UX, SC_UY, SC_DUX, SC_DUY, SC_JX, SC_JY, SC_THD, SC_TAU, SC_TAUC = range(11)
@@ -101,7 +107,7 @@ def return_torque(J, q, phi):
     return J[q, J_TAU0] + J[q, J_KE] * phi
 
 
-@njit(**KERNEL)
+@njit(**INLINE)
 def flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv):
     """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp, with the regularised
     square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4) (odd, smooth, monotone; one sqrt pair and one
@@ -171,7 +177,7 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
     return p, pe
 
 
-@njit(**KERNEL)
+@njit(**INLINE)
 def line_pressure(S, nu, sc, n, p0):
     """Quasi-static pump-line pressure for chamber pressures sc[SC_PA] and openings sc[SC_S],
     floored at the cavitation pressure p_min; returns it with the pressure where the valve flows
@@ -254,7 +260,7 @@ def finger_accelerations(x, dx, J, sc, N, q0, m):
         dx[N + q0 + i] = sc[SC_B, i]
 
 
-@njit(**KERNEL)
+@njit(**INLINE)
 def two_link_accelerations(x, dx, J, sc, N, q0):
     """`finger_accelerations` for m = 2, written out: the generic loops cost a two-link finger
     several times its arithmetic (-16 % per sample). The same mass matrix and bias (the
@@ -298,7 +304,7 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
     dx[N + q1] = (m00 * b1 - m01 * b0) * inv
 
 
-@njit(**KERNEL)
+@njit(**INLINE)
 def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
     """dx/dt for the whole plant; also fills `aux` and the contact torques sc[SC_TAUC].
 

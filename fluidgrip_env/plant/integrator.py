@@ -79,37 +79,57 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
     hb = (ta - na * ha) / (nsub - na) if nsub > na else 0.0
     nq = first[first.shape[0] - 1]
     clear = np.inf
+    t = 0.0
+    h = 0.0
+    p1 = 0.0
     p3 = 0.0
     hprev = 1.0
-    for istep in range(nsub):
-        if istep < na:
-            h = ha
-            t = ha * istep
+    # one loop over the 4 nsub stage evaluations and the final one, so that the compiled code
+    # holds one copy of rhs, inlined (dynamics.INLINE)
+    for e in range(4 * nsub + 1):
+        istep = e // 4
+        st = e - 4 * istep
+        if istep == nsub:
+            # outputs (contact torques, forces, line pressure) at the final state
+            xin, k, te = x, k1, ta
+        elif st == 0:
+            if istep < na:
+                h = ha
+                t = ha * istep
+            else:
+                h = hb
+                t = na * ha + hb * (istep - na)
+            xin, k, te = x, k1, t
+        elif st == 1:
+            xin, k, te = xs, k2, t + 0.5 * h
+        elif st == 2:
+            xin, k, te = xs, k3, t + 0.5 * h
         else:
-            h = hb
-            t = na * ha + hb * (istep - na)
-        rhs(t, x, k1, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
-        p1 = aux[A_PL]
-        for i in range(n):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        # Newton's start (docstring): k2 lies h/2 after k1, the last step's k3 hprev/2 before it
-        xs[io_pl] = p1 + (p1 - p3) * (h / hprev) if istep > 0 else p1
-        rhs(t + 0.5 * h, xs, k2, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
-        for i in range(n):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        xs[io_pl] = aux[A_PL]
-        rhs(t + 0.5 * h, xs, k3, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
-        for i in range(n):
-            xs[i] = x[i] + h * k3[i]
-        p3 = aux[A_PL]
-        hprev = h
-        xs[io_pl] = 2.0 * p3 - p1  # k4 lies as far after k3 as k3 after k1
-        rhs(t + h, xs, k4, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
-        for i in range(n):
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        x[io_pl] = aux[A_PL]  # Newton's start value for the next step, not a dynamic state
-        clear = min(clear, stop_clearance(x, J, nq))
-    # outputs (contact torques, forces, line pressure) at the final state
-    rhs(ta, x, k1, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+            xin, k, te = xs, k4, t + h
+        rhs(te, xin, k, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+        if istep == nsub:
+            break
+        if st == 0:
+            p1 = aux[A_PL]
+            for i in range(n):
+                xs[i] = x[i] + 0.5 * h * k1[i]
+            # Newton's start (docstring): k2 lies h/2 after k1, the last step's k3 hprev/2
+            # before it
+            xs[io_pl] = p1 + (p1 - p3) * (h / hprev) if istep > 0 else p1
+        elif st == 1:
+            for i in range(n):
+                xs[i] = x[i] + 0.5 * h * k2[i]
+            xs[io_pl] = aux[A_PL]
+        elif st == 2:
+            for i in range(n):
+                xs[i] = x[i] + h * k3[i]
+            p3 = aux[A_PL]
+            hprev = h
+            xs[io_pl] = 2.0 * p3 - p1  # k4 lies as far after k3 as k3 after k1
+        else:
+            for i in range(n):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            x[io_pl] = aux[A_PL]  # Newton's start value for the next step, not a dynamic state
+            clear = min(clear, stop_clearance(x, J, nq))
     x[io_pl] = aux[A_PL]
     return clear
