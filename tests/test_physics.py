@@ -49,7 +49,7 @@ def test_fluid_is_conserved_with_the_pump_accounted_for():
         gained = env._x[o["volume"]:o["volume"] + env.N].sum() - v0
         # the valve flows are Newton's last linearisation, which sums to the pump's flow at the
         # line pressure it returns: what remains is rounding, ~1e-16 of ~1e-6 m^3/s flows over
-        # 3.5 s (10^4 fuzz episodes: worst 2.3e-17 m^3); bound: 1e-7 of a stroke
+        # 3.5 s (10^4 fuzz episodes: worst 2.5e-20 m^3); bound: 1e-7 of a stroke
         assert abs(gained - env._x[o["pumped"]]) < 1e-14
 
 

@@ -73,7 +73,7 @@ KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_
 # struct of 7-9 words, which the callee unpacks again, and LLVM could not optimise across the
 # call. Inlining flow_residual, line_pressure and two_link_accelerations made a step 0.94 of its
 # time, rhs then (one call site in integrate_sample's loop) 0.92 of that; the price is compile
-# time (the ahead-of-time build 17 -> 23 s, numba's JIT on an empty cache 12-17 -> ~28 s).
+# time (the ahead-of-time build 17 -> 23 s, numba's JIT on an empty cache 12-17 -> 18-26 s).
 INLINE = {**KERNEL, "inline": "always"}
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values

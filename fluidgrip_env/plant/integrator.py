@@ -33,9 +33,9 @@ def make_work(n_joints: int, first: np.ndarray, state_size: int):
 def ramp_steps(ta, tv, nsub):
     """Steps on the valve ramp [0, tv] out of nsub over [0, ta], in proportion to its length,
     at least two on it (where nsub allows) and at least one after it: RK4 then never steps across
-    the ramp's end (its kink), and never crosses an opening or closing valve in one step. One
-    3 ms step over the ramp, what proportion gives at 25 steps a sample and below, was what broke
-    the agreement with the Radau reference there (docs/model.md, section 5)."""
+    the ramp's end (its kink), nor over a whole opening or closing of a valve in one step. By
+    proportion alone the 3 ms ramp got one step at 25 steps a sample and fewer, and that step was
+    what broke the agreement with the Radau reference there (docs/model.md, section 5)."""
     if nsub < 2 or tv <= 0.0:
         return 0
     if tv >= ta:
