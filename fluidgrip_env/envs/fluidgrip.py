@@ -175,14 +175,14 @@ class FluidGripEnv(gym.Env):
     - v0 (package 0.6.0): a sample clear of the stops takes 23 RK4 steps instead of 28, with at
       least two steps on the valve ramp (one step across an opening valve was what broke the
       agreement with Radau below 26 steps; 21-26 now agree on all 12 paper runs, 20 do not).
-      Q_e, dx, dy and the push impulses of the paper runs move by up to 0.54 %, every count,
+      Q_e, dx, dy and the push impulses of the paper runs move by up to 0.54 %; every count,
       contact sample, phase and claim verdict is the same. Also: the line-pressure Newton stops
       on a step below 10 Pa (within 6.2e-3 Pa of the root, was 6e-7 Pa), takes the valve flows
       from its last linearisation and starts each RK4 stage from the earlier stages' pressures;
-      the right-hand side multiplies by precomputed
-      reciprocals where it divided, and a two-link finger's 2 x 2 solve is Cramer's rule (the
-      step kernel 0.78 of its time at the same step count; values within 3.3e-8 relative); reset
-      refills the arrays the compiled step holds instead of rebinding it (143 -> 24 us).
+      the right-hand side multiplies by precomputed reciprocals where it divided; a two-link
+      finger's 2 x 2 solve is Cramer's rule; the hot callees are inlined (values within 3.3e-8
+      relative). The step kernel's A/B ratios multiply to 0.59; reset refills the arrays the
+      compiled step holds instead of rebinding it (143 -> 24 us).
     - v0 (package 0.5.0): the entry points the env calls from Python are compiled ahead of time
       at install (`fluidgrip_env/aot.py`: numba.pycc, the same source and options), so making
       and stepping an env starts neither numba's compiler nor its cache; numba's JIT takes over
