@@ -32,7 +32,8 @@ def test_rk4_matches_radau(scenario, policy):
     assert np.array_equal(h["phase"], h2["phase"])
     assert np.array_equal(h["u_v"], h2["u_v"])
     # same valve decisions, so the trajectories differ only by integration error: RK4 at
-    # h = 1 ms against Radau at rtol 1e-8 agree to well under the 1 deg angle tolerance
+    # h <= 2.24 ms against Radau at rtol 1e-8 (worst seen 0.0165 deg), far under the
+    # controller's 1 deg angle tolerance
     assert np.abs(h["phi"] - h2["phi"]).max() < np.radians(0.05)
     _same_metrics(r, r2)
 
