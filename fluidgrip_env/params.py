@@ -375,7 +375,6 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
             row[L.J_MASS] = jp.link_mass
             row[L.J_INERTIA] = jp.link_mass * jp.link_length ** 2 / 12.0
             row[L.J_A0] = jp.displacement
-            row[L.J_TAPER] = jp.displacement_taper
             row[L.J_SPAN] = jp.stroke
             row[L.J_V0] = jp.dead_volume
             row[L.J_CA] = jp.compliance
@@ -398,7 +397,6 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_PCR] = h.p_cr
     S[L.S_QMAX] = h.pump_flow
     S[L.S_GP] = h.pump_slip
-    S[L.S_TAUM] = h.pump_lag
     S[L.S_TAUM_INV] = 1.0 / h.pump_lag
     S[L.S_TAUV] = h.valve_time
     S[L.S_PMIN] = h.p_min
@@ -407,7 +405,6 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_KT] = c.pad_stiffness
     S[L.S_CT] = c.pad_damping
     S[L.S_FFLOOR] = c.pad_force_floor
-    S[L.S_TRELAX] = c.pad_relax_time
     S[L.S_TRELAX_INV] = 1.0 / c.pad_relax_time
     S[L.S_KSTOP] = c.stop_stiffness
     S[L.S_DSTOP] = c.stop_damping

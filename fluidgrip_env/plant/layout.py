@@ -8,23 +8,23 @@ its time derivative is zero).
 """
 
 # per-joint columns
-J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
-J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS = range(11, 17)
-# derived per-joint constants, so that the right-hand side multiplies where it would divide:
-# taper / span (1/rad) and the chamber's stiffness 1 / C_A (Pa/m^3)
-J_TAPER_RATE, J_CA_INV = range(17, 19)
-NJ = 19
+# J_TAPER_RATE is the displacement taper over the span (1/rad), J_CA_INV the chamber's stiffness
+# 1 / C_A (Pa/m^3): the right-hand side multiplies where it would divide
+J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER_RATE, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
+J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS, J_CA_INV = range(11, 18)
+NJ = 18
 
 # per-finger columns
 F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)
 NF = 4
 
 # scalar columns
-(S_KV, S_PCR, S_QMAX, S_GP, S_TAUM, S_TAUV, S_PMIN, S_RF, S_MUC, S_KT, S_CT, S_FFLOOR, S_TRELAX,
- S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP, S_WTORQUE, S_REVERSE,
- S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD, S_ETOL_REL, S_TDEAD, S_SYMM, S_NCLEAR,
- S_STOPMARGIN, S_TRELAX_INV, S_TAUM_INV) = range(36)
-NS = 36  # the last two: 1/t_relax and 1/tau_m (the right-hand side multiplies)
+# S_TAUM_INV and S_TRELAX_INV are 1/tau_m and 1/t_relax (the right-hand side multiplies)
+(S_KV, S_PCR, S_QMAX, S_GP, S_TAUM_INV, S_TAUV, S_PMIN, S_RF, S_MUC, S_KT, S_CT, S_FFLOOR,
+ S_TRELAX_INV, S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP,
+ S_WTORQUE, S_REVERSE, S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD, S_ETOL_REL, S_TDEAD,
+ S_SYMM, S_NCLEAR, S_STOPMARGIN) = range(34)
+NS = 34
 
 # object columns
 O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK = range(8)
