@@ -33,7 +33,7 @@ MODULE = "fluidgrip_env._kernels"
 # (exported name, module of the jitted function, its return type as numba spells it): what
 # FluidGripEnv calls from Python, and GraspPetriNet.step, which the scripted Petri-net policy
 # calls every sample
-EXPORTS = (("step_sample", "fluidgrip_env.envs.episode", "boolean"),
+EXPORTS = (("step_sample", "fluidgrip_env.envs.episode", "int64"),
            ("observe", "fluidgrip_env.envs.episode", "none"),
            ("clip_action", "fluidgrip_env.envs.encoding", "boolean"),
            ("advance", "fluidgrip_env.coordination.petri", "UniTuple(boolean, 2)"))

@@ -4,8 +4,9 @@ bookkeeping (monitor, push impulse, criteria, reward terms, history) and the obs
 FluidGripEnv.step calls `step_sample` once; FluidGripVectorEnv calls `step_rows` (or
 `step_rows_threaded`, on numba's threads), which run the same function row by row, so a batch row
 is the single env bit for bit. What is left to Python
-is what has to be Python: checking the action, drawing sensor noise from the env's RNG, and
-building the info dict from the arrays written here.
+is what has to be Python: checking the action's shape and dtype (its values are checked and
+clipped here), drawing sensor noise from the env's RNG, and building the info dict from the
+arrays written here.
 
 The episode's running state is one float64 array `ep` (layout below, then u_V[N], the true joint
 torques M[N] and the true finger contacts[n]), beside the monitor's arrays
@@ -29,7 +30,7 @@ from fluidgrip_env.closed_loop import (
     closed_loop_sample,
 )
 from fluidgrip_env.coordination.petri import advance
-from fluidgrip_env.envs.encoding import encode, map_action
+from fluidgrip_env.envs.encoding import clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
 
 CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the compiled code
@@ -41,6 +42,8 @@ CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the com
 E_TERMS = 18  # then the reward terms, in TERMS order
 TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
 NE_SCALARS = E_TERMS + len(TERMS)
+# what step_sample returns
+STEP_OK, STEP_FAILED, STEP_BAD_ACTION = 0, 1, 2
 # entries of the int64 layout array `lay`
 LAY_OX, LAY_OY, LAY_PUSH, LAY_CF, LAY_MHAT = range(5)
 NLAY = 5
@@ -72,11 +75,13 @@ def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
 
 
 @njit(cache=True, **NO_RUNTIME)
-def finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_before, out, uv_new,
-           phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay):
+def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs, cs_before, out,
+           uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay):
     """Everything after the plant's sample: failure roll-back, delayed flags, the monitor, the
-    criteria and reward terms into `ep`, the history row. Returns True if the sample failed
-    (non-finite state or output: the state is rolled back and the episode terminates)."""
+    criteria and reward terms into `ep`, every finger's detected and true contact into the bool
+    rows flags[0] and flags[1] (the info's, so that Python needs no comparison), the history
+    row. Returns True if the sample failed (non-finite state or output: the state is rolled back
+    and the episode terminates)."""
     N = phi_s.shape[0]
     n = queue.shape[1]
     ok = out[OUT_OK] >= 0.5  # the kernel checked the state and every output for NaN/inf
@@ -163,6 +168,9 @@ def finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_b
         reward += ep[t + i]
     ep[E_REWARD] = reward
     ep[E_RETURN] += reward
+    for f in range(n):
+        flags[0, f] = cs[cf + f] > 0.5
+        flags[1, f] = ep[e_touch + f] > 0.5
     j = k - 1
     if j < hist.shape[0]:
         h = hist[j]
@@ -174,8 +182,8 @@ def finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_b
             h[c + 3 * N + q] = ep[e_m + q]
         c += 4 * N
         for f in range(n):
-            h[c + f] = 1.0 if cs[cf + f] > 0.5 else 0.0
-            h[c + n + f] = 1.0 if ep[e_touch + f] > 0.5 else 0.0
+            h[c + f] = 1.0 if flags[0, f] else 0.0
+            h[c + n + f] = 1.0 if flags[1, f] else 0.0
         c += 2 * n
         for f in range(nf):
             h[c + f] = phase[f]
@@ -200,13 +208,17 @@ def observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
 
 @njit(cache=True, **NO_RUNTIME)
 def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before,
-                cs_before, phi_s, m_s, ep, phase, reached, k_sp, contact, queue, hist, prev, obs,
-                J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi,
-                plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo,
-                hi):
-    """One env step with the compiled integrator: `prepare`, `closed_loop_sample`, `finish`,
-    `observe`. Arguments: the clipped action; the env's state and scratch arrays (all updated
-    in place); its fixed tables. Returns True if the sample failed."""
+                cs_before, phi_s, m_s, ep, phase, reached, k_sp, contact, flags, queue, hist, prev,
+                obs, J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints,
+                plan_phi, plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan,
+                ix, lo, hi):
+    """One env step with the compiled integrator: `encoding.clip_action`, `prepare`,
+    `closed_loop_sample`, `finish`, `observe`. Arguments: the float64 action (clipped in place);
+    the env's state and scratch arrays (all updated in place); its fixed tables. Returns
+    STEP_OK, STEP_FAILED (the sample failed) or STEP_BAD_ACTION (a NaN or inf in the action:
+    nothing else is touched)."""
+    if not clip_action(a):
+        return STEP_BAD_ACTION
     prepare(a, int(ep[E_K]), stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
     for i in range(x.shape[0]):
         x_before[i] = x[i]
@@ -214,25 +226,26 @@ def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, ou
         cs_before[i] = cs[i]
     closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
                        noise_p, uv_new, cw, sc, aux, stages, out)
-    failed = finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs, cs_before,
-                    out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay)
+    failed = finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
+                    cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
+                    mgrasp_p, w, lay)
     observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
-    return failed
+    return STEP_FAILED if failed else STEP_OK
 
 
 @njit(cache=True, **NO_RUNTIME)
 def step_row(j, rows, A, X, CS, O, NOISE_PHI, NOISE_P, UV, CW, SC, AUX, STAGES, OUT, XB, CSB,
-             PHI_S, M_S, EP, PHASE, REACHED, K_SP, CONTACT, QUEUE, hist, PREV, OBS, J, Jd, F, S,
-             finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
+             PHI_S, M_S, EP, PHASE, REACHED, K_SP, CONTACT, FLAGS, QUEUE, hist, PREV, OBS, J, Jd,
+             F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
              part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
     """`step_sample` for batch row rows[j] (action row j; every other batch array has one row
     per env; `hist` is shared and may have no rows)."""
     i = rows[j]
     step_sample(A[j], X[i], CS[i], O[i], NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
                 STAGES[i], OUT[i], XB[i], CSB[i], PHI_S[i], M_S[i], EP[i], PHASE[i], REACHED[i],
-                K_SP[i], CONTACT[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S, finger_of,
-                first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m, part_fingers,
-                mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi)
+                K_SP[i], CONTACT[i], FLAGS[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S,
+                finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
+                part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi)
 
 
 @njit(cache=True, **NO_RUNTIME)

@@ -40,6 +40,8 @@ TORQUE_BOUND = 50.0      # in units of M_grasp of the joint
 ANGLE_BOUND = (-0.5, 2.5)  # rad; the stops hold the joints within about [-0.02, 1.6]
 DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
 FAILURE = "non-finite plant state: the integrator diverged"
+BAD_ACTION = ("action must be finite (no NaN or inf); accepted range [-1, 1], finite values "
+              "outside it are clipped")
 REWARD_DEFAULTS = {
     "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 1.0,
     "grasp": 5.0, "hold": 0.2, "release": 5.0,
@@ -372,6 +374,7 @@ class FluidGripEnv(gym.Env):
         self._ep = np.zeros(E.episode_size(N, n))
         self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
         self._queue = np.zeros((self.detection_delay, n))
+        self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
         self._x_before = np.zeros(L.state_size(N))
         self._cs_before = np.zeros(control_state_size(N, n))
         self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
@@ -437,16 +440,21 @@ class FluidGripEnv(gym.Env):
         shape = a.shape[:-1] + (self.Np,)
         return phi.reshape(shape), m.reshape(shape)
 
-    def _check_action(self, action) -> np.ndarray:
+    def _action_copy(self, action) -> np.ndarray:
+        """The action as a float64 copy of the action space's shape (not yet clipped)."""
         a = np.asarray(action)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
-        a = a.astype(np.float64)
+        return a.astype(np.float64)
+
+    def _check_action(self, action) -> np.ndarray:
+        """The action as a float64 copy clipped to [-1, 1]; ValueError where it is not finite
+        (the compiled step makes the same check itself, without this call)."""
+        a = self._action_copy(action)
         if not self._clip_fn(a):
-            raise ValueError("action must be finite (no NaN or inf); accepted range [-1, 1], "
-                             "finite values outside it are clipped")
+            raise ValueError(BAD_ACTION)
         return a
 
     # ----------------------------------------------------------------- API
@@ -480,6 +488,7 @@ class FluidGripEnv(gym.Env):
         self._noise_phi[:] = 0.0
         self._noise_p[:] = 0.0
         self._queue[:] = 0.0
+        self._flags[:] = False
         self.monitor.reset()
         self._prev_action[:] = self.reference_to_action(self._phi_s[self.part_joints],
                                                         self._m_s[self.part_joints])
@@ -520,12 +529,13 @@ class FluidGripEnv(gym.Env):
             self._x, self._cs, self._O, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
             ws.aux, ws.stages, ws.out, self._x_before, self._cs_before, self._phi_s, self._m_s,
             self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
-            self.monitor.contact, self._queue, self._hist, self._prev_action, self._obs_out)
+            self.monitor.contact, self._flags, self._queue, self._hist, self._prev_action,
+            self._obs_out)
         self._call_args = self._state_args + self._tables
         # views into the arrays the step writes, which `step` copies into the info dict (slicing
         # them anew on every step was a quarter of the info's cost)
         ep = self._ep
-        self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], ep[self._sl_touch], self._cs[self._sl_cf],
+        self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], self._flags[1], self._flags[0],
                             ep[self._sl_uv], ep[E.E_TERMS:E.NE_SCALARS])
         # the ahead-of-time entry points where they were compiled for these arrays (aot.py)
         calls = self._kernel_calls()
@@ -561,26 +571,37 @@ class FluidGripEnv(gym.Env):
         # same function over its batch, so what is left here is what has to be Python
         if self._x is None:
             raise RuntimeError("call reset() before step()")
-        a = self._check_action(action)
-        if self._noisy:
-            self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
-            self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
         if self.integrator == "rk4":
-            failed = self._step_fn(a, *self._call_args)
+            a = self._action_copy(action)
+            # the noise is drawn only for a valid action: the step checks it before anything
+            # else, so a rejected action leaves the env and its RNG as they were
+            if self._noisy and not np.isfinite(a).all():
+                raise ValueError(BAD_ACTION)
+            self._draw_noise()
+            status = self._step_fn(a, *self._call_args)
+            if status == E.STEP_BAD_ACTION:
+                raise ValueError(BAD_ACTION)
+            failed = status == E.STEP_FAILED
         else:
+            a = self._check_action(action)
+            self._draw_noise()
             failed = self._step_radau(a)
         if failed:
             self._failure = FAILURE
         ep = self._ep
         obj, touch, contact, uv, terms = self._info_views
+        dev, valve, pump, move, grasp, hold, release = terms.tolist()
         info = {
             "object_position": obj.copy(),
-            "true_contact": touch > 0.5,
-            "contact": contact > 0.5,
+            "true_contact": touch.copy(),
+            "contact": contact.copy(),
             "phase": self.monitor.phase.copy(),
             "u_p": float(ep[E.E_UP]),
             "u_v": uv.copy(),
-            "reward_terms": dict(zip(E.TERMS, terms.tolist(), strict=True)),
+            # a literal costs a third of dict(zip(E.TERMS, ...)); its keys are E.TERMS, in order
+            # (tests/test_episode.py)
+            "reward_terms": {"deviation": dev, "valve": valve, "pump": pump, "movement": move,
+                             "grasp": grasp, "hold": hold, "release": release},
         }
         if failed:
             info["failure"] = self._failure
@@ -590,12 +611,18 @@ class FluidGripEnv(gym.Env):
             self.render()
         return self._obs_out.copy(), float(ep[E.E_REWARD]), bool(failed), False, info
 
+    def _draw_noise(self) -> None:
+        if self._noisy:
+            self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
+            self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
+
     def _step_radau(self, a) -> bool:
         """step_sample with scipy's Radau for the plant (the fidelity reference)."""
         from fluidgrip_env.plant.reference import integrate_sample_radau
 
         (x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before, cs_before,
-         phi_s, m_s, ep, phase, reached, k_sp, contact, queue, hist, prev, obs) = self._state_args
+         phi_s, m_s, ep, phase, reached, k_sp, contact, flags, queue, hist, prev,
+         obs) = self._state_args
         (J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi,
          plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo,
          hi) = self._tables
@@ -607,7 +634,7 @@ class FluidGripEnv(gym.Env):
         integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_new, sc, aux)
         measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
                      noise_p, uv_new, cw, sc, aux, out)
-        failed = E.finish(ep, phase, reached, k_sp, contact, queue, hist, x, x_before, cs,
+        failed = E.finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
                           cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
                           mgrasp_p, w, lay)
         E.observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)

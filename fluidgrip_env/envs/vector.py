@@ -116,14 +116,15 @@ class FluidGripVectorEnv(VectorEnv):
                                                  rows_of(e.monitor.reached_mask),
                                                  rows_of(e.monitor.k_sp))
         contact = rows_of(e.monitor.contact)
+        self._FLAGS = rows_of(e._flags)
         self._obs = np.zeros(self.observation_space.shape, np.float32)
         scratch = tuple(rows_of(a) for a in (ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out,
                                              e._x_before, e._cs_before, e._phi_s, e._m_s))
         # in `episode.step_rows`' order (after rows and actions); the rows' histories are not
         # recorded: a table without rows
         self._batch = (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch,
-                       self._EP, self._PHASE, self._REACHED, self._KSP, contact, self._QUEUE,
-                       np.zeros((0, e._hist.shape[1])), self._PREV, self._obs)
+                       self._EP, self._PHASE, self._REACHED, self._KSP, contact, self._FLAGS,
+                       self._QUEUE, np.zeros((0, e._hist.shape[1])), self._PREV, self._obs)
         self._started = False
 
     # ----------------------------------------------------------------- rows <-> single envs
@@ -141,12 +142,12 @@ class FluidGripVectorEnv(VectorEnv):
 
     def _row_arrays(self):
         return (self._X, self._CS, self._O, self._EP, self._PHASE, self._REACHED, self._KSP,
-                self._QUEUE, self._PREV)
+                self._FLAGS, self._QUEUE, self._PREV)
 
     @staticmethod
     def _env_arrays(e):
         return (e._x, e._cs, e._O, e._ep, e.monitor.phase, e.monitor.reached_mask, e.monitor.k_sp,
-                e._queue, e._prev_action)
+                e._flags, e._queue, e._prev_action)
 
     def _reset_rows(self, rows, seeds, options, infos) -> dict:
         for i in rows:
@@ -227,8 +228,8 @@ class FluidGripVectorEnv(VectorEnv):
         # infos: the keys FluidGripEnv.step returns, as SyncVectorEnv would batch them
         infos = self._put(infos, "object_position", rows, ep[:, E.E_OBJ_X:E.E_OBJ_Y + 1], (2,),
                           np.float64)
-        infos = self._put(infos, "true_contact", rows, ep[:, e._sl_touch] > 0.5, (n,), bool)
-        infos = self._put(infos, "contact", rows, self._CS[rows, e._sl_cf] > 0.5, (n,), bool)
+        infos = self._put(infos, "true_contact", rows, self._FLAGS[rows, 1], (n,), bool)
+        infos = self._put(infos, "contact", rows, self._FLAGS[rows, 0], (n,), bool)
         infos = self._put(infos, "phase", rows, self._PHASE[rows], (self._PHASE.shape[1],),
                           np.int64)
         infos = self._put(infos, "u_p", rows, ep[:, E.E_UP], (), np.float64)

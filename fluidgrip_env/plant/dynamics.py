@@ -78,8 +78,16 @@ INLINE = {**KERNEL, "inline": "always"}
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
 SC_PA, SC_S, SC_UX, SC_UY, SC_DUX, SC_DUY, SC_JX, SC_JY, SC_THD, SC_TAU, SC_TAUC = range(11)
-SC_GX, SC_GY, SC_M, SC_B, SC_FN, SC_Q, SC_DQ = range(11, 18)
-NSC = 18  # SC_M needs N*N entries in a row of N: it holds one finger's m x m matrix (m*m <= N*N)
+SC_GX, SC_GY, SC_M, SC_B, SC_FN, SC_Q, SC_DQ, SC_TH0, SC_SN0, SC_CS0 = range(11, 21)
+NSC = 21  # SC_M needs N*N entries in a row of N: it holds one finger's m x m matrix (m*m <= N*N)
+
+# |angle - anchor| up to which `rhs` rotates the anchor's sine and cosine: the series below then
+# err by < 0.25^13/13! = 2.4e-18 (sine) and 0.25^14/14! = 4.3e-20 (cosine), under half an ulp
+ROTATE_MAX = 0.25
+# Taylor coefficients of sin d / d - 1 and cos d - 1 in powers of d^2 (numba reads module tuples
+# as constants)
+SIN_C = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 6))
+COS_C = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(1, 7))
 
 # indices of the auxiliary output vector `aux` written by rhs
 A_PL, A_FOX, A_FOY, A_NTOUCH, A_QSUM = range(5)
@@ -160,18 +168,22 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
     for _ in range(100):
         pe = p
         f, df = flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv)
+        newton = df < 0.0
+        pn = p - f / df if newton else p
+        # a Newton step below 10 Pa leaves < 6.2e-3 Pa (quadratic convergence; docstring).
+        # Tested before the bracket: from a start within an ulp of the root the step rounds
+        # to nothing, pn == p sits on the bracket's end just moved there, and the safeguard
+        # below would bisect away from the root
+        if newton and abs(pn - p) < 10.0:
+            return pn, pe
         if f > 0.0:
             lo = p
         else:
             hi = p
-        newton = df < 0.0
-        pn = p - f / df if newton else 0.5 * (lo + hi)
-        if pn <= lo or pn >= hi:
+        if not newton or pn <= lo or pn >= hi:
             pn = 0.5 * (lo + hi)
-            newton = False
-        # a Newton step below 10 Pa leaves < 6.2e-3 Pa (quadratic convergence; docstring); a
-        # small bisection step proves nothing, only a small bracket does
-        if (newton and abs(pn - p) < 10.0) or hi - lo < 1.0e-7:
+        # a small bisection step proves nothing, only a small bracket does
+        if hi - lo < 1.0e-7:
             return pn, pe
         p = pn
     return p, pe
@@ -305,11 +317,18 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
 
 
 @njit(**INLINE)
-def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
+def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=False):
     """dx/dt for the whole plant; also fills `aux` and the contact torques sc[SC_TAUC].
 
     t_rel is the time since the start of the current sample (valve ramps), up the pump command and
     uv_prev/uv_now the valve commands of the previous and current sample (all held, eq. 17).
+
+    Each link's sine and cosine: without `rotate`, math.sin and math.cos, kept in sc as the
+    anchor (SC_TH0, SC_SN0, SC_CS0); with it, the anchor rotated by the angle's distance d from
+    it (the addition theorem, sin d and cos d from their series), where |d| <= ROTATE_MAX, else
+    math.sin and math.cos again. RK4 evaluates its stages 2-4 so from stage 1's anchor (they lie
+    within a step's rotation of it): the same values to an ulp or two, at a fraction of the
+    cost (sincos was a fifth of the kernel's time).
     """
     N = first.shape[0] - 1
     N = first[N]
@@ -354,8 +373,22 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux):
         for q in range(q0, first[f + 1]):
             th += x[q]
             thd += x[N + q]
-            sn = math.sin(th)
-            cs = math.cos(th)
+            d = th - sc[SC_TH0, q]
+            if rotate and abs(d) <= ROTATE_MAX:
+                d2 = d * d
+                sd = d * (1.0 + d2 * (SIN_C[0] + d2 * (SIN_C[1] + d2 * (SIN_C[2] + d2 * (
+                    SIN_C[3] + d2 * SIN_C[4])))))
+                cd = 1.0 + d2 * (COS_C[0] + d2 * (COS_C[1] + d2 * (COS_C[2] + d2 * (
+                    COS_C[3] + d2 * (COS_C[4] + d2 * COS_C[5])))))
+                sn = sc[SC_SN0, q] * cd + sc[SC_CS0, q] * sd
+                cs = sc[SC_CS0, q] * cd - sc[SC_SN0, q] * sd
+            else:
+                sn = math.sin(th)
+                cs = math.cos(th)
+                if not rotate:
+                    sc[SC_TH0, q] = th
+                    sc[SC_SN0, q] = sn
+                    sc[SC_CS0, q] = cs
             sc[SC_UX, q] = -sgn * sn
             sc[SC_UY, q] = cs
             sc[SC_DUX, q] = -sgn * cs

@@ -106,7 +106,7 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
             xin, k, te = xs, k3, t + 0.5 * h
         else:
             xin, k, te = xs, k4, t + h
-        rhs(te, xin, k, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+        rhs(te, xin, k, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, 0 < st)
         if istep == nsub:
             break
         if st == 0:
