@@ -18,8 +18,22 @@ from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
 from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.dynamics import A_PL, SC_FN, SC_PA, SC_TAUC
-from fluidgrip_env.plant.integrator import integrate_sample, make_work, stop_clearance
-from fluidgrip_env.plant.layout import J_MGRASP, S_NCLEAR, S_NSUB, S_QE_GUARD, S_STOPMARGIN, S_TA
+from fluidgrip_env.plant.integrator import (
+    at_rest,
+    integrate_sample,
+    make_work,
+    rest_candidate,
+    stop_clearance,
+)
+from fluidgrip_env.plant.layout import (
+    J_MGRASP,
+    S_NCLEAR,
+    S_NSUB,
+    S_QE_GUARD,
+    S_REST,
+    S_STOPMARGIN,
+    S_TA,
+)
 
 # layout of `out`: scalars, then the true joint torques M[N], then per finger: true contact
 # flag[n] and total normal force[n]
@@ -109,6 +123,14 @@ def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
+def held(uv_prev, uv_new):
+    for q in range(uv_new.shape[0]):
+        if uv_prev[q] != uv_new[q]:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
                        noise_p, uv_new, cw, sc, aux, stages, out):
     N = phi_s.shape[0]
@@ -116,8 +138,21 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
     nsub = int(S[S_NSUB])
     ncl = int(S[S_NCLEAR])
+    ta = S[S_TA]
     done = False
-    if ncl < nsub and stop_clearance(x, J, N) >= S[S_STOPMARGIN]:
+    frac = S[S_REST]
+    if frac > 0.0 and rest_candidate(x, N, ta, frac) and held(uv_prev, uv_new):
+        # the valve commands held (no ramp), so the plant is autonomous over the sample: if the
+        # rates at x move no state by more than frac of its tolerance, x is a rest and stays
+        # (the gripper waiting for its plan, an object held with the valves closed); one
+        # evaluation instead of 93-129 (SimParams.rest_fraction)
+        io_pl = x.shape[0] - 1
+        p_start = x[io_pl]
+        integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, 0, sc, aux, stages)
+        done = at_rest(stages[0], N, ta, frac)
+        if not done:
+            x[io_pl] = p_start  # Newton's start as it was: the sample is integrated as without
+    if not done and ncl < nsub and stop_clearance(x, J, N) >= S[S_STOPMARGIN]:
         # clear of the stops, the stiffest mode is the slower one: try the longer step, and keep
         # it unless a joint reached a stop on the way (then the sample is redone)
         backup = stages[5]

@@ -284,6 +284,10 @@ class SimParams:
     clear_fraction: float = 0.71875     # of substeps, clear of the stops: 23 steps, 2 of 1.5 ms
     #                                     on the valve ramp, then 21 of 2.24 ms
     stop_margin: float = 0.05           # rad, clearance from the stops for the longer step
+    # a sample whose valve commands are held and whose rates move no state by more than this
+    # fraction of the Radau reference's absolute tolerance (layout.ATOL_*) is a rest: the state
+    # is kept, not integrated (closed_loop_sample); 0 integrates every sample
+    rest_fraction: float = 1e-3
 
     def __post_init__(self):
         check_range("sample_time", self.sample_time, 0.005, 0.2)
@@ -291,6 +295,7 @@ class SimParams:
             raise ValueError(f"substeps must be an integer in [1, 100000], got {self.substeps}")
         check_range("clear_fraction", self.clear_fraction, 0.0, 1.0, lo_open=True)
         check_range("stop_margin", self.stop_margin, 0.0, 1.0)
+        check_range("rest_fraction", self.rest_fraction, 0.0, 1.0)
 
     @property
     def step(self) -> float:
@@ -415,6 +420,7 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_NSUB] = int(p.sim.substeps)
     S[L.S_NCLEAR] = p.sim.substeps_clear
     S[L.S_STOPMARGIN] = p.sim.stop_margin
+    S[L.S_REST] = p.sim.rest_fraction
     S[L.S_ETOL_PHI] = ct.angle_tolerance
     S[L.S_KEEP] = ct.keep_open
     S[L.S_WTORQUE] = ct.torque_weight

@@ -58,10 +58,15 @@ def test_too_coarse_a_step_ends_the_episode_with_a_failure_not_nan():
     p = replace(three_joint_hand(), sim=SimParams(substeps=50))
     env = FluidGripEnv(scenario=1, params=p)
     obs, info = env.reset(seed=0)
-    obs, r, term, trunc, info = env.step(env.reference_to_action(info["plan"]["phi_r"][0],
-                                                                 info["plan"]["m_r"][0]))
+    plan = info["plan"]
+    # the hand starts at rest, so the divergence comes once the plan moves it
+    for k in range(env.k_max):
+        obs, r, term, trunc, info = env.step(env.reference_to_action(plan["phi_r"][k],
+                                                                     plan["m_r"][k]))
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        if term:
+            break
     assert term and "diverged" in info["failure"]
-    assert np.all(np.isfinite(obs)) and np.isfinite(r)
 
 
 def test_ideal_detection_follows_the_true_contacts():

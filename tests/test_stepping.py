@@ -1,5 +1,6 @@
 """The stop-aware step count: clear of the joint stops a sample takes clear_fraction * substeps
-RK4 steps, and is integrated again with substeps when a joint reaches a stop on the way."""
+RK4 steps, and is integrated again with substeps when a joint reaches a stop on the way; a
+sample at rest is kept, not integrated."""
 
 from dataclasses import replace
 
@@ -9,6 +10,8 @@ import pytest
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.closed_loop import Workspace, closed_loop_sample
 from fluidgrip_env.params import GripperParams, SimParams, pack
+from fluidgrip_env.plant.dynamics import rhs
+from fluidgrip_env.plant.integrator import at_rest
 
 BASE = GripperParams()
 
@@ -60,10 +63,51 @@ def test_a_sample_clear_of_the_stops_takes_the_longer_step(env):
 
 
 def test_a_sample_on_a_stop_takes_the_short_step(env):
-    # at the start every finger rests on its open stop (phi0 < 0)
+    # at the start every finger rests on its open stop (phi0 < 0); a joint set moving there is
+    # no rest
     assert env._x[:env.N].min() < 0.0
-    x = _sample(env, env._x, env._cs, BASE)
-    assert np.array_equal(x, _sample(env, env._x, env._cs, _steps(32)))
+    x0 = env._x.copy()
+    x0[env.N] = 0.05  # rad/s
+    x = _sample(env, x0, env._cs, BASE)
+    assert np.array_equal(x, _sample(env, x0, env._cs, _steps(32)))
+    assert not np.array_equal(x, _sample(env, x0, env._cs, _steps(23)))
+
+
+def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
+    x0 = env._x.copy()
+    P = pack(BASE, env.plan.grasp_torque)
+    dx = np.zeros_like(x0)
+    z = np.zeros(env.N)
+    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, env._O, P.first, 0.0, z, z, env._ws.sc,
+        env._ws.aux)
+    # the stop spring balances the elastic return at zero gauge pressure: only rounding is
+    # left (~1e-13 rad/s^2, against 93 rad/s^2 when phi0 = -tau0/k_stop left out k_E)
+    assert np.abs(dx[:-1]).max() < 1e-9
+    assert at_rest(dx, env.N, BASE.sim.sample_time, BASE.sim.rest_fraction)
+    # the plan's first sample holds the valves closed: the state is kept bit for bit (the
+    # line-pressure entry is Newton's start, not a state) ...
+    kept = _sample(env, x0, env._cs, BASE)
+    assert np.array_equal(kept[:-1], x0[:-1])
+    # ... where integrating it moves it by rounding only
+    moved = _sample(env, x0, env._cs, replace(BASE, sim=SimParams(rest_fraction=0.0)))
+    assert not np.array_equal(moved[:-1], x0[:-1])
+    assert np.allclose(moved[:-1], x0[:-1], rtol=0.0, atol=1e-12)
+
+
+def test_keeping_rests_changes_a_run_by_rounding_only():
+    from baselines.evaluate import evaluate
+
+    off = GripperParams(sim=SimParams(rest_fraction=0.0))
+    runs = [evaluate(["petri-net", "no-coordination"], [5], env_kwargs=kw, keep_history=True)
+            for kw in ({}, {"params": off})]
+    for a, b in zip(*runs, strict=True):
+        ha, hb = a["_history"], b["_history"]
+        for key in ("contact", "true_contact", "phase", "u_v", "u_p"):
+            assert np.array_equal(ha[key], hb[key]), key
+        # the runs differ by the rounding of the kept samples' integration, which the 50
+        # samples after them carry along: 4e-14 rad measured
+        assert np.allclose(ha["phi"], hb["phi"], rtol=0.0, atol=1e-10)
+        assert a["q_e"] == pytest.approx(b["q_e"], rel=1e-10)
 
 
 def test_a_joint_that_reaches_its_stop_on_the_way_is_integrated_again(env):

@@ -16,7 +16,19 @@ from numba import njit
 
 from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.dynamics import A_PL, NA, NSC, rhs
-from fluidgrip_env.plant.layout import J_SPAN, S_TAUV
+from fluidgrip_env.plant.layout import (
+    ATOL_NU,
+    ATOL_OMEGA,
+    ATOL_PHI,
+    ATOL_POS,
+    ATOL_PUMPED,
+    ATOL_PUSH,
+    ATOL_VEL,
+    ATOL_VOLUME,
+    ATOL_XI,
+    J_SPAN,
+    S_TAUV,
+)
 
 
 def make_work(n_joints: int, first: np.ndarray, state_size: int):
@@ -56,9 +68,42 @@ def stop_clearance(x, J, n_joints):
 
 
 @njit(cache=True, **NO_RUNTIME)
+def rest_candidate(x, n_joints, ta, frac):
+    """The part of `at_rest` that needs no evaluation: the angles' and the object position's
+    rates are states themselves (the joint and object velocities)."""
+    N = n_joints
+    for q in range(N):
+        if abs(x[N + q]) * ta > frac * ATOL_PHI:
+            return False
+    io = 4 * N
+    return abs(x[io + 3]) * ta <= frac * ATOL_POS and abs(x[io + 4]) * ta <= frac * ATOL_POS
+
+
+@njit(cache=True, **NO_RUNTIME)
+def at_rest(dx, n_joints, ta, frac):
+    """True if, at the rates dx, one sample of length ta moves no state by more than frac times
+    its absolute tolerance in the Radau reference (layout.ATOL_*; the line-pressure entry is no
+    state). With the inputs held over the sample (no valve ramp) the plant is then autonomous
+    and within ~frac * ATOL of a fixed point: a plant at rest (closed_loop_sample)."""
+    N = n_joints
+    for q in range(N):
+        if (abs(dx[q]) * ta > frac * ATOL_PHI or abs(dx[N + q]) * ta > frac * ATOL_OMEGA
+                or abs(dx[2 * N + q]) * ta > frac * ATOL_VOLUME
+                or abs(dx[3 * N + q]) * ta > frac * ATOL_XI):
+            return False
+    io = 4 * N
+    return (abs(dx[io]) * ta <= frac * ATOL_NU
+            and abs(dx[io + 1]) * ta <= frac * ATOL_POS and abs(dx[io + 2]) * ta <= frac * ATOL_POS
+            and abs(dx[io + 3]) * ta <= frac * ATOL_VEL and abs(dx[io + 4]) * ta <= frac * ATOL_VEL
+            and abs(dx[io + 5]) * ta <= frac * ATOL_PUMPED
+            and abs(dx[io + 6]) * ta <= frac * ATOL_PUSH)
+
+
+@njit(cache=True, **NO_RUNTIME)
 def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, aux, stages):
     """Advance x in place over [0, ta] in nsub RK4 steps; leaves aux/sc at the final state and
-    returns the smallest stop clearance (stop_clearance) over the step ends.
+    returns the smallest stop clearance (stop_clearance) over the step ends. nsub = 0 is one
+    evaluation at x: its rates in stages[0], the outputs in aux/sc.
 
     The valve openings are linear ramps that end at t = valve_time: the steps are sized so that
     one step ends there (ramp_steps), since a kink inside a step costs RK4 its order.

@@ -23,8 +23,21 @@ NF = 4
 (S_KV, S_PCR, S_QMAX, S_GP, S_TAUM_INV, S_TAUV, S_PMIN, S_RF, S_MUC, S_KT, S_CT, S_FFLOOR,
  S_TRELAX_INV, S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP,
  S_WTORQUE, S_REVERSE, S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD, S_ETOL_REL, S_TDEAD,
- S_SYMM, S_NCLEAR, S_STOPMARGIN) = range(34)
-NS = 34
+ S_SYMM, S_NCLEAR, S_STOPMARGIN, S_REST) = range(35)
+NS = 35
+
+# absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
+# reference's (plant.reference.atol_vector), and the scale of the rest test
+# (plant.integrator.at_rest)
+ATOL_PHI = 1e-9      # rad
+ATOL_OMEGA = 1e-7    # rad/s
+ATOL_VOLUME = 1e-16  # m^3 (strokes ~1e-7)
+ATOL_XI = 1e-12      # m, pad elements
+ATOL_NU = 1e-10      # pump speed
+ATOL_POS = 1e-11     # m, object position
+ATOL_VEL = 1e-9      # m/s, object velocity
+ATOL_PUMPED = 1e-16  # m^3
+ATOL_PUSH = 1e-12    # N s
 
 # object columns
 O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK = range(8)

@@ -10,24 +10,19 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.dynamics import A_PL, rhs
 from fluidgrip_env.plant.layout import S_TA, S_TAUV
 
 
 def atol_vector(n_joints: int) -> np.ndarray:
-    """Absolute tolerances per state, ~1e-6 of each state's working scale."""
+    """Absolute tolerances per state, ~1e-6 of each state's working scale (layout.ATOL_*)."""
     N = n_joints
     return np.concatenate([
-        np.full(N, 1e-9),     # phi, rad
-        np.full(N, 1e-7),     # omega, rad/s
-        np.full(N, 1e-16),    # V_A, m^3 (strokes ~1e-7)
-        np.full(N, 1e-12),    # pad elements, m
-        [1e-10],              # pump speed
-        [1e-11, 1e-11],       # object position, m
-        [1e-9, 1e-9],         # object velocity, m/s
-        [1e-16],              # pumped volume, m^3
-        [1e-12],              # push impulse, N s
-        [1e3],                # line-pressure start value (derivative zero)
+        np.full(N, L.ATOL_PHI), np.full(N, L.ATOL_OMEGA), np.full(N, L.ATOL_VOLUME),
+        np.full(N, L.ATOL_XI), [L.ATOL_NU], [L.ATOL_POS] * 2, [L.ATOL_VEL] * 2,
+        [L.ATOL_PUMPED], [L.ATOL_PUSH],
+        [1e3],  # line-pressure start value (derivative zero)
     ])
 
 

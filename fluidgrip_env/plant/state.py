@@ -10,13 +10,14 @@ from fluidgrip_env.plant import layout as L
 
 def initial_state(p: GripperParams, obj: ObjectParams) -> np.ndarray:
     """Each finger rests on its open stop, where the stop spring balances the elastic return
-    (tau0 = -k_stop * phi0); each chamber holds the fluid volume that gives zero gauge pressure
-    there, so the contact detection starts from a true zero torque (docs/model.md, start state)."""
+    (-k_stop phi0 = tau0 + k_E phi0); each chamber holds the fluid volume that gives zero gauge
+    pressure there, so the contact detection starts from a true zero torque, and the plant is at
+    rest: without a command it stays where it is (docs/model.md, start state)."""
     N = p.n_joints
     x = np.zeros(L.state_size(N))
     o = L.offsets(N)
     for q, jp in enumerate(p.joints()):
-        phi0 = -jp.return_torque / p.contact.stop_stiffness
+        phi0 = -jp.return_torque / (p.contact.stop_stiffness + jp.return_stiffness)
         x[o["phi"] + q] = phi0
         x[o["volume"] + q] = jp.dead_volume + jp.displacement * (
             phi0 - jp.displacement_taper * phi0 * phi0 / (2.0 * jp.stroke))
