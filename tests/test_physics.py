@@ -18,6 +18,7 @@ from fluidgrip_env.params import (
     pack,
 )
 from fluidgrip_env.plan import make_plan
+from fluidgrip_env.plant import dynamics as D
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.dynamics import (
     A_FOX,
@@ -331,3 +332,30 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
                 checked += 1
             env.step(rng.uniform(-1, 1, env.action_space.shape))
     assert checked == 4 * env.k_max * 2
+
+
+@pytest.mark.parametrize("d", [-0.25, -0.07, 1e-5, 0.12, 0.2])
+def test_stage_rotations_are_sincos_to_rounding(d):
+    # stages 2-4 of an RK4 step rotate stage 1's sines and cosines (addition theorem, series of
+    # sin d and cos d); d is added to every joint, so a distal link turns by 2d, beyond
+    # ROTATE_MAX for the larger d, where sincos is called again
+    env = FluidGripEnv(scenario=1)
+    env.reset(seed=0)
+    P, N = env.packed, env.N
+    sc, aux, _ = make_work(N, P.first, env._x.size)
+    x0 = env._x.copy()
+    x0[:N] = [0.3, 0.9, 0.5, 1.2]
+    dx = np.zeros_like(x0)
+    z = np.zeros(N)
+    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, env._O, P.first, 0.0, z, z, sc, aux)
+    x = x0.copy()
+    x[:N] += d
+    rhs(0.0, x, dx, P.joint, P.finger, P.scalar, env._O, P.first, 0.0, z, z, sc, aux, True)
+    for f in range(env.n):
+        q0, q1 = P.first[f], P.first[f + 1]
+        th = -P.finger[f, L.F_SPLAY] + np.cumsum(x[q0:q1])
+        sgn = P.finger[f, L.F_MIRROR]
+        # a few ulps of values of magnitude <= 1: the series and the rotation round 3-4 times
+        assert np.allclose(sc[D.SC_UX, q0:q1], -sgn * np.sin(th), rtol=0.0, atol=1e-15)
+        assert np.allclose(sc[D.SC_UY, q0:q1], np.cos(th), rtol=0.0, atol=1e-15)
+        assert np.allclose(sc[D.SC_DUY, q0:q1], -np.sin(th), rtol=0.0, atol=1e-15)

@@ -174,6 +174,16 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v0 (package 0.7.0): the start state is at rest (phi0 = -tau0 / (k_stop + k_E); 0.1-0.6
+      left out k_E, and the fingers rang down on their stops over the first six samples), and a
+      sample at rest with its valve commands held is kept instead of integrated
+      (`SimParams.rest_fraction`: no state would move by more than 1e-3 of the Radau reference's
+      absolute tolerance); the paper runs' Q_e move by up to 0.75 % (the start), every count,
+      phase and claim verdict is the same, and keeping rests changes a run by rounding only
+      (4e-14 rad, tested). RK4 stages 2-4 rotate stage 1's sines and cosines by the addition
+      theorem instead of calling sincos (series to half an ulp); the compiled step clips and
+      checks the action and writes the info's contact flags; the info's reward terms are a dict
+      literal. Values move in their last digits (1e-14 relative).
     - v0 (package 0.6.0): a sample clear of the stops takes 23 RK4 steps instead of 28, with at
       least two steps on the valve ramp (one step across an opening valve was what broke the
       agreement with Radau below 26 steps; 21-26 now agree on all 12 paper runs, 20 do not).

@@ -328,7 +328,7 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
     it (the addition theorem, sin d and cos d from their series), where |d| <= ROTATE_MAX, else
     math.sin and math.cos again. RK4 evaluates its stages 2-4 so from stage 1's anchor (they lie
     within a step's rotation of it): the same values to an ulp or two, at a fraction of the
-    cost (sincos was a fifth of the kernel's time).
+    cost (sincos took 17 % of the kernel's time).
     """
     N = first.shape[0] - 1
     N = first[N]
