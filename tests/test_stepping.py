@@ -11,7 +11,7 @@ from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.closed_loop import Workspace, closed_loop_sample
 from fluidgrip_env.params import GripperParams, SimParams, pack
 from fluidgrip_env.plant.dynamics import rhs
-from fluidgrip_env.plant.integrator import at_rest
+from fluidgrip_env.plant.integrator import at_rest, rest_candidate
 
 BASE = GripperParams()
 
@@ -143,3 +143,17 @@ def test_the_valve_ramp_takes_two_steps_at_least_and_its_share_of_more():
         # in proportion to the ramp's length once that asks for more than two
         assert na == max(2, round(nsub * tv / ta))
     assert ramp_steps(ta, tv, 2) == 1  # still one step on each side of the ramp's end
+
+
+def test_a_nan_is_never_at_rest():
+    N = 4
+    dx = np.zeros(4 * N + 8)
+    assert at_rest(dx, N, 0.05, 1e-3)
+    for i in range(dx.size - 1):  # the last entry is the line pressure's, no rate
+        d = dx.copy()
+        d[i] = np.nan
+        assert not at_rest(d, N, 0.05, 1e-3), i
+    x = np.zeros(4 * N + 8)
+    assert rest_candidate(x, N, 0.05, 1e-3)
+    x[N] = np.nan
+    assert not rest_candidate(x, N, 0.05, 1e-3)

@@ -70,10 +70,11 @@ def stop_clearance(x, J, n_joints):
 @njit(cache=True, **NO_RUNTIME)
 def rest_candidate(x, n_joints, ta, frac):
     """The part of `at_rest` that needs no evaluation: the angles' and the object position's
-    rates are states themselves (the joint and object velocities)."""
+    rates are states themselves (the joint and object velocities). Every test is written as
+    `<=`, so that a NaN is never at rest."""
     N = n_joints
     for q in range(N):
-        if abs(x[N + q]) * ta > frac * ATOL_PHI:
+        if not abs(x[N + q]) * ta <= frac * ATOL_PHI:
             return False
     io = 4 * N
     return abs(x[io + 3]) * ta <= frac * ATOL_POS and abs(x[io + 4]) * ta <= frac * ATOL_POS
@@ -84,12 +85,13 @@ def at_rest(dx, n_joints, ta, frac):
     """True if, at the rates dx, one sample of length ta moves no state by more than frac times
     its absolute tolerance in the Radau reference (layout.ATOL_*; the line-pressure entry is no
     state). With the inputs held over the sample (no valve ramp) the plant is then autonomous
-    and within ~frac * ATOL of a fixed point: a plant at rest (closed_loop_sample)."""
+    and within ~frac * ATOL of a fixed point: a plant at rest (closed_loop_sample). A NaN rate
+    is no rest."""
     N = n_joints
     for q in range(N):
-        if (abs(dx[q]) * ta > frac * ATOL_PHI or abs(dx[N + q]) * ta > frac * ATOL_OMEGA
-                or abs(dx[2 * N + q]) * ta > frac * ATOL_VOLUME
-                or abs(dx[3 * N + q]) * ta > frac * ATOL_XI):
+        if not (abs(dx[q]) * ta <= frac * ATOL_PHI and abs(dx[N + q]) * ta <= frac * ATOL_OMEGA
+                and abs(dx[2 * N + q]) * ta <= frac * ATOL_VOLUME
+                and abs(dx[3 * N + q]) * ta <= frac * ATOL_XI):
             return False
     io = 4 * N
     return (abs(dx[io]) * ta <= frac * ATOL_NU
