@@ -546,7 +546,7 @@ class FluidGripEnv(gym.Env):
         # them anew on every step was a quarter of the info's cost)
         ep = self._ep
         self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], self._flags[1], self._flags[0],
-                            ep[self._sl_uv], ep[E.E_TERMS:E.NE_SCALARS])
+                            self.monitor.phase, ep[self._sl_uv], ep[:E.NE_SCALARS])
         # the ahead-of-time entry points where they were compiled for these arrays (aot.py)
         calls = self._kernel_calls()
         self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
@@ -585,33 +585,36 @@ class FluidGripEnv(gym.Env):
             a = self._action_copy(action)
             # the noise is drawn only for a valid action: the step checks it before anything
             # else, so a rejected action leaves the env and its RNG as they were
-            if self._noisy and not np.isfinite(a).all():
-                raise ValueError(BAD_ACTION)
-            self._draw_noise()
+            if self._noisy:
+                if not np.isfinite(a).all():
+                    raise ValueError(BAD_ACTION)
+                self._draw_noise()
             status = self._step_fn(a, *self._call_args)
+            failed = status == E.STEP_FAILED
             if status == E.STEP_BAD_ACTION:
                 raise ValueError(BAD_ACTION)
-            failed = status == E.STEP_FAILED
         else:
             a = self._check_action(action)
             self._draw_noise()
             failed = self._step_radau(a)
         if failed:
             self._failure = FAILURE
-        ep = self._ep
-        obj, touch, contact, uv, terms = self._info_views
-        dev, valve, pump, move, grasp, hold, release = terms.tolist()
+        obj, touch, contact, phase, uv, scalars = self._info_views
+        # one conversion for every scalar the step returns (ep's head, `episode` layout)
+        ep = scalars.tolist()
+        t = E.E_TERMS
         info = {
             "object_position": obj.copy(),
             "true_contact": touch.copy(),
             "contact": contact.copy(),
-            "phase": self.monitor.phase.copy(),
-            "u_p": float(ep[E.E_UP]),
+            "phase": phase.copy(),
+            "u_p": ep[E.E_UP],
             "u_v": uv.copy(),
             # a literal costs a third of dict(zip(E.TERMS, ...)); its keys are E.TERMS, in order
             # (tests/test_episode.py)
-            "reward_terms": {"deviation": dev, "valve": valve, "pump": pump, "movement": move,
-                             "grasp": grasp, "hold": hold, "release": release},
+            "reward_terms": {"deviation": ep[t], "valve": ep[t + 1], "pump": ep[t + 2],
+                             "movement": ep[t + 3], "grasp": ep[t + 4], "hold": ep[t + 5],
+                             "release": ep[t + 6]},
         }
         if failed:
             info["failure"] = self._failure
@@ -619,7 +622,7 @@ class FluidGripEnv(gym.Env):
             info.update(self.episode_metrics())
         if self.render_mode == "human":
             self.render()
-        return self._obs_out.copy(), float(ep[E.E_REWARD]), bool(failed), False, info
+        return self._obs_out.copy(), ep[E.E_REWARD], failed, False, info
 
     def _draw_noise(self) -> None:
         if self._noisy:
