@@ -102,11 +102,13 @@ def test_keeping_rests_changes_a_run_by_rounding_only():
             for kw in ({}, {"params": off})]
     for a, b in zip(*runs, strict=True):
         ha, hb = a["_history"], b["_history"]
-        for key in ("contact", "true_contact", "phase", "u_v", "u_p"):
+        for key in ("contact", "true_contact", "phase", "u_v"):
             assert np.array_equal(ha[key], hb[key]), key
         # the runs differ by the rounding of the kept samples' integration, which the 50
-        # samples after them carry along: 4e-14 rad measured
+        # samples after them carry along: 4e-14 rad measured here, 5.3e-14 rad and a pump
+        # command within 1.2e-13 over 800 random-object episodes
         assert np.allclose(ha["phi"], hb["phi"], rtol=0.0, atol=1e-10)
+        assert np.allclose(ha["u_p"], hb["u_p"], rtol=0.0, atol=1e-10)
         assert a["q_e"] == pytest.approx(b["q_e"], rel=1e-10)
 
 
