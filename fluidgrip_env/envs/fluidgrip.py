@@ -391,6 +391,11 @@ class FluidGripEnv(gym.Env):
         self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
         self._prev_action = np.zeros(self.action_space.shape, np.float32)
         self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
+        # what reset starts from: the plan's first references as an action, and (object, O, x,
+        # cs) of the last object reset with
+        q = self.part_joints
+        self._prev_start = self.reference_to_action(self.plan.phi[0][q], self.plan.torque[0][q])
+        self._start = None
         self._state_args = self._call_args = self._info_views = None
         # _bind picks them
         self._step_fn, self._clip_fn, self._observe_fn = E.step_sample, enc.clip_action, E.observe
@@ -481,12 +486,14 @@ class FluidGripEnv(gym.Env):
             self.object = random_object(self.np_random, self._fits)
         else:
             self.object = self._scenario
-        p = self.params
-        O = object_array(self.object)
-        x = initial_state(p, self.object)
-        cs = new_control_state(self.N, self.n, x[:self.N])
+        if self._start is None or self._start[0] is not self.object:
+            # the start of an episode with this object (the same for every reset with it)
+            x = initial_state(self.params, self.object)
+            self._start = (self.object, object_array(self.object), x,
+                           new_control_state(self.N, self.n, x[:self.N]))
+        _, O, x, cs = self._start
         if self._x is None:
-            self._O, self._x, self._cs = O, x, cs
+            self._O, self._x, self._cs = O.copy(), x.copy(), cs.copy()
         else:
             # in place: the compiled step's argument list holds these arrays, and binding it
             # anew (_bind: the types of 48 arguments checked against the compiled module's)
@@ -500,8 +507,7 @@ class FluidGripEnv(gym.Env):
         self._queue[:] = 0.0
         self._flags[:] = False
         self.monitor.reset()
-        self._prev_action[:] = self.reference_to_action(self._phi_s[self.part_joints],
-                                                        self._m_s[self.part_joints])
+        self._prev_action[:] = self._prev_start
         self._obj0 = np.array(self.object.position)
         self._ep[:] = 0.0
         self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
