@@ -11,8 +11,9 @@ from fluidgrip_env.plant import layout as L
 def initial_state(p: GripperParams, obj: ObjectParams) -> np.ndarray:
     """Each finger rests on its open stop, where the stop spring balances the elastic return
     (-k_stop phi0 = tau0 + k_E phi0); each chamber holds the fluid volume that gives zero gauge
-    pressure there, so the contact detection starts from a true zero torque, and the plant is at
-    rest: without a command it stays where it is (docs/model.md, start state)."""
+    pressure there, so the contact detection starts from a true zero torque, and the gripper is
+    at rest: without a command it stays where it is, unless the object already touches a finger
+    (docs/model.md, start state)."""
     N = p.n_joints
     x = np.zeros(L.state_size(N))
     o = L.offsets(N)
