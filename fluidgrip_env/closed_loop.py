@@ -160,13 +160,13 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
         # formatting, which costs seconds of cold start
         for i in range(x.shape[0]):
             backup[i] = x[i]
-        done = integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], ncl, sc,
+        done = integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, ncl, sc,
                                 aux, stages) >= 0.0
         if not done:
             for i in range(x.shape[0]):
                 x[i] = backup[i]
     if not done:
-        integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, S[S_TA], nsub, sc, aux,
+        integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, nsub, sc, aux,
                          stages)
     measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
                  uv_new, cw, sc, aux, out)

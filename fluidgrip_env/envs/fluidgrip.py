@@ -601,7 +601,8 @@ class FluidGripEnv(gym.Env):
                 raise ValueError(BAD_ACTION)
         else:
             a = self._check_action(action)
-            self._draw_noise()
+            if self._noisy:
+                self._draw_noise()
             failed = self._step_radau(a)
         if failed:
             self._failure = FAILURE
@@ -631,9 +632,8 @@ class FluidGripEnv(gym.Env):
         return self._obs_out.copy(), ep[E.E_REWARD], failed, False, info
 
     def _draw_noise(self) -> None:
-        if self._noisy:
-            self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
-            self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
+        self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
+        self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
 
     def _step_radau(self, a) -> bool:
         """step_sample with scipy's Radau for the plant (the fidelity reference)."""

@@ -187,7 +187,7 @@ class FluidGripVectorEnv(VectorEnv):
         if not np.isfinite(a).all():
             raise ValueError("actions must be finite (no NaN or inf); accepted range [-1, 1], "
                              "finite values outside it are clipped")
-        np.clip(a, -1.0, 1.0, out=a)
+        # checked here, before any row steps; the compiled step clips each row itself
         infos: dict[str, Any] = {}
         rewards = np.zeros(B)
         terminated = np.zeros(B, bool)

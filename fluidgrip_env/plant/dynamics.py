@@ -373,8 +373,8 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
         for q in range(q0, first[f + 1]):
             th += x[q]
             thd += x[N + q]
-            d = th - sc[SC_TH0, q]
-            if rotate and abs(d) <= ROTATE_MAX:
+            if rotate and abs(th - sc[SC_TH0, q]) <= ROTATE_MAX:
+                d = th - sc[SC_TH0, q]
                 d2 = d * d
                 sd = d * (1.0 + d2 * (SIN_C[0] + d2 * (SIN_C[1] + d2 * (SIN_C[2] + d2 * (
                     SIN_C[3] + d2 * SIN_C[4])))))
