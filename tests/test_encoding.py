@@ -81,3 +81,30 @@ def test_step_clips_the_action_and_leaves_the_callers_array_alone():
     a[0] = np.nan
     with pytest.raises(ValueError, match="action must be finite"):
         env.step(a)
+
+
+def test_every_form_of_an_action_steps_as_its_float64_values():
+    # `step` copies float32 and float64 arrays of the right shape into its buffer directly and
+    # everything else through _action_copy: both paths must give the compiled step the same
+    # float64 values, bit for bit (float32 -> float64 is exact)
+    rng = np.random.default_rng(3)
+    acts = rng.uniform(-1.2, 1.2, (6, 8))
+    forms = {
+        "float64": lambda a: a.copy(),
+        "float32": lambda a: a.astype(np.float32),
+        "list": lambda a: a.tolist(),
+        "strided": lambda a: np.repeat(a, 2)[::2],
+        "big-endian": lambda a: a.astype(">f8"),
+        "int": lambda a: np.round(a).astype(np.int64),
+    }
+    for name, form in forms.items():
+        ref, env = FluidGripEnv(), FluidGripEnv()
+        ref.reset(seed=0)
+        env.reset(seed=0)
+        for a in acts:
+            given = form(a)
+            expect = np.asarray(given, np.float64).copy()
+            o1, r1, *_ = ref.step(expect)
+            o2, r2, *_ = env.step(given)
+            assert np.array_equal(o1, o2) and r1 == r2, name
+            assert np.array_equal(np.asarray(given, np.float64), expect), name  # untouched

@@ -336,9 +336,10 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
 
 @pytest.mark.parametrize("d", [-0.25, -0.07, 1e-5, 0.12, 0.2])
 def test_stage_rotations_are_sincos_to_rounding(d):
-    # stages 2-4 of an RK4 step rotate stage 1's sines and cosines (addition theorem, series of
-    # sin d and cos d); d is added to every joint, so a distal link turns by 2d, beyond
-    # ROTATE_MAX for the larger d, where sincos is called again
+    # every evaluation of a sample after its first rotates the anchors' sines and cosines
+    # (addition theorem, series of sin d and cos d); d is added to every joint, so a distal link
+    # turns by 2d, beyond ROTATE_MAX for the larger d, where sincos is called again and becomes
+    # the anchor
     env = FluidGripEnv(scenario=1)
     env.reset(seed=0)
     P, N = env.packed, env.N
@@ -359,3 +360,62 @@ def test_stage_rotations_are_sincos_to_rounding(d):
         assert np.allclose(sc[D.SC_UX, q0:q1], -sgn * np.sin(th), rtol=0.0, atol=1e-15)
         assert np.allclose(sc[D.SC_UY, q0:q1], np.cos(th), rtol=0.0, atol=1e-15)
         assert np.allclose(sc[D.SC_DUY, q0:q1], -np.sin(th), rtol=0.0, atol=1e-15)
+        far = np.abs(th - (-P.finger[f, L.F_SPLAY] + np.cumsum(x0[q0:q1]))) > D.ROTATE_MAX
+        assert far.any() == (abs(2 * d) > D.ROTATE_MAX)
+        # re-anchored there (th as rhs sums it, so to rounding of the sum's order)
+        assert np.allclose(sc[D.SC_TH0, q0:q1][far], th[far], rtol=0.0, atol=1e-15)
+        assert np.allclose(sc[D.SC_SN0, q0:q1][far], np.sin(th[far]), rtol=0.0, atol=1e-15)
+        # elsewhere the first call's anchor stays (link k of the finger turned by (k + 1) d)
+        th_first = th - d * np.arange(1, q1 - q0 + 1)
+        assert np.allclose(sc[D.SC_TH0, q0:q1][~far], th_first[~far], rtol=0.0, atol=1e-15)
+
+
+def test_a_sample_is_a_function_of_its_start_state_whatever_the_anchors_hold():
+    # the rotations start from anchors in the scratch array, which the sample's first
+    # evaluation sets from its start state: stale or inconsistent ones must change nothing
+    env = FluidGripEnv(scenario=1)
+    env.reset(seed=0)
+    for a in np.linspace(-1.0, 1.0, 12)[:, None] * np.ones(env.action_space.shape):
+        env.step(a)  # valves open, fingers moving
+    P, N = env.packed, env.N
+    x0 = env._x.copy()
+    uv = np.ones(N)
+    results = []
+    for th0, sn0, cs0 in ((0.0, 0.0, 0.0), (0.1, 0.5, 0.5), (x0[0], np.sin(x0[0]), 2.0)):
+        sc, aux, st = make_work(N, P.first, x0.size)
+        sc[D.SC_TH0], sc[D.SC_SN0], sc[D.SC_CS0] = th0, sn0, cs0
+        x = x0.copy()
+        integrate_sample(x, P.joint, P.finger, P.scalar, env._O, P.first, 0.5, uv, uv, 0.05, 23,
+                         sc, aux, st)
+        results.append(x)
+    assert np.abs(results[0][N:2 * N]).max() > 0.1  # the fingers turn: the anchors are used
+    assert all(np.array_equal(results[0], r) for r in results[1:])
+
+
+def test_every_caller_of_an_inlined_kernel_is_compiled_with_the_kernel_options():
+    # numba compiles inlined code with the caller's options, so a caller without KERNEL's would
+    # run rhs without FMA contraction and with Python's error model (as integrate_sample did up
+    # to 0.7.0); the kernel modules are the ones whose sources key the compiled module
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    from fluidgrip_env.kernel_cache import KERNEL_SOURCES
+
+    dispatchers = {}
+    for src in KERNEL_SOURCES:
+        mod = importlib.import_module("fluidgrip_env." + src[:-3].replace("/", "."))
+        for name, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
+                dispatchers[(mod.__name__, name)] = obj
+    inline = {obj for obj in dispatchers.values() if obj.targetoptions.get("inline") == "always"}
+    assert D.rhs in inline and D.solve_flow in inline
+    callers = []
+    for (modname, name), obj in dispatchers.items():
+        g = obj.py_func.__globals__
+        if any(g.get(n) in inline for n in obj.py_func.__code__.co_names):
+            callers.append(name)
+            opts = obj.targetoptions
+            assert opts.get("fastmath") == D.KERNEL["fastmath"], (modname, name)
+            assert opts.get("error_model") == "numpy", (modname, name)
+    assert {"integrate_sample", "control", "rhs", "line_pressure"} <= set(callers)

@@ -33,8 +33,7 @@ from fluidgrip_env.control.layout import (
     c_cf,
     c_sc,
 )
-from fluidgrip_env.jit import NO_RUNTIME
-from fluidgrip_env.plant.dynamics import displacement, solve_flow
+from fluidgrip_env.plant.dynamics import KERNEL, displacement, solve_flow
 from fluidgrip_env.plant.layout import (
     J_CA,
     J_ETOL_M,
@@ -63,7 +62,8 @@ CW_D, CW_DV, CW_CAND, CW_PA, CW_OPEN, CW_Q, CW_DQ = range(7)
 NCW = 7
 
 
-@njit(cache=True, error_model="numpy", **NO_RUNTIME)
+# KERNEL: solve_flow is inlined here and compiled with these options (dynamics.INLINE)
+@njit(**KERNEL)
 def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     """Compute the valve commands (into uv_new) and return the pump command u_P in [-1, 1]."""
     N = phi_s.shape[0]

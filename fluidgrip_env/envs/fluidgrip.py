@@ -26,6 +26,7 @@ from fluidgrip_env.control.layout import (
 from fluidgrip_env.coordination.petri import GRASP, GraspPetriNet
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.episode import E_K, E_REWARD, E_TERMS, E_UP
 from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
@@ -40,6 +41,8 @@ TORQUE_BOUND = 50.0      # in units of M_grasp of the joint
 ANGLE_BOUND = (-0.5, 2.5)  # rad; the stops hold the joints within about [-0.02, 1.6]
 DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
 FAILURE = "non-finite plant state: the integrator diverged"
+# the dtypes whose arrays `step` copies into its action buffer without _action_copy
+F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
 BAD_ACTION = ("action must be finite (no NaN or inf); accepted range [-1, 1], finite values "
               "outside it are clipped")
 REWARD_DEFAULTS = {
@@ -390,6 +393,9 @@ class FluidGripEnv(gym.Env):
         self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
         self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
         self._prev_action = np.zeros(self.action_space.shape, np.float32)
+        # the action as the compiled step reads it (float64), and the shape `step` accepts
+        self._action = np.zeros(self.action_space.shape)
+        self._action_shape = self.action_space.shape
         self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
         # what reset starts from: the plan's first references as an action, and (object, O, x,
         # cs) of the last object reset with
@@ -547,7 +553,7 @@ class FluidGripEnv(gym.Env):
             self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
             self.monitor.contact, self._flags, self._queue, self._hist, self._prev_action,
             self._obs_out)
-        self._call_args = self._state_args + self._tables
+        self._call_args = (self._action, *self._state_args, *self._tables)
         # views into the arrays the step writes, which `step` copies into the info dict (slicing
         # them anew on every step was a quarter of the info's cost)
         ep = self._ep
@@ -564,7 +570,7 @@ class FluidGripEnv(gym.Env):
         with stand-ins for the action and the observation buffer; `aot_build` compiles the
         exports for these types."""
         a = np.zeros(self.action_space.shape)  # what _check_action makes of any action
-        return {"step_sample": (a, *self._state_args, *self._tables),
+        return {"step_sample": self._call_args,
                 "observe": self._observe_args(self._obs_lo, self._obs_hi, self._obs_out),
                 "clip_action": (a,)}
 
@@ -588,17 +594,26 @@ class FluidGripEnv(gym.Env):
         if self._x is None:
             raise RuntimeError("call reset() before step()")
         if self.integrator == "rk4":
-            a = self._action_copy(action)
+            a = self._action
+            if (type(action) is np.ndarray and action.shape == self._action_shape
+                    and (action.dtype is F32 or action.dtype is F64)):
+                # the common case (a policy's or the plan's array) without _action_copy's new
+                # array: a third of its cost
+                a[:] = action
+            else:
+                a[:] = self._action_copy(action)
             # the noise is drawn only for a valid action: the step checks it before anything
             # else, so a rejected action leaves the env and its RNG as they were
             if self._noisy:
                 if not np.isfinite(a).all():
                     raise ValueError(BAD_ACTION)
                 self._draw_noise()
-            status = self._step_fn(a, *self._call_args)
-            failed = status == E.STEP_FAILED
-            if status == E.STEP_BAD_ACTION:
-                raise ValueError(BAD_ACTION)
+            status = self._step_fn(*self._call_args)
+            failed = False
+            if status:  # not E.STEP_OK, which is 0
+                if status == E.STEP_BAD_ACTION:
+                    raise ValueError(BAD_ACTION)
+                failed = True
         else:
             a = self._check_action(action)
             if self._noisy:
@@ -607,29 +622,29 @@ class FluidGripEnv(gym.Env):
         if failed:
             self._failure = FAILURE
         obj, touch, contact, phase, uv, scalars = self._info_views
-        # one conversion for every scalar the step returns (ep's head, `episode` layout)
+        # one conversion for every scalar the step returns (ep's head, `episode` layout); the
+        # indices are this module's names for E's, one lookup each instead of two
         ep = scalars.tolist()
-        t = E.E_TERMS
+        dev, valve, pump, move, grasp, hold, release = ep[E_TERMS:]
         info = {
             "object_position": obj.copy(),
             "true_contact": touch.copy(),
             "contact": contact.copy(),
             "phase": phase.copy(),
-            "u_p": ep[E.E_UP],
+            "u_p": ep[E_UP],
             "u_v": uv.copy(),
             # a literal costs a third of dict(zip(E.TERMS, ...)); its keys are E.TERMS, in order
             # (tests/test_episode.py)
-            "reward_terms": {"deviation": ep[t], "valve": ep[t + 1], "pump": ep[t + 2],
-                             "movement": ep[t + 3], "grasp": ep[t + 4], "hold": ep[t + 5],
-                             "release": ep[t + 6]},
+            "reward_terms": {"deviation": dev, "valve": valve, "pump": pump, "movement": move,
+                             "grasp": grasp, "hold": hold, "release": release},
         }
         if failed:
             info["failure"] = self._failure
-        if failed or ep[E.E_K] >= self.k_max:
+        if failed or ep[E_K] >= self.k_max:
             info.update(self.episode_metrics())
         if self.render_mode == "human":
             self.render()
-        return self._obs_out.copy(), ep[E.E_REWARD], failed, False, info
+        return self._obs_out.copy(), ep[E_REWARD], failed, False, info
 
     def _draw_noise(self) -> None:
         self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)

@@ -72,8 +72,12 @@ KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_
 # The hot callees are inlined into their callers in numba's IR: a call passes every array as a
 # struct of 7-9 words, which the callee unpacks again, and LLVM could not optimise across the
 # call. Inlining flow_residual, line_pressure and two_link_accelerations made a step 0.94 of its
-# time, rhs then (one call site in integrate_sample's loop) 0.92 of that; the price is compile
-# time (the ahead-of-time build 17 -> 23 s, numba's JIT on an empty cache 12-17 -> 18-26 s).
+# time, rhs then (one call site in integrate_sample's loop) 0.92 of that, solve_flow (0.8.0)
+# about 0.98; the price is compile time (the ahead-of-time build 17 -> 23 -> 35 s).
+# Inlined code is compiled with its caller's options, not these: every function that calls an
+# INLINE one is compiled with KERNEL too (tests/test_physics.py). Up to 0.7.0 integrate_sample
+# was not, so rhs ran without FMA contraction and with Python's error model (a zero test before
+# every division): 0.96-0.97 of the step's time once mended.
 INLINE = {**KERNEL, "inline": "always"}
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
@@ -136,7 +140,7 @@ def flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv):
     return f, df
 
 
-@njit(**KERNEL)
+@njit(**INLINE)
 def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
     """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p;
     returns (p, pe), pe the last iterate where flow_residual wrote the valve flows qv and their
@@ -326,9 +330,11 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
     Each link's sine and cosine: without `rotate`, math.sin and math.cos, kept in sc as the
     anchor (SC_TH0, SC_SN0, SC_CS0); with it, the anchor rotated by the angle's distance d from
     it (the addition theorem, sin d and cos d from their series), where |d| <= ROTATE_MAX, else
-    math.sin and math.cos again. RK4 evaluates its stages 2-4 so from stage 1's anchor (they lie
-    within a step's rotation of it): the same values to an ulp or two, at a fraction of the
-    cost (sincos took 17 % of the kernel's time).
+    math.sin and math.cos again, which become the anchor. integrate_sample evaluates every
+    stage of a sample but its first so: the same values to an ulp or two, at a fraction of the
+    cost (sincos took 17 % of the kernel's time). Every anchor is an exact sincos, so the error
+    does not grow along the sample, and the first evaluation sets them from the sample's start
+    state, so the sample stays a function of that state alone.
     """
     N = first.shape[0] - 1
     N = first[N]
@@ -385,10 +391,9 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
             else:
                 sn = math.sin(th)
                 cs = math.cos(th)
-                if not rotate:
-                    sc[SC_TH0, q] = th
-                    sc[SC_SN0, q] = sn
-                    sc[SC_CS0, q] = cs
+                sc[SC_TH0, q] = th
+                sc[SC_SN0, q] = sn
+                sc[SC_CS0, q] = cs
             sc[SC_UX, q] = -sgn * sn
             sc[SC_UY, q] = cs
             sc[SC_DUX, q] = -sgn * cs

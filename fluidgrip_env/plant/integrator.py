@@ -14,8 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from fluidgrip_env.jit import NO_RUNTIME
-from fluidgrip_env.plant.dynamics import A_PL, NA, NSC, rhs
+from fluidgrip_env.plant.dynamics import A_PL, KERNEL, NA, NSC, rhs
 from fluidgrip_env.plant.layout import (
     ATOL_NU,
     ATOL_OMEGA,
@@ -41,7 +40,7 @@ def make_work(n_joints: int, first: np.ndarray, state_size: int):
     return sc, aux, stages
 
 
-@njit(cache=True, **NO_RUNTIME)
+@njit(**KERNEL)
 def ramp_steps(ta, tv, nsub):
     """Steps on the valve ramp [0, tv] out of nsub over [0, ta], in proportion to its length,
     at least two on it (where nsub allows) and at least one after it: RK4 then never steps across
@@ -55,7 +54,7 @@ def ramp_steps(ta, tv, nsub):
     return min(max(int(round(nsub * tv / ta)), 2), nsub - 1)
 
 
-@njit(cache=True, **NO_RUNTIME)
+@njit(**KERNEL)
 def stop_clearance(x, J, n_joints):
     """Smallest distance (rad) of a joint angle from its stops; negative when one is on a stop,
     -inf for a non-finite angle (a diverged state never passes for a clear one)."""
@@ -67,7 +66,7 @@ def stop_clearance(x, J, n_joints):
     return c
 
 
-@njit(cache=True, **NO_RUNTIME)
+@njit(**KERNEL)
 def rest_candidate(x, n_joints, ta, frac):
     """The part of `at_rest` that needs no evaluation: the angles' and the object position's
     rates are states themselves (the joint and object velocities). Every test is written as
@@ -80,7 +79,7 @@ def rest_candidate(x, n_joints, ta, frac):
     return abs(x[io + 3]) * ta <= frac * ATOL_POS and abs(x[io + 4]) * ta <= frac * ATOL_POS
 
 
-@njit(cache=True, **NO_RUNTIME)
+@njit(**KERNEL)
 def at_rest(dx, n_joints, ta, frac):
     """True if, at the rates dx, one sample of length ta moves no state by more than frac times
     its absolute tolerance in the Radau reference (layout.ATOL_*; the line-pressure entry is no
@@ -101,7 +100,7 @@ def at_rest(dx, n_joints, ta, frac):
             and abs(dx[io + 6]) * ta <= frac * ATOL_PUSH)
 
 
-@njit(cache=True, **NO_RUNTIME)
+@njit(**KERNEL)
 def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, aux, stages):
     """Advance x in place over [0, ta] in nsub RK4 steps; leaves aux/sc at the final state and
     returns the smallest stop clearance (stop_clearance) over the step ends. nsub = 0 is one
@@ -153,7 +152,7 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
             xin, k, te = xs, k3, t + 0.5 * h
         else:
             xin, k, te = xs, k4, t + h
-        rhs(te, xin, k, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, 0 < st)
+        rhs(te, xin, k, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, 0 < e)
         if istep == nsub:
             break
         if st == 0:
