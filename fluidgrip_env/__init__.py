@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.7.0"
+__version__ = "0.8.0"
 ENV_IDS = ("FluidGrip-v0",)
 
 

@@ -1,6 +1,7 @@
 """Env-step speed of FluidGrip-v0 against peers run in the same process.
 
-    python scripts/bench_speed.py [--rounds 7] [--out benchmarks] [--skip-ppo] [--vector-envs 64]
+    python scripts/bench_speed.py [--rounds 7] [--out benchmarks] [--skip-ppo] [--ppo-rounds 3]
+        [--vector-envs 64]
 
 Actions are precomputed (the plan, as the uncoordinated baseline sends it); envs are reset at
 episode end, as in training. Peers: CartPole-v1 always, InvertedPendulum-v5 where MuJoCo is
@@ -144,6 +145,7 @@ def main(argv=None):
     ap.add_argument("--out", default="benchmarks")
     ap.add_argument("--skip-ppo", action="store_true", help="no PPO throughput (needs SB3)")
     ap.add_argument("--ppo-steps", type=int, default=16384)
+    ap.add_argument("--ppo-rounds", type=int, default=3)
     ap.add_argument("--memory-steps", type=int, default=100000)
     ap.add_argument("--vector-envs", type=int, default=64)
     args = ap.parse_args(argv)
@@ -173,11 +175,14 @@ def main(argv=None):
     start = {f"{name} {kind}": statistics.median(startup_s(e, kind == "cold", jit)
                                                  for _ in range(3))
              for name, (e, jit) in starters.items() for kind in ("warm", "cold")}
-    ppo = {}
+    ppo, ppo_runs = {}, {}
     if not args.skip_ppo:
-        for e in ("FluidGrip-v0", "CartPole-v1", "FluidGrip-v0", "CartPole-v1"):
-            ppo.setdefault(e, []).append(ppo_steps_per_s(e, args.ppo_steps))
-        ppo = {e: max(v) for e, v in ppo.items()}
+        # alternating, best of each: one PPO run is ~7 s, and on this shared host a single
+        # slow run moved the ratio by up to 0.1 where the env's share of a PPO step is ~6 %
+        for _ in range(args.ppo_rounds):
+            for e in ("FluidGrip-v0", "CartPole-v1"):
+                ppo_runs.setdefault(e, []).append(ppo_steps_per_s(e, args.ppo_steps))
+        ppo = {e: max(v) for e, v in ppo_runs.items()}
     vec = {"sync": [], "vector_entry_point": [], "vector_entry_point/1": []}
     for _ in range(3):
         for mode in vec:
@@ -194,6 +199,7 @@ def main(argv=None):
         "paper_evaluation_12_runs_s": paper,
         "startup_s": start,
         "ppo_env_steps_per_s": ppo,
+        "ppo_env_steps_per_s_runs": ppo_runs,
         "ppo_ratio_fluidgrip_to_cartpole": (ppo["FluidGrip-v0"] / ppo["CartPole-v1"]
                                             if ppo else None),
         "memory_growth_mb": {"steps": args.memory_steps, "growth": mem},
@@ -219,8 +225,9 @@ def main(argv=None):
     for e in starters:
         lines.append(f"| {e} | {start[e + ' warm']:.2f} | {start[e + ' cold']:.2f} |")
     if ppo:
-        lines += ["", f"SB3 PPO (defaults, 4 envs, DummyVecEnv, 1 torch thread, best of 2 x "
-                      f"{args.ppo_steps} steps): FluidGrip-v0 {ppo['FluidGrip-v0']:.0f} "
+        lines += ["", f"SB3 PPO (defaults, 4 envs, DummyVecEnv, 1 torch thread, best of "
+                      f"{args.ppo_rounds} x {args.ppo_steps} steps, alternating): "
+                      f"FluidGrip-v0 {ppo['FluidGrip-v0']:.0f} "
                       f"env-steps/s, CartPole-v1 {ppo['CartPole-v1']:.0f}; ratio "
                       f"{out['ppo_ratio_fluidgrip_to_cartpole']:.2f}"]
     v = out["vector_env_us_per_env_step"]

@@ -177,6 +177,13 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v0 (package 0.8.0): the plant's sample runs with the kernel options its docs claimed: the
+      right-hand side, inlined into the integrator, had been compiled with the integrator's
+      options (no FMA contraction, Python's error model) since 0.6.0; the line-pressure Newton
+      is inlined too; every evaluation of a sample after its first rotates the link sines and
+      cosines (stage 1 of each step included). The action is copied into a float64 buffer
+      instead of a new array. Values move in their last digits (3e-14 relative over the paper
+      runs); every count, contact sample and phase is the same.
     - v0 (package 0.7.0): the start state is at rest (phi0 = -tau0 / (k_stop + k_E); 0.1-0.6
       left out k_E, and the fingers rang down on their stops over the first six samples), and a
       sample at rest with its valve commands held is kept instead of integrated
@@ -567,8 +574,8 @@ class FluidGripEnv(gym.Env):
 
     def _kernel_calls(self) -> dict:
         """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`),
-        with stand-ins for the action and the observation buffer; `aot_build` compiles the
-        exports for these types."""
+        with stand-ins for clip_action's action and the observation buffer; `aot_build` compiles
+        the exports for these types."""
         a = np.zeros(self.action_space.shape)  # what _check_action makes of any action
         return {"step_sample": self._call_args,
                 "observe": self._observe_args(self._obs_lo, self._obs_hi, self._obs_out),
