@@ -408,12 +408,14 @@ def test_every_caller_of_an_inlined_kernel_is_compiled_with_the_kernel_options()
         for name, obj in vars(mod).items():
             if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
                 dispatchers[(mod.__name__, name)] = obj
-    inline = {obj for obj in dispatchers.values() if obj.targetoptions.get("inline") == "always"}
-    assert D.rhs in inline and D.solve_flow in inline
+    # by id: a module global named in a function may be unhashable
+    inline = {id(obj) for obj in dispatchers.values()
+              if obj.targetoptions.get("inline") == "always"}
+    assert id(D.rhs) in inline and id(D.solve_flow) in inline
     callers = []
     for (modname, name), obj in dispatchers.items():
         g = obj.py_func.__globals__
-        if any(g.get(n) in inline for n in obj.py_func.__code__.co_names):
+        if any(id(g.get(n)) in inline for n in obj.py_func.__code__.co_names):
             callers.append(name)
             opts = obj.targetoptions
             assert opts.get("fastmath") == D.KERNEL["fastmath"], (modname, name)
