@@ -573,13 +573,12 @@ class FluidGripEnv(gym.Env):
         self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
 
     def _kernel_calls(self) -> dict:
-        """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`),
-        with stand-ins for clip_action's action and the observation buffer; `aot_build` compiles
-        the exports for these types."""
-        a = np.zeros(self.action_space.shape)  # what _check_action makes of any action
+        """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`);
+        the action buffer stands for what _check_action makes of any action (a float64 array of
+        its shape); `aot_build` compiles the exports for these types."""
         return {"step_sample": self._call_args,
                 "observe": self._observe_args(self._obs_lo, self._obs_hi, self._obs_out),
-                "clip_action": (a,)}
+                "clip_action": (self._action,)}
 
     def _observe_args(self, lo, hi, out) -> tuple:
         return (self._ep, self._cs, self.monitor.phase, self._prev_action, self._obs_src,
