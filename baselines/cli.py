@@ -9,7 +9,13 @@ import time
 
 import numpy as np
 
-from baselines.evaluate import SCRIPTED, claim_verdicts, evaluate, paper_row
+from baselines.evaluate import (
+    SCRIPTED,
+    claim_verdicts,
+    evaluate,
+    paper_agreement,
+    paper_comparison,
+)
 from baselines.sweep import AXES, DEFAULT_AXES
 
 CM = 0.01
@@ -19,8 +25,18 @@ def _fmt_phases(ph) -> str:
     return "[" + " ".join(str(p) for p in ph) + "]"
 
 
+def _entry(c, key, fmt, ours) -> str:
+    """ours/paper (ratio or difference), '*' where outside the tolerance."""
+    if c is None:
+        return format(ours, fmt)
+    e = c[key]
+    rel = f"x{e['ratio']:.2f}" if "ratio" in e else f"{e['difference']:+.2f}"
+    return f"{format(e['ours'], fmt)}/{format(e['paper'], fmt)} {rel}{'' if e['within'] else '*'}"
+
+
 def format_tables(records) -> str:
-    """Tables III/IV side by side with the paper's figures (ours / paper)."""
+    """Tables III/IV beside the paper's: ours/paper and ratio (counts, Q_e) or difference (cm);
+    '*' marks an entry outside the tolerance."""
     lines = []
     policies = list(dict.fromkeys(r["policy"] for r in records))
     for pol in policies:
@@ -28,22 +44,28 @@ def format_tables(records) -> str:
                  "no-coordination": "Table IV: without coordination (no-coordination)"}.get(
             pol, f"Policy {pol}")
         lines.append(title)
-        lines.append(f"{'scen':>4} | {'phases ours / paper':<22} | {'n_uP':>11} | {'n_uV':>9} | "
-                     f"{'dx cm':>11} | {'dy cm':>11} | {'Q_e':>13} | {'push mNs':>8}")
-        lines.append("-" * 110)
+        lines.append(f"{'scen':>4} | {'phases ours / paper':<24} | {'n_uP':>15} | {'n_uV':>13} | "
+                     f"{'dx cm':>16} | {'dy cm':>16} | {'Q_e':>19} | {'push mNs':>8} | "
+                     f"{'success':>7} | {'return':>7}")
+        lines.append("-" * 158)
         for r in (r for r in records if r["policy"] == pol):
-            p = paper_row(pol, r["scenario"])
-
-            def pair(ours, key, fmt, p=p):
-                theirs = "" if p is None else format(p[key], fmt)
-                return f"{format(ours, fmt)}/{theirs}" if p is not None else format(ours, fmt)
-
-            ph = _fmt_phases(r["phases"]) + ("" if p is None else " / " + _fmt_phases(p["phases"]))
+            c = paper_comparison(r)
+            ph = _fmt_phases(r["phases"])
+            if c is not None:
+                ph += " / " + _fmt_phases(c["phases"]["paper"]) + (
+                    "" if c["phases"]["within"] else "*")
             lines.append(
-                f"{str(r['scenario']):>4} | {ph:<22} | {pair(r['n_up'], 'n_up', 'g'):>11} | "
-                f"{pair(r['n_uv'], 'n_uv', 'd'):>9} | {pair(r['dx_cm'], 'dx', '.2f'):>11} | "
-                f"{pair(r['dy_cm'], 'dy', '.2f'):>11} | {pair(r['q_e'], 'Q_e', '.2f'):>13} | "
-                f"{r['push_impulse_ns'] * 1e3:8.1f}")
+                f"{str(r['scenario']):>4} | {ph:<24} | {_entry(c, 'n_up', 'g', r['n_up']):>15} | "
+                f"{_entry(c, 'n_uv', 'd', r['n_uv']):>13} | "
+                f"{_entry(c, 'dx', '.2f', r['dx_cm']):>16} | "
+                f"{_entry(c, 'dy', '.2f', r['dy_cm']):>16} | "
+                f"{_entry(c, 'Q_e', '.2f', r['q_e']):>19} | {r['push_impulse_ns'] * 1e3:8.1f} | "
+                f"{'yes' if r['is_success'] else 'no':>7} | {r['return']:7.2f}")
+        lines.append("")
+    within, total = paper_agreement(records)
+    if total:
+        lines.append(f"Entries within tolerance of the paper: {within} of {total} (n_uP, n_uV, Q_e "
+                     "within a factor of 2; dx, dy within 0.25 cm; phases equal; * marks a miss)")
         lines.append("")
     verdicts = claim_verdicts(records)
     if verdicts:
@@ -98,10 +120,14 @@ def cmd_evaluate(args) -> int:
             del r[k]
     if args.json:
         for r in records:
+            c = paper_comparison(r)
+            if c is not None:
+                r["paper_comparison"] = c
             print(json.dumps(r))
     else:
         print(format_tables(records))
-        print(f"\n{len(records)} episodes in {wall:.2f} s")
+        n = len(records)
+        print(f"\n{n} episode{'' if n == 1 else 's'} in {wall:.2f} s")
     return 0
 
 
@@ -220,7 +246,7 @@ def main(argv=None) -> int:
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
     ev.set_defaults(func=cmd_evaluate)
-    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v0")
+    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v1")
     tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
     tr.add_argument("--action-mode", default="reference", choices=["reference", "phase"],
                     help="references w_s (default) or one grasp phase per finger (PPO only)")

@@ -9,13 +9,23 @@ import fluidgrip_env  # noqa: F401  (registers the ids)
 from fluidgrip_env.scenarios import SCENARIOS, paper_tables
 
 RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "q_e_torque",
-               "push_impulse_ns", "push_undetected_ns", "is_success", "phase3_not_reached",
-               "return")
+               "push_impulse_ns", "push_undetected_ns", "is_success", "phases_complete",
+               "held_samples", "released", "moved_cm", "phase3_not_reached", "return")
 SCRIPTED = ("petri-net", "no-coordination")
 
 
 def make_env(scenario, **kwargs):
-    return gym.make("FluidGrip-v0", scenario=scenario, **kwargs)
+    return gym.make("FluidGrip-v1", scenario=scenario, **kwargs)
+
+
+# an entry of Tables III/IV agrees with the paper within these: counts and Q_e within a factor
+# of FACTOR, movements within MOVE_CM, the phases equal
+FACTOR = 2.0
+MOVE_CM = 0.25
+# (our record's key, the paper's key, "ratio" or "difference" or "equal")
+PAPER_ENTRIES = (("n_up", "n_up", "ratio"), ("n_uv", "n_uv", "ratio"),
+                 ("dx_cm", "dx", "difference"), ("dy_cm", "dy", "difference"),
+                 ("q_e", "Q_e", "ratio"), ("phases", "phases", "equal"))
 
 
 def make_policy(name: str, env):
@@ -160,3 +170,36 @@ def paper_row(policy: str, scenario) -> dict | None:
     if key is None or not isinstance(scenario, int):
         return None
     return t[key].get(str(scenario))
+
+
+def paper_comparison(record) -> dict | None:
+    """Per Table III/IV entry: ours, the paper's, their ratio (or difference) and whether it is
+    within the tolerance (FACTOR, MOVE_CM, phases equal); None off the paper's runs."""
+    p = paper_row(record["policy"], record["scenario"])
+    if p is None:
+        return None
+    out = {}
+    for ours_key, key, kind in PAPER_ENTRIES:
+        ours, theirs = record[ours_key], p[key]
+        if kind == "ratio":
+            ratio = ours / theirs
+            out[key] = {"ours": ours, "paper": theirs, "ratio": ratio,
+                        "within": 1.0 / FACTOR <= ratio <= FACTOR}
+        elif kind == "difference":
+            out[key] = {"ours": ours, "paper": theirs, "difference": ours - theirs,
+                        "within": abs(ours - theirs) <= MOVE_CM}
+        else:
+            out[key] = {"ours": list(ours), "paper": list(theirs),
+                        "within": list(ours) == list(theirs)}
+    return out
+
+
+def paper_agreement(records) -> tuple[int, int]:
+    """(entries within tolerance, entries compared) over the records of the paper's runs."""
+    within = total = 0
+    for r in records:
+        c = paper_comparison(r)
+        if c is not None:
+            within += sum(e["within"] for e in c.values())
+            total += len(c)
+    return within, total

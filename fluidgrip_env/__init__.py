@@ -2,15 +2,17 @@
 flexible fluidic actuators (the paper's elastic two-finger grasp, Section III).
 
 Importing the package registers the env ids in `ENV_IDS`; registration is idempotent, and
-`gym.make("fluidgrip_env:FluidGrip-v0")` imports it first (for spawned workers).
+`gym.make("fluidgrip_env:FluidGrip-v1")` imports it first (for spawned workers).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.8.0"
-ENV_IDS = ("FluidGrip-v0",)
+__version__ = "0.9.0"
+# FluidGrip-v0 (package <= 0.8.0) is retired: its results differ (CHANGELOG.md). Left
+# unregistered, gym.make("FluidGrip-v0") raises Gymnasium's DeprecatedEnv naming FluidGrip-v1.
+ENV_IDS = ("FluidGrip-v1",)
 
 
 def register_envs() -> None:

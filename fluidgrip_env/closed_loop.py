@@ -26,7 +26,7 @@ from fluidgrip_env.plant.integrator import (
     stop_clearance,
 )
 from fluidgrip_env.plant.layout import (
-    J_MGRASP,
+    J_KR,
     S_NCLEAR,
     S_NSUB,
     S_QE_GUARD,
@@ -101,7 +101,7 @@ def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise
         mq = -sc[SC_TAUC, q]  # torque the joint exerts on the object
         out[NOUT_SCALARS + q] = mq
         dphi = (phi_s[q] - x[q]) / max(abs(phi_s[q]), guard)
-        dm = (m_s[q] - mq) / J[q, J_MGRASP]
+        dm = (m_s[q] - mq) * J[q, J_KR]
         qphi += dphi * dphi
         qm += dm * dm
     for i in range(x.shape[0]):

@@ -190,7 +190,14 @@ class ControllerParams:
     keep_open: float = 0.5              # an open valve stays in the group down to this demand
     torque_weight: float = 2.0          # vote weight of torque-controlled joints
     reverse_ratio: float = 2.0          # opposite demand must be this much larger to reverse
-    flow_gain: float = 0.6              # fraction of the volume error commanded per sample
+    flow_gain: float = 0.6              # torque mode: fraction of the volume error per sample
+    # position mode: its own gain and keep-open level (>= 1: no hysteresis); above 1 the loop
+    # pulses and over-corrects (docs/model.md, section 2: tried, not adopted)
+    position_flow_gain: float = 0.6
+    position_keep_open: float = 0.5
+    # hybrid force limit: a position-controlled joint whose finger is in (detected) contact
+    # presses with at most this multiple of its M_grasp (0: no limit)
+    position_torque_limit: float = 1.0
     integral_gain: float = 0.3          # K_I on the normalised demand, 1/s
     p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
 
@@ -198,8 +205,10 @@ class ControllerParams:
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
         check_range("ControllerParams.compliance_raise", self.compliance_raise, 0.0, 10.0)
         _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open",
-                               "torque_weight", "reverse_ratio",
-                               "flow_gain"])
+                               "torque_weight", "reverse_ratio", "flow_gain",
+                               "position_flow_gain", "position_keep_open"])
+        check_range("ControllerParams.position_torque_limit", self.position_torque_limit,
+                    0.0, 100.0)
         check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
         for name in ("torque_tolerance", "torque_volume"):
             for i, v in enumerate(getattr(self, name)):
@@ -261,12 +270,32 @@ class PlanParams:
 
 @dataclass(frozen=True)
 class MetricParams:
-    """Guard of the relative angle deviation of eq. 18 where the reference angle is ~0."""
+    """Q_e (eqs. 18-20): the guard of the relative angle deviation where the reference angle
+    is ~0, and the one weighting factor K_R of the torque deviations (eq. 19)."""
 
     angle_guard: float = 5.0 * DEG      # denominator max(|phi_s|, angle_guard), rad
+    # K_R, 1/(N m); None: 1 / (2 max M_grasp), the torque range the references span
+    # (docs/model.md, section 4)
+    torque_weight: float | None = None
+    # success (docs/model.md, section 4): each participating finger's true torque sum within
+    # this fraction of its planned grasp torque for the planned hold, and the object moved by
+    # at most `move_bound`
+    hold_tolerance: float = 0.35
+    move_bound: float = 0.015           # m
 
     def __post_init__(self):
         check_range("MetricParams.angle_guard", self.angle_guard, 0.0, 1.0, lo_open=True)
+        check_range("MetricParams.hold_tolerance", self.hold_tolerance, 0.0, 1.0, lo_open=True)
+        check_range("MetricParams.move_bound", self.move_bound, 0.0, 0.5, lo_open=True)
+        if self.torque_weight is not None:
+            check_range("MetricParams.torque_weight", self.torque_weight, 0.0, 1e6,
+                        lo_open=True)
+
+    def k_r(self, grasp_torque) -> float:
+        """K_R for a plan with these grasp torques M_grasp (N,)."""
+        if self.torque_weight is not None:
+            return float(self.torque_weight)
+        return 1.0 / (2.0 * float(np.max(grasp_torque)))
 
 
 @dataclass(frozen=True)
@@ -359,14 +388,15 @@ class Packed:
 
 
 def pack(p: GripperParams, grasp_torque) -> Packed:
-    """`grasp_torque` (N,) are the plan's M_grasp, which scale Q_e (K_R = 1/M_grasp) and the
-    compliance of torque control."""
+    """`grasp_torque` (N,) are the plan's M_grasp, which set K_R of Q_e, the compliance of
+    torque control and the force limit of position control."""
     n = len(p.fingers)
     N = p.n_joints
     J = np.zeros((N, L.NJ))
     F = np.zeros((n, L.NF))
     finger_of = np.zeros(N, dtype=np.int64)
     first = np.zeros(n + 1, dtype=np.int64)
+    k_r = p.metrics.k_r(grasp_torque)
     q = 0
     for i, f in enumerate(p.fingers):
         first[i] = q
@@ -394,6 +424,7 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
             row[L.J_M_OFF] = p.detection.off_torque[j]
             row[L.J_MGRASP] = grasp_torque[q]
             row[L.J_KPOS] = grasp_torque[q] / p.controller.torque_overshoot
+            row[L.J_KR] = k_r
             q += 1
     first[n] = N
     h, c, ct, dt = p.hydraulics, p.contact, p.controller, p.detection
@@ -433,6 +464,9 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_ETOL_REL] = ct.torque_tolerance_rel
     S[L.S_TDEAD] = ct.torque_deadband
     S[L.S_SYMM] = ct.compliance_raise
+    S[L.S_FLOWGAIN_POS] = ct.position_flow_gain
+    S[L.S_KEEP_POS] = ct.position_keep_open
+    S[L.S_PLIMIT] = ct.position_torque_limit
     return Packed(J, F, S, finger_of, first)
 
 

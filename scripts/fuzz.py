@@ -1,4 +1,4 @@
-"""Fuzz FluidGrip-v0 with extreme action patterns on random objects; record what breaks.
+"""Fuzz FluidGrip-v1 with extreme action patterns on random objects; record what breaks.
 
     python scripts/fuzz.py --episodes 10000 --workers 2 [--out benchmarks]
 
@@ -47,7 +47,7 @@ def episode(seed: int) -> dict:
     kwargs = {"scenario": scenario, "sensor_noise": bool(rng.random() < 0.3),
               "detection_delay": int(rng.integers(0, 3)),
               "detector_model_error": float(rng.uniform(-0.2, 0.2))}
-    env = gym.make("FluidGrip-v0", **kwargs)
+    env = gym.make("FluidGrip-v1", **kwargs)
     env.reset(seed=seed)
     pattern = PATTERNS[int(rng.integers(len(PATTERNS)))]
     acts = actions(pattern, rng, env, env.unwrapped.k_max).astype(np.float32)

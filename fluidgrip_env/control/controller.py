@@ -6,15 +6,18 @@ the modified references w_s = (phi_s, M_s):
    contact lasts (a torque reference of zero then relaxes the finger); position control otherwise.
    In torque mode the reference torque is relaxed by K_c * (phi - phi_s - dead band) where the
    joint has closed beyond its angle reference by more than the dead band (hybrid force-position
-   control with a compliance);
-2. demand per joint, normalised by its tolerance, and the fluid volume that would remove it;
-3. group: joints with |demand| >= 1, and open valves down to `keep_open` (hysteresis);
+   control with a compliance). In position mode with the finger's contact detected, the joint
+   presses with at most `position_torque_limit` * M_grasp (the force limit of hybrid control);
+2. demand per joint, normalised by its tolerance, and the fluid volume that would remove it,
+   times the flow gain of the joint's mode;
+3. group: joints with |demand| >= 1, and open valves down to the keep-open level of their mode
+   (hysteresis);
 4. pump direction by a weighted vote (torque joints first), reversed only when the opposite demand
    is `reverse_ratio` times larger: this is what keeps n_uP small;
 5. valves open for the group members whose demand has the pump's direction;
 6. nonlinear PI pulse width: the model (square-root orifice law and pump slip) is inverted for the
-   pulse width whose line pressure delivers `flow_gain` of the group's volume error within one
-   sample (proportional part); the integral of the largest normalised demand of the open valves
+   pulse width whose line pressure delivers the group's gained volume error within one sample
+   (proportional part); the integral of the largest normalised demand of the open valves
    scales that flow up while an error persists (integral part).
 """
 
@@ -39,16 +42,20 @@ from fluidgrip_env.plant.layout import (
     J_ETOL_M,
     J_KE,
     J_KPOS,
+    J_MGRASP,
     J_VOL_M,
     S_ETOL_PHI,
     S_ETOL_REL,
     S_FLOWGAIN,
+    S_FLOWGAIN_POS,
     S_GP,
     S_KEEP,
+    S_KEEP_POS,
     S_KI,
     S_KV,
     S_PCR,
     S_PGUARD,
+    S_PLIMIT,
     S_QMAX,
     S_REVERSE,
     S_SYMM,
@@ -70,7 +77,6 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     ncf = c_cf(N)
     nsc = c_sc(N)
     etol = S[S_ETOL_PHI]
-    keep = S[S_KEEP]
     wp = 0.0
     wn = 0.0
     for q in range(N):
@@ -93,15 +99,27 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                 target = max(target, 0.0)
             e = target - cs[C_MHAT * N + q]
             d = e / max(J[q, J_ETOL_M], S[S_ETOL_REL] * abs(target))
-            dv = e * J[q, J_VOL_M]
+            dv = e * J[q, J_VOL_M] * S[S_FLOWGAIN]
             w = S[S_WTORQUE]
+            keep = S[S_KEEP]
         else:
             e = phi_s[q] - phim
             d = e / etol
             a = displacement(J, q, phim)
             # stroke volume plus the chamber compression for the changed elastic return torque
-            dv = a * e + J[q, J_CA] * J[q, J_KE] * e / a
+            dv = (a * e + J[q, J_CA] * J[q, J_KE] * e / a) * S[S_FLOWGAIN_POS]
             w = 1.0
+            keep = S[S_KEEP_POS]
+            if cs[ncf + f] > 0.5 and S[S_PLIMIT] > 0.0:
+                # force limit of hybrid control: in contact, press with at most the bound
+                bound = S[S_PLIMIT] * J[q, J_MGRASP]
+                em = bound - cs[C_MHAT * N + q]
+                dm = em / max(J[q, J_ETOL_M], S[S_ETOL_REL] * bound)
+                if dm < d:
+                    d = dm
+                    dv = em * J[q, J_VOL_M] * S[S_FLOWGAIN]
+                    w = S[S_WTORQUE]
+                    keep = S[S_KEEP]
         cw[CW_D, q] = d
         cw[CW_DV, q] = dv
         ad = abs(d)
@@ -142,7 +160,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     integ += S[S_TA] * dmax
     # the integral part scales the demanded flow: added to the duty directly it would overshoot
     # small demands, since the pump acts as a stiff pressure source (~6e4 Pa per unit duty)
-    qd = sig * S[S_FLOWGAIN] * vol / S[S_TA] * (1.0 + S[S_KI] * integ)
+    qd = sig * vol / S[S_TA] * (1.0 + S[S_KI] * integ)
     # line pressure at which the open valves pass the demanded total flow (slope 0: no pump term)
     p0 = 0.0
     lo = 1.0e300

@@ -37,11 +37,19 @@ CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the com
 # depends only on the kernel sources kernel_cache.py watches)
 
 # scalars of the episode state `ep`
+# E_IN3: samples with every participating finger in phase 3; E_HELD: those of them in which each
+# participating finger's true torque sum is within the hold tolerance of its planned one
 (E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
- E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD) = range(18)
-E_TERMS = 18  # then the reward terms, in TERMS order
+ E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD, E_IN3, E_HELD) = range(20)
+E_TERMS = 20  # then the reward terms, in TERMS order
 TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
 NE_SCALARS = E_TERMS + len(TERMS)
+# the task table `w`: the reward weights in TERMS order, then the hold tolerance (relative), the
+# planned hold (samples: the hold reward is paid for at most these), and the planned grasp
+# torque sum of each participating finger (N m)
+W_HOLD_TOL = len(TERMS)
+W_HOLD_N = W_HOLD_TOL + 1
+W_MGRASP_F = W_HOLD_TOL + 2
 # what step_sample returns
 STEP_OK, STEP_FAILED, STEP_BAD_ACTION = 0, 1, 2
 # entries of the int64 layout array `lay`
@@ -76,7 +84,7 @@ def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
 
 @njit(cache=True, **NO_RUNTIME)
 def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs, cs_before, out,
-           uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay):
+           uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay, first):
     """Everything after the plant's sample: failure roll-back, delayed flags, the monitor, the
     criteria and reward terms into `ep`, every finger's detected and true contact into the bool
     rows flags[0] and flags[1] (the info's, so that Python needs no comparison), the history
@@ -150,13 +158,24 @@ def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, c
         if ep[E_GRASPED] < 0.5:
             grasp = w[4]
             ep[E_GRASPED] = 1.0
-        s = 0.0
-        npj = part_joints.shape[0]
-        for j in range(npj):
-            # closeness of M_hat to the grasp torque, exp(-((M_hat - M_grasp)/M_grasp)^2)
-            r = (cs[lay[LAY_MHAT] + part_joints[j]] - mgrasp_p[j]) / mgrasp_p[j]
-            s += math.exp(-(r * r))
-        hold = w[5] * s / npj
+        if ep[E_IN3] < w[W_HOLD_N]:
+            s = 0.0
+            npj = part_joints.shape[0]
+            for j in range(npj):
+                # closeness of M_hat to the grasp torque, exp(-((M_hat - M_grasp)/M_grasp)^2)
+                r = (cs[lay[LAY_MHAT] + part_joints[j]] - mgrasp_p[j]) / mgrasp_p[j]
+                s += math.exp(-(r * r))
+            hold = w[5] * s / npj
+        ep[E_IN3] += 1.0
+        held = ok
+        for j in range(nf):
+            f = part_fingers[j]
+            mf = 0.0
+            for q in range(first[f], first[f + 1]):
+                mf += ep[e_m + q]
+            held = held and abs(mf - w[W_MGRASP_F + j]) <= w[W_HOLD_TOL] * w[W_MGRASP_F + j]
+        if held:
+            ep[E_HELD] += 1.0
     if ep[E_GRASPED] > 0.5 and ep[E_RELEASED] < 0.5 and all5:
         release = w[6]
         ep[E_RELEASED] = 1.0
@@ -228,7 +247,7 @@ def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, ou
                        noise_p, uv_new, cw, sc, aux, stages, out)
     failed = finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
                     cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
-                    mgrasp_p, w, lay)
+                    mgrasp_p, w, lay, first)
     observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
     return STEP_FAILED if failed else STEP_OK
 

@@ -1,4 +1,4 @@
-"""FluidGrip-v0: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
+"""FluidGrip-v1: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
 
 from __future__ import annotations
 
@@ -121,8 +121,8 @@ class FluidGripEnv(gym.Env):
       (eq. 22, 1/2 for a step to or from zero);
     - `movement` [-1.0 x]: object displacement this sample, cm;
     - `grasp` [+5]: once, when every participating finger reaches phase 3;
-    - `hold` [+0.2 x]: per sample in phase 3, the mean over joints of
-      exp(-((M_hat - M_grasp)/M_grasp)^2);
+    - `hold` [+0.2 x]: per sample in phase 3, for at most the plan's hold (15 samples), the mean
+      over joints of exp(-((M_hat - M_grasp)/M_grasp)^2);
     - `release` [+5]: once, when all reach phase 5 after phase 3.
     Each term (already weighted) is in `info["reward_terms"]`; the reward is their sum.
 
@@ -130,13 +130,22 @@ class FluidGripEnv(gym.Env):
     Every step: `object_position` (m, true, array (2,)), `true_contact` and `contact` (detected)
     per finger, `phase` (the monitor's current phase per participating finger), `u_p`, `u_v`,
     `reward_terms`; `failure` on termination. At reset: `plan` (w_r for all samples, k_PC,
-    k_PDE, k_max, participating joints) and `object`. At the episode's end also the paper's
-    criteria, as `episode_metrics()` returns them: `phases` (reached), `is_success` (1, 3 and 5
-    reached), `phase3_not_reached`, `n_up`, `n_uv`, `dx_cm`, `dy_cm`, `q_e` (with its
+    k_PDE, k_max, participating joints) and `object`. Every step also carries the paper's
+    criteria of the episode so far, as `episode_metrics()` returns them (so the last step of an
+    episode cut by any TimeLimit has them): `phases` (reached), `is_success` (below),
+    `phases_complete` (1, 3 and 5 reached), `held_samples`, `released`, `moved_cm`,
+    `phase3_not_reached`, `n_up`, `n_uv`, `dx_cm`, `dy_cm`, `q_e` (with its
     `q_e_angle` and `q_e_torque` parts), `push_impulse_ns` (contact force on the object
     integrated while some but not all participating fingers touch it, until all touch),
     `push_undetected_ns` (its part up to the sample in which a contact is first detected, which
     no policy can act on), `return`.
+
+    `is_success`, a good grasp, all of: phases 1, 3 and 5 reached; held: in at least the plan's
+    hold (`env.unwrapped.hold_samples`, the samples at the full grasp torque: 15) samples with
+    every participating finger in phase 3, each participating finger's true joint-torque sum
+    within `MetricParams.hold_tolerance` (35 %) of its planned grasp torque sum; released: phase
+    5 reached after the grasp and no participating finger touching the object at the end; the
+    object moved by at most `MetricParams.move_bound` (1.5 cm).
 
     ## Starting State
     Fingers on their open stops, chambers at zero gauge pressure, the pump at rest, the object at
@@ -146,8 +155,8 @@ class FluidGripEnv(gym.Env):
     ## Episode End
     - Termination: the integrator produced a non-finite state (`info["failure"]` says so; the
       observation is the last finite one).
-    - Truncation: after k_max samples (TimeLimit from the registration, 70 = the default plan's
-      k_max; with other `params.plan` or `params.sim` pass `max_episode_steps=env.k_max`).
+    - Truncation: at the plan's end, k_max samples (70 by default), by the env itself, or
+      earlier by a shorter TimeLimit (the registration's is 70).
 
     ## Arguments
     | Parameter        | Type                     | Default  | Description                         |
@@ -169,7 +178,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v0", scenario=5)
+    >>> env = gym.make("FluidGrip-v1", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -177,6 +186,11 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v1 (package 0.9.0): position control presses a finger in detected contact with at most
+      M_grasp; Q_e weights torque deviations by one K_R = 1/(2 max M_grasp); `is_success` is a
+      good grasp (phases, hold, release, movement); criteria in every step's info; the hold
+      reward is capped at the planned hold; the env truncates at k_max (CHANGELOG.md). v0 is
+      retired (`gym.make("FluidGrip-v0")` raises DeprecatedEnv).
     - v0 (package 0.8.0): the plant's sample runs with the kernel options its docs claimed: the
       right-hand side, inlined into the integrator, had been compiled with the integrator's
       options (no FMA contraction, Python's error model) since 0.6.0; the line-pressure Newton
@@ -382,12 +396,20 @@ class FluidGripEnv(gym.Env):
         # are read-only, these copies writeable like every other argument, as they are after
         # unpickling (aot.pick takes the compiled step only for the types it was built for)
         P = self.packed
+        mp = params.metrics
+        # the planned hold: samples at the full grasp torque, in every joint
+        self.hold_samples = int(np.sum(np.all(
+            self.plan.torque >= (1.0 - 1e-12) * self.m_grasp, axis=1)))
+        finger_of = P.finger_of
+        mgrasp_f = [float(self.m_grasp[finger_of == f].sum()) for f in self.part_fingers]
+        task = np.array([self.weights[t] for t in E.TERMS]
+                        + [mp.hold_tolerance, self.hold_samples] + mgrasp_f)
         self._tables = (
             P.joint, self._J_det, P.finger, P.scalar, P.finger_of, P.first,
             self.detection == "ideal", self._stroke_p, self._mrange_p, self.part_joints,
             np.array(self.plan.phi, order="C"), np.array(self.plan.torque, order="C"),
             self.part_fingers, np.ascontiguousarray(self._mgrasp_parr),
-            np.array([self.weights[t] for t in E.TERMS]), lay, self._obs_src, self._obs_scale,
+            task, lay, self._obs_src, self._obs_scale,
             self._i_phase, self._obs_plan, self._ix, self._obs_lo, self._obs_hi)
         self._hist_cols = self._history_columns()
         # the episode's arrays, updated in place by the compiled step (reset() fills them)
@@ -646,11 +668,14 @@ class FluidGripEnv(gym.Env):
         }
         if failed:
             info["failure"] = self._failure
-        if failed or ep[E_K] >= self.k_max:
-            info.update(self.episode_metrics())
+        # the criteria of the episode so far, on every step: a TimeLimit shorter than the plan
+        # ends an episode the env cannot see end, and its last info must carry them too
+        info.update(self.episode_metrics())
         if self.render_mode == "human":
             self.render()
-        return self._obs_out.copy(), ep[E_REWARD], failed, False, info
+        # the plan is over at k_max: the episode is truncated there whatever the TimeLimit
+        return (self._obs_out.copy(), ep[E_REWARD], failed, not failed and ep[E_K] >= self.k_max,
+                info)
 
     def _draw_noise(self) -> None:
         self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
@@ -676,24 +701,36 @@ class FluidGripEnv(gym.Env):
                      noise_p, uv_new, cw, sc, aux, out)
         failed = E.finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
                           cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
-                          mgrasp_p, w, lay)
+                          mgrasp_p, w, lay, first)
         E.observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
         return failed
 
     def episode_metrics(self) -> dict:
-        """The paper's criteria for the episode so far (Tables III/IV columns and more)."""
+        """The paper's criteria for the episode so far (Tables III/IV columns), and success."""
         ep = self._ep
-        reached = sorted(self.monitor.reached)
-        success = {1, 3, 5} <= set(reached)
+        mask = self.monitor.reached_mask
+        reached = np.flatnonzero(mask).tolist()
+        complete = bool(mask[1] and mask[3] and mask[5])
         push = float(ep[E.E_PUSH])
+        dx = float(ep[E.E_OBJ_X] - self._obj0[0])
+        dy = float(ep[E.E_OBJ_Y] - self._obj0[1])
+        moved = math.sqrt(dx * dx + dy * dy)  # as the vector env computes it, bit for bit
+        touch = ep[self._sl_touch]
+        released = bool(ep[E.E_RELEASED]) and not any(touch[f] > 0.5 for f in self.part_fingers)
+        held = int(ep[E.E_HELD])
         return {
             "phases": reached,
-            "is_success": bool(success),
-            "phase3_not_reached": GRASP not in reached,
+            "is_success": (complete and held >= self.hold_samples and released
+                           and moved <= self.params.metrics.move_bound),
+            "phases_complete": complete,
+            "held_samples": held,
+            "released": released,
+            "moved_cm": moved / CM,
+            "phase3_not_reached": not mask[GRASP],
             "n_up": float(ep[E.E_NUP]),
             "n_uv": int(round(ep[E.E_NUV])),
-            "dx_cm": float(abs(ep[E.E_OBJ_X] - self._obj0[0]) / CM),
-            "dy_cm": float(abs(ep[E.E_OBJ_Y] - self._obj0[1]) / CM),
+            "dx_cm": abs(dx) / CM,
+            "dy_cm": abs(dy) / CM,
             "q_e": float(ep[E.E_QE]),
             "q_e_angle": float(ep[E.E_QE_PHI]),
             "q_e_torque": float(ep[E.E_QE_M]),
@@ -756,7 +793,7 @@ class FluidGripEnv(gym.Env):
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v0', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v1', render_mode='rgb_array')")
             return None
         from fluidgrip_env.viz.scene import draw_scene
 

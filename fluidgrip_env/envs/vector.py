@@ -1,4 +1,4 @@
-"""FluidGripVectorEnv: many FluidGrip-v0 envs stepped as one batch.
+"""FluidGripVectorEnv: many FluidGrip-v1 envs stepped as one batch.
 
 The steps of all envs run in one compiled loop (`episode.step_rows`, or `step_rows_threaded` on
 numba's threads) over the function that FluidGripEnv.step calls once (`episode.step_sample`:
@@ -6,7 +6,7 @@ references, closed-loop sample, monitor, criteria, reward terms, observation); o
 are assembled here, as numpy over the batch. Everything else (validation, plan, reset, the
 episode's metrics) is the single env's own code: the vector env holds one FluidGripEnv per row
 and writes a row's state back into it at the episode's end. Each row gives exactly what
-`gym.make_vec("FluidGrip-v0", n, vectorization_mode="sync")` gives: observations, rewards,
+`gym.make_vec("FluidGrip-v1", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
 
@@ -20,9 +20,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from fluidgrip_env.coordination.petri import GRASP
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int
 from fluidgrip_env.params import object_array
+from fluidgrip_env.plant.layout import O_X, O_Y
+from fluidgrip_env.scenarios import CM
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
 # parent has: in a child forked after this process stepped rows on threads, rows run on one.
@@ -44,15 +47,16 @@ os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 class FluidGripVectorEnv(VectorEnv):
-    """`num_envs` FluidGrip-v0 envs in one batch (Gymnasium's vector API, next-step autoreset).
+    """`num_envs` FluidGrip-v1 envs in one batch (Gymnasium's vector API, next-step autoreset).
 
     ## Spaces
-    `single_observation_space` and `single_action_space` are FluidGrip-v0's; the batched spaces
+    `single_observation_space` and `single_action_space` are FluidGrip-v1's; the batched spaces
     add a leading `num_envs` axis.
 
     ## Rewards, episode end, info
-    As FluidGrip-v0 (see its docstring), per row; each episode is truncated after
-    `max_episode_steps` samples (the registration's TimeLimit, 70). Infos follow Gymnasium's
+    As FluidGrip-v1 (see its docstring), per row; each episode is truncated after
+    `max_episode_steps` samples (the registration's TimeLimit, 70) or at the plan's end,
+    whichever comes first. Infos follow Gymnasium's
     vector convention: every key holds an array over the envs and `_key` marks the rows that
     have it; a row reset by autoreset carries the reset info (`plan`, `object`) instead of the
     step info, one that ends its episode also the episode's criteria.
@@ -67,7 +71,7 @@ class FluidGripVectorEnv(VectorEnv):
     |                     |      |         | Results do not depend on it. A child process      |
     |                     |      |         | forked after its parent stepped on threads steps  |
     |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
-    | every FluidGrip-v0 argument | |     | the same for all rows; not `render_mode`, and     |
+    | every FluidGrip-v1 argument | |     | the same for all rows; not `render_mode`, and     |
     |                     |      |         | `integrator` only "rk4"                           |
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
@@ -87,7 +91,7 @@ class FluidGripVectorEnv(VectorEnv):
                                                                          num_threads, 1, cores)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
-                             "envs: gym.make('FluidGrip-v0', render_mode='rgb_array'))")
+                             "envs: gym.make('FluidGrip-v1', render_mode='rgb_array'))")
         if env_kwargs.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{env_kwargs['integrator']!r}")
@@ -95,6 +99,9 @@ class FluidGripVectorEnv(VectorEnv):
         self.max_episode_steps = int(max_episode_steps)
         self.envs = [FluidGripEnv(**env_kwargs) for _ in range(self.num_envs)]
         e = self.envs[0]
+        # an episode ends at the TimeLimit or with the plan, whichever comes first (as the
+        # single env wrapped in TimeLimit)
+        self._episode_end = min(self.max_episode_steps, e.k_max)
         self.single_observation_space = e.observation_space
         self.single_action_space = e.action_space
         self.observation_space = batch_space(e.observation_space, self.num_envs)
@@ -198,7 +205,7 @@ class FluidGripVectorEnv(VectorEnv):
         rows = np.flatnonzero(active)
         if rows.size:
             infos = self._step_rows(rows, a[rows], rewards, terminated, infos)
-        truncated = active & (self._EP[:, E.E_K] >= self.max_episode_steps)
+        truncated = active & (self._EP[:, E.E_K] >= self._episode_end)
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
@@ -239,11 +246,44 @@ class FluidGripVectorEnv(VectorEnv):
             rt = self._put(rt, t, rows, ep[:, E.E_TERMS + j], (), np.float64)
         infos["reward_terms"] = rt
         infos["_reward_terms"] = self._mask(infos, "_reward_terms", rows)
-        done_rows = rows[(ep[:, E.E_K] >= e.k_max) | fail]
+        infos = self._put_metrics(infos, rows, ep)
+        done_rows = rows[(ep[:, E.E_K] >= self._episode_end) | fail]
         for i in done_rows:
-            extra = {"failure": FAILURE} if terminated[i] else {}
             self._store_row(i)
-            infos = self._add_info(infos, {**extra, **self.envs[i].episode_metrics()}, i)
+            if terminated[i]:
+                infos = self._add_info(infos, {"failure": FAILURE}, i)
+        return infos
+
+    def _put_metrics(self, infos, rows, ep):
+        """FluidGripEnv.episode_metrics for every stepped row, as arrays over the rows."""
+        e = self.envs[0]
+        reached = self._REACHED[rows]
+        complete = reached[:, 1] & reached[:, 3] & reached[:, 5]
+        dx = ep[:, E.E_OBJ_X] - self._O[rows, O_X]
+        dy = ep[:, E.E_OBJ_Y] - self._O[rows, O_Y]
+        moved = np.sqrt(dx * dx + dy * dy)  # as FluidGripEnv.episode_metrics
+        touching = (ep[:, e._sl_touch][:, e.part_fingers] > 0.5).any(axis=1)
+        released = (ep[:, E.E_RELEASED] > 0.5) & ~touching
+        held = ep[:, E.E_HELD].astype(np.int64)
+        success = (complete & (held >= e.hold_samples) & released
+                   & (moved <= e.params.metrics.move_bound))
+        phases = np.empty(len(rows), object)
+        phases[:] = [np.flatnonzero(m).tolist() for m in reached]
+        undetected = np.where(ep[:, E.E_DETECTED] > 0.5, ep[:, E.E_PUSH_UNDET], ep[:, E.E_PUSH])
+        for key, values, dtype in (
+                ("phases", phases, object), ("is_success", success, bool),
+                ("phases_complete", complete, bool), ("held_samples", held, np.int64),
+                ("released", released, bool), ("moved_cm", moved / CM, np.float64),
+                ("phase3_not_reached", ~reached[:, GRASP], bool),
+                ("n_up", ep[:, E.E_NUP], np.float64),
+                ("n_uv", np.round(ep[:, E.E_NUV]).astype(np.int64), np.int64),
+                ("dx_cm", np.abs(dx) / CM, np.float64), ("dy_cm", np.abs(dy) / CM, np.float64),
+                ("q_e", ep[:, E.E_QE], np.float64), ("q_e_angle", ep[:, E.E_QE_PHI], np.float64),
+                ("q_e_torque", ep[:, E.E_QE_M], np.float64),
+                ("push_impulse_ns", ep[:, E.E_PUSH], np.float64),
+                ("push_undetected_ns", undetected, np.float64),
+                ("return", ep[:, E.E_RETURN], np.float64)):
+            infos = self._put(infos, key, rows, values, (), dtype)
         return infos
 
     def _mask(self, infos, key, rows):

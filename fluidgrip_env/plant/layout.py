@@ -11,8 +11,9 @@ its time derivative is zero).
 # J_TAPER_RATE is the displacement taper over the span (1/rad), J_CA_INV the chamber's stiffness
 # 1 / C_A (Pa/m^3): the right-hand side multiplies where it would divide
 J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER_RATE, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
-J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS, J_CA_INV = range(11, 18)
-NJ = 18
+# J_KR: the weight K_R of the torque deviation in Q_e (eq. 19), 1/(N m)
+J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS, J_CA_INV, J_KR = range(11, 19)
+NJ = 19
 
 # per-finger columns
 F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)
@@ -23,8 +24,8 @@ NF = 4
 (S_KV, S_PCR, S_QMAX, S_GP, S_TAUM_INV, S_TAUV, S_PMIN, S_RF, S_MUC, S_KT, S_CT, S_FFLOOR,
  S_TRELAX_INV, S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP,
  S_WTORQUE, S_REVERSE, S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD, S_ETOL_REL, S_TDEAD,
- S_SYMM, S_NCLEAR, S_STOPMARGIN, S_REST) = range(35)
-NS = 35
+ S_SYMM, S_NCLEAR, S_STOPMARGIN, S_REST, S_FLOWGAIN_POS, S_KEEP_POS, S_PLIMIT) = range(38)
+NS = 38
 
 # absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
 # reference's (plant.reference.atol_vector), and the scale of the rest test

@@ -1,0 +1,141 @@
+"""Success that means a good grasp, metrics on every episode end, the force limit of position
+control, K_R of Q_e, and the Table III/IV entries within tolerance of the paper."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fluidgrip_env  # noqa: F401
+from baselines.evaluate import evaluate, paper_agreement, run_episode
+from baselines.policies import NoCoordination, PetriNetCoordination
+from fluidgrip_env.params import ControllerParams, GripperParams
+from fluidgrip_env.scenarios import SCENARIOS
+
+OBJECTS = range(20)  # reset seeds of the random objects
+
+
+def _rollout(env, act, seed):
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    k = 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(act(obs, k))
+        k += 1
+        if terminated or truncated:
+            return info
+
+
+@pytest.mark.parametrize("name", ["uniform", "zero", "minus", "plus", "bang-bang"])
+def test_trivial_policies_do_not_succeed(name):
+    env = gym.make("FluidGrip-v1", scenario="random")
+    shape = env.action_space.shape
+    act = {"uniform": lambda o, k: env.action_space.sample(),
+           "zero": lambda o, k: np.zeros(shape, np.float32),
+           "minus": lambda o, k: -np.ones(shape, np.float32),
+           "plus": lambda o, k: np.ones(shape, np.float32),
+           "bang-bang": lambda o, k: np.full(shape, 1.0 if k % 2 else -1.0, np.float32)}[name]
+    wins = sum(_rollout(env, act, s)["is_success"] for s in OBJECTS)
+    # the issue's bound is 5 % of the objects: at most one of 20
+    assert wins <= 1
+
+
+def test_petri_net_succeeds_on_most_random_objects():
+    env = gym.make("FluidGrip-v1", scenario="random")
+    policy = PetriNetCoordination(env)
+    wins = sum(run_episode(env, policy, seed=s)[0]["is_success"] for s in OBJECTS)
+    # benchmarks/yardsticks.md: 0.895 over 400 objects; 0.85 of 20 is the issue's target
+    assert wins >= 17
+
+
+def test_success_needs_each_part():
+    """A successful episode reached 1, 3, 5, held for the planned hold, released, and moved the
+    object less than the bound; tightening any one bound turns it into a failure."""
+    rec = evaluate(["petri-net"], [1])[0]
+    assert rec["is_success"] and rec["phases_complete"] and rec["released"]
+    env = gym.make("FluidGrip-v1", scenario=1)
+    assert rec["held_samples"] >= env.unwrapped.hold_samples
+    for metrics in ({"move_bound": rec["moved_cm"] * 0.01 * 0.5}, {"hold_tolerance": 1e-3}):
+        p = GripperParams(metrics=replace(GripperParams().metrics, **metrics))
+        assert not evaluate(["petri-net"], [1], env_kwargs={"params": p})[0]["is_success"]
+
+
+@pytest.mark.parametrize("steps", [30, 100])
+def test_metrics_on_every_episode_end(steps):
+    env = gym.make("FluidGrip-v1", scenario=1, max_episode_steps=steps)
+    policy = NoCoordination(env)
+    obs, _ = env.reset(seed=0)
+    n = 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        n += 1
+        if terminated or truncated:
+            break
+    assert truncated and n == min(steps, env.unwrapped.k_max)  # the plan ends at k_max
+    for key in ("is_success", "phases", "q_e", "n_uv", "n_up", "moved_cm", "held_samples"):
+        assert key in info
+    if steps == 30:  # the grasp has not been released yet
+        assert not info["is_success"]
+
+
+def test_vector_env_truncates_at_its_limit_with_metrics():
+    envs = gym.make_vec("FluidGrip-v1", num_envs=2, max_episode_steps=30, scenario=1)
+    envs.reset(seed=0)
+    for _ in range(30):
+        _, _, term, trunc, infos = envs.step(np.zeros(envs.action_space.shape, np.float32))
+    assert trunc.all() and not term.any()
+    assert infos["_is_success"].all() and "q_e" in infos
+
+
+def test_position_control_in_contact_presses_with_at_most_the_limit():
+    """Angle references far into the object, no torque reference: position control presses a
+    touching finger to the force limit of hybrid control, not to what the pump can make."""
+    def peak(limit):
+        p = GripperParams(controller=replace(ControllerParams(), position_torque_limit=limit))
+        env = gym.make("FluidGrip-v1", scenario=SCENARIOS[3], params=p)
+        a = np.zeros(env.action_space.shape, np.float32)
+        a[:env.unwrapped.Np] = 1.0  # phi_s = 90 deg, M_s = 0: position mode throughout
+        env.reset(seed=0)
+        for _ in range(env.unwrapped.k_max):
+            env.step(a)
+        u = env.unwrapped
+        h = u.history()
+        first = int(np.argmax(h["contact"].any(axis=1)))
+        # from two samples after the first detection: the sample that detects the contact and
+        # the next one still carry the pump's pulse from before it
+        return np.max(h["m"][first + 2:] / u.m_grasp)
+
+    bounded = peak(1.0)
+    # the torque loop's tolerance is 15 % of the target (ControllerParams.torque_tolerance_rel)
+    # plus one sample's overshoot of a pump pulse: 1.5 M_grasp at most
+    assert bounded <= 1.5
+    assert peak(0.0) > 2.0 * bounded  # without the limit the squeeze is far larger
+
+
+def test_q_e_torque_weight_is_one_factor_read_from_the_paper():
+    """In scenario 2 nothing is touched, so no-LC minus LC is exactly K_R^2 sum M_r^2 (eq. 19
+    with one K_R for all joints)."""
+    lc, nc = evaluate(["petri-net", "no-coordination"], [2])
+    env = gym.make("FluidGrip-v1", scenario=2)
+    u = env.unwrapped
+    k_r = u.params.metrics.k_r(u.m_grasp)
+    assert k_r == pytest.approx(1.0 / (2.0 * u.m_grasp.max()))
+    expected = k_r ** 2 * float(np.sum(u.plan.torque ** 2))
+    # the sums run over 70 samples in double precision
+    assert nc["q_e"] - lc["q_e"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_entries_within_tolerance_of_the_paper():
+    records = evaluate(["petri-net", "no-coordination"], range(1, 7))
+    within, total = paper_agreement(records)
+    assert total == 72
+    # 43 on this release (docs/model.md, section 4); the issue's target is 66
+    assert within >= 43
+
+
+def test_retired_v0_names_v1():
+    with pytest.raises(gym.error.DeprecatedEnv, match="FluidGrip-v1"):
+        gym.make("FluidGrip-v0")
