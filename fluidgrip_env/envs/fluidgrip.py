@@ -389,6 +389,9 @@ class FluidGripEnv(gym.Env):
         lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
         e_uv = E.NE_SCALARS
         self._sl_uv, self._sl_touch = slice(e_uv, e_uv + N), slice(e_uv + 2 * N, e_uv + 2 * N + n)
+        # the true-contact entries of the participating fingers in `ep`, and the movement bound
+        self._touch_part = [e_uv + 2 * N + int(f) for f in self.part_fingers]
+        self._move_bound = params.metrics.move_bound
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
@@ -544,6 +547,7 @@ class FluidGripEnv(gym.Env):
         self.monitor.reset()
         self._prev_action[:] = self._prev_start
         self._obj0 = np.array(self.object.position)
+        self._obj0x, self._obj0y = self.object.position
         self._ep[:] = 0.0
         self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
         self._failure = None
@@ -707,36 +711,34 @@ class FluidGripEnv(gym.Env):
 
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns), and success."""
-        ep = self._ep
-        mask = self.monitor.reached_mask
-        reached = np.flatnonzero(mask).tolist()
-        complete = bool(mask[1] and mask[3] and mask[5])
-        push = float(ep[E.E_PUSH])
-        dx = float(ep[E.E_OBJ_X] - self._obj0[0])
-        dy = float(ep[E.E_OBJ_Y] - self._obj0[1])
+        v = self._ep.tolist()  # one conversion: every value below is a Python float
+        m = self.monitor.reached_mask.tolist()
+        complete = m[1] and m[3] and m[5]
+        dx = v[E.E_OBJ_X] - self._obj0x
+        dy = v[E.E_OBJ_Y] - self._obj0y
         moved = math.sqrt(dx * dx + dy * dy)  # as the vector env computes it, bit for bit
-        touch = ep[self._sl_touch]
-        released = bool(ep[E.E_RELEASED]) and not any(touch[f] > 0.5 for f in self.part_fingers)
-        held = int(ep[E.E_HELD])
+        released = v[E.E_RELEASED] > 0.5 and not any(v[i] > 0.5 for i in self._touch_part)
+        held = int(v[E.E_HELD])
+        push = v[E.E_PUSH]
         return {
-            "phases": reached,
+            "phases": [p for p in range(1, 6) if m[p]],
             "is_success": (complete and held >= self.hold_samples and released
-                           and moved <= self.params.metrics.move_bound),
+                           and moved <= self._move_bound),
             "phases_complete": complete,
             "held_samples": held,
             "released": released,
             "moved_cm": moved / CM,
-            "phase3_not_reached": not mask[GRASP],
-            "n_up": float(ep[E.E_NUP]),
-            "n_uv": int(round(ep[E.E_NUV])),
+            "phase3_not_reached": not m[GRASP],
+            "n_up": v[E.E_NUP],
+            "n_uv": int(round(v[E.E_NUV])),
             "dx_cm": abs(dx) / CM,
             "dy_cm": abs(dy) / CM,
-            "q_e": float(ep[E.E_QE]),
-            "q_e_angle": float(ep[E.E_QE_PHI]),
-            "q_e_torque": float(ep[E.E_QE_M]),
+            "q_e": v[E.E_QE],
+            "q_e_angle": v[E.E_QE_PHI],
+            "q_e_torque": v[E.E_QE_M],
             "push_impulse_ns": push,
-            "push_undetected_ns": float(ep[E.E_PUSH_UNDET]) if ep[E.E_DETECTED] else push,
-            "return": float(ep[E.E_RETURN]),
+            "push_undetected_ns": v[E.E_PUSH_UNDET] if v[E.E_DETECTED] else push,
+            "return": v[E.E_RETURN],
         }
 
     def history(self) -> dict:
@@ -779,6 +781,7 @@ class FluidGripEnv(gym.Env):
         self.monitor.set_state(s["monitor"])
         self._ep[:] = s["episode"]
         self._obj0 = s["obj0"].copy()
+        self._obj0x, self._obj0y = self._obj0.tolist()
         self._prev_action[:] = s["prev_action"]
         self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
         self._hist[:] = s["history"]
