@@ -115,8 +115,8 @@ class FluidGripEnv(gym.Env):
     ## Rewards
     Per step, with weights from `reward_weights` (defaults in brackets):
     - `deviation` [-0.05 x]: the step's term of Q_e (eqs. 18-20), relative angle deviation
-      (phi_s - phi)/max(|phi_s|, 5 deg) squared plus ((M_s - M)/M_grasp)^2, against the commanded
-      reference and the true joint torques;
+      (phi_s - phi)/max(|phi_s|, 5 deg) squared plus (K_R (M_s - M))^2, K_R = 1/(2 max M_grasp),
+      against the commanded reference and the true joint torques;
     - `valve` [-0.01 x]: open valves this sample (eq. 21); `pump` [-0.05 x]: pump direction changes
       (eq. 22, 1/2 for a step to or from zero);
     - `movement` [-1.0 x]: object displacement this sample, cm;
