@@ -22,7 +22,7 @@ from baselines.evaluate import evaluate
 from baselines.sb3_models import sidecar
 
 BENCH_SEED = 2_000_000
-METRICS = ("success", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")
+METRICS = ("success", "failed", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")
 
 
 def heldout_objects(n: int, start: int = BENCH_SEED):
@@ -37,11 +37,16 @@ def heldout_objects(n: int, start: int = BENCH_SEED):
 
 
 def flatten(rec: dict, group: str, member: str, subset: str) -> dict:
-    return {"group": group, "member": member, "set": subset, "scenario": rec["scenario"],
-            "success": float(rec["is_success"]), "phase2": float(2 in rec["phases"]),
-            "q_e": rec["q_e"], "n_uv": rec["n_uv"], "n_up": rec["n_up"],
-            "movement_cm": rec["dx_cm"] + rec["dy_cm"], "return": rec["return"],
-            "phases": " ".join(map(str, rec["phases"]))}
+    """One benchmark row. An episode whose plant left its physical bounds (`failure`) counts
+    as no success and `failed`; its other figures are NaN, outside every mean."""
+    row = {"group": group, "member": member, "set": subset, "scenario": rec["scenario"],
+           "success": float(rec["is_success"]), "failed": float("failure" in rec),
+           "phase2": float(2 in rec["phases"]), "q_e": rec["q_e"], "n_uv": rec["n_uv"],
+           "n_up": rec["n_up"], "movement_cm": rec["dx_cm"] + rec["dy_cm"],
+           "return": rec["return"], "phases": " ".join(map(str, rec["phases"]))}
+    if "failure" in rec:
+        row.update({m: float("nan") for m in METRICS if m not in ("success", "failed")})
+    return row
 
 
 def t975(dof: int) -> float:
@@ -62,18 +67,26 @@ def aggregate(rows: list[dict]) -> list[dict]:
         members = sorted({r["member"] for r in sel})
         row = {"group": group, "set": subset, "members": len(members), "episodes": len(sel)}
         for m in METRICS:
+            # NaN: a failed episode's figure, outside the mean
             if len(members) >= 2:
-                vals = np.array([np.mean([r[m] for r in sel if r["member"] == mem])
+                vals = np.array([_mean([r[m] for r in sel if r["member"] == mem])
                                  for mem in members])
             else:
                 vals = np.array([r[m] for r in sel], dtype=float)
+            vals = vals[np.isfinite(vals)]
             n = len(vals)
-            mean = float(vals.mean())
+            mean = float(vals.mean()) if n else float("nan")
             half = float(t975(n - 1) * vals.std(ddof=1) / math.sqrt(n)) if n >= 2 else float("nan")
             row[m] = mean
             row[m + "_ci"] = half
         out.append(row)
     return out
+
+
+def _mean(values) -> float:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
 
 
 def _task(args) -> list[dict]:
@@ -125,14 +138,14 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
 
 
 def format_summary(summary: list[dict]) -> str:
-    head = ("| set | policy | n | success | phase 2 | Q_e | n_uV | n_uP | movement cm | return |\n"
-            "|---|---|---|---|---|---|---|---|---|---|")
+    head = ("| set | policy | n | success | failed | phase 2 | Q_e | n_uV | n_uP | movement cm "
+            "| return |\n|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in summary:
         cells = []
         for m in METRICS:
             ci = r[m + "_ci"]
-            fmt = ".2f" if m in ("success", "phase2", "movement_cm") else ".1f"
+            fmt = ".2f" if m in ("success", "failed", "phase2", "movement_cm") else ".1f"
             cells.append(f"{r[m]:{fmt}}" + ("" if math.isnan(ci) else f" ± {ci:{fmt}}"))
         lines.append(f"| {r['set']} | {r['group']} | {r['members']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -144,7 +157,7 @@ def write_plots(summary, run_dirs, out):
 
     held = [r for r in summary if r["set"] == "heldout"]
     fig = Figure(figsize=(12, 6), dpi=80)
-    axes = fig.subplots(2, 4).ravel()
+    axes = fig.subplots(2, 5).ravel()
     for ax, m in zip(axes, METRICS, strict=False):
         names = [r["group"] for r in held]
         vals = [r[m] for r in held]
@@ -152,7 +165,8 @@ def write_plots(summary, run_dirs, out):
         ax.bar(range(len(held)), vals, yerr=err, color=[f"C{i}" for i in range(len(held))])
         ax.set_xticks(range(len(held)), names, rotation=30, fontsize=7)
         ax.set_title(m, fontsize=9)
-    axes[-1].set_visible(False)
+    for ax in axes[len(METRICS):]:
+        ax.set_visible(False)
     fig.suptitle("held-out objects: mean and 95 % CI", fontsize=10)
     fig.tight_layout()
     FigureCanvasAgg(fig)

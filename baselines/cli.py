@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
+import os
 import sys
 import time
 
@@ -49,6 +51,9 @@ def format_tables(records) -> str:
                      f"{'success':>7} | {'return':>7}")
         lines.append("-" * 158)
         for r in (r for r in records if r["policy"] == pol):
+            if "failure" in r:
+                lines.append(f"{str(r['scenario']):>4} | FAILED at k = {r['k']}: {r['failure']}")
+                continue
             c = paper_comparison(r)
             ph = _fmt_phases(r["phases"])
             if c is not None:
@@ -96,6 +101,47 @@ def _scenarios(args):
     return [s]
 
 
+def nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (seeds)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {v}")
+    return v
+
+
+def positive_int(upper: int):
+    """argparse type: an integer in [1, upper]."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer in [1, {upper}], got "
+                                             f"{text!r}") from None
+        if not 1 <= v <= upper:
+            raise argparse.ArgumentTypeError(f"must be an integer in [1, {upper}], got {v}")
+        return v
+    parse.__name__ = "integer"
+    return parse
+
+
+def writable_dir(path: str, flag: str) -> None:
+    """ValueError unless `path` is, or can be made, a directory this process can write into
+    (checked before any episode runs)."""
+    import tempfile
+
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"{flag} {path}: is a file, not a directory")
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{flag} {path}: cannot write there ({exc.strerror})") from None
+
+
 def cmd_evaluate(args) -> int:
     policies = args.policy or list(SCRIPTED)
     env_kwargs = {"detection": args.detection, "detection_delay": args.detection_delay,
@@ -104,6 +150,8 @@ def cmd_evaluate(args) -> int:
         env_kwargs["sensor_noise"] = True
     t0 = time.perf_counter()
     try:
+        if args.plots:
+            writable_dir(args.plots, "--plots")
         records = evaluate(policies, _scenarios(args), seed=args.seed, env_kwargs=env_kwargs,
                            keep_history=bool(args.plots))
     except (ValueError, FileNotFoundError) as exc:
@@ -135,6 +183,7 @@ def cmd_train(args) -> int:
     from baselines.train import train
 
     try:
+        writable_dir(args.out, "--out")
         meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
                      action_mode=args.action_mode, progress=not args.no_progress,
                      hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads)
@@ -150,6 +199,7 @@ def cmd_benchmark(args) -> int:
     from baselines.benchmark import format_summary, run_benchmark
 
     try:
+        writable_dir(args.out, "--out")
         summary = run_benchmark(args.runs, args.heldout, args.out, workers=args.workers)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -165,6 +215,7 @@ def cmd_sweep(args) -> int:
     policies = args.policy or list(SCRIPTED)
     try:
         axes = {a: parse_axis(a, getattr(args, a) or DEFAULT_AXES[a]) for a in AXES}
+        writable_dir(args.out, "--out")
         bar = None
         if not args.no_progress:
             from tqdm import tqdm
@@ -185,21 +236,24 @@ def cmd_sweep(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\ninterrupted: finished cells are in {args.out}/results.csv; the same command "
-              "runs the rest", file=sys.stderr)
+        print(f"\ninterrupted: finished cells are in {args.out}/results.sqlite (and "
+              "results.csv); the same command runs the rest", file=sys.stderr)
         return 130
-    rows = select(read_results(summary["results"]), policies, axes)
+    rows = select(read_results(args.out), policies, axes)
     paths = write_maps(load_maps(rows, axes), args.out)
-    ok = [r for r in rows if r["status"] == "ok"]
     print(f"{summary['cells']} cells x {summary['policies']} policies: ran {summary['ran']}, "
-          f"skipped {summary['skipped']} already in {summary['results']}, "
+          f"skipped {summary['skipped']} already in {summary['store']}, "
           f"{summary['wall_s']:.1f} s ({args.backend}, {args.workers or 'all'} workers)")
     for p in policies:
-        sel = [r for r in ok if r["policy"] == p]
-        if sel:
-            print(f"  {p}: success {np.mean([r['is_success'] for r in sel]):.2f} over {len(sel)} "
-                  f"cells, mean Q_e {np.mean([r['q_e'] for r in sel]):.2f}, mean n_uV "
-                  f"{np.mean([r['n_uv'] for r in sel]):.1f}")
+        sel = [r for r in rows if r["policy"] == p]
+        ok = [r for r in sel if r["status"] == "ok"]
+        n_failed = sum(r["status"] == "failed" for r in sel)
+        n_overlap = sum(r["status"] == "overlap" for r in sel)
+        means = (f"success {np.mean([r['is_success'] for r in ok]):.2f} over {len(ok)} cells, "
+                 f"mean Q_e {np.mean([r['q_e'] for r in ok]):.2f}, mean n_uV "
+                 f"{np.mean([r['n_uv'] for r in ok]):.1f}") if ok else "no completed cell"
+        print(f"  {p}: {means}; {n_failed} failed (left the physical bounds), {n_overlap} "
+              "touching a finger at rest, none in the means")
     for path in paths:
         print(f"wrote {path}")
     return 0
@@ -223,8 +277,15 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (argparse prints the usage first)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="fluidgrip", description=__doc__)
+    parser = _Parser(prog="fluidgrip", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("evaluate", help="run policies on scenarios and print Tables III/IV")
     ev.add_argument("--policy", action="append",
@@ -234,7 +295,7 @@ def main(argv=None) -> int:
     ev.add_argument("--radius-cm", type=float, help="custom object radius, cm")
     ev.add_argument("--position-cm", type=float, nargs=2, metavar=("X", "Y"),
                     help="custom object position in the world frame, cm")
-    ev.add_argument("--seed", type=int, default=0, help="reset seed (default 0)")
+    ev.add_argument("--seed", type=nonnegative_int, default=0, help="reset seed (default 0)")
     ev.add_argument("--detection", choices=["model", "ideal"], default="model",
                     help="model-based contact detection (default) or the true contacts")
     ev.add_argument("--noise", action="store_true",
@@ -246,24 +307,28 @@ def main(argv=None) -> int:
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
     ev.set_defaults(func=cmd_evaluate)
-    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v1")
+    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v2")
     tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
     tr.add_argument("--action-mode", default="reference", choices=["reference", "phase"],
                     help="references w_s (default) or one grasp phase per finger (PPO only)")
     tr.add_argument("--scenario", default="random", help="'random' (default) or 1-6")
-    tr.add_argument("--timesteps", type=int, required=True)
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--timesteps", type=positive_int(10**10), required=True)
+    tr.add_argument("--seed", type=nonnegative_int, default=0)
     tr.add_argument("--out", required=True, help="run directory (model, logs, checkpoints)")
     tr.add_argument("--hyperparams", help="RL Zoo YAML (default: the packaged one)")
-    tr.add_argument("--n-envs", type=int, help="override n_envs of the hyperparameters")
-    tr.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    tr.add_argument("--n-envs", type=positive_int(1024),
+                    help="override n_envs of the hyperparameters (1-1024)")
+    tr.add_argument("--threads", type=positive_int(256), default=1,
+                    help="torch threads (default 1)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
     be = sub.add_parser("benchmark", help="scripted baselines vs trained agents, with CIs")
     be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
-    be.add_argument("--heldout", type=int, default=200, help="held-out random objects (200)")
+    be.add_argument("--heldout", type=positive_int(100_000), default=200,
+                    help="held-out random objects (200)")
     be.add_argument("--out", default="benchmarks/learned")
-    be.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    be.add_argument("--workers", type=positive_int(4096), default=1,
+                    help="processes (default 1)")
     be.set_defaults(func=cmd_benchmark)
 
     sw = sub.add_parser("sweep", help="success maps over object radius x position (x stiffness)")
@@ -274,8 +339,10 @@ def main(argv=None) -> int:
                        ("stiffness", "N/m, the object's radial k_r")):
         sw.add_argument("--" + name.replace("_", "-"), dest=name, metavar="A:B:N|V[,V...]",
                         help=f"grid values, {unit} (default {DEFAULT_AXES[name]})")
-    sw.add_argument("--seed", type=int, default=0, help="reset seed of every cell (default 0)")
-    sw.add_argument("--out", required=True, help="directory: results.csv, sweep.json, PNGs")
+    sw.add_argument("--seed", type=nonnegative_int, default=0,
+                    help="reset seed of every cell (default 0)")
+    sw.add_argument("--out", required=True,
+                    help="directory: results.sqlite (exported as results.csv), sweep.json, PNGs")
     sw.add_argument("--backend", choices=["local", "ray"], default="local",
                     help="local: a process pool (default); ray: tasks on a Ray cluster")
     sw.add_argument("--address", help="Ray cluster address for ray.init (default: start a "
@@ -284,7 +351,32 @@ def main(argv=None) -> int:
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
-    return args.func(args)
+    try:
+        code = args.func(args)
+        sys.stdout.flush()
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # the reader went away (`| head`): stop quietly, as other command-line tools do
+        _silence_stdout()
+        return 141
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EIO, errno.EDQUOT):
+            raise
+        _silence_stdout()
+        print(f"error: cannot write the output ({exc.strerror})", file=sys.stderr)
+        return 1
+    return code
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush writes nothing."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

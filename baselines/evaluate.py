@@ -15,7 +15,7 @@ SCRIPTED = ("petri-net", "no-coordination")
 
 
 def make_env(scenario, **kwargs):
-    return gym.make("FluidGrip-v1", scenario=scenario, **kwargs)
+    return gym.make("FluidGrip-v2", scenario=scenario, **kwargs)
 
 
 # an entry of Tables III/IV agrees with the paper within these: counts and Q_e within a factor
@@ -57,6 +57,7 @@ def run_episode(env, policy, seed: int | None = None, options: dict | None = Non
     record["object"] = env.unwrapped._object_info()
     if "failure" in info:
         record["failure"] = info["failure"]
+        record["k"] = env.unwrapped.k
     return record, env.unwrapped.history()
 
 
@@ -191,6 +192,8 @@ def paper_comparison(record) -> dict | None:
         else:
             out[key] = {"ours": list(ours), "paper": list(theirs),
                         "within": list(ours) == list(theirs)}
+        if "failure" in record:
+            out[key]["within"] = False  # a failed episode agrees with nothing
     return out
 
 

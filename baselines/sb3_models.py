@@ -5,16 +5,157 @@ objects (the policy class, the spaces, schedules, buffers). Unpickling runs code
 this loader never does: it reads the JSON itself, checks the spaces' shapes against the env from
 the JSON's plain fields, and hands SB3 every pickled entry as a custom object (the env's spaces,
 the algorithm's MlpPolicy, inert schedules). A file with any other pickled entry is refused.
+
+Nothing is built before the file is bounded: member count and sizes (read through once, so a
+member that inflates past its declared size or fails its CRC is refused), the declared network
+(layer widths, depth, parameter count) and the weights' shapes against that network.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 from collections import deque
 
+import numpy as np
+
 REQUIRED_MEMBERS = {"data", "policy.pth"}
+MAX_MEMBERS = 32
+MAX_DATA_BYTES = 16 << 20
+MAX_MEMBER_BYTES = 256 << 20      # the weights of MAX_PARAMS float32 with Adam's two moments
+MAX_WIDTH = 4096                  # units of one layer
+MAX_DEPTH = 16                    # layers of one network
+MAX_PARAMS = 20_000_000           # ~40x SAC's default 256x256 actor-critic
+# SB3's default net_arch per algorithm, where the file declares none
+DEFAULT_ARCH = {"PPO": [64, 64], "A2C": [64, 64], "SAC": [256, 256], "TD3": [400, 300],
+                "DDPG": [400, 300]}
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception as one line, without torch's advice to unpickle the file."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if "weights_only" in text or "WeightsUnpickler" in text:
+        text = "the weights hold objects other than tensors"
+    return f"{type(exc).__name__}: {text[:200]}"
+
+
+def _read_json(raw: bytes, what: str):
+    try:
+        return json.loads(raw)
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise ValueError(f"{what} is not JSON ({_one_line(exc)})") from None
+
+
+def _check_members(path: str, zf: zipfile.ZipFile) -> None:
+    """Every member within its size, its bytes as declared and its CRC right."""
+    infos = zf.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise ValueError(f"--policy {path!r} has {len(infos)} members; a saved SB3 model has "
+                         f"at most {MAX_MEMBERS}")
+    for info in infos:
+        cap = MAX_DATA_BYTES if info.filename == "data" else MAX_MEMBER_BYTES
+        if info.file_size > cap:
+            raise ValueError(f"--policy {path!r}: member {info.filename!r} is "
+                             f"{info.file_size} bytes, more than the {cap} accepted")
+        n = 0
+        try:
+            with zf.open(info) as fh:
+                while chunk := fh.read(1 << 20):
+                    n += len(chunk)
+                    if n > info.file_size:
+                        break
+        except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError) as exc:
+            raise ValueError(f"--policy {path!r}: member {info.filename!r} is damaged "
+                             f"({_one_line(exc)})") from None
+        if n != info.file_size:
+            raise ValueError(f"--policy {path!r}: member {info.filename!r} holds other than "
+                             f"its declared {info.file_size} bytes")
+
+
+def _widths(net_arch, algo_name: str) -> list[list[int]]:
+    """The hidden layers of each network that net_arch declares."""
+    if net_arch is None:
+        net_arch = DEFAULT_ARCH.get(algo_name, [64, 64])
+    nets = list(net_arch.values()) if isinstance(net_arch, dict) else [net_arch]
+    if isinstance(net_arch, dict) and not set(net_arch) <= {"pi", "vf", "qf"}:
+        raise ValueError(f"net_arch keys must be among pi, vf, qf, got {sorted(net_arch)}")
+    out = []
+    for widths in nets:
+        if not isinstance(widths, list) or len(widths) > MAX_DEPTH or not all(
+                isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
+                for w in widths):
+            raise ValueError(f"net_arch must list at most {MAX_DEPTH} layer widths in "
+                             f"1..{MAX_WIDTH}, got {str(widths)[:80]}")
+        out.append(widths)
+    return out
+
+
+def _action_outputs(space) -> int:
+    """Units of the policy's action head: the Box's size, or the logits of a (Multi)Discrete."""
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.MultiDiscrete):
+        return int(np.sum(space.nvec))
+    if isinstance(space, spaces.Discrete):
+        return int(space.n)
+    return int(np.prod(space.shape))
+
+
+def check_architecture(path: str, data: dict, algo_name: str, n_obs: int, n_act: int) -> set:
+    """Bound the network the file declares before anything is built; returns the sizes a
+    weight may have."""
+    kwargs = data.get("policy_kwargs") or {}
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"--policy {path!r}: policy_kwargs must be a JSON object")
+    try:
+        nets = _widths(kwargs.get("net_arch"), algo_name)
+    except ValueError as exc:
+        raise ValueError(f"--policy {path!r}: {exc}") from None
+    n_critics = kwargs.get("n_critics", 2)
+    if isinstance(n_critics, bool) or not isinstance(n_critics, int) or not 1 <= n_critics <= 10:
+        raise ValueError(f"--policy {path!r}: n_critics must be an integer in 1..10, got "
+                         f"{n_critics!r}")
+    n_in = n_obs + n_act
+    params = 0
+    for widths in nets:
+        sizes = [n_in, *widths, max(n_act, 1)]
+        params += sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+    # actor, critics and the target networks of the off-policy algorithms: at most 3 + 2 n
+    params *= 3 + 2 * n_critics
+    if params > MAX_PARAMS:
+        raise ValueError(f"--policy {path!r} declares a network of ~{params} parameters; at "
+                         f"most {MAX_PARAMS} are accepted")
+    return {n_obs, n_act, n_in, 1, *(w for widths in nets for w in widths)}
+
+
+def check_weights(path: str, zf: zipfile.ZipFile, sizes: set) -> None:
+    """The weights load as plain tensors (torch's weights_only) whose sizes the declared
+    network has."""
+    import io
+
+    import torch
+
+    try:
+        state = torch.load(io.BytesIO(zf.read("policy.pth")), weights_only=True,
+                           map_location="cpu")
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds
+        raise ValueError(f"--policy {path!r}: policy.pth is no state dict of tensors "
+                         f"({_one_line(exc)})") from None
+    if not isinstance(state, dict):
+        raise ValueError(f"--policy {path!r}: policy.pth is no state dict")
+    total = 0
+    for name, t in state.items():
+        if not isinstance(t, torch.Tensor):
+            raise ValueError(f"--policy {path!r}: policy.pth entry {str(name)[:60]!r} is no "
+                             "tensor")
+        total += t.numel()
+        if t.dim() > 2 or any(d not in sizes for d in t.shape):
+            raise ValueError(f"--policy {path!r}: weight {str(name)[:60]!r} of shape "
+                             f"{tuple(t.shape)} does not fit the declared network")
+    if total > MAX_PARAMS:
+        raise ValueError(f"--policy {path!r} holds {total} weights; at most {MAX_PARAMS}")
 
 
 def sidecar(path: str) -> dict:
@@ -24,12 +165,36 @@ def sidecar(path: str) -> dict:
     for name, key in (("train.json", "train"), ("vecnormalize.json", "normalize")):
         p = os.path.join(d, name)
         if os.path.isfile(p):
-            with open(p) as fh:
-                try:
-                    out[key] = json.load(fh)
-                except ValueError as exc:
-                    raise ValueError(f"{p}: not JSON ({exc})") from None
+            if os.path.getsize(p) > MAX_DATA_BYTES:
+                raise ValueError(f"{p}: larger than {MAX_DATA_BYTES} bytes")
+            with open(p, "rb") as fh:
+                out[key] = _read_json(fh.read(), p)
+            if not isinstance(out[key], dict):
+                raise ValueError(f"{p}: not a JSON object")
+    meta = out.get("train", {})
+    for k in ("env_id", "action_mode"):
+        if k in meta and not isinstance(meta[k], str):
+            raise ValueError(f"{os.path.join(d, 'train.json')}: {k} must be a string")
     return out
+
+
+def check_normalization(norm: dict, n_obs: int, where: str) -> None:
+    """vecnormalize.json: mean and var of the observation's size, epsilon and clip_obs > 0."""
+    for k in ("mean", "var", "epsilon", "clip_obs"):
+        if k not in norm:
+            raise ValueError(f"{where}: needs the key {k!r}")
+    for k in ("mean", "var"):
+        v = norm[k]
+        if (not isinstance(v, list) or len(v) != n_obs
+                or not all(isinstance(e, (int, float)) and math.isfinite(e) for e in v)):
+            raise ValueError(f"{where}: {k} must be a list of {n_obs} finite numbers")
+    if min(norm["var"]) < 0:
+        raise ValueError(f"{where}: var must be >= 0")
+    for k in ("epsilon", "clip_obs"):
+        v = norm[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0):
+            raise ValueError(f"{where}: {k} must be a finite number > 0, got {v!r}")
 
 
 class NormalizedPolicy:
@@ -83,57 +248,72 @@ def load_model(path: str, env):
                                 "'no-coordination' or the path of a saved SB3 model .zip)")
     if not zipfile.is_zipfile(path):
         raise ValueError(f"--policy {path!r} is not a saved SB3 model (not a zip archive)")
-    with zipfile.ZipFile(path) as zf:
-        missing = REQUIRED_MEMBERS - set(zf.namelist())
-        if missing:
-            raise ValueError(f"--policy {path!r} is a zip archive but not a saved SB3 model "
-                             f"(missing {sorted(missing)})")
-        try:
-            data = json.loads(zf.read("data"))
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ValueError(f"--policy {path!r}: its 'data' member is not JSON ({exc})") from None
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
         raise ValueError("loading a saved model needs stable-baselines3: "
                          "pip install 'fluidgrip-env[rl]'") from None
-    algo = _algorithm(data)
-    if algo is None:
-        raise ValueError(f"--policy {path!r}: not a PPO, SAC, TD3, DDPG or A2C model")
-    u = env.unwrapped
-    for key, space in (("observation_space", env.observation_space),
-                       ("action_space", env.action_space)):
-        shape = tuple(data.get(key, {}).get("_shape") or ())
-        if shape != space.shape:
-            raise ValueError(f"--policy {path!r} was trained with {key} of shape {shape}; this "
-                             f"env has {space.shape} (other env version or options)")
-    custom = {
-        "policy_class": algo.policy_aliases["MlpPolicy"],
-        "observation_space": env.observation_space, "action_space": env.action_space,
-        "lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
-        "clip_range_vf": None, "exploration_schedule": lambda _: 0.0,
-        "rollout_buffer_class": None, "replay_buffer_class": None, "action_noise": None,
-        "_last_obs": None, "_last_original_obs": None, "_last_episode_starts": None,
-        "ep_info_buffer": deque(maxlen=100), "ep_success_buffer": deque(maxlen=100),
-    }
-    if "train_freq" in data:
-        from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
-
-        custom["train_freq"] = TrainFreq(1, TrainFrequencyUnit.STEP)
-    pickled = sorted(k for k, v in data.items()
-                     if isinstance(v, dict) and ":serialized:" in v and k not in custom)
-    if pickled:
-        raise ValueError(f"--policy {path!r} holds pickled entries {pickled} that would run code "
-                         "on loading; refused")
     try:
-        model = algo.load(path, custom_objects=custom, device="cpu")
-    except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the user needs one message
-        raise ValueError(f"--policy {path!r} could not be loaded as {algo.__name__} with an "
-                         f"MlpPolicy: {type(exc).__name__}: {exc}") from None
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ValueError(f"--policy {path!r} is not a readable zip ({_one_line(exc)})") from None
+    with zf:
+        missing = REQUIRED_MEMBERS - set(zf.namelist())
+        if missing:
+            raise ValueError(f"--policy {path!r} is a zip archive but not a saved SB3 model "
+                             f"(missing {sorted(missing)})")
+        _check_members(path, zf)
+        data = _read_json(zf.read("data"), f"--policy {path!r}: its 'data' member")
+        if not isinstance(data, dict):
+            raise ValueError(f"--policy {path!r}: its 'data' member is not a JSON object")
+        algo = _algorithm(data)
+        if algo is None:
+            raise ValueError(f"--policy {path!r}: not a PPO, SAC, TD3, DDPG or A2C model")
+        for key, space in (("observation_space", env.observation_space),
+                           ("action_space", env.action_space)):
+            entry = data.get(key)
+            shape = entry.get("_shape") if isinstance(entry, dict) else None
+            shape = tuple(shape) if isinstance(shape, list) else ()
+            if shape != space.shape:
+                raise ValueError(f"--policy {path!r} was trained with {key} of shape {shape}; "
+                                 f"this env has {space.shape} (other env version or options)")
+        custom = {
+            "policy_class": algo.policy_aliases["MlpPolicy"],
+            "observation_space": env.observation_space, "action_space": env.action_space,
+            "lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
+            "clip_range_vf": None, "exploration_schedule": lambda _: 0.0,
+            "rollout_buffer_class": None, "replay_buffer_class": None, "action_noise": None,
+            "_last_obs": None, "_last_original_obs": None, "_last_episode_starts": None,
+            "ep_info_buffer": deque(maxlen=100), "ep_success_buffer": deque(maxlen=100),
+        }
+        if "train_freq" in data:
+            from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+
+            custom["train_freq"] = TrainFreq(1, TrainFrequencyUnit.STEP)
+        pickled = sorted(k for k, v in data.items()
+                         if isinstance(v, dict) and ":serialized:" in v and k not in custom)
+        if pickled:
+            raise ValueError(f"--policy {path!r} holds pickled entries {pickled} that would "
+                             "run code on loading; refused")
+        n_obs = int(np.prod(env.observation_space.shape))
+        n_act = _action_outputs(env.action_space)
+        sizes = check_architecture(path, data, algo.__name__, n_obs, n_act)
+        sizes.add(int(np.prod(env.action_space.shape or (1,))))
+        check_weights(path, zf, sizes)
     side = sidecar(path)
     meta = side.get("train", {})
+    u = env.unwrapped
     trained_on = meta.get("env_id")
     if trained_on is not None and u.spec is not None and trained_on != u.spec.id:
         raise ValueError(f"--policy {path!r} was trained on {trained_on}, not {u.spec.id} "
                          "(another env version)")
+    if "normalize" in side:
+        check_normalization(side["normalize"], n_obs,
+                            os.path.join(os.path.dirname(os.path.abspath(path)),
+                                         "vecnormalize.json"))
+    try:
+        model = algo.load(path, custom_objects=custom, device="cpu")
+    except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the user needs one message
+        raise ValueError(f"--policy {path!r} could not be loaded as {algo.__name__} with an "
+                         f"MlpPolicy: {_one_line(exc)}") from None
     return NormalizedPolicy(model, side.get("normalize"), meta.get("action_mode", "reference"))

@@ -4,25 +4,26 @@ A sweep is the product of the policies and a grid of objects (radius, x, y in cm
 radial stiffness k_r in N/m). Every (policy, cell) is one episode from reset seed `seed`, run with
 `run_episode` like `fluidgrip evaluate`, so a cell holding a Table II object gives that scenario's
 result exactly. Cells are grouped into tasks; a task runs in a worker process (local backend) or
-as a Ray task (ray backend) and returns plain rows. The driver appends rows to `results.csv` as
-tasks finish, so an interrupted sweep keeps what it finished and a rerun with the same `--out`
-runs only the cells that are missing. Results do not depend on the backend, the worker count or
-the order in which tasks finish: each episode starts from its own seeded reset.
+as a Ray task (ray backend) and returns plain rows. The driver stores each task's rows in the
+directory's results store (`results_store.py`: SQLite, one writer, one row per cell) as tasks
+finish, so an interrupted sweep keeps what it finished and a rerun with the same `--out` runs only
+the cells that are missing. Results do not depend on the backend, the worker count or the order in
+which tasks finish: each episode starts from its own seeded reset. An episode whose plant left its
+physical bounds is stored as `failed` and kept out of every mean.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from baselines.evaluate import SCRIPTED
+from baselines.results_store import CSV, DB, SPEC, ResultsStore, read_csv
 
 CM = 0.01
 AXES = ("radius_cm", "x_cm", "y_cm", "stiffness")
@@ -33,10 +34,9 @@ DEFAULT_AXES = {"radius_cm": "0.8:2.6:10", "x_cm": "-1.0:1.0:10", "y_cm": "4.75"
 AXIS_RANGES = {"radius_cm": (0.0, 10.0), "x_cm": (-50.0, 50.0), "y_cm": (-50.0, 50.0),
                "stiffness": (10.0, 1e5)}
 MAX_POINTS = 10_000
-ROW_KEYS = ("policy", *AXES, "status", "phases", "is_success", "phase2", "phase3_not_reached",
-            "n_uv", "n_up", "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return")
-RESULTS = "results.csv"
-SPEC = "sweep.json"
+# episodes of one sweep (policies x cells): ~1 day on 2 cores at ~0.1 s an episode
+MAX_EPISODES = 1_000_000
+ENV_ID = "FluidGrip-v2"
 
 
 def parse_axis(name: str, text: str) -> tuple[float, ...]:
@@ -76,9 +76,9 @@ class Cell:
     y_cm: float
     stiffness: float
 
-    def key(self) -> tuple[str, ...]:
-        # repr round-trips a float exactly, so a resumed sweep recognises its cells bit for bit
-        return tuple(repr(float(getattr(self, a))) for a in AXES)
+    def key(self) -> tuple[float, ...]:
+        # the store keeps the floats exactly, so a resumed sweep recognises its cells bit for bit
+        return tuple(float(getattr(self, a)) for a in AXES)
 
     def object(self):
         from fluidgrip_env.params import ObjectParams
@@ -110,6 +110,10 @@ def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> lis
         env = policy_env(policy, base)
         rec, _ = run_episode(env, make_policy(policy, env), seed=seed)
         base.close()
+        if "failure" in rec:
+            # the plant left its physical bounds: no figures to average
+            rows.append({**row, "status": "failed", "failure": rec["failure"]})
+            continue
         rows.append({**row, "status": "ok", "phases": " ".join(map(str, rec["phases"])),
                      "is_success": int(rec["is_success"]), "phase2": int(2 in rec["phases"]),
                      "phase3_not_reached": int(rec["phase3_not_reached"]),
@@ -120,62 +124,18 @@ def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> lis
     return rows
 
 
-def row_key(row: dict) -> tuple[str, ...]:
+def row_key(row: dict) -> tuple:
     return (row["policy"], *Cell(*(row[a] for a in AXES)).key())
 
 
 def read_results(path: str) -> list[dict]:
-    """Rows of a results file, typed; a row cut short by an interrupted write is dropped."""
-    if not os.path.isfile(path):
-        return []
-    rows = []
-    with open(path, newline="") as fh:
-        for raw in csv.DictReader(fh):
-            if None in raw or any(raw.get(k) is None for k in ROW_KEYS):
-                continue
-            try:
-                rows.append(_typed(raw))
-            except ValueError:
-                continue
-    return rows
-
-
-def _typed(raw: dict) -> dict:
-    row = {"policy": raw["policy"], "status": raw["status"], "phases": raw["phases"]}
-    for a in AXES:
-        row[a] = float(raw[a])
-    if row["status"] not in ("ok", "overlap"):
-        raise ValueError(row["status"])
-    for k in ("is_success", "phase2", "phase3_not_reached", "n_uv"):
-        row[k] = int(raw[k]) if raw[k] != "" else None
-    for k in ("n_up", "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return"):
-        row[k] = float(raw[k]) if raw[k] != "" else None
-    return row
-
-
-def _write_rows(path: str, rows: Iterable[dict], mode: str) -> None:
-    with open(path, mode, newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=ROW_KEYS, restval="")
-        if mode == "w":
-            w.writeheader()
-        for r in rows:
-            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def _check_spec(out: str, spec: dict) -> None:
-    """A results file holds one seed and one env configuration; grids may grow between runs."""
-    path = os.path.join(out, SPEC)
-    if os.path.isfile(path):
-        with open(path) as fh:
-            old = json.load(fh)
-        for k in ("seed", "env_kwargs"):
-            if old.get(k) != spec[k]:
-                raise ValueError(f"--out {out} holds a sweep with {k}={old.get(k)!r}, this run has "
-                                 f"{k}={spec[k]!r}; use another --out")
-    with open(path, "w") as fh:
-        json.dump(spec, fh, indent=2)
+    """The rows of a sweep: `path` is its directory (or its results.sqlite), or an exported
+    results.csv (a malformed line is an error naming it)."""
+    if os.path.isdir(path) or path.endswith(".sqlite"):
+        out = path if os.path.isdir(path) else os.path.dirname(path) or "."
+        with ResultsStore(out) as store:
+            return store.rows()
+    return read_csv(path)
 
 
 def chunks(policies: list[str], cells: list[Cell], size: int) -> list[tuple[str, list[Cell]]]:
@@ -231,53 +191,65 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
           env_kwargs: dict | None = None, backend: str = "local", workers: int | None = None,
           address: str | None = None, chunk: int | None = None,
           progress: Callable[[int, int], object] | None = None) -> dict:
-    """Run every missing (policy, cell); returns counts and the wall time of this run."""
+    """Run every missing (policy, cell); returns counts and the wall time of this run. Every
+    argument is checked before anything is written."""
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     if not policies:
         raise ValueError("at least one --policy is needed")
     if len(set(policies)) != len(policies):
         raise ValueError(f"--policy repeats: {policies}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {seed!r}")
     if workers is None:
         workers = os.cpu_count() or 1
     if not 1 <= workers <= 4096:
         raise ValueError(f"--workers must be in 1..4096, got {workers}")
     if chunk is not None and chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
+    n_cells = math.prod(len(axes[a]) for a in AXES)
+    if n_cells * len(policies) > MAX_EPISODES:
+        raise ValueError(f"the grid asks for {n_cells} cells x {len(policies)} policies = "
+                         f"{n_cells * len(policies)} episodes; at most {MAX_EPISODES} a sweep")
     for p in policies:
         if p not in SCRIPTED and not (os.path.isfile(p) or os.path.isfile(p + ".zip")):
             raise FileNotFoundError(f"--policy {p!r}: neither a scripted policy "
                                     f"({', '.join(SCRIPTED)}) nor a saved model file")
     env_kwargs = env_kwargs or {}
-    os.makedirs(out, exist_ok=True)
-    _check_spec(out, {"seed": seed, "env_kwargs": env_kwargs, "policies": policies,
-                      "axes": {a: list(v) for a, v in axes.items()}})
-    path = os.path.join(out, RESULTS)
-    old = read_results(path)
-    # rewrite what survived, so that a row cut short by an interrupted run cannot glue onto a new
-    # one; the temporary file keeps the old one intact until the new one is complete
-    tmp = path + ".tmp"
-    _write_rows(tmp, old, "w")
-    os.replace(tmp, path)
-    done = {row_key(r) for r in old}
-    cells = grid(axes)
-    per_policy = {p: [c for c in cells if (p, *c.key()) not in done] for p in policies}
-    n_todo = sum(len(v) for v in per_policy.values())
-    # ~8 tasks per worker balance the load and keep the loss of an interruption small
-    size = chunk or max(1, min(32, math.ceil(n_todo / (8 * workers))))
-    tasks = [t for p in policies for t in chunks([p], per_policy[p], size)]
-    t0 = time.perf_counter()
-    stream = (_local(tasks, seed, env_kwargs, workers) if backend == "local"
-              else _ray(tasks, seed, env_kwargs, workers, address))
-    finished = 0
-    for rows in stream:
-        _write_rows(path, rows, "a")
-        finished += len(rows)
-        if progress is not None:
-            progress(finished, n_todo)
-    wall = time.perf_counter() - t0
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ValueError(f"--out {out} is a file, not a directory")
+    if not os.path.isfile(os.path.join(out, DB)) and any(
+            os.path.exists(os.path.join(out, f)) for f in (CSV, SPEC)):
+        raise ValueError(f"--out {out} holds a sweep of an earlier release ({CSV} without "
+                         f"{DB}); use another --out")
+    with ResultsStore(out, write=True) as store:
+        store.check_spec({"env_id": ENV_ID, "seed": int(seed), "env_kwargs": env_kwargs,
+                          "policies": policies, "axes": {a: list(v) for a, v in axes.items()}},
+                         fixed=("env_id", "seed", "env_kwargs"))
+        done = store.keys()
+        cells = grid(axes)
+        per_policy = {p: [c for c in cells if (p, *c.key()) not in done] for p in policies}
+        n_todo = sum(len(v) for v in per_policy.values())
+        # ~8 tasks per worker balance the load and keep the loss of an interruption small
+        size = chunk or max(1, min(32, math.ceil(n_todo / (8 * workers))))
+        tasks = [t for p in policies for t in chunks([p], per_policy[p], size)]
+        t0 = time.perf_counter()
+        finished = 0
+        try:
+            stream = (_local(tasks, seed, env_kwargs, workers) if backend == "local"
+                      else _ray(tasks, seed, env_kwargs, workers, address))
+            for rows in stream:
+                store.add(rows)
+                finished += len(rows)
+                if progress is not None:
+                    progress(finished, n_todo)
+        finally:
+            # also on Ctrl-C or an error: the exports show every stored row
+            path = store.export()
+        wall = time.perf_counter() - t0
     return {"cells": len(cells), "policies": len(policies), "skipped": len(cells) * len(policies)
-            - n_todo, "ran": finished, "wall_s": wall, "results": path}
+            - n_todo, "ran": finished, "wall_s": wall, "results": path,
+            "store": os.path.join(out, DB)}
 
 
 def select(rows: list[dict], policies: list[str], axes: dict[str, tuple[float, ...]]) -> list[dict]:
@@ -290,7 +262,7 @@ def load_maps(rows: list[dict], axes: dict[str, tuple[float, ...]] | None = None
     """Rows arranged as arrays over (radius, x) for each (policy, y, stiffness) slice.
 
     Returns {(policy, y_cm, stiffness): {"radius_cm", "x_cm", metric: 2-D array}}, NaN where a
-    cell is missing or overlaps a finger."""
+    cell is missing, overlaps a finger or failed (`failed` marks the last)."""
     out = {}
     slices = sorted({(r["policy"], r["y_cm"], r["stiffness"]) for r in rows},
                     key=lambda s: (s[0], s[1], s[2]))
@@ -302,13 +274,14 @@ def load_maps(rows: list[dict], axes: dict[str, tuple[float, ...]] | None = None
         ir = {v: i for i, v in enumerate(radii)}
         ix = {v: i for i, v in enumerate(xs)}
         m = {"radius_cm": np.array(radii), "x_cm": np.array(xs), "phases": {}}
-        for key in ("is_success", "phase2", "q_e", "n_uv", "movement_cm", "overlap"):
+        for key in ("is_success", "phase2", "q_e", "n_uv", "movement_cm", "overlap", "failed"):
             m[key] = np.full((len(radii), len(xs)), np.nan)
         for r in sel:
             if r["radius_cm"] not in ir or r["x_cm"] not in ix:
                 continue
             i, j = ir[r["radius_cm"]], ix[r["x_cm"]]
             m["overlap"][i, j] = float(r["status"] == "overlap")
+            m["failed"][i, j] = float(r["status"] == "failed")
             if r["status"] != "ok":
                 continue
             for key in ("is_success", "phase2", "q_e", "n_uv", "movement_cm"):

@@ -12,6 +12,7 @@ PHASE_SETS = ("1 3 5", "1 2 3 5", "1 3 4 5", "1 2 3 4 5", "1 3", "1 2 3", "1 2",
 PHASE_COLORS = ("#2ca02c", "#17becf", "#98df8a", "#1f77b4", "#ff7f0e", "#bcbd22", "#9467bd",
                 "#d62728", "#7f7f7f")
 OVERLAP_COLOR = "#dddddd"
+FAILED_COLOR = "#000000"
 
 
 def _slug(text: str) -> str:
@@ -35,11 +36,12 @@ def _frame(ax, m, title):
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("object x, cm")
     ax.set_ylabel("object radius, cm")
-    over = np.where(m["overlap"] == 1.0, 1.0, np.nan)
-    if np.isfinite(over).any():
-        from matplotlib.colors import ListedColormap
+    for key, color in (("overlap", OVERLAP_COLOR), ("failed", FAILED_COLOR)):
+        cells = np.where(m.get(key, np.zeros_like(m["overlap"])) == 1.0, 1.0, np.nan)
+        if np.isfinite(cells).any():
+            from matplotlib.colors import ListedColormap
 
-        _mesh(ax, m, over, cmap=ListedColormap([OVERLAP_COLOR]), vmin=0, vmax=1)
+            _mesh(ax, m, cells, cmap=ListedColormap([color]), vmin=0, vmax=1)
 
 
 def _phase_panel(ax, m):
@@ -59,6 +61,8 @@ def _phase_panel(ax, m):
     handles = [Patch(color=PHASE_COLORS[c], label=f"[{labels[c]}]") for c in sorted(seen)]
     if np.any(m["overlap"] == 1.0):
         handles.append(Patch(color=OVERLAP_COLOR, label="touches a finger at rest"))
+    if np.any(m.get("failed", m["overlap"] * 0) == 1.0):
+        handles.append(Patch(color=FAILED_COLOR, label="failed: left the physical bounds"))
     ax.legend(handles=handles, fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16),
               ncol=3, frameon=False)
 

@@ -2,17 +2,18 @@
 flexible fluidic actuators (the paper's elastic two-finger grasp, Section III).
 
 Importing the package registers the env ids in `ENV_IDS`; registration is idempotent, and
-`gym.make("fluidgrip_env:FluidGrip-v1")` imports it first (for spawned workers).
+`gym.make("fluidgrip_env:FluidGrip-v2")` imports it first (for spawned workers).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.9.0"
-# FluidGrip-v0 (package <= 0.8.0) is retired: its results differ (CHANGELOG.md). Left
-# unregistered, gym.make("FluidGrip-v0") raises Gymnasium's DeprecatedEnv naming FluidGrip-v1.
-ENV_IDS = ("FluidGrip-v1",)
+__version__ = "0.10.0"
+# FluidGrip-v0 (package <= 0.8.0) and v1 (0.9.0) are retired: their results differ
+# (CHANGELOG.md). Left unregistered, gym.make of either raises Gymnasium's DeprecatedEnv naming
+# FluidGrip-v2.
+ENV_IDS = ("FluidGrip-v2",)
 
 
 def register_envs() -> None:
@@ -31,7 +32,8 @@ from fluidgrip_env.kernel_cache import ensure_fresh  # noqa: E402
 ensure_fresh()  # before any compiled kernel is loaded from numba's cache
 
 from fluidgrip_env.envs import FluidGripEnv, FluidGripVectorEnv  # noqa: E402
+from fluidgrip_env.envs.fluidgrip import set_state  # noqa: E402
 from fluidgrip_env.params import GripperParams, ObjectParams  # noqa: E402
 
 __all__ = ["ENV_IDS", "FluidGripEnv", "FluidGripVectorEnv", "GripperParams", "ObjectParams",
-           "register_envs", "__version__"]
+           "register_envs", "set_state", "__version__"]

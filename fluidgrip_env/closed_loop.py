@@ -17,7 +17,7 @@ from fluidgrip_env.control.controller import NCW, control
 from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
 from fluidgrip_env.jit import NO_RUNTIME
-from fluidgrip_env.plant.dynamics import A_PL, SC_FN, SC_PA, SC_TAUC
+from fluidgrip_env.plant.dynamics import A_DMAX, A_PL, SC_FN, SC_PA, SC_TAUC
 from fluidgrip_env.plant.integrator import (
     at_rest,
     integrate_sample,
@@ -27,18 +27,42 @@ from fluidgrip_env.plant.integrator import (
 )
 from fluidgrip_env.plant.layout import (
     J_KR,
+    J_MASS,
+    O_C,
+    O_K,
+    O_M,
+    O_R,
+    S_CT,
+    S_DBOUND,
+    S_HLAMBDA,
+    S_KT,
     S_NCLEAR,
     S_NSUB,
+    S_PBOUND,
     S_QE_GUARD,
     S_REST,
     S_STOPMARGIN,
     S_TA,
+    S_VBOUND,
+    S_WBOUND,
 )
 
 # layout of `out`: scalars, then the true joint torques M[N], then per finger: true contact
 # flag[n] and total normal force[n]
 (OUT_UP, OUT_NVALVE, OUT_DIRCHG, OUT_QE_PHI, OUT_QE_M, OUT_PL, OUT_OK) = range(7)
 NOUT_SCALARS = 7
+# out[OUT_OK]: 1.0, or the code of the first check the sample failed
+FAIL_NONFINITE, FAIL_PRESSURE, FAIL_JOINT_SPEED, FAIL_OBJECT_SPEED, FAIL_PENETRATION = (
+    -1.0, -2.0, -3.0, -4.0, -5.0)
+FAILURES = {
+    FAIL_NONFINITE: "the plant state became non-finite (the integrator diverged)",
+    FAIL_PRESSURE: "a chamber pressure passed SimParams.pressure_bound (the integrator diverged)",
+    FAIL_JOINT_SPEED: "a joint speed passed SimParams.joint_speed_bound (the integrator diverged)",
+    FAIL_OBJECT_SPEED: "the object speed passed SimParams.object_speed_bound (the integrator "
+                       "diverged)",
+    FAIL_PENETRATION: "a finger pad passed SimParams.penetration_bound of the object's radius "
+                      "(the object is crushed, past the contact model)",
+}
 
 
 def out_size(n_joints: int, n_fingers: int) -> int:
@@ -67,8 +91,8 @@ def sign(v):
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
-def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
-                 uv_new, cw, sc, aux, out):
+def measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
+                 noise_p, uv_new, cw, sc, aux, out):
     """After the plant has been integrated over the sample (sc/aux hold its final outputs):
     sensors, detection (with the detector's own model Jd) and the per-sample metric terms."""
     N = phi_s.shape[0]
@@ -104,9 +128,24 @@ def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise
         dm = (m_s[q] - mq) * J[q, J_KR]
         qphi += dphi * dphi
         qm += dm * dm
+    # physical bounds (SimParams), the first one passed gives the failure code (FAIL_*); every
+    # test is written so that a NaN fails it
+    pb = S[S_PBOUND]
+    wb = S[S_WBOUND]
+    for q in range(N):
+        if ok > 0.0 and not abs(sc[SC_PA, q]) <= pb:
+            ok = FAIL_PRESSURE
+        if ok > 0.0 and not abs(x[N + q]) <= wb:
+            ok = FAIL_JOINT_SPEED
+    io = 4 * N
+    vb = S[S_VBOUND]
+    if ok > 0.0 and not x[io + 3] * x[io + 3] + x[io + 4] * x[io + 4] <= vb * vb:
+        ok = FAIL_OBJECT_SPEED
+    if ok > 0.0 and not aux[A_DMAX] <= S[S_DBOUND] * O[O_R]:
+        ok = FAIL_PENETRATION
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
-            ok = 0.0
+            ok = FAIL_NONFINITE
     for f in range(nf):
         out[NOUT_SCALARS + N + f] = touch[f]
         out[NOUT_SCALARS + N + nf + f] = sc[SC_FN, f]
@@ -116,10 +155,30 @@ def measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise
     out[OUT_QE_PHI] = qphi
     out[OUT_QE_M] = qm
     out[OUT_PL] = aux[A_PL]
-    for i in range(out.shape[0]):  # OUT_OK still holds the last sample's 0 or 1: finite
+    for i in range(out.shape[0]):  # OUT_OK still holds the last sample's code: finite
         if not math.isfinite(out[i]):
-            ok = 0.0
-    out[OUT_OK] = ok  # 1: the plant state and every output are finite
+            ok = FAIL_NONFINITE
+    out[OUT_OK] = ok  # 1: the state and every output finite and within the bounds
+
+
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
+def substep_factor(J, S, O, ncl):
+    """The least integer f >= 1 such that the sample's longest RK4 steps, those of ncl * f
+    steps clear of the stops, keep h * lambda within S_HLAMBDA for the contact's fastest rate
+    lambda = c/m + sqrt(k/m) (docs/model.md, section 5): k, c the stiffer of the object's
+    radial and the pad's tangential spring and damper, m a link's tip-equivalent mass
+    (m_link / 3 about its joint) or the object's, which two contacts hold (2k, 2c). The object
+    changes from episode to episode, so its step adapts; the gripper's own modes are the
+    user's `SimParams.substeps`. f = 1 for the paper's objects and the random ranges: their
+    results do not change."""
+    k = max(O[O_K], S[S_KT])
+    c = max(O[O_C], S[S_CT])
+    mo = O[O_M]
+    lam = 2.0 * c / mo + math.sqrt(2.0 * k / mo)
+    for q in range(J.shape[0]):
+        m = J[q, J_MASS] / 3.0
+        lam = max(lam, c / m + math.sqrt(k / m))
+    return max(1, int(math.ceil(S[S_TA] * lam / (S[S_HLAMBDA] * ncl))))
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
@@ -136,8 +195,10 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
     N = phi_s.shape[0]
     up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
-    nsub = int(S[S_NSUB])
     ncl = int(S[S_NCLEAR])
+    f = substep_factor(J, S, O, ncl)
+    ncl *= f
+    nsub = int(S[S_NSUB]) * f
     ta = S[S_TA]
     done = False
     frac = S[S_REST]
@@ -168,5 +229,5 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
     if not done:
         integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, nsub, sc, aux,
                          stages)
-    measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi, noise_p,
-                 uv_new, cw, sc, aux, out)
+    measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
+                 noise_p, uv_new, cw, sc, aux, out)

@@ -21,7 +21,8 @@ def resident_memory_kib() -> int:
 
 
 def measure(env) -> dict:
-    """Physical quantities to bound: pressures, penetration, fluid balance, observation clipping.
+    """Physical quantities to bound: pressures, speeds, penetration, fluid balance, observation
+    clipping.
 
     `env` is a FluidGripEnv (unwrapped) right after reset() or step().
     """
@@ -45,6 +46,8 @@ def measure(env) -> dict:
                                  - x[o["pumped"]])),
         "angle_min": float(x[:N].min()),
         "angle_max": float(x[:N].max()),
+        "omega_max": float(np.abs(x[N:2 * N]).max()),
+        "object_speed": float(np.hypot(x[o["ovx"]], x[o["ovy"]])),
     }
 
 

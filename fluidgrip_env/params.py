@@ -8,7 +8,7 @@ column layout lives in `fluidgrip_env.plant.layout`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,10 +33,34 @@ def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool 
     return v
 
 
-def _check_positive(obj, names):
-    for n in names:
-        check_range(f"{type(obj).__name__}.{n}", getattr(obj, n), 0.0, math.inf, lo_open=True,
-                    hi_open=True)
+def check_integer(name: str, value, lo: int, hi: int) -> int:
+    """Return `value` as int or raise naming `name` and the accepted range; a float, a string or
+    a bool is refused, never truncated."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    if not lo <= int(value) <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return int(value)
+
+
+def _check_fields(obj, ranges: dict) -> None:
+    """check_range for each field: name -> (lo, hi) with lo open (a positive quantity) where
+    lo is 0, else closed."""
+    for n, (lo, hi) in ranges.items():
+        check_range(f"{type(obj).__name__}.{n}", getattr(obj, n), lo, hi, lo_open=lo == 0.0)
+
+
+def check_sequence(name: str, value, lo: float, hi: float, *, lo_open: bool = False,
+                   length: int | None = None) -> None:
+    """A tuple or list of real numbers, each in [lo, hi] (lo open if asked), of `length`."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
+        raise TypeError(f"{name} must be a tuple of numbers, got {value!r}")
+    if length is not None and len(value) != length:
+        raise ValueError(f"{name} must have {length} entries, got {len(value)}")
+    if len(value) == 0:
+        raise ValueError(f"{name} must not be empty")
+    for i, v in enumerate(value):
+        check_range(f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
 
 
 @dataclass(frozen=True)
@@ -57,9 +81,12 @@ class JointParams:
     release_torque: float = -0.010      # M_release (Table I, phases 4-5), N m
 
     def __post_init__(self):
-        _check_positive(self, ["link_length", "link_mass", "displacement", "stroke",
-                               "dead_volume", "compliance", "return_stiffness", "damping",
-                               "hold_torque"])
+        # physical ranges of a finger joint a few cm long
+        _check_fields(self, {"link_length": (0.0, 0.2), "link_mass": (1e-4, 1.0),
+                             "displacement": (0.0, 1e-4), "stroke": (0.0, math.pi),
+                             "dead_volume": (0.0, 1e-4), "compliance": (1e-15, 1e-9),
+                             "return_stiffness": (0.0, 10.0), "damping": (0.0, 1.0),
+                             "hold_torque": (0.0, 1.0)})
         check_range("JointParams.displacement_taper", self.displacement_taper, 0.0, 0.9)
         check_range("JointParams.return_torque", self.return_torque, 0.0, 1.0)
         check_range("JointParams.release_torque", self.release_torque, -1.0, 0.0, hi_open=True)
@@ -85,12 +112,16 @@ class FingerParams:
     joints: tuple[JointParams, ...] = (JointParams(), DISTAL)
 
     def __post_init__(self):
-        if self.mirror not in (-1, 1):
-            raise ValueError(f"FingerParams.mirror must be -1 or +1, got {self.mirror!r}")
-        if len(self.joints) < 1 or not all(isinstance(j, JointParams) for j in self.joints):
+        if not isinstance(self.name, str) or not self.name:
+            raise TypeError(f"FingerParams.name must be a non-empty string, got {self.name!r}")
+        if isinstance(self.mirror, bool) or self.mirror not in (-1, 1) or not isinstance(
+                self.mirror, (int, np.integer)):
+            raise ValueError(f"FingerParams.mirror must be the integer -1 or +1, got "
+                             f"{self.mirror!r}")
+        if (not isinstance(self.joints, (tuple, list)) or len(self.joints) < 1
+                or not all(isinstance(j, JointParams) for j in self.joints)):
             raise ValueError("FingerParams.joints must be a non-empty tuple of JointParams")
-        for i, c in enumerate(self.base):
-            check_range(f"FingerParams.base[{i}]", c, -1.0, 1.0)
+        check_sequence("FingerParams.base", self.base, -1.0, 1.0, length=2)
         check_range("FingerParams.splay", self.splay, -math.pi / 2, math.pi / 2)
 
 
@@ -110,9 +141,11 @@ class HydraulicParams:
     line_compliance: float = 5.0e-14    # C_L, m^3/Pa: documented; the line is quasi-static
 
     def __post_init__(self):
-        _check_positive(self, ["density", "discharge_coefficient", "orifice_diameter", "p_cr",
-                               "pump_flow", "pump_slip", "pump_lag", "valve_time",
-                               "line_compliance"])
+        _check_fields(self, {"density": (100.0, 2e4), "discharge_coefficient": (0.0, 1.0),
+                             "orifice_diameter": (0.0, 0.01), "p_cr": (0.0, 1e6),
+                             "pump_flow": (0.0, 1e-3), "pump_slip": (0.0, 1e-6),
+                             "pump_lag": (1e-4, 10.0), "valve_time": (0.0, 0.1),
+                             "line_compliance": (0.0, 1e-9)})
         check_range("HydraulicParams.p_min", self.p_min, -1.0e5, 0.0, hi_open=True)
 
     @property
@@ -139,7 +172,12 @@ class ContactParams:
     stick_time: float = 5.0e-3          # s: a stuck object's residual velocity decays this fast
 
     def __post_init__(self):
-        _check_positive(self, [f.name for f in fields(self)])
+        _check_fields(self, {"pad_radius": (0.0, 0.05), "pad_friction": (0.0, 5.0),
+                             "pad_stiffness": (0.0, 1e6), "pad_damping": (0.0, 100.0),
+                             "pad_force_floor": (0.0, 10.0), "pad_relax_time": (1e-5, 1.0),
+                             "stop_stiffness": (0.0, 1e3), "stop_damping": (0.0, 10.0),
+                             "gravity": (0.0, 100.0), "stick_velocity": (1e-5, 1.0),
+                             "stick_time": (1e-5, 1.0)})
 
 
 @dataclass(frozen=True)
@@ -156,10 +194,7 @@ class ObjectParams:
 
     def __post_init__(self):
         check_range("radius", self.radius, 0.0, 0.1, lo_open=True)
-        if len(self.position) != 2:
-            raise ValueError(f"position must be a pair (x, y) in m, got {self.position!r}")
-        check_range("position[0]", self.position[0], -0.5, 0.5)
-        check_range("position[1]", self.position[1], -0.5, 0.5)
+        check_sequence("position", self.position, -0.5, 0.5, length=2)
         check_range("mass", self.mass, 1e-3, 10.0)
         check_range("stiffness", self.stiffness, 10.0, 1e5)
         check_range("damping", self.damping, 0.0, 50.0)
@@ -204,16 +239,19 @@ class ControllerParams:
     def __post_init__(self):
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
         check_range("ControllerParams.compliance_raise", self.compliance_raise, 0.0, 10.0)
-        _check_positive(self, ["angle_tolerance", "torque_overshoot", "keep_open",
-                               "torque_weight", "reverse_ratio", "flow_gain",
-                               "position_flow_gain", "position_keep_open"])
+        _check_fields(self, {"angle_tolerance": (0.0, 1.0), "torque_overshoot": (0.0, math.pi),
+                             "keep_open": (0.0, 10.0), "torque_weight": (0.0, 100.0),
+                             "reverse_ratio": (0.0, 100.0), "flow_gain": (0.0, 10.0),
+                             "position_flow_gain": (0.0, 10.0),
+                             "position_keep_open": (0.0, 10.0)})
         check_range("ControllerParams.position_torque_limit", self.position_torque_limit,
                     0.0, 100.0)
         check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
         for name in ("torque_tolerance", "torque_volume"):
-            for i, v in enumerate(getattr(self, name)):
-                check_range(f"ControllerParams.{name}[{i}]", v, 0.0, 1.0, lo_open=True)
+            check_sequence(f"ControllerParams.{name}", getattr(self, name), 0.0, 1.0,
+                           lo_open=True)
         check_range("ControllerParams.torque_tolerance_rel", self.torque_tolerance_rel, 0.0, 1.0)
+        check_range("ControllerParams.p_guard_low", self.p_guard_low, -1.0e5, 0.0)
 
 
 @dataclass(frozen=True)
@@ -227,6 +265,8 @@ class DetectionParams:
     off_samples: int = 2                # consecutive samples below M_off before contact is off
 
     def __post_init__(self):
+        check_sequence("DetectionParams.on_torque", self.on_torque, 0.0, 1.0, lo_open=True)
+        check_sequence("DetectionParams.off_torque", self.off_torque, 0.0, 1.0, lo_open=True)
         if len(self.on_torque) != len(self.off_torque):
             raise ValueError("DetectionParams.on_torque and off_torque need one value per joint "
                              f"position each, got {len(self.on_torque)} and "
@@ -235,8 +275,7 @@ class DetectionParams:
             if not 0.0 < off < on:
                 raise ValueError("DetectionParams needs 0 < off_torque < on_torque per joint, "
                                  f"got on={self.on_torque}, off={self.off_torque}")
-        if int(self.off_samples) < 1:
-            raise ValueError(f"DetectionParams.off_samples must be >= 1, got {self.off_samples}")
+        check_integer("DetectionParams.off_samples", self.off_samples, 1, 100)
 
 
 @dataclass(frozen=True)
@@ -258,6 +297,13 @@ class PlanParams:
     torque_fall: float = 0.20           # s
 
     def __post_init__(self):
+        check_range("PlanParams.duration", self.duration, 0.0, 60.0, lo_open=True)
+        for name in ("t_close", "t_fast_end", "t_closed", "t_open", "t_opened", "t_torque_off"):
+            check_range(f"PlanParams.{name}", getattr(self, name), 0.0, self.duration)
+        for name in ("torque_rise", "torque_fall"):
+            check_range(f"PlanParams.{name}", getattr(self, name), 0.0, self.duration,
+                        lo_open=True)
+        check_sequence("PlanParams.coupling", self.coupling, 0.0, 10.0, lo_open=True)
         ts = [self.t_close, self.t_fast_end, self.t_closed, self.t_open, self.t_opened]
         if not (0.0 <= ts[0] < ts[1] < ts[2] < ts[3] < ts[4] <= self.duration):
             raise ValueError("PlanParams times must satisfy 0 <= t_close < t_fast_end < t_closed "
@@ -317,14 +363,31 @@ class SimParams:
     # fraction of the Radau reference's absolute tolerance (layout.ATOL_*) is a rest: the state
     # is kept, not integrated (closed_loop_sample); 0 integrates every sample
     rest_fraction: float = 1e-3
+    # A stiff, strongly damped or light object speeds up the contact mode: a sample takes the
+    # least multiple of `substeps` that keeps h * lambda <= step_limit, lambda = c/m + sqrt(k/m)
+    # of the contact (docs/model.md, section 5). RK4 is stable to 2.79 on the real axis.
+    step_limit: float = 2.5
+    # Bounds no converged run comes near (benchmarks/fuzz.md, the full accepted ranges:
+    # |p_A| <= 4.5 bar, |omega| <= 19 rad/s, |v_obj| <= 0.6 m/s): past one the state has
+    # diverged, the sample is rolled back and the episode terminates (docs/model.md, section 5).
+    pressure_bound: float = 6.0e6       # Pa, 10x the pump's stall pressure Q_max / G_P
+    joint_speed_bound: float = 100.0    # rad/s, ~10x what an open valve at stall drives
+    object_speed_bound: float = 5.0     # m/s
+    # a pad deeper in the object than this fraction of its radius has crushed it past its axis,
+    # where the disc contact model has no meaning
+    penetration_bound: float = 1.0
 
     def __post_init__(self):
-        check_range("sample_time", self.sample_time, 0.005, 0.2)
-        if not 1 <= int(self.substeps) <= 100000:
-            raise ValueError(f"substeps must be an integer in [1, 100000], got {self.substeps}")
-        check_range("clear_fraction", self.clear_fraction, 0.0, 1.0, lo_open=True)
-        check_range("stop_margin", self.stop_margin, 0.0, 1.0)
-        check_range("rest_fraction", self.rest_fraction, 0.0, 1.0)
+        check_range("SimParams.sample_time", self.sample_time, 0.005, 0.2)
+        check_integer("SimParams.substeps", self.substeps, 1, 10000)
+        check_range("SimParams.clear_fraction", self.clear_fraction, 0.0, 1.0, lo_open=True)
+        check_range("SimParams.stop_margin", self.stop_margin, 0.0, 1.0)
+        check_range("SimParams.rest_fraction", self.rest_fraction, 0.0, 1.0)
+        check_range("SimParams.step_limit", self.step_limit, 0.1, 2.79)
+        check_range("SimParams.pressure_bound", self.pressure_bound, 1e5, 1e9)
+        check_range("SimParams.joint_speed_bound", self.joint_speed_bound, 1.0, 1e6)
+        check_range("SimParams.object_speed_bound", self.object_speed_bound, 0.01, 1e4)
+        check_range("SimParams.penetration_bound", self.penetration_bound, 0.01, 10.0)
 
     @property
     def step(self) -> float:
@@ -467,6 +530,11 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     S[L.S_FLOWGAIN_POS] = ct.position_flow_gain
     S[L.S_KEEP_POS] = ct.position_keep_open
     S[L.S_PLIMIT] = ct.position_torque_limit
+    S[L.S_HLAMBDA] = p.sim.step_limit
+    S[L.S_PBOUND] = p.sim.pressure_bound
+    S[L.S_WBOUND] = p.sim.joint_speed_bound
+    S[L.S_VBOUND] = p.sim.object_speed_bound
+    S[L.S_DBOUND] = p.sim.penetration_bound
     return Packed(J, F, S, finger_of, first)
 
 

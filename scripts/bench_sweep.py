@@ -71,7 +71,8 @@ def main() -> int:
                  f"| local (process pool) | {len(rows['local'])} | {wall['local']:.1f} |\n"
                  f"| ray (local instance) | {len(rows['ray'])} | {wall['ray']:.1f} |\n\n"
                  f"Ray rows equal the local rows cell for cell: {same}.\n"
-                 f"Cells grasped (phases 1, 3, 5): petri-net {success['petri-net']}/{cells}, "
+                 "Cells with is_success (FluidGrip-v2: phases, hold, release, movement): "
+                 f"petri-net {success['petri-net']}/{cells}, "
                  f"no-coordination {success['no-coordination']}/{cells}.\n")
     docs = os.path.join(ROOT, "docs")
     for name in ("map_petri-net.png", "diff_petri-net_minus_no-coordination.png"):

@@ -13,7 +13,7 @@ from fluidgrip_env import ENV_IDS, FluidGripEnv
 def test_gymnasium_check_env_without_warnings():
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("FluidGrip-v1", scenario=1)
+    env = gym.make("FluidGrip-v2", scenario=1)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped, skip_render_check=False)
@@ -31,7 +31,7 @@ def test_sb3_check_env_without_warnings():
 def test_make_raises_no_passive_checker_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env = gym.make("FluidGrip-v1", scenario="random")
+        env = gym.make("FluidGrip-v2", scenario="random")
         obs, _ = env.reset(seed=3)
         env.step(env.action_space.sample())
         env.close()
@@ -42,12 +42,12 @@ def test_registration_is_idempotent_and_module_prefix_works():
     fluidgrip_env.register_envs()
     fluidgrip_env.register_envs()
     assert {k: gym.registry[k].entry_point for k in ENV_IDS} == before
-    env = gym.make("fluidgrip_env:FluidGrip-v1")
+    env = gym.make("fluidgrip_env:FluidGrip-v2")
     assert env.spec.max_episode_steps == env.unwrapped.k_max == 70
 
 
 def test_episode_truncates_at_k_max_and_reports_metrics():
-    env = gym.make("FluidGrip-v1", scenario=1)
+    env = gym.make("FluidGrip-v2", scenario=1)
     obs, info = env.reset(seed=0)
     plan = info["plan"]
     assert plan["phi_r"].shape == (70, 4) and plan["k_pc"].shape == (4,)

@@ -97,3 +97,106 @@ def test_sweep_scores_a_saved_model_in_worker_processes(tiny_models, tmp_path):
     names = [p.rsplit("/", 1)[-1] for p in write_maps(load_maps(list(rows.values())),
                                                       str(tmp_path))]
     assert names == ["map_ppo.png"]
+
+
+def _rewrite(src, dst, data=None, members=None, extra=None):
+    """A copy of a saved model with its `data` edited, members replaced or added."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.namelist():
+            payload = zin.read(item)
+            if item == "data" and data is not None:
+                d = json.loads(payload)
+                data(d)
+                payload = json.dumps(d).encode()
+            if members and item in members:
+                payload = members[item]
+            zout.writestr(item, payload)
+        for name, payload in (extra or {}).items():
+            zout.writestr(name, payload)
+    return str(dst)
+
+
+def test_a_crafted_model_is_bounded_before_anything_is_built(tiny_models, tmp_path,
+                                                             monkeypatch):
+    import baselines.sb3_models as m
+
+    d, *_ = tiny_models
+    src = d / "ppo.zip"
+    env = make_env(1)
+
+    def huge(data):  # 0.8.0 built this 144-million-weight network (> 60 s) before any check
+        data["policy_kwargs"] = {"net_arch": [12000, 12000]}
+
+    with pytest.raises(ValueError, match=r"net_arch must list at most 16 layer widths in "
+                                         r"1..4096"):
+        load_model(_rewrite(src, tmp_path / "wide.zip", data=huge), env)
+
+    def deep(data):
+        data["policy_kwargs"] = {"net_arch": [4000] * 12}
+
+    with pytest.raises(ValueError, match=r"declares a network of ~\d+ parameters; at most"):
+        load_model(_rewrite(src, tmp_path / "deep.zip", data=deep), env)
+
+    def other(data):  # declares 32 units, the weights have 64
+        data["policy_kwargs"] = {"net_arch": [32, 32]}
+
+    with pytest.raises(ValueError, match=r"weight '.*' of shape \(64, 63\) does not fit"):
+        load_model(_rewrite(src, tmp_path / "other.zip", data=other), env)
+    # a member over its bound (the bound lowered so that the test writes 2 MB, not 300 MB)
+    monkeypatch.setattr(m, "MAX_MEMBER_BYTES", 1 << 20)
+    big = _rewrite(src, tmp_path / "big.zip", extra={"pad.bin": bytes(2 << 20)})
+    with pytest.raises(ValueError, match=r"member 'pad.bin' is 2097152 bytes, more than"):
+        load_model(big, env)
+
+
+def test_damaged_or_malformed_model_files_give_one_line_errors(tiny_models, tmp_path):
+    d, *_ = tiny_models
+    src = d / "ppo.zip"
+    env = make_env(1)
+    deep = ("[" * 100000 + "]" * 100000).encode()
+    cases = [
+        (_rewrite(src, tmp_path / "deep.zip", members={"data": deep}), "is not JSON"),
+        (_rewrite(src, tmp_path / "list.zip", members={"data": b"[1, 2]"}),
+         "not a JSON object"),
+        (_rewrite(src, tmp_path / "space.zip",
+                  data=lambda dd: dd.update(observation_space=7)), "observation_space of shape"),
+        (_rewrite(src, tmp_path / "pth.zip", members={"policy.pth": b"not a torch file"}),
+         "policy.pth is no state dict of tensors"),
+    ]
+    # a flipped byte inside a stored member: the CRC catches it
+    crc = tmp_path / "crc.zip"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(crc, "w", zipfile.ZIP_STORED) as zout:
+        for item in zin.namelist():
+            zout.writestr(item, zin.read(item))
+    raw = bytearray(crc.read_bytes())
+    info = zipfile.ZipFile(crc).getinfo("policy.pth")
+    raw[info.header_offset + 30 + len(info.filename) + 100] ^= 0xFF
+    crc.write_bytes(bytes(raw))
+    cases.append((str(crc), "member 'policy.pth' is damaged"))
+    for path, match in cases:
+        with pytest.raises(ValueError, match=match) as exc:
+            load_model(path, env)
+        text = str(exc.value)
+        assert "\n" not in text and "weights_only" not in text, text
+
+
+def test_malformed_sidecars_are_refused_by_name(tiny_models, tmp_path):
+    import shutil
+
+    d, *_ = tiny_models
+    env = make_env(1)
+    for name, body, match in [
+        ("train.json", "[" * 100000, "train.json is not JSON"),
+        ("train.json", '{"env_id": 3}', "env_id must be a string"),
+        ("vecnormalize.json", '{"mean": [0], "var": [1], "epsilon": 1e-8, "clip_obs": 10}',
+         "mean must be a list of 63 finite numbers"),
+        ("vecnormalize.json", json.dumps({"mean": [0] * 63, "var": [-1] * 63,
+                                          "epsilon": 1e-8, "clip_obs": 10}),
+         "var must be >= 0"),
+    ]:
+        run = tmp_path / name.split(".")[0]
+        run.mkdir(exist_ok=True)
+        shutil.copy(d / "ppo.zip", run / "model.zip")
+        (run / name).write_text(body)
+        with pytest.raises(ValueError, match=match):
+            load_model(str(run / "model.zip"), env)

@@ -6,7 +6,7 @@ import pytest
 
 
 def test_rgb_array_render_is_headless():
-    env = gym.make("FluidGrip-v1", scenario=3, render_mode="rgb_array")
+    env = gym.make("FluidGrip-v2", scenario=3, render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
@@ -20,7 +20,7 @@ def test_spawned_subprocess_vec_env():
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     def make():
-        return gym.make("fluidgrip_env:FluidGrip-v1", scenario="random")
+        return gym.make("fluidgrip_env:FluidGrip-v2", scenario="random")
 
     vec = SubprocVecEnv([make, make], start_method="spawn")
     vec.seed(3)

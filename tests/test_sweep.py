@@ -1,6 +1,5 @@
 """`fluidgrip sweep`: grids, backends (process pool and Ray), resuming, maps, scenario cells."""
 
-import csv
 import os
 
 import numpy as np
@@ -95,24 +94,25 @@ def test_ray_backend_gives_the_same_cells(local_run, tmp_path):
 
 
 def test_resume_runs_only_missing_cells(local_run, tmp_path):
-    src, rows = local_run
+    """A sweep that stopped after part of the grid: the rerun runs only the missing cells, and
+    the store holds every cell once, bit-equal to a sweep in one go."""
+    _, rows = local_run
     out = tmp_path / "resume"
-    out.mkdir()
-    lines = open(src / "results.csv").read().splitlines(keepends=True)
-    # an interrupted run: 12 complete rows, then one cut in the middle of its line
-    open(out / "results.csv", "w").write("".join(lines[:13]) + lines[13][: len(lines[13]) // 2])
-    axes = {"radius_cm": (1.125, 1.5, 2.25), "x_cm": (-0.25, 0.0, 0.25), "y_cm": (4.75,),
+    part = {"radius_cm": (1.125, 1.5), "x_cm": (-0.25, 0.0, 0.25), "y_cm": (4.75,),
             "stiffness": (1000.0,)}
+    first = sweep(["petri-net", "no-coordination"], part, str(out), workers=1)
+    assert first["ran"] == 12
+    axes = {**part, "radius_cm": (1.125, 1.5, 2.25)}
     seen = []
     summary = sweep(["petri-net", "no-coordination"], axes, str(out), workers=1,
                     progress=lambda done, total: seen.append((done, total)))
     assert summary["skipped"] == 12 and summary["ran"] == 6
     assert seen[-1] == (6, 6)
-    assert _sorted(read_results(str(out / "results.csv"))) == rows
-    with open(out / "results.csv", newline="") as fh:
-        assert len(list(csv.DictReader(fh))) == 18  # the broken line is gone, nothing doubled
+    assert _sorted(read_results(str(out))) == rows
+    assert _sorted(read_results(str(out / "results.csv"))) == rows  # the export, read strictly
     again = sweep(["petri-net", "no-coordination"], axes, str(out), workers=1)
     assert again["ran"] == 0 and again["skipped"] == 18
+    assert len(read_results(str(out))) == 18
 
 
 def test_other_seed_in_the_same_directory_is_refused(local_run, capsys):
@@ -167,36 +167,45 @@ def test_bad_arguments_are_refused_with_their_names(tmp_path, capsys):
     assert "invalid choice: 'dask'" in capsys.readouterr().err
 
 
-def test_ctrl_c_keeps_finished_cells_and_a_rerun_completes(tmp_path):
-    """SIGINT mid-sweep: exit 130 with a hint, workers gone, finished rows kept; the same command
-    then runs only the rest and the file holds every cell once."""
-    import signal
-    import subprocess
-    import sys
-    import time
+def test_an_interrupt_keeps_finished_cells_and_a_rerun_completes(tmp_path):
+    """Ctrl-C mid-sweep, raised deterministically from the progress callback after the fourth
+    task: the finished rows stay in the store and the export, the worker pool is gone, and the
+    same sweep then runs only the rest, every cell once."""
+    import multiprocessing
 
     out = tmp_path / "sw"
-    cmd = [sys.executable, "-m", "baselines.cli", "sweep", "--radius-cm", "0.8:2.6:12",
-           "--x-cm=-1:1:12", "--out", str(out), "--workers", "2", "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    results = out / "results.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (
-            results.exists() and len(results.read_text().splitlines()) > 20):
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "interrupted: finished cells are in" in err
-    kept = len(read_results(str(results)))
-    assert 20 <= kept < 2 * 144
-    axes = {"radius_cm": parse_axis("radius_cm", "0.8:2.6:12"),
-            "x_cm": parse_axis("x_cm", "-1:1:12"), "y_cm": (4.75,), "stiffness": (1000.0,)}
+    axes = {"radius_cm": parse_axis("radius_cm", "0.8:2.6:6"),
+            "x_cm": parse_axis("x_cm", "-1:1:6"), "y_cm": (4.75,), "stiffness": (1000.0,)}
+    calls = []
+
+    def interrupt(done, total):
+        calls.append(done)
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep(["petri-net", "no-coordination"], axes, str(out), workers=2, chunk=3,
+              progress=interrupt)
+    assert not multiprocessing.active_children()  # the pool was terminated
+    kept = read_results(str(out))
+    assert len(kept) == calls[-1] == 12  # 4 tasks of 3 cells
+    assert _sorted(read_results(str(out / "results.csv"))) == _sorted(kept)
     summary = sweep(["petri-net", "no-coordination"], axes, str(out), workers=2)
-    assert summary["skipped"] == kept and summary["ran"] == 2 * 144 - kept
-    rows = read_results(str(results))
+    assert summary["skipped"] == 12 and summary["ran"] == 2 * 36 - 12
+    rows = read_results(str(out))
     keys = {(r["policy"], r["radius_cm"], r["x_cm"]) for r in rows}
-    assert len(rows) == len(keys) == 2 * 144
+    assert len(rows) == len(keys) == 2 * 36
+
+
+def test_the_cli_answers_an_interrupt_with_130_and_a_hint(tmp_path, capsys, monkeypatch):
+    import baselines.sweep as sw
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sw, "sweep", interrupted)
+    assert main(["sweep", "--out", str(tmp_path), "--no-progress"]) == 130
+    assert "interrupted: finished cells are in" in capsys.readouterr().err
 
 
 def test_two_models_with_one_file_name_get_two_maps(tmp_path):

@@ -53,12 +53,12 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
         pytest.skip("rl_zoo3 is not installed")
 
     conf = resources.files("baselines.hyperparams").joinpath("ppo.yml")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v1",
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v2",
            "--gym-packages", "fluidgrip_env", "--conf-file", str(conf), "-n", "256",
            "--log-folder", str(tmp_path), "--seed", "0", "-params", "n_steps:64",
            "batch_size:64", "n_envs:2"]
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
-    assert list(tmp_path.glob("ppo/FluidGrip-v1_*/FluidGrip-v1.zip"))
+    assert list(tmp_path.glob("ppo/FluidGrip-v2_*/FluidGrip-v2.zip"))
 
 
 def synthetic(group, member, success, q_e):

@@ -71,9 +71,9 @@ def test_object_params_validate_ranges():
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).ControllerParams(
         torque_tolerance=(0.001, -1.0)), r"torque_tolerance\[1\]"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).FingerParams(
-        "f", (0.0, 0.0), 2), "mirror must be -1 or"),
+        "f", (0.0, 0.0), 2), "mirror must be the integer -1 or"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(substeps=0),
-     r"substeps must be an integer in \[1, 100000\]"),
+     r"SimParams.substeps must be an integer in \[1, 10000\]"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(clear_fraction=0.0),
      r"clear_fraction must be finite and in \(0, 1\]"),
     (lambda: __import__("fluidgrip_env.params", fromlist=["x"]).SimParams(stop_margin=-0.1),
@@ -95,3 +95,96 @@ def test_constructor_types_are_checked():
         FluidGripEnv(planned_object=(0.015, 0.0, 0.0475))
     with pytest.raises(ValueError, match="detector_model_error"):
         FluidGripEnv(detector_model_error=0.9)
+
+
+def _P():
+    return __import__("fluidgrip_env.params", fromlist=["x"])
+
+
+@pytest.mark.parametrize("build,match", [
+    # each accepted by 0.8.0 and failing later, deep in numpy, or silently truncated
+    (lambda: _P().PlanParams(torque_rise=-1.0), r"PlanParams.torque_rise must be finite"),
+    (lambda: _P().PlanParams(torque_fall=float("nan")), r"PlanParams.torque_fall"),
+    (lambda: _P().PlanParams(t_torque_off=100.0), r"PlanParams.t_torque_off .* \[0, 3.5\]"),
+    (lambda: _P().PlanParams(coupling=(1.0, -0.6)), r"PlanParams.coupling\[1\]"),
+    (lambda: _P().PlanParams(coupling="ab"), r"PlanParams.coupling must be a tuple"),
+    (lambda: _P().PlanParams(duration=1e9), r"PlanParams.duration must be finite and in "
+                                            r"\(0, 60\]"),
+    (lambda: _P().ControllerParams(p_guard_low=float("nan")), r"p_guard_low"),
+    (lambda: _P().ControllerParams(p_guard_low=1e9), r"p_guard_low .* \[-100000, 0\]"),
+    (lambda: _P().ControllerParams(torque_volume=3e-6), r"torque_volume must be a tuple"),
+    (lambda: _P().DetectionParams(on_torque=(float("inf"), 0.001)),
+     r"DetectionParams.on_torque\[0\]"),
+    (lambda: _P().DetectionParams(off_samples="2"), r"off_samples must be an integer in"),
+    (lambda: _P().DetectionParams(off_samples=2.9), r"off_samples must be an integer in"),
+    (lambda: _P().DetectionParams(off_samples=float("nan")), r"off_samples must be an integer"),
+    (lambda: _P().SimParams(substeps=2.9), r"SimParams.substeps must be an integer"),
+    (lambda: _P().SimParams(substeps=float("inf")), r"SimParams.substeps must be an integer"),
+    (lambda: _P().FingerParams("f", (0.0,), 1), r"FingerParams.base must have 2 entries"),
+    (lambda: _P().ObjectParams(position=("a", "b")), r"position\[0\] must be a real number"),
+    (lambda: _P().ContactParams(pad_stiffness=1e12), r"ContactParams.pad_stiffness"),
+    (lambda: _P().JointParams(compliance=1e-30), r"JointParams.compliance"),
+])
+def test_every_nested_field_is_checked_by_name(build, match):
+    with pytest.raises((ValueError, TypeError), match=match) as exc:
+        build()
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["evaluate", "--seed", "-1"], "argument --seed: must be an integer in [0, 2**63)"),
+    (["train", "--algo", "ppo", "--timesteps", "8", "--out", "{tmp}/t", "--seed", "-1"],
+     "argument --seed"),
+    (["sweep", "--out", "{tmp}/s", "--seed", "-1"], "argument --seed"),
+    (["train", "--algo", "ppo", "--timesteps", "8", "--out", "{tmp}/t", "--threads", "0"],
+     "argument --threads: must be an integer in [1, 256], got 0"),
+    (["train", "--algo", "ppo", "--timesteps", "8", "--out", "{tmp}/t", "--n-envs", "0"],
+     "argument --n-envs: must be an integer in [1, 1024], got 0"),
+    (["benchmark", "--heldout", "0"], "argument --heldout: must be an integer in [1, 100000]"),
+    (["benchmark", "--heldout", "-1"], "argument --heldout"),
+    (["benchmark", "--workers", "0"], "argument --workers: must be an integer in [1, 4096]"),
+    (["evaluate", "--scenario", "1", "--plots", "{tmp}/file"], "--plots {tmp}/file: is a file"),
+    (["sweep", "--out", "{tmp}/file", "--no-progress"], "--out {tmp}/file: is a file"),
+    (["train", "--algo", "ppo", "--timesteps", "8", "--out", "{tmp}/file/x"],
+     "--out {tmp}/file/x: cannot write there"),
+])
+def test_cli_refuses_bad_arguments_in_one_line_before_any_work(tmp_path, capsys, argv, match):
+    from baselines.cli import main
+
+    (tmp_path / "file").write_text("")
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own exit
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and match.replace("{tmp}", str(tmp_path)) in err
+    assert err.count("\n") == 1, err
+
+
+def test_cli_output_to_a_full_disk_is_one_line():
+    import subprocess
+    import sys
+
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "baselines.cli", "evaluate", "--scenario",
+                               "2", "--policy", "petri-net"], stdout=full,
+                              stderr=subprocess.PIPE, text=True, timeout=120)
+    assert proc.returncode == 1
+    assert proc.stderr.strip() == "error: cannot write the output (No space left on device)"
+
+
+def test_cli_output_into_a_closed_pipe_stops_quietly():
+    import os
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the first byte (`fluidgrip evaluate | head -0`)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "baselines.cli", "evaluate", "--scenario",
+                               "2", "--policy", "petri-net"], stdout=w, stderr=subprocess.PIPE,
+                              text=True, timeout=120)
+    finally:
+        os.close(w)
+    assert proc.returncode == 141 and proc.stderr == ""

@@ -144,6 +144,26 @@ class GraspPetriNet:
         return {"phase": self.phase.copy(), "reached": sorted(self.reached),
                 "k_sp3": self.k_sp3, "k_sp5": self.k_sp5}
 
+    def check_state(self, s, k_max: int) -> None:
+        """ValueError naming the first bad entry of a `state()` snapshot."""
+        if not isinstance(s, dict) or set(s) != {"phase", "reached", "k_sp3", "k_sp5"}:
+            raise ValueError("state['monitor'] must be the dict of keys phase, reached, k_sp3, "
+                             "k_sp5 that state() returns")
+        ph = s["phase"]
+        if (not isinstance(ph, np.ndarray) or ph.shape != self.phase.shape
+                or ph.dtype != self.phase.dtype or not np.isin(ph, np.arange(1, 6)).all()):
+            raise ValueError(f"state['monitor']['phase'] must be an {self.phase.dtype} array of "
+                             f"{self.phase.shape[0]} phases in 1..5")
+        reached = s["reached"]
+        if (not isinstance(reached, (list, tuple, set))
+                or not all(isinstance(p, (int, np.integer)) and 1 <= p <= 5 for p in reached)):
+            raise ValueError("state['monitor']['reached'] must be a list of phases in 1..5")
+        for key in ("k_sp3", "k_sp5"):
+            v = s[key]
+            if v is not None and not (isinstance(v, (int, np.integer)) and 0 <= v <= k_max):
+                raise ValueError(f"state['monitor'][{key!r}] must be None or a sample in "
+                                 f"0..{k_max}, got {v!r}")
+
     def set_state(self, s: dict) -> None:
         self.phase[:] = s["phase"]
         self.reached_mask[:] = False

@@ -98,7 +98,7 @@ def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, c
             x[i] = x_before[i]
         for i in range(cs.shape[0]):
             cs[i] = cs_before[i]
-    ep[E_OK] = 1.0 if ok else 0.0
+    ep[E_OK] = out[OUT_OK]  # 1.0, or the failure code (closed_loop.FAILURES)
     for i in range(a.shape[0]):
         prev[i] = a[i]
     cf = lay[LAY_CF]
@@ -154,7 +154,8 @@ def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, c
     ep[E_NUV] += nv
     ep[E_NUP] += dch
     grasp = hold = release = 0.0
-    if all3:
+    # a failed sample (rolled back) earns nothing: every term is 0
+    if ok and all3:
         if ep[E_GRASPED] < 0.5:
             grasp = w[4]
             ep[E_GRASPED] = 1.0
@@ -167,7 +168,7 @@ def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, c
                 s += math.exp(-(r * r))
             hold = w[5] * s / npj
         ep[E_IN3] += 1.0
-        held = ok
+        held = True
         for j in range(nf):
             f = part_fingers[j]
             mf = 0.0
@@ -176,7 +177,7 @@ def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, c
             held = held and abs(mf - w[W_MGRASP_F + j]) <= w[W_HOLD_TOL] * w[W_MGRASP_F + j]
         if held:
             ep[E_HELD] += 1.0
-    if ep[E_GRASPED] > 0.5 and ep[E_RELEASED] < 0.5 and all5:
+    if ok and ep[E_GRASPED] > 0.5 and ep[E_RELEASED] < 0.5 and all5:
         release = w[6]
         ep[E_RELEASED] = 1.0
     t = E_TERMS

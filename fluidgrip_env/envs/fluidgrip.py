@@ -1,4 +1,4 @@
-"""FluidGrip-v1: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
+"""FluidGrip-v2: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from fluidgrip_env import aot
-from fluidgrip_env.closed_loop import Workspace, measure_step, new_control_state
+from fluidgrip_env.closed_loop import FAILURES, Workspace, measure_step, new_control_state
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import (
     C_MHAT,
@@ -40,7 +40,7 @@ PRESSURE_BOUND = (-1.0, 4.0)  # in P_SCALE units: -5 bar .. 20 bar, beyond anyth
 TORQUE_BOUND = 50.0      # in units of M_grasp of the joint
 ANGLE_BOUND = (-0.5, 2.5)  # rad; the stops hold the joints within about [-0.02, 1.6]
 DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
-FAILURE = "non-finite plant state: the integrator diverged"
+MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3200)
 # the dtypes whose arrays `step` copies into its action buffer without _action_copy
 F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
 BAD_ACTION = ("action must be finite (no NaN or inf); accepted range [-1, 1], finite values "
@@ -153,8 +153,12 @@ class FluidGripEnv(gym.Env):
     from the env's `np_random`). The state is deterministic given the object.
 
     ## Episode End
-    - Termination: the integrator produced a non-finite state (`info["failure"]` says so; the
-      observation is the last finite one).
+    - Termination: the plant left its physical bounds: a chamber pressure, a joint or the
+      object speed past `SimParams.pressure_bound`, `joint_speed_bound`, `object_speed_bound`
+      (a diverged integration), a pad deeper in the object than `penetration_bound` times its
+      radius (a crushed object, past the contact model), or a non-finite state.
+      `info["failure"]` names the bound; the sample is rolled back, so the observation, the
+      reward (0) and the metrics are those of the last state within the bounds.
     - Truncation: at the plan's end, k_max samples (70 by default), by the env itself, or
       earlier by a shorter TimeLimit (the registration's is 70).
 
@@ -178,7 +182,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v1", scenario=5)
+    >>> env = gym.make("FluidGrip-v2", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -186,6 +190,10 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v2 (package 0.10.0): an object's contact takes more RK4 steps where it is stiff, damped or
+      light (beyond the random ranges; Table II and random objects unchanged bit for bit); a
+      state past a physical bound (pressure, joint or object speed, pad penetration) ends the
+      episode as a failure, rolled back, with a reward of 0. v1 is retired.
     - v1 (package 0.9.0): position control presses a finger in detected contact with at most
       M_grasp; Q_e weights torque deviations by one K_R = 1/(2 max M_grasp); `is_success` is a
       good grasp (phases, hold, release, movement); criteria in every step's info; the hold
@@ -292,6 +300,7 @@ class FluidGripEnv(gym.Env):
         self.plan = make_plan(params, self.planned_object)
         self.k_max = self.plan.k_max
         self.packed = pack(params, self.plan.grasp_torque)
+        self._check_step_count()
         # the detector's actuator model: elastic return torque off by the model error
         self._J_det = self.packed.joint.copy()
         self._J_det[:, L.J_TAU0] *= 1.0 + self.detector_model_error
@@ -459,6 +468,22 @@ class FluidGripEnv(gym.Env):
             return obj
         self._check_clear(obj)
         return obj
+
+    def _check_step_count(self) -> None:
+        """Refuse a gripper whose contact would need more than MAX_STEPS RK4 steps a sample
+        with the stiffest, most damped and lightest object ObjectParams accepts."""
+        from fluidgrip_env.closed_loop import substep_factor
+
+        P, sim = self.packed, self.params.sim
+        nsub, ncl = int(sim.substeps), sim.substeps_clear
+        worst = object_array(ObjectParams(mass=1e-3, stiffness=1e5, damping=50.0))
+        factor = getattr(substep_factor, "py_func", substep_factor)  # plain Python: no compile
+        steps = nsub * factor(P.joint, P.scalar, worst, ncl)
+        if steps > MAX_STEPS:
+            raise ValueError(f"GripperParams: the contact with the stiffest accepted object "
+                             f"needs {steps} RK4 steps a sample (docs/model.md, section 5), at "
+                             f"most {MAX_STEPS} are accepted: heavier links or a shorter "
+                             "SimParams.sample_time")
 
     def _fits(self, obj: ObjectParams) -> bool:
         x0 = initial_state(self.params, obj)
@@ -652,7 +677,7 @@ class FluidGripEnv(gym.Env):
                 self._draw_noise()
             failed = self._step_radau(a)
         if failed:
-            self._failure = FAILURE
+            self._failure = FAILURES[float(self._ep[E.E_OK])]
         obj, touch, contact, phase, uv, scalars = self._info_views
         # one conversion for every scalar the step returns (ep's head, `episode` layout); the
         # indices are this module's names for E's, one lookup each instead of two
@@ -701,7 +726,7 @@ class FluidGripEnv(gym.Env):
         up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
         uv_prev = cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
         integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_new, sc, aux)
-        measure_step(x, cs, J, Jd, S, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
+        measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
                      noise_p, uv_new, cw, sc, aux, out)
         failed = E.finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
                           cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
@@ -773,14 +798,19 @@ class FluidGripEnv(gym.Env):
         }
 
     def set_state(self, s: dict) -> None:
+        """Restore a snapshot of `get_state()`. Every entry is checked (keys, types, shapes,
+        dtypes, finiteness, the object's fit) before anything changes, so a bad snapshot leaves
+        the env as it was. This is the unwrapped env's method: on a `gym.make` env use
+        `fluidgrip_env.set_state(env, s)`, which also restores the TimeLimit's step count."""
+        self._check_state(s)
         self.object = s["object"]
         self._O = object_array(self.object)
-        self._x = s["x"].copy()
-        self._v0_total = s["v0"]
-        self._cs = s["cs"].copy()
+        self._x = np.array(s["x"], dtype=np.float64)
+        self._v0_total = float(s["v0"])
+        self._cs = np.array(s["cs"], dtype=np.float64)
         self.monitor.set_state(s["monitor"])
         self._ep[:] = s["episode"]
-        self._obj0 = s["obj0"].copy()
+        self._obj0 = np.array(s["obj0"], dtype=np.float64)
         self._obj0x, self._obj0y = self._obj0.tolist()
         self._prev_action[:] = s["prev_action"]
         self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
@@ -792,11 +822,50 @@ class FluidGripEnv(gym.Env):
         self.np_random.bit_generator.state = s["rng"]
         self._bind()
 
+    def _check_state(self, s) -> None:
+        """ValueError/TypeError naming the first bad entry of a snapshot; changes nothing."""
+        if not isinstance(s, dict):
+            raise TypeError(f"state must be a dict from get_state(), got {type(s).__name__}")
+        # the shapes of x and cs from their roll-back copies, which exist before any reset
+        arrays = {"x": self._x_before, "cs": self._cs_before, "episode": self._ep,
+                  "obj0": np.zeros(2),
+                  "prev_action": self._prev_action, "phi_s": self._phi_s, "m_s": self._m_s,
+                  "history": self._hist, "flag_queue": self._queue}
+        keys = {*arrays, "v0", "object", "monitor", "rng"}
+        if set(s) != keys:
+            raise ValueError(f"state needs exactly the keys {sorted(keys)}; missing "
+                             f"{sorted(keys - set(s))}, unknown {sorted(set(s) - keys)}")
+        for name, ref in arrays.items():
+            a = s[name]
+            if not isinstance(a, np.ndarray) or a.dtype != ref.dtype or a.shape != ref.shape:
+                got = (f"{a.dtype}{a.shape}" if isinstance(a, np.ndarray)
+                       else type(a).__name__)
+                raise ValueError(f"state[{name!r}] must be a {ref.dtype} array of shape "
+                                 f"{ref.shape}, got {got}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"state[{name!r}] must be finite (no NaN or inf)")
+        check_range("state['v0']", s["v0"], 0.0, math.inf, hi_open=True)
+        obj = s["object"]
+        if not isinstance(obj, ObjectParams):
+            raise TypeError(f"state['object'] must be ObjectParams, got {type(obj).__name__}")
+        if not self._fits(obj):
+            raise ValueError("state['object'] overlaps or touches an open finger")
+        self.monitor.check_state(s["monitor"], self.k_max)
+        k = s["episode"][E.E_K]
+        if not (k == int(k) and 0 <= k <= self.k_max):
+            raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
+                             f"0..{self.k_max}")
+        probe = type(self.np_random.bit_generator)()
+        try:
+            probe.state = s["rng"]
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f"state['rng'] is no {type(probe).__name__} state: {exc}") from None
+
     # ----------------------------------------------------------------- render
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v1', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v2', render_mode='rgb_array')")
             return None
         from fluidgrip_env.viz.scene import draw_scene
 
@@ -845,3 +914,22 @@ class FluidGripEnv(gym.Env):
         self.__dict__.update(d)
         if self._x is not None:
             self._bind()
+
+
+def set_state(env: gym.Env, state: dict) -> None:
+    """Restore `state` (from `env.unwrapped.get_state()`) into a `gym.make` env: the unwrapped
+    env's state, the TimeLimit's step count (the snapshot's sample count) and OrderEnforcing's
+    reset flag. Other wrappers keep their own state (a frame stack, running statistics)."""
+    from gymnasium.wrappers import OrderEnforcing, TimeLimit
+
+    u = env.unwrapped
+    if not isinstance(u, FluidGripEnv):
+        raise TypeError(f"env must wrap a FluidGripEnv, got {type(u).__name__}")
+    u.set_state(state)
+    w = env
+    while isinstance(w, gym.Wrapper):
+        if isinstance(w, TimeLimit):
+            w._elapsed_steps = u.k
+        elif isinstance(w, OrderEnforcing):
+            w._has_reset = True
+        w = w.env

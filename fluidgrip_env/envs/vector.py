@@ -1,4 +1,4 @@
-"""FluidGripVectorEnv: many FluidGrip-v1 envs stepped as one batch.
+"""FluidGripVectorEnv: many FluidGrip-v2 envs stepped as one batch.
 
 The steps of all envs run in one compiled loop (`episode.step_rows`, or `step_rows_threaded` on
 numba's threads) over the function that FluidGripEnv.step calls once (`episode.step_sample`:
@@ -6,7 +6,7 @@ references, closed-loop sample, monitor, criteria, reward terms, observation); o
 are assembled here, as numpy over the batch. Everything else (validation, plan, reset, the
 episode's metrics) is the single env's own code: the vector env holds one FluidGripEnv per row
 and writes a row's state back into it at the episode's end. Each row gives exactly what
-`gym.make_vec("FluidGrip-v1", n, vectorization_mode="sync")` gives: observations, rewards,
+`gym.make_vec("FluidGrip-v2", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
 
@@ -20,9 +20,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from fluidgrip_env.closed_loop import FAILURES
 from fluidgrip_env.coordination.petri import GRASP
 from fluidgrip_env.envs import episode as E
-from fluidgrip_env.envs.fluidgrip import FAILURE, FluidGripEnv, _check_int
+from fluidgrip_env.envs.fluidgrip import FluidGripEnv, _check_int
 from fluidgrip_env.params import object_array
 from fluidgrip_env.plant.layout import O_X, O_Y
 from fluidgrip_env.scenarios import CM
@@ -47,14 +48,14 @@ os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 class FluidGripVectorEnv(VectorEnv):
-    """`num_envs` FluidGrip-v1 envs in one batch (Gymnasium's vector API, next-step autoreset).
+    """`num_envs` FluidGrip-v2 envs in one batch (Gymnasium's vector API, next-step autoreset).
 
     ## Spaces
-    `single_observation_space` and `single_action_space` are FluidGrip-v1's; the batched spaces
+    `single_observation_space` and `single_action_space` are FluidGrip-v2's; the batched spaces
     add a leading `num_envs` axis.
 
     ## Rewards, episode end, info
-    As FluidGrip-v1 (see its docstring), per row; each episode is truncated after
+    As FluidGrip-v2 (see its docstring), per row; each episode is truncated after
     `max_episode_steps` samples (the registration's TimeLimit, 70) or at the plan's end,
     whichever comes first. Infos follow Gymnasium's
     vector convention: every key holds an array over the envs and `_key` marks the rows that
@@ -71,7 +72,7 @@ class FluidGripVectorEnv(VectorEnv):
     |                     |      |         | Results do not depend on it. A child process      |
     |                     |      |         | forked after its parent stepped on threads steps  |
     |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
-    | every FluidGrip-v1 argument | |     | the same for all rows; not `render_mode`, and     |
+    | every FluidGrip-v2 argument | |     | the same for all rows; not `render_mode`, and     |
     |                     |      |         | `integrator` only "rk4"                           |
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
@@ -91,7 +92,7 @@ class FluidGripVectorEnv(VectorEnv):
                                                                          num_threads, 1, cores)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
-                             "envs: gym.make('FluidGrip-v1', render_mode='rgb_array'))")
+                             "envs: gym.make('FluidGrip-v2', render_mode='rgb_array'))")
         if env_kwargs.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{env_kwargs['integrator']!r}")
@@ -251,7 +252,7 @@ class FluidGripVectorEnv(VectorEnv):
         for i in done_rows:
             self._store_row(i)
             if terminated[i]:
-                infos = self._add_info(infos, {"failure": FAILURE}, i)
+                infos = self._add_info(infos, {"failure": FAILURES[float(ep[i, E.E_OK])]}, i)
         return infos
 
     def _put_metrics(self, infos, rows, ep):

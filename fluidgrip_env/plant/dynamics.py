@@ -95,8 +95,9 @@ SIN_C = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 6))
 COS_C = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(1, 7))
 
 # indices of the auxiliary output vector `aux` written by rhs
-A_PL, A_FOX, A_FOY, A_NTOUCH, A_QSUM = range(5)
-NA = 5
+# A_DMAX: the deepest penetration of a link's pad into the object, m
+A_PL, A_FOX, A_FOY, A_NTOUCH, A_QSUM, A_DMAX = range(6)
+NA = 6
 
 
 @njit(**KERNEL)
@@ -411,6 +412,7 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
     rf, mu, kt, ct = S[S_RF], S[S_MUC], S[S_KT], S[S_CT]
     fox = 0.0
     foy = 0.0
+    dmax = 0.0
     for q in range(N):
         sc[SC_TAUC, q] = 0.0
     for f in range(nf):
@@ -437,6 +439,7 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
             if delta <= 0.0:
                 dx[ixi] = -x[ixi] * S[S_TRELAX_INV]
                 continue
+            dmax = max(dmax, delta)
             nx = cx / dist
             ny = cy / dist
             # material point of link q at the middle of the overlap, in link coordinates
@@ -483,6 +486,7 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
     aux[A_FOX] = fox
     aux[A_FOY] = foy
     aux[A_NTOUCH] = ntouch
+    aux[A_DMAX] = dmax
 
     # --- object on the table: Karnopp stick-slip
     mo = O[O_M]

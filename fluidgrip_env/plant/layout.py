@@ -25,7 +25,10 @@ NF = 4
  S_TRELAX_INV, S_KSTOP, S_DSTOP, S_G, S_VTOL, S_TSTICK, S_TA, S_NSUB, S_ETOL_PHI, S_KEEP,
  S_WTORQUE, S_REVERSE, S_FLOWGAIN, S_KI, S_PGUARD, S_OFFN, S_QE_GUARD, S_ETOL_REL, S_TDEAD,
  S_SYMM, S_NCLEAR, S_STOPMARGIN, S_REST, S_FLOWGAIN_POS, S_KEEP_POS, S_PLIMIT) = range(38)
-NS = 38
+# the RK4 step's limit h * lambda on the contact's fastest rate, and the physical bounds past
+# which a state counts as diverged (SimParams)
+S_HLAMBDA, S_PBOUND, S_WBOUND, S_VBOUND, S_DBOUND = range(38, 43)
+NS = 43
 
 # absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
 # reference's (plant.reference.atol_vector), and the scale of the rest test
