@@ -53,7 +53,10 @@ def atomic_write(path: str, text: str) -> None:
     old file or the new one, never a part."""
     d = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=os.path.basename(path) + ".", suffix=".tmp")
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would hide the export from other users
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(text)
             fh.flush()
