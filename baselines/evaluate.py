@@ -78,6 +78,11 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
                 rec["_history"] = hist
                 rec["_plan"] = env.unwrapped.plan
                 rec["_key_times"] = key_times(env.unwrapped, hist, policy)
+                u = env.unwrapped
+                rec["_fingers"] = [f.name for f in u.params.fingers]
+                rec["_joints"] = [f"{f.name} j{j + 1}" for f in u.params.fingers
+                                  for j in range(len(f.joints))]
+                rec["_participating"] = [rec["_fingers"][i] for i in u.part_fingers]
             records.append(rec)
         base.close()
     return records

@@ -14,12 +14,13 @@ member that inflates past its declared size or fails its CRC is refused), the de
 from __future__ import annotations
 
 import json
-import math
 import os
 import zipfile
 from collections import deque
 
 import numpy as np
+
+from baselines import normalization
 
 REQUIRED_MEMBERS = {"data", "policy.pth"}
 MAX_MEMBERS = 32
@@ -159,42 +160,20 @@ def check_weights(path: str, zf: zipfile.ZipFile, sizes: set) -> None:
 
 
 def sidecar(path: str) -> dict:
-    """What `fluidgrip train` wrote beside a model: train.json and vecnormalize.json (JSON)."""
+    """What `fluidgrip train` wrote about the run of a model: {"train": train.json} from the
+    model's folder, or from its parent for a checkpoint (`<run>/checkpoints/`); {} if none."""
     d = os.path.dirname(os.path.abspath(path))
-    out = {}
-    for name, key in (("train.json", "train"), ("vecnormalize.json", "normalize")):
-        p = os.path.join(d, name)
-        if os.path.isfile(p):
-            if os.path.getsize(p) > MAX_DATA_BYTES:
-                raise ValueError(f"{p}: larger than {MAX_DATA_BYTES} bytes")
-            with open(p, "rb") as fh:
-                out[key] = _read_json(fh.read(), p)
-            if not isinstance(out[key], dict):
+    for folder in (d, os.path.dirname(d)):
+        p = os.path.join(folder, "train.json")
+        if os.path.isfile(p) and (folder == d or os.path.basename(d) == "checkpoints"):
+            meta = normalization.read_json(p)
+            if not isinstance(meta, dict):
                 raise ValueError(f"{p}: not a JSON object")
-    meta = out.get("train", {})
-    for k in ("env_id", "action_mode"):
-        if k in meta and not isinstance(meta[k], str):
-            raise ValueError(f"{os.path.join(d, 'train.json')}: {k} must be a string")
-    return out
-
-
-def check_normalization(norm: dict, n_obs: int, where: str) -> None:
-    """vecnormalize.json: mean and var of the observation's size, epsilon and clip_obs > 0."""
-    for k in ("mean", "var", "epsilon", "clip_obs"):
-        if k not in norm:
-            raise ValueError(f"{where}: needs the key {k!r}")
-    for k in ("mean", "var"):
-        v = norm[k]
-        if (not isinstance(v, list) or len(v) != n_obs
-                or not all(isinstance(e, (int, float)) and math.isfinite(e) for e in v)):
-            raise ValueError(f"{where}: {k} must be a list of {n_obs} finite numbers")
-    if min(norm["var"]) < 0:
-        raise ValueError(f"{where}: var must be >= 0")
-    for k in ("epsilon", "clip_obs"):
-        v = norm[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                math.isfinite(v) and v > 0):
-            raise ValueError(f"{where}: {k} must be a finite number > 0, got {v!r}")
+            for k in ("env_id", "action_mode"):
+                if k in meta and not isinstance(meta[k], str):
+                    raise ValueError(f"{p}: {k} must be a string")
+            return {"train": meta}
+    return {}
 
 
 class NormalizedPolicy:
@@ -300,20 +279,31 @@ def load_model(path: str, env):
         sizes = check_architecture(path, data, algo.__name__, n_obs, n_act)
         sizes.add(int(np.prod(env.action_space.shape or (1,))))
         check_weights(path, zf, sizes)
-    side = sidecar(path)
-    meta = side.get("train", {})
+        try:
+            inner_meta, inner_norm = normalization.embedded(zf)
+        except ValueError as exc:
+            raise ValueError(f"--policy {path!r}: {exc}") from None
+    meta = inner_meta or sidecar(path).get("train", {})
     u = env.unwrapped
+    env_id = u.spec.id if u.spec is not None else None
     trained_on = meta.get("env_id")
-    if trained_on is not None and u.spec is not None and trained_on != u.spec.id:
-        raise ValueError(f"--policy {path!r} was trained on {trained_on}, not {u.spec.id} "
+    if trained_on is not None and env_id is not None and trained_on != env_id:
+        raise ValueError(f"--policy {path!r} was trained on {trained_on}, not {env_id} "
                          "(another env version)")
-    if "normalize" in side:
-        check_normalization(side["normalize"], n_obs,
-                            os.path.join(os.path.dirname(os.path.abspath(path)),
-                                         "vecnormalize.json"))
+    if inner_norm is not None:
+        norm, source = inner_norm, f"{path}:{normalization.EMBEDDED_STATS}"
+    else:
+        norm, source = normalization.find(path, env_id)
+    if norm is not None:
+        normalization.check(norm, n_obs, source)
+    elif source is None and (why := normalization.trained_with(path, meta, env_id)):
+        names = ", ".join(os.path.basename(p) for p in normalization.candidates(path, env_id))
+        raise ValueError(f"--policy {path!r} was trained with observation normalisation "
+                         f"({why}) but its statistics are not beside it (looked for {names}); "
+                         "copy them with the model")
     try:
         model = algo.load(path, custom_objects=custom, device="cpu")
     except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the user needs one message
         raise ValueError(f"--policy {path!r} could not be loaded as {algo.__name__} with an "
                          f"MlpPolicy: {_one_line(exc)}") from None
-    return NormalizedPolicy(model, side.get("normalize"), meta.get("action_mode", "reference"))
+    return NormalizedPolicy(model, norm, meta.get("action_mode", "reference"))

@@ -7,6 +7,8 @@ import re
 
 import numpy as np
 
+from baselines.plots import save
+
 # Phase sets in the order they are drawn; anything else is "other".
 PHASE_SETS = ("1 3 5", "1 2 3 5", "1 3 4 5", "1 2 3 4 5", "1 3", "1 2 3", "1 2", "1")
 PHASE_COLORS = ("#2ca02c", "#17becf", "#98df8a", "#1f77b4", "#ff7f0e", "#bcbd22", "#9467bd",
@@ -56,15 +58,16 @@ def _phase_panel(ax, m):
         seen.add(c)
     _mesh(ax, m, code, cmap=ListedColormap(PHASE_COLORS), vmin=-0.5,
           vmax=len(PHASE_COLORS) - 0.5)
-    _frame(ax, m, "phases reached (success = 1 3 5)")
+    _frame(ax, m, "phases reached")
     labels = [*PHASE_SETS, "other"]
     handles = [Patch(color=PHASE_COLORS[c], label=f"[{labels[c]}]") for c in sorted(seen)]
     if np.any(m["overlap"] == 1.0):
         handles.append(Patch(color=OVERLAP_COLOR, label="touches a finger at rest"))
     if np.any(m.get("failed", m["overlap"] * 0) == 1.0):
         handles.append(Patch(color=FAILED_COLOR, label="failed: left the physical bounds"))
-    ax.legend(handles=handles, fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16),
-              ncol=3, frameon=False)
+    ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+              ncol=2, frameon=False, title="phases (1 3 5: every phase of a grasp)",
+              title_fontsize=8)
 
 
 def _heat(fig, ax, m, values, title, cmap="viridis", symmetric=False):
@@ -81,13 +84,14 @@ def _figure(ncols):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(4.2 * ncols, 4.3), dpi=90)
+    fig = Figure(figsize=(4.2 * ncols, 4.8))
     FigureCanvasAgg(fig)
     return fig, fig.subplots(1, ncols)
 
 
 def write_maps(maps: dict, out: str, reference=("petri-net", "no-coordination")) -> list[str]:
-    """PNGs per (policy, y, k) slice and a difference map per slice where both references ran."""
+    """PNG (150 dpi) and PDF per (policy, y, k) slice, and a difference map per slice where both
+    references ran; returns every path written."""
     paths = []
     slices = sorted({(y, k) for _, y, k in maps})
     multi = len(slices) > 1
@@ -102,13 +106,13 @@ def write_maps(maps: dict, out: str, reference=("petri-net", "no-coordination"))
         suffix = f"_y{y:g}_k{k:g}" if multi else ""
         fig, axes = _figure(4)
         _phase_panel(axes[0], m)
-        _heat(fig, axes[1], m, m["q_e"], "Q_e (eq. 18)", cmap="magma")
+        _heat(fig, axes[1], m, m["q_e"], "Q_e, control deviation (eq. 18; lower is better)",
+              cmap="magma")
         _heat(fig, axes[2], m, m["n_uv"], "n_uV, valve-open samples", cmap="cividis")
         _heat(fig, axes[3], m, m["movement_cm"], "object movement |dx| + |dy|, cm")
         fig.suptitle(f"{pol}: y = {y:g} cm, k_r = {k:g} N/m", fontsize=10)
         fig.tight_layout()
-        paths.append(os.path.join(out, f"map_{names[pol]}{suffix}.png"))
-        fig.savefig(paths[-1])
+        paths += save(fig, os.path.join(out, f"map_{names[pol]}{suffix}.png"))
     lc, nc = reference
     for y, k in slices:
         if (lc, y, k) not in maps or (nc, y, k) not in maps:
@@ -119,13 +123,13 @@ def write_maps(maps: dict, out: str, reference=("petri-net", "no-coordination"))
         suffix = f"_y{y:g}_k{k:g}" if multi else ""
         fig, axes = _figure(3)
         _heat(fig, axes[0], a, a["is_success"] - b["is_success"],
-              "success: LC minus no LC (+1: only LC grasps)", cmap="RdBu", symmetric=True)
-        _heat(fig, axes[1], a, a["q_e"] - b["q_e"], "Q_e: LC minus no LC", cmap="RdBu_r",
-              symmetric=True)
+              "success: LC minus plan (+1: only LC succeeds)", cmap="RdBu", symmetric=True)
+        _heat(fig, axes[1], a, a["q_e"] - b["q_e"], "Q_e: LC minus plan (< 0: LC better)",
+              cmap="RdBu_r", symmetric=True)
         _heat(fig, axes[2], a, a["movement_cm"] - b["movement_cm"],
-              "movement: LC minus no LC, cm", cmap="RdBu_r", symmetric=True)
-        fig.suptitle(f"where coordination matters: y = {y:g} cm, k_r = {k:g} N/m", fontsize=10)
+              "object movement: LC minus plan, cm", cmap="RdBu_r", symmetric=True)
+        fig.suptitle(f"where coordination matters: LC = {lc} (low-level coordination), plan = "
+                     f"{nc}; y = {y:g} cm, k_r = {k:g} N/m", fontsize=10)
         fig.tight_layout()
-        paths.append(os.path.join(out, f"diff_{_slug(lc)}_minus_{_slug(nc)}{suffix}.png"))
-        fig.savefig(paths[-1])
+        paths += save(fig, os.path.join(out, f"diff_{_slug(lc)}_minus_{_slug(nc)}{suffix}.png"))
     return paths

@@ -2,10 +2,11 @@
 
 Hyperparameters come from `baselines/hyperparams/<algo>.yml` (RL Zoo's format, keyed by env id,
 read with a safe YAML loader). Observations are normalised with VecNormalize; its statistics are
-saved beside the model as plain JSON (`vecnormalize.json`, what `fluidgrip evaluate --policy`
-reads, no pickle) and as SB3's `vecnormalize.pkl` for SB3 tools. The evaluation callback scores
-held-out random objects (env seeds far from the training seeds) and logs SB3's success rate from
-`info["is_success"]`.
+saved beside the model and beside every checkpoint as plain JSON (`vecnormalize.json`,
+`model_vecnormalize_<N>_steps.json`: what `fluidgrip evaluate --policy` reads first) and as SB3's
+pickles for SB3 tools. train.json is written at the start and again at the end. The evaluation
+callback scores held-out random objects (env seeds far from the training seeds) and logs SB3's
+success rate from `info["is_success"]`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 import yaml
 
 import fluidgrip_env
+from baselines.normalization import embed, statistics
 from fluidgrip_env.envs.wrappers import PhaseActionWrapper
 
 ENV_ID = "FluidGrip-v2"
@@ -68,7 +70,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
           threads: int = 1) -> dict:
     import stable_baselines3 as sb3
     import torch
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
@@ -110,27 +112,65 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     model = cls(policy, venv, seed=seed, device="cpu", verbose=0,
                 tensorboard_log=os.path.join(out, "tb"), **hp)
     eval_freq = eval_freq or max(timesteps // (10 * n_envs), 1)
+    meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
+            "action_mode": action_mode, "scenario": scenario, "env_id": ENV_ID,
+            "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
+            "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()}}
+    # written now too, so that a checkpoint of a run still going (or killed) says how it was
+    # trained, normalisation included
+    _write_json(os.path.join(out, "train.json"), meta)
     callbacks = [
-        CheckpointCallback(save_freq=max(timesteps // (4 * n_envs), 1),
-                           save_path=os.path.join(out, "checkpoints"), name_prefix="model",
-                           save_vecnormalize=bool(norm)),
+        checkpoint_callback(meta, save_freq=max(timesteps // (4 * n_envs), 1),
+                            save_path=os.path.join(out, "checkpoints"), name_prefix="model",
+                            save_vecnormalize=bool(norm)),
         EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq,
                      log_path=os.path.join(out, "eval"), deterministic=True, verbose=0),
     ]
     t0 = time.perf_counter()
     model.learn(timesteps, callback=callbacks, progress_bar=progress)
     wall = time.perf_counter() - t0
+    meta["wall_s"] = wall
     model.save(os.path.join(out, "model.zip"))
+    stats = statistics(venv) if norm else None
+    embed(os.path.join(out, "model.zip"), meta, stats)
     if norm:
         venv.save(os.path.join(out, "vecnormalize.pkl"))
-        rms = venv.obs_rms
-        with open(os.path.join(out, "vecnormalize.json"), "w") as fh:
-            json.dump({"mean": rms.mean.tolist(), "var": rms.var.tolist(),
-                       "clip_obs": venv.clip_obs, "epsilon": venv.epsilon}, fh)
-    meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": wall,
-            "action_mode": action_mode, "scenario": scenario, "env_id": ENV_ID,
-            "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
-            "normalize": norm, "hyperparams": {k: repr(v) for k, v in hp.items()}}
-    with open(os.path.join(out, "train.json"), "w") as fh:
-        json.dump(meta, fh, indent=2)
+        _write_json(os.path.join(out, "vecnormalize.json"), stats)
+    _write_json(os.path.join(out, "train.json"), meta)
     return meta
+
+
+def _json_value(v):
+    """A hyperparameter as JSON: numbers, strings, bools, lists and dicts as they are, anything
+    else (an action-noise object) as its repr."""
+    try:
+        json.dumps(v, allow_nan=False)
+        return v
+    except (TypeError, ValueError):
+        return repr(v)
+
+
+def _write_json(path: str, obj) -> None:
+    from baselines.results_store import atomic_write
+
+    atomic_write(path, json.dumps(obj, indent=2) + "\n")
+
+
+def checkpoint_callback(meta: dict, **kwargs):
+    """SB3's CheckpointCallback; every checkpoint zip also holds the run's train.json and the
+    normalisation statistics (`normalization.embed`), and beside each VecNormalize pickle the
+    same statistics lie as JSON (`<prefix>_vecnormalize_<N>_steps.json`)."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    class Checkpoints(CheckpointCallback):
+        def _on_step(self) -> bool:
+            go_on = super()._on_step()
+            if self.n_calls % self.save_freq == 0:
+                venv = self.model.get_vec_normalize_env()
+                stats = statistics(venv) if venv is not None else None
+                embed(self._checkpoint_path(extension="zip"), meta, stats)
+                if stats is not None:
+                    _write_json(self._checkpoint_path("vecnormalize_", extension="json"), stats)
+            return go_on
+
+    return Checkpoints(**kwargs)

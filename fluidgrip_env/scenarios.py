@@ -12,7 +12,7 @@ from importlib import resources
 
 import numpy as np
 
-from fluidgrip_env.params import ObjectParams
+from fluidgrip_env.params import ObjectParams, check_range
 
 CM = 0.01
 
@@ -41,6 +41,34 @@ RANDOM_RANGES = {
     "stiffness": (500.0, 2000.0),
     "static_friction": (0.3, 0.5),
 }
+
+# what a random range may span: ObjectParams' accepted ranges
+RANGE_LIMITS = {"radius": (0.0, 0.1), "x": (-0.5, 0.5), "y": (-0.5, 0.5), "mass": (1e-3, 10.0),
+                "stiffness": (10.0, 1e5), "static_friction": (0.0, 2.0)}
+
+
+def random_ranges(overrides: dict | None) -> dict:
+    """RANDOM_RANGES with `overrides` ({key: (lo, hi)}, SI), each pair finite, lo <= hi, within
+    RANGE_LIMITS; ValueError naming the key otherwise."""
+    out = dict(RANDOM_RANGES)
+    if overrides is None:
+        return out
+    if not isinstance(overrides, dict):
+        raise TypeError(f"random_ranges must be a dict of (lo, hi) pairs, got {overrides!r}")
+    unknown = set(overrides) - set(RANDOM_RANGES)
+    if unknown:
+        raise ValueError(f"unknown random_ranges key(s) {sorted(unknown)}; accepted: "
+                         f"{sorted(RANDOM_RANGES)}")
+    for key, pair in overrides.items():
+        lo_lim, hi_lim = RANGE_LIMITS[key]
+        if isinstance(pair, (str, bytes)) or not isinstance(pair, (tuple, list)) or len(pair) != 2:
+            raise ValueError(f"random_ranges[{key!r}] must be a pair (lo, hi), got {pair!r}")
+        lo = check_range(f"random_ranges[{key!r}][0]", pair[0], lo_lim, hi_lim,
+                         lo_open=key == "radius")
+        hi = check_range(f"random_ranges[{key!r}][1]", pair[1], lo, hi_lim)
+        out[key] = (lo, hi)
+    return out
+
 
 OBJECT_KEYS = {"radius", "position", "mass", "stiffness", "damping", "static_friction",
                "kinetic_friction"}
@@ -82,9 +110,10 @@ def resolve(scenario) -> ObjectParams | str:
                      f"got {scenario!r}")
 
 
-def random_object(rng: np.random.Generator, fits) -> ObjectParams:
-    """Draw a perturbed object from `rng`; `fits(obj)` rejects objects touching a finger at rest."""
-    r = RANDOM_RANGES
+def random_object(rng: np.random.Generator, fits, ranges: dict = RANDOM_RANGES) -> ObjectParams:
+    """Draw a perturbed object from `rng` within `ranges`; `fits(obj)` rejects objects touching a
+    finger at rest."""
+    r = ranges
     for _ in range(1000):
         obj = ObjectParams(
             radius=float(rng.uniform(*r["radius"])),
@@ -97,4 +126,5 @@ def random_object(rng: np.random.Generator, fits) -> ObjectParams:
         obj = replace(obj, kinetic_friction=min(0.3, 0.75 * obj.static_friction))
         if fits(obj):
             return obj
-    raise RuntimeError("could not draw an object clear of the open fingers in 1000 tries")
+    raise ValueError("random_ranges: no object clear of the open fingers in 1000 draws; "
+                     "widen the ranges or move them away from the fingers")

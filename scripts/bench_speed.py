@@ -112,10 +112,11 @@ def ppo_steps_per_s(env_id: str, steps: int) -> float:
 
 
 def vector_step_us(mode: str, n: int, steps: int) -> float:
-    """Per env-step time of gym.make_vec with `mode` ("sync", "vector_entry_point", or
-    "vector_entry_point/1": the native env on one thread): random objects, the same precomputed
-    uniform actions for all, autoreset as it comes."""
-    kw = {"num_threads": 1} if mode.endswith("/1") else {}
+    """Per env-step time of gym.make_vec with `mode` ("sync", "vector_entry_point": the native
+    env on all of numba's threads, or "vector_entry_point/1": on one): random objects, the same
+    precomputed uniform actions for all, autoreset as it comes."""
+    kw = ({} if mode == "sync" else
+          {"num_threads": 1 if mode.endswith("/1") else numba.config.NUMBA_NUM_THREADS})
     env = gym.make_vec("FluidGrip-v2", num_envs=n, vectorization_mode=mode.split("/")[0],
                        scenario="random", **kw)
     env.reset(seed=0)
@@ -233,8 +234,9 @@ def main(argv=None):
     v = out["vector_env_us_per_env_step"]
     lines += ["", f"gym.make_vec, {args.vector_envs} envs, random objects and actions, 3 x 140 "
                   f"steps (median, us per env-step): native FluidGripVectorEnv "
-                  f"{vec['vector_entry_point']:.1f} on {v['threads']} threads (default) and "
-                  f"{vec['vector_entry_point/1']:.1f} on one, SyncVectorEnv {vec['sync']:.1f}; "
+                  f"{vec['vector_entry_point']:.1f} on {v['threads']} threads and "
+                  f"{vec['vector_entry_point/1']:.1f} on one (the default), SyncVectorEnv "
+                  f"{vec['sync']:.1f}; "
                   f"speed-up {v['speedup']:.2f}x ({v['speedup_one_thread']:.2f}x on one thread)"]
     lines += ["", f"Resident memory growth of one env over {args.memory_steps} steps (after 2e4 "
                   f"warm-up steps): {mem:+.2f} MB"]

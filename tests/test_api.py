@@ -12,11 +12,17 @@ from fluidgrip_env import ENV_IDS, FluidGripEnv
 
 def test_gymnasium_check_env_without_warnings():
     from gymnasium.utils.env_checker import check_env
+    from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
     env = gym.make("FluidGrip-v2", scenario=1)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env.unwrapped, skip_render_check=False)
+        # the checker would make the env in every render mode, and "human" needs a display,
+        # which CI has not (its refusal: test_render_and_workers.py); rgb_array is checked here
+        check_env(env.unwrapped, skip_render_check=True)
+        frames = gym.make("FluidGrip-v2", scenario=1, render_mode="rgb_array")
+        frames.reset(seed=0)
+        env_render_passive_checker(frames.unwrapped)
 
 
 def test_sb3_check_env_without_warnings():

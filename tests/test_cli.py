@@ -36,6 +36,36 @@ def test_custom_object_and_plots(tmp_path, capsys):
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["fig3_petri-net_scustom.png", "fig5_scenarios.png"]
     assert all(p.stat().st_size > 10_000 for p in tmp_path.glob("*.png"))
+    assert sorted(p.name for p in tmp_path.glob("*.pdf")) == [n[:-4] + ".pdf" for n in pngs]
+    from matplotlib.image import imread
+
+    assert imread(tmp_path / "fig3_petri-net_scustom.png").shape[:2] == (1125, 1275)  # 150 dpi
+    # one object, one panel (0.9.0 drew a 2 x 3 canvas with five blank panels)
+    assert imread(tmp_path / "fig5_scenarios.png").shape[:2] == (480, 495)
+
+
+def test_the_trace_figure_explains_itself():
+    from baselines.evaluate import evaluate
+    from baselines.plots import PHASE_NAMES, trace_figure
+
+    (rec,) = evaluate(["petri-net"], [5], keep_history=True)
+    fig = trace_figure(rec)
+    legends = " | ".join(t.get_text() for ax in fig.axes if ax.get_legend()
+                         for t in ax.get_legend().get_texts())
+    for text in ("thumb j1", "forefinger j2", "plan (phi_r, M_r)", "plant (phi, true M)",
+                 "contact detected (C)", "true contact", *PHASE_NAMES):
+        assert text in legends, text
+    top = fig.axes[0]
+    events = [t for t in top.texts if t.get_text().startswith("K_")]
+    assert {t.get_text() for t in events} == {"K_PC", "K_SP3", "K_PDE", "K_SP5"}
+    # above the data (axes coordinates > 1), and two labels that share a height are apart
+    assert all(t.get_position()[1] > 1.0 for t in events)
+    for a in events:
+        for b in events:
+            if a is not b and a.get_position()[1] == b.get_position()[1]:
+                assert abs(a.get_position()[0] - b.get_position()[0]) >= 0.15
+    labels = [t.get_text() for t in fig.axes[2].get_yticklabels()]
+    assert labels == ["thumb", "forefinger"]
 
 
 def test_bad_arguments_give_clear_errors(capsys, tmp_path):

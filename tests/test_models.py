@@ -95,7 +95,7 @@ def test_sweep_scores_a_saved_model_in_worker_processes(tiny_models, tmp_path):
         assert rows[x]["policy"] == path
         assert rows[x]["q_e"] == rec["q_e"] and rows[x]["n_uv"] == rec["n_uv"]
     names = [p.rsplit("/", 1)[-1] for p in write_maps(load_maps(list(rows.values())),
-                                                      str(tmp_path))]
+                                                      str(tmp_path)) if p.endswith(".png")]
     assert names == ["map_ppo.png"]
 
 

@@ -147,8 +147,9 @@ def test_maps_hold_the_rows_and_the_difference(local_run):
         np.testing.assert_allclose(m["q_e"][:, 0], m["q_e"][:, 2], rtol=1e-6)
         assert all(m["phases"][(i, 0)] == m["phases"][(i, 2)] for i in range(3))
     names = {os.path.basename(p) for p in write_maps(maps, str(out))}
-    assert names == {"map_petri-net.png", "map_no-coordination.png",
-                     "diff_petri-net_minus_no-coordination.png"}
+    pngs = {"map_petri-net.png", "map_no-coordination.png",
+            "diff_petri-net_minus_no-coordination.png"}
+    assert names == pngs | {n[:-4] + ".pdf" for n in pngs}  # a vector PDF beside each PNG
     from matplotlib.image import imread
 
     img = imread(out / "diff_petri-net_minus_no-coordination.png")
@@ -213,5 +214,6 @@ def test_two_models_with_one_file_name_get_two_maps(tmp_path):
            "phases": "1 3 5", "is_success": 1, "phase2": 0, "q_e": 1.0, "n_uv": 3,
            "movement_cm": 0.1}
     rows = [{**row, "policy": p} for p in ("a/ppo.zip", "b/ppo.zip", "runs/td3_s1/model.zip")]
-    names = [os.path.basename(p) for p in write_maps(load_maps(rows), str(tmp_path))]
+    names = [os.path.basename(p) for p in write_maps(load_maps(rows), str(tmp_path))
+             if p.endswith(".png")]
     assert names == ["map_ppo.png", "map_ppo_2.png", "map_td3_s1.png"]

@@ -25,6 +25,9 @@ def test_short_run_gives_a_model_that_evaluate_scores(tmp_path, capsys, algo, st
     assert any((out / "tb").iterdir())  # TensorBoard logs
     meta = json.loads((out / "train.json").read_text())
     assert meta["algo"] == algo and meta["timesteps"] == steps
+    # hyperparameters as JSON values, not their repr strings
+    assert isinstance(meta["hyperparams"]["learning_rate"], float)
+    assert isinstance(meta["hyperparams"]["gamma"], float)
     capsys.readouterr()
     assert main(["evaluate", "--policy", str(out / "model.zip"), "--scenario", "3",
                  "--json"]) == 0

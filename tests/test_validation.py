@@ -188,3 +188,38 @@ def test_cli_output_into_a_closed_pipe_stops_quietly():
     finally:
         os.close(w)
     assert proc.returncode == 141 and proc.stderr == ""
+
+
+def test_the_default_task_is_a_random_object_from_adjustable_ranges():
+    import gymnasium as gym
+
+    env = gym.make("FluidGrip-v2")
+    radii = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        radii.append(env.unwrapped.object.radius)
+    env.reset(seed=3)
+    assert env.unwrapped.object.radius == radii[3]  # the same seed, the same object
+    assert len(set(radii)) == 20
+    small = gym.make("FluidGrip-v2", random_ranges={"radius": (0.008, 0.012)})
+    for seed in range(20):
+        small.reset(seed=seed)
+        assert 0.008 <= small.unwrapped.object.radius <= 0.012
+    vec = gym.make_vec("FluidGrip-v2", num_envs=3, random_ranges={"radius": (0.008, 0.012)})
+    vec.reset(seed=0)
+    assert all(0.008 <= e.object.radius <= 0.012 for e in vec.envs)
+
+
+@pytest.mark.parametrize("ranges,match", [
+    ({"colour": (0, 1)}, "unknown random_ranges key"),
+    ({"radius": 0.01}, r"random_ranges\['radius'\] must be a pair"),
+    ({"radius": (0.02, 0.01)}, r"random_ranges\['radius'\]\[1\] must be finite and in "
+                               r"\[0.02, 0.1\]"),
+    ({"mass": (0.0, 1.0)}, r"random_ranges\['mass'\]\[0\]"),
+    # on the open thumb: every draw overlaps it
+    ({"x": (-0.041, -0.04), "y": (0.03, 0.031), "radius": (0.02, 0.024)},
+     "no object clear of the open fingers"),
+])
+def test_bad_random_ranges_are_refused_at_construction(ranges, match):
+    with pytest.raises(ValueError, match=match):
+        FluidGripEnv(random_ranges=ranges)

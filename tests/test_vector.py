@@ -75,8 +75,8 @@ def test_rows_on_one_thread_equal_rows_on_all():
     writes only its own state), including autoresets and the noise drawn per row."""
     kw = {"num_envs": 5, "vectorization_mode": "vector_entry_point", "scenario": "random",
           "sensor_noise": True}
-    one = gym.make_vec("FluidGrip-v2", num_threads=1, **kw)
-    many = gym.make_vec("FluidGrip-v2", **kw)
+    one = gym.make_vec("FluidGrip-v2", **kw)  # the default: one thread
+    many = gym.make_vec("FluidGrip-v2", num_threads=numba.config.NUMBA_NUM_THREADS, **kw)
     assert many.num_threads == numba.config.NUMBA_NUM_THREADS and one.num_threads == 1
     o1, _ = one.reset(seed=7)
     o2, _ = many.reset(seed=7)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -33,6 +33,7 @@ from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.kinematics import finger_clearance
 from fluidgrip_env.plant.state import initial_state
 from fluidgrip_env.scenarios import CM, PLANNED_OBJECT, random_object, resolve
+from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 
 P_SCALE = 5.0e5          # Pa per observation unit of pressure
 OMEGA_BOUND = 100.0      # rad/s
@@ -60,6 +61,24 @@ def _check_int(name: str, value, lo: int, hi: int) -> int:
             or not lo <= value <= hi:
         raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
     return int(value)
+
+
+def _display_reason() -> str | None:
+    """Why render_mode="human" cannot open a window here, or None where it can."""
+    import sys
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        return ("render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY "
+                "is set; use render_mode='rgb_array' (frames as arrays, e.g. for "
+                "gymnasium.wrappers.RecordVideo)")
+    import matplotlib
+
+    backend = matplotlib.get_backend().lower()
+    if backend in ("agg", "pdf", "ps", "svg", "cairo", "template") or "inline" in backend:
+        return (f"render_mode='human' needs an interactive matplotlib backend; this one is "
+                f"{backend!r} (set MPLBACKEND, e.g. TkAgg), or use render_mode='rgb_array'")
+    return None
 
 
 class FluidGripEnv(gym.Env):
@@ -165,7 +184,8 @@ class FluidGripEnv(gym.Env):
     ## Arguments
     | Parameter        | Type                     | Default  | Description                         |
     |------------------|--------------------------|----------|-------------------------------------|
-    | `scenario`       | int, str, ObjectParams, dict | 1    | 1-6 (Table II), "random", an object |
+    | `scenario`       | int, str, ObjectParams, dict | "random" | "random" (`random_ranges`), |
+    |                  |                          |          | 1-6 (Table II), an object           |
     | `render_mode`    | str or None              | None     | "rgb_array" or "human"              |
     | `params`         | GripperParams            | defaults | hand, hydraulics, controller, plan  |
     | `planned_object` | ObjectParams             | Table II planned | object the plan was made for|
@@ -179,6 +199,16 @@ class FluidGripEnv(gym.Env):
     |                  |                          |          | policy this many samples late       |
     | `detector_model_error` | float              | 0.0      | relative error of the detector's    |
     |                  |                          |          | elastic-return model (tau0, k_E)    |
+    | `random_ranges`  | dict of (lo, hi), SI     | below    | the random objects' distribution:   |
+    |                  |                          |          | radius, x, y, mass, stiffness,      |
+    |                  |                          |          | static_friction; uniform in each    |
+    | `width`, `height`| int, pixels              | 480, 480 | rendered frame size (64-4096)       |
+
+    The default scenario is "random", the task a policy is trained for: an object drawn at
+    every reset from the env's `np_random`, uniformly within `scenarios.RANDOM_RANGES` (radius
+    1-2.4 cm, x -0.5..0.5 cm, y 4-5.5 cm: around the planned object at (0, 4.75) cm; mass
+    50-200 g, k_r 500-2000 N/m, mu_s 0.3-0.5) unless `random_ranges` overrides a range. The
+    paper's scenarios are `scenario=1` ... `6`.
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
@@ -258,16 +288,22 @@ class FluidGripEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
-    def __init__(self, scenario=1, *, render_mode: str | None = None,
+    def __init__(self, scenario="random", *, render_mode: str | None = None,
                  params: GripperParams | None = None,
                  planned_object: ObjectParams | None = None, detection: str = "model",
                  participating=None, lookahead: int = 3, sensor_noise=False,
                  reward_weights: dict | None = None, integrator: str = "rk4",
-                 detection_delay: int = 0, detector_model_error: float = 0.0):
+                 detection_delay: int = 0, detector_model_error: float = 0.0,
+                 random_ranges: dict | None = None, width: int = 480, height: int = 480):
+        if render_mode == "human" and (why := _display_reason()) is not None:
+            raise ValueError(why)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
+        self.width = _check_int("width", width, 64, 4096)
+        self.height = _check_int("height", height, 64, 4096)
+        self.random_ranges = random_ranges_of(random_ranges)
         if params is None:
             params = GripperParams()
         if not isinstance(params, GripperParams):
@@ -327,6 +363,9 @@ class FluidGripEnv(gym.Env):
         self.m_grasp = self.plan.grasp_torque.copy()
         self.m_range = 2.0 * self.m_grasp
         self._scenario = self._resolve_scenario(scenario)
+        if self._scenario == "random":
+            # ranges that hold no object clear of the fingers fail here, not at the first reset
+            random_object(np.random.default_rng(0), self._fits, self.random_ranges)
 
         N, n, La = self.N, self.n, self.lookahead
         self.action_space = spaces.Box(-1.0, 1.0, (2 * self.Np,), dtype=np.float32)
@@ -361,7 +400,8 @@ class FluidGripEnv(gym.Env):
         self._plan_m = np.concatenate([self.plan.torque, padm]) / self.m_grasp
 
         self.monitor = GraspPetriNet(len(self.part_fingers))
-        self._fig = None
+        self._fig = None     # the FrameRenderer, made at the first render()
+        self._window = None  # render_mode="human": (figure, image)
         self._x = None
         o = L.offsets(N)
         # the measured blocks are one gather from the controller state, scaled; the plan blocks
@@ -546,7 +586,7 @@ class FluidGripEnv(gym.Env):
             if "scenario" in options:
                 self._scenario = self._resolve_scenario(options["scenario"])
         if self._scenario == "random":
-            self.object = random_object(self.np_random, self._fits)
+            self.object = random_object(self.np_random, self._fits, self.random_ranges)
         else:
             self.object = self._scenario
         if self._start is None or self._start[0] is not self.object:
@@ -863,48 +903,52 @@ class FluidGripEnv(gym.Env):
 
     # ----------------------------------------------------------------- render
     def render(self):
+        """rgb_array: the frame (height, width, 3) uint8 (`viz.frame`: fingers, object, detected
+        contacts, each finger's phase, chamber and line pressures, pump command, time); human:
+        the same frame in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
                             "gym.make('FluidGrip-v2', render_mode='rgb_array')")
             return None
-        from fluidgrip_env.viz.scene import draw_scene
+        from fluidgrip_env.envs.episode import E_UP
+        from fluidgrip_env.plant.dynamics import SC_PA
+        from fluidgrip_env.viz.frame import FrameRenderer
 
         if self._fig is None:
-            from matplotlib.figure import Figure
-
-            self._fig = Figure(figsize=(4, 4), dpi=80)
-            if self.render_mode == "human":
-                import matplotlib.pyplot as plt
-
-                plt.ion()
-                self._fig = plt.figure(figsize=(4, 4), dpi=80)
+            self._fig = FrameRenderer(self.params, self.width, self.height)
         o = L.offsets(self.N)
-        obj = replace(self.object, position=(float(self._x[o["ox"]]), float(self._x[o["oy"]])))
-        contact = self._cs[finger_contacts_at(self.N):finger_contacts_at(self.N) + self.n] > 0.5
-        draw_scene(self._fig, self.params, self._x[:self.N], obj, contact,
-                   title=f"t = {self.k * self.params.sim.sample_time:.2f} s  phases "
-                         f"{self.monitor.phase.tolist()}")
-        if self.render_mode == "human":
-            import matplotlib.pyplot as plt
+        cf = finger_contacts_at(self.N)
+        phases = np.zeros(self.n, np.int64)
+        phases[self.part_fingers] = self.monitor.phase
+        frame = self._fig.frame(
+            self._x[:self.N], (self._x[o["ox"]], self._x[o["oy"]]), self.object.radius,
+            self._cs[cf:cf + self.n] > 0.5, phases, self._ws.sc[SC_PA, :self.N],
+            self._x[o["p_line"]], self._ep[E_UP], self.k / self.k_max)
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt
 
-            plt.pause(1.0 / self.metadata["render_fps"])
-            return None
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-        canvas = FigureCanvasAgg(self._fig)
-        canvas.draw()
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        if self._window is None:
+            plt.ion()
+            fig = plt.figure(figsize=(self.width / 100, self.height / 100), dpi=100)
+            ax = fig.add_axes((0, 0, 1, 1))
+            ax.set_axis_off()
+            self._window = (fig, ax.imshow(frame))
+        else:
+            self._window[1].set_data(frame)
+        plt.pause(1.0 / self.metadata["render_fps"])
+        return None
 
     def close(self):
-        if self._fig is not None and self.render_mode == "human":
+        if self._window is not None:
             import matplotlib.pyplot as plt
 
-            plt.close(self._fig)
-        self._fig = None
+            plt.close(self._window[0])
+        self._fig = self._window = None
 
     def __getstate__(self):
         d = self.__dict__.copy()
-        d["_fig"] = None
+        d["_fig"] = d["_window"] = None
         # references into the other arrays, and the functions picked for them: rebuilt on unpickling
         d["_state_args"] = d["_call_args"] = d["_info_views"] = None
         d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None

@@ -67,8 +67,11 @@ class FluidGripVectorEnv(VectorEnv):
     |---------------------|------|---------|---------------------------------------------------|
     | `num_envs`          | int  | 1       | rows of the batch                                 |
     | `max_episode_steps` | int  | 70      | truncation                                        |
-    | `num_threads`       | int  | all     | threads the rows are stepped on (numba's, at most |
-    |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); 1: no threads. |
+    | `num_threads`       | int  | 1       | threads the rows are stepped on (numba's, at most |
+    |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); 1: no threads, |
+    |                     |      |         | 2.4-3.2x a SyncVectorEnv whatever the host's load;|
+    |                     |      |         | all cores: 2.6-3.2x on an idle host, 1.2-1.8x with|
+    |                     |      |         | a core busy (benchmarks/vector_threads.md).       |
     |                     |      |         | Results do not depend on it. A child process      |
     |                     |      |         | forked after its parent stepped on threads steps  |
     |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
@@ -84,12 +87,11 @@ class FluidGripVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int = 70,
-                 num_threads: int | None = None, **env_kwargs):
+                 num_threads: int = 1, **env_kwargs):
         num_envs = _check_int("num_envs", num_envs, 1, 100000)
         max_episode_steps = _check_int("max_episode_steps", max_episode_steps, 1, 100000)
         cores = numba.config.NUMBA_NUM_THREADS
-        self.num_threads = cores if num_threads is None else _check_int("num_threads",
-                                                                         num_threads, 1, cores)
+        self.num_threads = _check_int("num_threads", num_threads, 1, cores)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
                              "envs: gym.make('FluidGrip-v2', render_mode='rgb_array'))")

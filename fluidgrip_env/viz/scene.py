@@ -14,7 +14,7 @@ CM = 0.01
 def draw_scene(fig, p: GripperParams, phi, obj: ObjectParams, contact=None, title: str = ""):
     """Draw fingers (capsules) and the object in cm, WKS axes, onto `fig` (cleared first)."""
     fig.clf()
-    ax = fig.add_subplot(1, 1, 1)
+    ax = fig.add_axes((0.18, 0.15, 0.78, 0.75))  # room for the labels, in a subfigure too
     rf = p.contact.pad_radius / CM
     lw = 2 * rf * 72 / 2.54 * fig.dpi / 72 * 0.35
     for i, (f, pts) in enumerate(zip(p.fingers, finger_points(p, np.asarray(phi)), strict=True)):
@@ -26,13 +26,12 @@ def draw_scene(fig, p: GripperParams, phi, obj: ObjectParams, contact=None, titl
     ax.add_patch(Circle((obj.position[0] / CM, obj.position[1] / CM), obj.radius / CM,
                         fc="tab:orange", ec="k", alpha=0.7))
     ax.axhline(0.0, color="0.5", lw=0.8)
-    ax.set_xlim(-8, 8)
-    ax.set_ylim(-1.5, 12)
+    ax.set_xlim(-7, 7)
+    ax.set_ylim(-1.5, 11)  # scenario 2 lies at y = 9 cm
     ax.set_aspect("equal")
-    ax.set_xlabel("x [cm] (WKS)")
-    ax.set_ylabel("y [cm]")
+    ax.set_xlabel("x, cm (world frame)", fontsize=8)
+    ax.set_ylabel("y, cm", fontsize=8)
+    ax.tick_params(labelsize=7)
     if title:
-        ax.set_title(title, fontsize=8)
-    if hasattr(fig, "tight_layout"):
-        fig.tight_layout()
+        ax.set_title(title, fontsize=9)
     return ax

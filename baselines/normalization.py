@@ -1,0 +1,200 @@
+"""Observation-normalisation statistics of a saved model: found where `fluidgrip train`, SB3's
+CheckpointCallback and RL Zoo put them, read without running anything from the files.
+
+A model trained behind VecNormalize acts on normalised observations; evaluated on raw ones it
+gives other actions without a warning. So the loader takes the statistics from the first of:
+- the model file itself: `fluidgrip train` adds `fluidgrip/train.json` and
+  `fluidgrip/vecnormalize.json` to every model and checkpoint zip it saves (SB3 ignores members
+  it does not know), so a copied model keeps them;
+- `vecnormalize.json` beside `model.zip` (what `fluidgrip train` writes, plain JSON);
+- `<prefix>_vecnormalize_<N>_steps.json` or `.pkl` beside a checkpoint `<prefix>_<N>_steps.zip`;
+- `vecnormalize.pkl` beside the model, or in the folder RL Zoo names after the env or the model.
+SB3's `.pkl` is a pickle of the VecNormalize wrapper: it is read by an unpickler that builds
+numpy arrays and plain records only, and refuses any other global the file names. A model whose
+run says it was trained with normalisation (its embedded or adjacent `train.json`, RL Zoo's
+`config.yml`) and that has none of these is refused.
+"""
+
+from __future__ import annotations
+
+import glob
+import io
+import json
+import math
+import os
+import pickle
+import re
+
+MAX_BYTES = 16 << 20
+# what an SB3 vecnormalize.pkl refers to: numpy's array rebuilding, and classes whose fields we
+# read (built as plain records, never as the real classes)
+_NUMPY = {("numpy", "dtype"), ("numpy", "ndarray"), ("numpy._core.multiarray", "_reconstruct"),
+          ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "scalar"),
+          ("numpy.core.multiarray", "scalar")}
+_RECORDS = {("stable_baselines3.common.vec_env.vec_normalize", "VecNormalize"),
+            ("stable_baselines3.common.running_mean_std", "RunningMeanStd"),
+            ("gymnasium.spaces.box", "Box"), ("gymnasium.spaces.dict", "Dict"),
+            ("numpy.random._pcg64", "PCG64"), ("numpy.random.bit_generator", "SeedSequence"),
+            ("collections", "OrderedDict")}
+_CTORS = {("numpy.random._pickle", "__generator_ctor"),
+          ("numpy.random._pickle", "__bit_generator_ctor"),
+          ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence")}
+
+
+class _Record:
+    """A pickled object's fields, nothing else."""
+
+    def __setstate__(self, state):
+        if isinstance(state, dict):
+            self.__dict__.update(state)
+
+
+def _record(*args, **kwargs):
+    return _Record()
+
+
+class _SafeUnpickler(pickle.Unpickler):
+    def find_class(self, module, name):
+        if (module, name) in _NUMPY:
+            return super().find_class(module, name)
+        if (module, name) in _RECORDS:
+            return _Record
+        if (module, name) in _CTORS:
+            return _record
+        raise pickle.UnpicklingError(f"it refers to {module}.{name}")
+
+
+def read_pickle(path: str) -> dict:
+    """The statistics of SB3's VecNormalize pickle, as vecnormalize.json holds them."""
+    if os.path.getsize(path) > MAX_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_BYTES} bytes")
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    try:
+        obj = _SafeUnpickler(io.BytesIO(raw)).load()
+        rms = obj.obs_rms
+        out = {"mean": rms.mean.tolist(), "var": rms.var.tolist(),
+               "clip_obs": float(obj.clip_obs), "epsilon": float(obj.epsilon),
+               "norm_obs": bool(getattr(obj, "norm_obs", True))}
+    except (pickle.UnpicklingError, AttributeError, TypeError, ValueError, EOFError,
+            RecursionError, MemoryError, IndexError, KeyError) as exc:
+        raise ValueError(f"{path}: not a VecNormalize file that can be read safely "
+                         f"({type(exc).__name__}: {str(exc)[:120]})") from None
+    return out
+
+
+def read_json(path: str):
+    if os.path.getsize(path) > MAX_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_BYTES} bytes")
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    try:
+        return json.loads(raw)
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise ValueError(f"{path} is not JSON ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+
+
+EMBEDDED_TRAIN = "fluidgrip/train.json"
+EMBEDDED_STATS = "fluidgrip/vecnormalize.json"
+
+
+def embed(path: str, meta: dict, stats: dict | None) -> None:
+    """Add the run's train.json (and the statistics) to a saved model zip."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "a", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(EMBEDDED_TRAIN, json.dumps(meta))
+        if stats is not None:
+            zf.writestr(EMBEDDED_STATS, json.dumps(stats))
+
+
+def embedded(zf) -> tuple[dict | None, dict | None]:
+    """(train.json, statistics) that `embed` added to an open model zip, else None each."""
+    out = []
+    names = set(zf.namelist())
+    for member in (EMBEDDED_TRAIN, EMBEDDED_STATS):
+        if member not in names:
+            out.append(None)
+            continue
+        try:
+            value = json.loads(zf.read(member))
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+            raise ValueError(f"member {member!r} is not JSON ({type(exc).__name__})") from None
+        if not isinstance(value, dict):
+            raise ValueError(f"member {member!r} is not a JSON object")
+        out.append(value)
+    return out[0], out[1]
+
+
+def candidates(path: str, env_id: str | None = None) -> list[str]:
+    """Where the statistics of the model at `path` may lie, in the order they are tried."""
+    d = os.path.dirname(os.path.abspath(path))
+    stem = os.path.basename(path)[:-4] if path.endswith(".zip") else os.path.basename(path)
+    out = [os.path.join(d, "vecnormalize.json")]
+    m = re.fullmatch(r"(.*)_(\d+)_steps", stem)
+    if m:
+        for ext in ("json", "pkl"):
+            out.append(os.path.join(d, f"{m.group(1)}_vecnormalize_{m.group(2)}_steps.{ext}"))
+    out.append(os.path.join(d, "vecnormalize.pkl"))
+    for sub in dict.fromkeys(s for s in (env_id, stem) if s):
+        out.append(os.path.join(d, sub, "vecnormalize.pkl"))
+    return out
+
+
+def find(path: str, env_id: str | None = None) -> tuple[dict | None, str | None]:
+    """(statistics, the file they came from), or (None, None)."""
+    for p in candidates(path, env_id):
+        if os.path.isfile(p):
+            norm = read_pickle(p) if p.endswith(".pkl") else read_json(p)
+            if not isinstance(norm, dict):
+                raise ValueError(f"{p}: not a JSON object")
+            if norm.get("norm_obs", True) is False:
+                return None, p  # a VecNormalize of the rewards only: observations are raw
+            return norm, p
+    return None, None
+
+
+def trained_with(path: str, meta: dict | None, env_id: str | None = None) -> str | None:
+    """Where the run says the model was trained with observation normalisation, else None."""
+    if meta and meta.get("normalize"):
+        norm = meta["normalize"]
+        if not isinstance(norm, dict) or norm.get("norm_obs", True):
+            return "train.json"
+    d = os.path.dirname(os.path.abspath(path))
+    for cfg in glob.glob(os.path.join(d, "*", "config.yml")):  # RL Zoo: <run>/<env_id>/
+        if os.path.getsize(cfg) > MAX_BYTES:
+            continue
+        with open(cfg, errors="replace") as fh:
+            text = fh.read()
+        if re.search(r"normalize\s*\n\s*-\s*['\"]?\{[^}]*norm_obs['\"]?\s*:\s*True", text) or \
+                re.search(r"-\s*normalize\s*\n\s*-\s*true", text, re.IGNORECASE):
+            return os.path.relpath(cfg, d)
+    return None
+
+
+def check(norm: dict, n_obs: int, where: str) -> None:
+    """mean and var of the observation's size, epsilon and clip_obs > 0."""
+    for k in ("mean", "var", "epsilon", "clip_obs"):
+        if k not in norm:
+            raise ValueError(f"{where}: needs the key {k!r}")
+    for k in ("mean", "var"):
+        v = norm[k]
+        if (not isinstance(v, list) or len(v) != n_obs
+                or not all(isinstance(e, (int, float)) and not isinstance(e, bool)
+                           and math.isfinite(e) for e in v)):
+            raise ValueError(f"{where}: {k} must be a list of {n_obs} finite numbers")
+    if min(norm["var"]) < 0:
+        raise ValueError(f"{where}: var must be >= 0")
+    for k in ("epsilon", "clip_obs"):
+        v = norm[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0):
+            raise ValueError(f"{where}: {k} must be a finite number > 0, got {v!r}")
+
+
+def statistics(venv) -> dict:
+    """What vecnormalize.json holds, from a VecNormalize."""
+    rms = venv.obs_rms
+    return {"mean": rms.mean.tolist(), "var": rms.var.tolist(), "clip_obs": venv.clip_obs,
+            "epsilon": venv.epsilon, "norm_obs": bool(venv.norm_obs)}

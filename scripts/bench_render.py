@@ -1,0 +1,71 @@
+"""Rendering cost: rgb_array frames of one Petri-net episode of scenario 5.
+
+    python scripts/bench_render.py [--width 480] [--height 480] [--out benchmarks]
+
+Times the first frame (it draws the static background with matplotlib), the median of the
+others, and a whole episode's frames (reset to the last step, 71 frames) as RecordVideo would
+take them. Writes benchmarks/render.{json,md} with the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+
+def main() -> int:
+    import gymnasium as gym
+
+    import fluidgrip_env  # noqa: F401
+    from baselines.policies import PetriNetCoordination
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--width", type=int, default=480)
+    ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--out", default="benchmarks")
+    args = ap.parse_args()
+    env = gym.make("FluidGrip-v2", scenario=5, render_mode="rgb_array", width=args.width,
+                   height=args.height)
+    pol = PetriNetCoordination(env.unwrapped)
+    t_episode = time.perf_counter()
+    obs, info = env.reset(seed=0)
+    pol.reset(info)
+    times = []
+    while True:
+        t0 = time.perf_counter()
+        env.render()
+        times.append(time.perf_counter() - t0)
+        a, _ = pol.predict(obs)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+    t0 = time.perf_counter()
+    env.render()
+    times.append(time.perf_counter() - t0)
+    episode = time.perf_counter() - t_episode
+    result = {"command": "python scripts/bench_render.py " + " ".join(sys.argv[1:]),
+              "size": [args.width, args.height], "frames": len(times),
+              "first_frame_s": times[0], "median_frame_ms": statistics.median(times[1:]) * 1e3,
+              "max_frame_ms": max(times[1:]) * 1e3, "episode_with_frames_s": episode,
+              "frames_only_s": sum(times)}
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "render.json"), "w") as fh:
+        json.dump(result, fh, indent=2)
+    text = (f"Command: `{result['command'].strip()}`\n\n"
+            f"{args.width} x {args.height}, {len(times)} frames of one episode (scenario 5, "
+            f"Petri net): first frame {times[0]:.3f} s (the static background), then median "
+            f"{result['median_frame_ms']:.2f} ms, max {result['max_frame_ms']:.2f} ms; all "
+            f"frames {result['frames_only_s']:.2f} s, the episode with its frames "
+            f"{episode:.2f} s.\n")
+    with open(os.path.join(args.out, "render.md"), "w") as fh:
+        fh.write(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
