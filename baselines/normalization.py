@@ -155,6 +155,37 @@ def find(path: str, env_id: str | None = None) -> tuple[dict | None, str | None]
     return None, None
 
 
+def _zoo_normalize(cfg: str):
+    """The `normalize` entry of an RL Zoo config.yml (an OrderedDict dumped as YAML, read with a
+    safe loader that knows only that one tag), or None."""
+    import ast
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
+                           lambda loader, node: loader.construct_sequence(node, deep=True))
+    with open(cfg, errors="replace") as fh:
+        try:
+            doc = yaml.load(fh, Loader=Loader)  # noqa: S506 - a SafeLoader with one more tag
+        except yaml.YAMLError:
+            return None
+    pairs = doc[0] if isinstance(doc, list) and doc and isinstance(doc[0], list) else doc
+    items = pairs.items() if isinstance(pairs, dict) else (
+        p for p in pairs or [] if isinstance(p, list) and len(p) == 2)
+    for key, value in items:
+        if key == "normalize":
+            if isinstance(value, str):
+                try:
+                    value = ast.literal_eval(value)
+                except (ValueError, SyntaxError):
+                    return None
+            return value
+    return None
+
+
 def trained_with(path: str, meta: dict | None, env_id: str | None = None) -> str | None:
     """Where the run says the model was trained with observation normalisation, else None."""
     if meta and meta.get("normalize"):
@@ -162,13 +193,11 @@ def trained_with(path: str, meta: dict | None, env_id: str | None = None) -> str
         if not isinstance(norm, dict) or norm.get("norm_obs", True):
             return "train.json"
     d = os.path.dirname(os.path.abspath(path))
-    for cfg in glob.glob(os.path.join(d, "*", "config.yml")):  # RL Zoo: <run>/<env_id>/
+    for cfg in sorted(glob.glob(os.path.join(d, "*", "config.yml"))):  # RL Zoo: <run>/<env_id>/
         if os.path.getsize(cfg) > MAX_BYTES:
             continue
-        with open(cfg, errors="replace") as fh:
-            text = fh.read()
-        if re.search(r"normalize\s*\n\s*-\s*['\"]?\{[^}]*norm_obs['\"]?\s*:\s*True", text) or \
-                re.search(r"-\s*normalize\s*\n\s*-\s*true", text, re.IGNORECASE):
+        norm = _zoo_normalize(cfg)
+        if norm is True or (isinstance(norm, dict) and norm.get("norm_obs", True)):
             return os.path.relpath(cfg, d)
     return None
 

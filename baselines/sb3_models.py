@@ -297,7 +297,8 @@ def load_model(path: str, env):
     if norm is not None:
         normalization.check(norm, n_obs, source)
     elif source is None and (why := normalization.trained_with(path, meta, env_id)):
-        names = ", ".join(os.path.basename(p) for p in normalization.candidates(path, env_id))
+        d = os.path.dirname(os.path.abspath(path))
+        names = ", ".join(os.path.relpath(p, d) for p in normalization.candidates(path, env_id))
         raise ValueError(f"--policy {path!r} was trained with observation normalisation "
                          f"({why}) but its statistics are not beside it (looked for {names}); "
                          "copy them with the model")
