@@ -223,7 +223,8 @@ class FluidGripEnv(gym.Env):
     - v2 (package 0.10.0): an object's contact takes more RK4 steps where it is stiff, damped or
       light (beyond the random ranges; Table II and random objects unchanged bit for bit); a
       state past a physical bound (pressure, joint or object speed, pad penetration) ends the
-      episode as a failure, rolled back, with a reward of 0. v1 is retired.
+      episode as a failure, rolled back, with a reward of 0; the default scenario is "random"
+      (v1: 1). v1 is retired.
     - v1 (package 0.9.0): position control presses a finger in detected contact with at most
       M_grasp; Q_e weights torque deviations by one K_R = 1/(2 max M_grasp); `is_success` is a
       good grasp (phases, hold, release, movement); criteria in every step's info; the hold
