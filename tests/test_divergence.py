@@ -107,6 +107,7 @@ def test_failed_episodes_are_failures_in_benchmark_rows_and_outside_the_means():
     assert summary["failed"] == 0.5 and summary["success"] == 0.5 * good["is_success"]
 
 
+@pytest.mark.slow
 def test_a_sweep_records_failures_as_failed_and_leaves_them_out_of_its_means(tmp_path, capsys):
     from baselines.sweep import read_results
 

@@ -9,6 +9,8 @@ from baselines.evaluate import make_env, run_episode
 from baselines.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.params import GripperParams, SimParams
 
+pytestmark = pytest.mark.slow  # Radau references of the 12 paper runs
+
 POLICIES = [PetriNetCoordination, NoCoordination]
 # Metrics compared within 1 %; the object displacements also within 1e-3 cm absolute (10 um,
 # 1 % of the smallest displacement that matters), since symmetric scenarios move it by ~0.

@@ -12,6 +12,8 @@ from baselines.cli import main  # noqa: E402
 from baselines.evaluate import make_env, run_episode  # noqa: E402
 from baselines.sb3_models import load_model  # noqa: E402
 
+pytestmark = pytest.mark.slow  # model training and sweeps in workers
+
 
 @pytest.fixture(scope="module")
 def tiny_models(tmp_path_factory):

@@ -18,6 +18,8 @@ from baselines.normalization import EMBEDDED_STATS, EMBEDDED_TRAIN, read_pickle 
 from baselines.sb3_models import load_model  # noqa: E402
 from baselines.train import train  # noqa: E402
 
+pytestmark = pytest.mark.slow  # training runs
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):

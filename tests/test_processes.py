@@ -6,6 +6,8 @@ from multiprocessing import get_context
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # spawned processes
+
 
 def episode_digest(seed):
     import gymnasium as gym

@@ -59,6 +59,7 @@ def test_human_mode_without_a_display_says_so(monkeypatch):
         gym.make("FluidGrip-v2", render_mode="rgb_array", width=10)
 
 
+@pytest.mark.slow
 def test_spawned_subprocess_vec_env():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import SubprocVecEnv

@@ -12,6 +12,8 @@ from baselines.cli import main
 from baselines.results_store import COLUMNS, ResultsStore, StoreBusyError, read_csv
 from baselines.sweep import read_results, sweep
 
+pytestmark = pytest.mark.slow  # sweeps in subprocesses
+
 AXES = {"radius_cm": (1.5,), "x_cm": (-0.25, 0.0), "y_cm": (4.75,), "stiffness": (1000.0,)}
 GRID = ["--radius-cm", "1.5", "--x-cm=-0.25,0", "--no-progress", "--workers", "1"]
 

@@ -10,6 +10,8 @@ from baselines.evaluate import evaluate
 from baselines.sweep import Cell, load_maps, parse_axis, read_results, sweep
 from baselines.sweep_plots import write_maps
 
+pytestmark = pytest.mark.slow  # sweeps in worker processes and on Ray
+
 # 3 x 3 grid holding the Table II objects of scenarios 1, 3, 4 (x = 0) and 6 (2.25 cm at +0.25).
 GRID = ["--radius-cm", "1.125,1.5,2.25", "--x-cm", "-0.25:0.25:3"]
 SCENARIO_CELLS = {1: Cell(1.5, 0.0, 4.75, 1000.0), 3: Cell(2.25, 0.0, 4.75, 1000.0),

@@ -13,6 +13,8 @@ pytest.importorskip("stable_baselines3")
 from baselines.benchmark import aggregate, flatten  # noqa: E402
 from baselines.cli import main  # noqa: E402
 
+pytestmark = pytest.mark.slow  # training runs
+
 
 @pytest.mark.parametrize("algo,steps", [("ppo", 256), ("sac", 200)])
 def test_short_run_gives_a_model_that_evaluate_scores(tmp_path, capsys, algo, steps):
