@@ -83,16 +83,20 @@ def read_pickle(path: str) -> dict:
     return out
 
 
+def parse_json(raw: bytes, what: str):
+    """JSON from bytes, or a one-line ValueError naming `what` (deep nesting included)."""
+    try:
+        return json.loads(raw)
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        text = str(exc).splitlines()[0][:120] if str(exc) else ""
+        raise ValueError(f"{what} is not JSON ({type(exc).__name__}: {text})") from None
+
+
 def read_json(path: str):
     if os.path.getsize(path) > MAX_BYTES:
         raise ValueError(f"{path}: larger than {MAX_BYTES} bytes")
     with open(path, "rb") as fh:
-        raw = fh.read()
-    try:
-        return json.loads(raw)
-    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
-        raise ValueError(f"{path} is not JSON ({type(exc).__name__}: "
-                         f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+        return parse_json(fh.read(), path)
 
 
 EMBEDDED_TRAIN = "fluidgrip/train.json"
@@ -117,10 +121,7 @@ def embedded(zf) -> tuple[dict | None, dict | None]:
         if member not in names:
             out.append(None)
             continue
-        try:
-            value = json.loads(zf.read(member))
-        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
-            raise ValueError(f"member {member!r} is not JSON ({type(exc).__name__})") from None
+        value = parse_json(zf.read(member), f"member {member!r}")
         if not isinstance(value, dict):
             raise ValueError(f"member {member!r} is not a JSON object")
         out.append(value)

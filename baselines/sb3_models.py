@@ -13,7 +13,6 @@ member that inflates past its declared size or fails its CRC is refused), the de
 
 from __future__ import annotations
 
-import json
 import os
 import zipfile
 from collections import deque
@@ -40,13 +39,6 @@ def _one_line(exc: BaseException) -> str:
     if "weights_only" in text or "WeightsUnpickler" in text:
         text = "the weights hold objects other than tensors"
     return f"{type(exc).__name__}: {text[:200]}"
-
-
-def _read_json(raw: bytes, what: str):
-    try:
-        return json.loads(raw)
-    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
-        raise ValueError(f"{what} is not JSON ({_one_line(exc)})") from None
 
 
 def _check_members(path: str, zf: zipfile.ZipFile) -> None:
@@ -242,7 +234,7 @@ def load_model(path: str, env):
             raise ValueError(f"--policy {path!r} is a zip archive but not a saved SB3 model "
                              f"(missing {sorted(missing)})")
         _check_members(path, zf)
-        data = _read_json(zf.read("data"), f"--policy {path!r}: its 'data' member")
+        data = normalization.parse_json(zf.read("data"), f"--policy {path!r}: its 'data' member")
         if not isinstance(data, dict):
             raise ValueError(f"--policy {path!r}: its 'data' member is not a JSON object")
         algo = _algorithm(data)

@@ -32,6 +32,7 @@ from fluidgrip_env.plant.layout import (
     O_K,
     O_M,
     O_R,
+    O_SUBSTEPS,
     S_CT,
     S_DBOUND,
     S_HLAMBDA,
@@ -161,16 +162,15 @@ def measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, no
     out[OUT_OK] = ok  # 1: the state and every output finite and within the bounds
 
 
-@njit(cache=True, error_model="numpy", **NO_RUNTIME)
-def substep_factor(J, S, O, ncl):
+def substep_factor(J, S, O, ncl) -> int:
     """The least integer f >= 1 such that the sample's longest RK4 steps, those of ncl * f
     steps clear of the stops, keep h * lambda within S_HLAMBDA for the contact's fastest rate
     lambda = c/m + sqrt(k/m) (docs/model.md, section 5): k, c the stiffer of the object's
     radial and the pad's tangential spring and damper, m a link's tip-equivalent mass
     (m_link / 3 about its joint) or the object's, which two contacts hold (2k, 2c). The object
-    changes from episode to episode, so its step adapts; the gripper's own modes are the
-    user's `SimParams.substeps`. f = 1 for the paper's objects and the random ranges: their
-    results do not change."""
+    changes from episode to episode, so its step adapts (the env computes f once per object into
+    O[O_SUBSTEPS]); the gripper's own modes are the user's `SimParams.substeps`. f = 1 for the
+    paper's objects and the random ranges."""
     k = max(O[O_K], S[S_KT])
     c = max(O[O_C], S[S_CT])
     mo = O[O_M]
@@ -195,9 +195,8 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
     N = phi_s.shape[0]
     up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
-    ncl = int(S[S_NCLEAR])
-    f = substep_factor(J, S, O, ncl)
-    ncl *= f
+    f = int(O[O_SUBSTEPS])  # substep_factor, computed once per object
+    ncl = int(S[S_NCLEAR]) * f
     nsub = int(S[S_NSUB]) * f
     ta = S[S_TA]
     done = False

@@ -34,11 +34,10 @@ def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool 
 
 
 def check_integer(name: str, value, lo: int, hi: int) -> int:
-    """Return `value` as int or raise naming `name` and the accepted range; a float, a string or
-    a bool is refused, never truncated."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    if not lo <= int(value) <= hi:
+    """Return `value` as int or raise ValueError naming `name` and the accepted range; a float,
+    a string or a bool is refused, never truncated."""
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            or not lo <= int(value) <= hi):
         raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
     return int(value)
 
@@ -367,9 +366,9 @@ class SimParams:
     # least multiple of `substeps` that keeps h * lambda <= step_limit, lambda = c/m + sqrt(k/m)
     # of the contact (docs/model.md, section 5). RK4 is stable to 2.79 on the real axis.
     step_limit: float = 2.5
-    # Bounds no converged run comes near (benchmarks/fuzz.md, the full accepted ranges:
-    # |p_A| <= 4.5 bar, |omega| <= 19 rad/s, |v_obj| <= 0.6 m/s): past one the state has
-    # diverged, the sample is rolled back and the episode terminates (docs/model.md, section 5).
+    # Bounds far beyond any converged run (the fuzz over the full accepted ranges,
+    # benchmarks/fuzz.md): past one the state has diverged, the sample is rolled back and the
+    # episode terminates (docs/model.md, section 5).
     pressure_bound: float = 6.0e6       # Pa, 10x the pump's stall pressure Q_max / G_P
     joint_speed_bound: float = 100.0    # rad/s, ~10x what an open valve at stall drives
     object_speed_bound: float = 5.0     # m/s
@@ -539,7 +538,10 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
 
 
 def object_array(o: ObjectParams) -> np.ndarray:
+    """The object's kernel row, with the fixed step (O_SUBSTEPS = 1): right for the paper's and
+    the random objects; FluidGripEnv puts each object's own multiple in."""
     a = np.zeros(L.NO)
+    a[L.O_SUBSTEPS] = 1.0
     a[L.O_R] = o.radius
     a[L.O_X], a[L.O_Y] = o.position
     a[L.O_M] = o.mass

@@ -40,7 +40,7 @@ def test_custom_object_and_plots(tmp_path, capsys):
     from matplotlib.image import imread
 
     assert imread(tmp_path / "fig3_petri-net_scustom.png").shape[:2] == (1125, 1275)  # 150 dpi
-    # one object, one panel (0.9.0 drew a 2 x 3 canvas with five blank panels)
+    # one object, one panel: no blank panels
     assert imread(tmp_path / "fig5_scenarios.png").shape[:2] == (480, 495)
 
 

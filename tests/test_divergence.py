@@ -63,7 +63,8 @@ def test_a_crushed_object_fails_instead_of_passing_through_the_finger():
 
 
 def test_the_stiffest_accepted_object_integrates_within_every_bound():
-    """0.8.0 diverged here at step 6 (1e14 rad/s, 6e10 Pa) with a finite reward of -2.8e9."""
+    """The fixed step diverged here within one sample (1e14 rad/s, 6e10 Pa) after handing out a
+    finite reward of -2.8e9."""
     env = FluidGripEnv(scenario=replace(SCENARIOS[3], stiffness=1e5))
     env.reset(seed=0)
     sim = env.params.sim

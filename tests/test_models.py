@@ -126,7 +126,7 @@ def test_a_crafted_model_is_bounded_before_anything_is_built(tiny_models, tmp_pa
     src = d / "ppo.zip"
     env = make_env(1)
 
-    def huge(data):  # 0.8.0 built this 144-million-weight network (> 60 s) before any check
+    def huge(data):  # a 144-million-weight network, refused before it is built
         data["policy_kwargs"] = {"net_arch": [12000, 12000]}
 
     with pytest.raises(ValueError, match=r"net_arch must list at most 16 layer widths in "

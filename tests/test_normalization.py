@@ -58,7 +58,7 @@ def test_a_trained_model_and_its_checkpoints_carry_their_statistics(run):
 
 
 def test_a_model_copied_alone_keeps_its_normalisation(run, tmp_path):
-    """0.8.0: the copy lost its sidecar and acted on raw observations without a warning."""
+    """A copy without the files beside it still acts on normalised observations."""
     env, obs = _obs()
     shutil.copy(run / "model.zip", tmp_path / "copy.zip")
     a = load_model(str(run / "model.zip"), env).predict(obs)[0]

@@ -42,7 +42,7 @@ def test_a_frame_shows_its_size_the_object_the_phases_and_the_detected_contacts(
     assert _colour_count(grasp, CONTACT_COLOR) > red_before + 50
     # each finger's phase box: phase 1 filled with the finger's colour at the start, phase 3
     # in the grasp, the others blank
-    boxes = u._fig._phase_px
+    boxes = u._renderer._phase_px
     for i, c in enumerate(FINGER_COLORS[:2]):
         for frame, filled in ((first, 0), (grasp, 2)):
             for k, (r0, r1, c0, c1) in enumerate(boxes[i]):

@@ -31,7 +31,7 @@ def _bad_snapshots(s):
     def edit(**kw):
         return {**s, **kw}
 
-    yield "cs", edit(cs=s["cs"][:3])              # the kernels wrote past its end (0.8.0)
+    yield "cs", edit(cs=s["cs"][:3])              # the kernels would write past its end
     yield "x", edit(x=s["x"][:3])                 # ran on whatever followed it
     yield "x", edit(x=np.full_like(s["x"], np.nan))
     yield "episode", edit(episode=s["episode"].astype(np.float32))
@@ -91,7 +91,7 @@ def test_a_wrapped_env_is_restored_with_its_time_limit():
         n += 1
         if term or trunc:
             break
-    assert n == env.unwrapped.k_max - 30  # 0.8.0 truncated 10 steps early
+    assert n == env.unwrapped.k_max - 30  # the TimeLimit counts from the snapshot's sample
     with pytest.raises(TypeError, match="must wrap a FluidGripEnv"):
         fluidgrip_env.set_state(gym.make("CartPole-v1"), s)
 

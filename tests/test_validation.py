@@ -102,7 +102,7 @@ def _P():
 
 
 @pytest.mark.parametrize("build,match", [
-    # each accepted by 0.8.0 and failing later, deep in numpy, or silently truncated
+    # each would otherwise fail later, deep in numpy, or be silently truncated
     (lambda: _P().PlanParams(torque_rise=-1.0), r"PlanParams.torque_rise must be finite"),
     (lambda: _P().PlanParams(torque_fall=float("nan")), r"PlanParams.torque_fall"),
     (lambda: _P().PlanParams(t_torque_off=100.0), r"PlanParams.t_torque_off .* \[0, 3.5\]"),

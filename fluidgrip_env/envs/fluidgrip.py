@@ -10,7 +10,13 @@ import numpy as np
 from gymnasium import spaces
 
 from fluidgrip_env import aot
-from fluidgrip_env.closed_loop import FAILURES, Workspace, measure_step, new_control_state
+from fluidgrip_env.closed_loop import (
+    FAILURES,
+    Workspace,
+    measure_step,
+    new_control_state,
+    substep_factor,
+)
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import (
     C_MHAT,
@@ -27,7 +33,14 @@ from fluidgrip_env.coordination.petri import GRASP, GraspPetriNet
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.episode import E_K, E_REWARD, E_TERMS, E_UP
-from fluidgrip_env.params import GripperParams, ObjectParams, check_range, object_array, pack
+from fluidgrip_env.params import (
+    GripperParams,
+    ObjectParams,
+    check_integer,
+    check_range,
+    object_array,
+    pack,
+)
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.kinematics import finger_clearance
@@ -54,13 +67,6 @@ REWARD_DEFAULTS = {
 
 class ObjectOverlapError(ValueError):
     """The object touches or overlaps an open finger at the start: no grasping task."""
-
-
-def _check_int(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-            or not lo <= value <= hi:
-        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    return int(value)
 
 
 def _display_reason() -> str | None:
@@ -302,8 +308,8 @@ class FluidGripEnv(gym.Env):
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
-        self.width = _check_int("width", width, 64, 4096)
-        self.height = _check_int("height", height, 64, 4096)
+        self.width = check_integer("width", width, 64, 4096)
+        self.height = check_integer("height", height, 64, 4096)
         self.random_ranges = random_ranges_of(random_ranges)
         if params is None:
             params = GripperParams()
@@ -316,13 +322,13 @@ class FluidGripEnv(gym.Env):
         if integrator not in ("rk4", "radau"):
             raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
         self.integrator = integrator
-        self.detection_delay = _check_int("detection_delay", detection_delay, 0, 10)
+        self.detection_delay = check_integer("detection_delay", detection_delay, 0, 10)
         self.detector_model_error = check_range("detector_model_error", detector_model_error,
                                                 -0.5, 0.5)
         if planned_object is not None and not isinstance(planned_object, ObjectParams):
             raise TypeError(f"planned_object must be an ObjectParams, got "
                             f"{type(planned_object).__name__}")
-        self.lookahead = _check_int("lookahead", lookahead, 0, 20)
+        self.lookahead = check_integer("lookahead", lookahead, 0, 20)
         self.noise = self._check_noise(sensor_noise)
         self.weights = dict(REWARD_DEFAULTS)
         if reward_weights is not None:
@@ -401,7 +407,7 @@ class FluidGripEnv(gym.Env):
         self._plan_m = np.concatenate([self.plan.torque, padm]) / self.m_grasp
 
         self.monitor = GraspPetriNet(len(self.part_fingers))
-        self._fig = None     # the FrameRenderer, made at the first render()
+        self._renderer = None     # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image)
         self._x = None
         o = L.offsets(N)
@@ -510,16 +516,18 @@ class FluidGripEnv(gym.Env):
         self._check_clear(obj)
         return obj
 
+    def _object_row(self, obj: ObjectParams) -> np.ndarray:
+        """The object's kernel row with the step multiple its contact needs."""
+        O = object_array(obj)
+        O[L.O_SUBSTEPS] = substep_factor(self.packed.joint, self.packed.scalar, O,
+                                         self.params.sim.substeps_clear)
+        return O
+
     def _check_step_count(self) -> None:
         """Refuse a gripper whose contact would need more than MAX_STEPS RK4 steps a sample
         with the stiffest, most damped and lightest object ObjectParams accepts."""
-        from fluidgrip_env.closed_loop import substep_factor
-
-        P, sim = self.packed, self.params.sim
-        nsub, ncl = int(sim.substeps), sim.substeps_clear
-        worst = object_array(ObjectParams(mass=1e-3, stiffness=1e5, damping=50.0))
-        factor = getattr(substep_factor, "py_func", substep_factor)  # plain Python: no compile
-        steps = nsub * factor(P.joint, P.scalar, worst, ncl)
+        worst = self._object_row(ObjectParams(mass=1e-3, stiffness=1e5, damping=50.0))
+        steps = int(self.params.sim.substeps) * int(worst[L.O_SUBSTEPS])
         if steps > MAX_STEPS:
             raise ValueError(f"GripperParams: the contact with the stiffest accepted object "
                              f"needs {steps} RK4 steps a sample (docs/model.md, section 5), at "
@@ -593,7 +601,7 @@ class FluidGripEnv(gym.Env):
         if self._start is None or self._start[0] is not self.object:
             # the start of an episode with this object (the same for every reset with it)
             x = initial_state(self.params, self.object)
-            self._start = (self.object, object_array(self.object), x,
+            self._start = (self.object, self._object_row(self.object), x,
                            new_control_state(self.N, self.n, x[:self.N]))
         _, O, x, cs = self._start
         if self._x is None:
@@ -845,7 +853,7 @@ class FluidGripEnv(gym.Env):
         `fluidgrip_env.set_state(env, s)`, which also restores the TimeLimit's step count."""
         self._check_state(s)
         self.object = s["object"]
-        self._O = object_array(self.object)
+        self._O = self._object_row(self.object)
         self._x = np.array(s["x"], dtype=np.float64)
         self._v0_total = float(s["v0"])
         self._cs = np.array(s["cs"], dtype=np.float64)
@@ -915,13 +923,13 @@ class FluidGripEnv(gym.Env):
         from fluidgrip_env.plant.dynamics import SC_PA
         from fluidgrip_env.viz.frame import FrameRenderer
 
-        if self._fig is None:
-            self._fig = FrameRenderer(self.params, self.width, self.height)
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.params, self.width, self.height)
         o = L.offsets(self.N)
         cf = finger_contacts_at(self.N)
         phases = np.zeros(self.n, np.int64)
         phases[self.part_fingers] = self.monitor.phase
-        frame = self._fig.frame(
+        frame = self._renderer.frame(
             self._x[:self.N], (self._x[o["ox"]], self._x[o["oy"]]), self.object.radius,
             self._cs[cf:cf + self.n] > 0.5, phases, self._ws.sc[SC_PA, :self.N],
             self._x[o["p_line"]], self._ep[E_UP], self.k / self.k_max)
@@ -945,11 +953,11 @@ class FluidGripEnv(gym.Env):
             import matplotlib.pyplot as plt
 
             plt.close(self._window[0])
-        self._fig = self._window = None
+        self._renderer = self._window = None
 
     def __getstate__(self):
         d = self.__dict__.copy()
-        d["_fig"] = d["_window"] = None
+        d["_renderer"] = d["_window"] = None
         # references into the other arrays, and the functions picked for them: rebuilt on unpickling
         d["_state_args"] = d["_call_args"] = d["_info_views"] = None
         d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None

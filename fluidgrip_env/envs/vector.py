@@ -23,8 +23,8 @@ from gymnasium.vector.utils import batch_space
 from fluidgrip_env.closed_loop import FAILURES
 from fluidgrip_env.coordination.petri import GRASP
 from fluidgrip_env.envs import episode as E
-from fluidgrip_env.envs.fluidgrip import FluidGripEnv, _check_int
-from fluidgrip_env.params import object_array
+from fluidgrip_env.envs.fluidgrip import FluidGripEnv
+from fluidgrip_env.params import check_integer, object_array
 from fluidgrip_env.plant.layout import O_X, O_Y
 from fluidgrip_env.scenarios import CM
 
@@ -69,9 +69,9 @@ class FluidGripVectorEnv(VectorEnv):
     | `max_episode_steps` | int  | 70      | truncation                                        |
     | `num_threads`       | int  | 1       | threads the rows are stepped on (numba's, at most |
     |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); 1: no threads, |
-    |                     |      |         | 2.4-3.2x a SyncVectorEnv whatever the host's load;|
-    |                     |      |         | all cores: 2.6-3.2x on an idle host, 1.2-1.8x with|
-    |                     |      |         | a core busy (benchmarks/vector_threads.md).       |
+    |                     |      |         | the default: faster than a SyncVectorEnv at any   |
+    |                     |      |         | host load, where all cores are not when one is    |
+    |                     |      |         | busy (benchmarks/vector_threads.md).              |
     |                     |      |         | Results do not depend on it. A child process      |
     |                     |      |         | forked after its parent stepped on threads steps  |
     |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
@@ -88,10 +88,10 @@ class FluidGripVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int = 70,
                  num_threads: int = 1, **env_kwargs):
-        num_envs = _check_int("num_envs", num_envs, 1, 100000)
-        max_episode_steps = _check_int("max_episode_steps", max_episode_steps, 1, 100000)
+        num_envs = check_integer("num_envs", num_envs, 1, 100000)
+        max_episode_steps = check_integer("max_episode_steps", max_episode_steps, 1, 100000)
         cores = numba.config.NUMBA_NUM_THREADS
-        self.num_threads = _check_int("num_threads", num_threads, 1, cores)
+        self.num_threads = check_integer("num_threads", num_threads, 1, cores)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
                              "envs: gym.make('FluidGrip-v2', render_mode='rgb_array'))")

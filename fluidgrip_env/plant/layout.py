@@ -44,8 +44,10 @@ ATOL_PUMPED = 1e-16  # m^3
 ATOL_PUSH = 1e-12    # N s
 
 # object columns
-O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK = range(8)
-NO = 8
+# O_SUBSTEPS: the multiple of SimParams' step counts this object's contact needs
+# (closed_loop.substep_factor, filled once per object by the env; object_array puts 1)
+O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK, O_SUBSTEPS = range(9)
+NO = 9
 
 
 def state_size(n_joints: int) -> int:

@@ -1,4 +1,5 @@
-"""Video frames of the env (`render_mode="rgb_array"`): a self-explaining picture in ~1 ms.
+"""Video frames of the env (`render_mode="rgb_array"`): a self-explaining picture, cheap to draw
+(its cost: benchmarks/render.md).
 
 Everything that does not move -- axes in cm, the table, the legend, the labels of the phase,
 contact, pressure and pump panels -- is drawn once with matplotlib into a background image. A
