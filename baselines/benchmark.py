@@ -17,9 +17,8 @@ import os
 import time
 
 import numpy as np
-
-from baselines.evaluate import evaluate
-from baselines.sb3_models import sidecar
+from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.sb3_models import sidecar
 
 BENCH_SEED = 2_000_000
 METRICS = ("success", "failed", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")

@@ -10,15 +10,14 @@ import sys
 import time
 
 import numpy as np
-
-from baselines.evaluate import (
+from fluidgrip_env.baselines.evaluate import (
     SCRIPTED,
     claim_verdicts,
     evaluate,
     paper_agreement,
     paper_comparison,
 )
-from baselines.sweep import AXES, DEFAULT_AXES
+from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
 
 CM = 0.01
 
@@ -159,7 +158,7 @@ def cmd_evaluate(args) -> int:
         return 2
     wall = time.perf_counter() - t0
     if args.plots:
-        from baselines.plots import write_plots
+        from fluidgrip_env.baselines.plots import write_plots
 
         for path in write_plots(records, args.plots):
             print(f"wrote {path}", file=sys.stderr)
@@ -180,7 +179,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from baselines.train import train
+    from fluidgrip_env.baselines.train import train
 
     try:
         writable_dir(args.out, "--out")
@@ -196,7 +195,7 @@ def cmd_train(args) -> int:
 
 
 def cmd_benchmark(args) -> int:
-    from baselines.benchmark import format_summary, run_benchmark
+    from fluidgrip_env.baselines.benchmark import format_summary, run_benchmark
 
     try:
         writable_dir(args.out, "--out")
@@ -209,8 +208,8 @@ def cmd_benchmark(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from baselines.sweep import load_maps, parse_axis, read_results, select, sweep
-    from baselines.sweep_plots import write_maps
+    from fluidgrip_env.baselines.sweep import load_maps, parse_axis, read_results, select, sweep
+    from fluidgrip_env.baselines.sweep_plots import write_maps
 
     policies = args.policy or list(SCRIPTED)
     try:

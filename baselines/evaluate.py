@@ -30,13 +30,13 @@ PAPER_ENTRIES = (("n_up", "n_up", "ratio"), ("n_uv", "n_uv", "ratio"),
 
 def make_policy(name: str, env):
     """A policy by name ('petri-net', 'no-coordination') or a path to a saved SB3 model."""
-    from baselines.policies import NoCoordination, PetriNetCoordination
+    from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 
     if name == "petri-net":
         return PetriNetCoordination(env)
     if name == "no-coordination":
         return NoCoordination(env)
-    from baselines.sb3_models import load_model
+    from fluidgrip_env.baselines.sb3_models import load_model
 
     return load_model(name, env)
 
@@ -92,7 +92,7 @@ def policy_env(name: str, env):
     """The env as a policy sees it: phase-action models get the phase interface."""
     if name in SCRIPTED:
         return env
-    from baselines.sb3_models import sidecar
+    from fluidgrip_env.baselines.sb3_models import sidecar
 
     if sidecar(name).get("train", {}).get("action_mode") == "phase":
         from fluidgrip_env.envs.wrappers import PhaseActionWrapper

@@ -18,8 +18,7 @@ import zipfile
 from collections import deque
 
 import numpy as np
-
-from baselines import normalization
+from fluidgrip_env.baselines import normalization
 
 REQUIRED_MEMBERS = {"data", "policy.pth"}
 MAX_MEMBERS = 32

@@ -21,9 +21,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
-
-from baselines.evaluate import SCRIPTED
-from baselines.results_store import CSV, DB, SPEC, ResultsStore, read_csv
+from fluidgrip_env.baselines.evaluate import SCRIPTED
+from fluidgrip_env.baselines.results_store import CSV, DB, SPEC, ResultsStore, read_csv
 
 CM = 0.01
 AXES = ("radius_cm", "x_cm", "y_cm", "stiffness")
@@ -94,7 +93,8 @@ def grid(axes: dict[str, tuple[float, ...]]) -> list[Cell]:
 
 def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> list[dict]:
     """Evaluate `policy` on each cell; the unit of work of both backends (a pure function)."""
-    from baselines.evaluate import make_env, make_policy, policy_env, run_episode
+    from fluidgrip_env.baselines.evaluate import make_env, make_policy, policy_env, run_episode
+
     from fluidgrip_env.envs.fluidgrip import ObjectOverlapError
 
     rows = []

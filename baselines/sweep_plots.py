@@ -6,8 +6,7 @@ import os
 import re
 
 import numpy as np
-
-from baselines.plots import save
+from fluidgrip_env.baselines.plots import save
 
 # Phase sets in the order they are drawn; anything else is "other".
 PHASE_SETS = ("1 3 5", "1 2 3 5", "1 3 4 5", "1 2 3 4 5", "1 3", "1 2 3", "1 2", "1")

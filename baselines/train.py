@@ -20,9 +20,9 @@ from importlib import resources
 import gymnasium as gym
 import numpy as np
 import yaml
+from fluidgrip_env.baselines.normalization import embed, statistics
 
 import fluidgrip_env
-from baselines.normalization import embed, statistics
 from fluidgrip_env.envs.wrappers import PhaseActionWrapper
 
 ENV_ID = "FluidGrip-v2"
@@ -34,7 +34,8 @@ def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None) -
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {ALGOS}, got {algo!r}")
     if path is None:
-        text = resources.files("baselines.hyperparams").joinpath(f"{algo}.yml").read_text()
+        hp_dir = resources.files("fluidgrip_env.baselines.hyperparams")
+        text = hp_dir.joinpath(f"{algo}.yml").read_text()
     else:
         with open(path) as fh:
             text = fh.read()
@@ -151,7 +152,7 @@ def _json_value(v):
 
 
 def _write_json(path: str, obj) -> None:
-    from baselines.results_store import atomic_write
+    from fluidgrip_env.baselines.results_store import atomic_write
 
     atomic_write(path, json.dumps(obj, indent=2) + "\n")
 

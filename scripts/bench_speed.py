@@ -165,7 +165,7 @@ def main(argv=None):
         for p in peers:
             res[p].append(time_peer(p, 20000))
     med = {k: statistics.median(v) for k, v in res.items()}
-    from baselines.evaluate import evaluate
+    from fluidgrip_env.baselines.evaluate import evaluate
 
     evaluate(["petri-net", "no-coordination"], [1])  # warm
     t0 = time.perf_counter()

@@ -37,7 +37,7 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     args = ap.parse_args()
     sys.path.insert(0, ROOT)
-    from baselines.sweep import read_results
+    from fluidgrip_env.baselines.sweep import read_results
 
     tmp = tempfile.mkdtemp()
     wall = {}

@@ -5,8 +5,7 @@ import shutil
 import subprocess
 
 import pytest
-
-from baselines.cli import main
+from fluidgrip_env.baselines.cli import main
 
 
 def test_json_records_have_the_documented_keys(capsys):
@@ -45,8 +44,8 @@ def test_custom_object_and_plots(tmp_path, capsys):
 
 
 def test_the_trace_figure_explains_itself():
-    from baselines.evaluate import evaluate
-    from baselines.plots import PHASE_NAMES, trace_figure
+    from fluidgrip_env.baselines.evaluate import evaluate
+    from fluidgrip_env.baselines.plots import PHASE_NAMES, trace_figure
 
     (rec,) = evaluate(["petri-net"], [5], keep_history=True)
     fig = trace_figure(rec)

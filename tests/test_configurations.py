@@ -3,9 +3,9 @@
 from dataclasses import replace
 
 import numpy as np
+from fluidgrip_env.baselines.evaluate import make_env, run_episode
+from fluidgrip_env.baselines.policies import PetriNetCoordination
 
-from baselines.evaluate import make_env, run_episode
-from baselines.policies import PetriNetCoordination
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.params import (
     DISTAL,

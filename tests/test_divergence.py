@@ -6,11 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from fluidgrip_env.baselines.benchmark import aggregate, flatten
+from fluidgrip_env.baselines.cli import main
+from fluidgrip_env.baselines.evaluate import make_env, run_episode
+from fluidgrip_env.baselines.policies import NoCoordination
 
-from baselines.benchmark import aggregate, flatten
-from baselines.cli import main
-from baselines.evaluate import make_env, run_episode
-from baselines.policies import NoCoordination
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.closed_loop import substep_factor
 from fluidgrip_env.diagnostics import measure
@@ -110,7 +110,7 @@ def test_failed_episodes_are_failures_in_benchmark_rows_and_outside_the_means():
 
 @pytest.mark.slow
 def test_a_sweep_records_failures_as_failed_and_leaves_them_out_of_its_means(tmp_path, capsys):
-    from baselines.sweep import read_results
+    from fluidgrip_env.baselines.sweep import read_results
 
     out = tmp_path / "sw"
     assert main(["sweep", "--radius-cm", "1.5", "--x-cm", "0", "--stiffness", "10,1000",
@@ -127,7 +127,7 @@ def test_a_sweep_records_failures_as_failed_and_leaves_them_out_of_its_means(tmp
 
 def test_the_cli_table_names_a_failed_episode(capsys):
     # a custom soft object through evaluate: the row says FAILED, with the bound
-    from baselines import cli
+    from fluidgrip_env.baselines import cli
 
     records = [{"policy": "petri-net", "scenario": "custom", "k": 9,
                 "failure": "a finger pad passed SimParams.penetration_bound"}]

@@ -8,9 +8,9 @@ import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
 
-from baselines.cli import main  # noqa: E402
-from baselines.evaluate import make_env, run_episode  # noqa: E402
-from baselines.sb3_models import load_model  # noqa: E402
+from fluidgrip_env.baselines.cli import main  # noqa: E402
+from fluidgrip_env.baselines.evaluate import make_env, run_episode  # noqa: E402
+from fluidgrip_env.baselines.sb3_models import load_model  # noqa: E402
 
 pytestmark = pytest.mark.slow  # model training and sweeps in workers
 
@@ -83,9 +83,9 @@ def test_models_for_other_spaces_or_with_foreign_pickles_are_refused(tiny_models
 def test_sweep_scores_a_saved_model_in_worker_processes(tiny_models, tmp_path):
     """The sweep's worker processes load the model themselves: their rows equal an in-process
     evaluation of the same model on the same objects."""
-    from baselines.evaluate import evaluate
-    from baselines.sweep import Cell, load_maps, read_results, sweep
-    from baselines.sweep_plots import write_maps
+    from fluidgrip_env.baselines.evaluate import evaluate
+    from fluidgrip_env.baselines.sweep import Cell, load_maps, read_results, sweep
+    from fluidgrip_env.baselines.sweep_plots import write_maps
 
     d, *_ = tiny_models
     path = str(d / "ppo.zip")
@@ -120,7 +120,7 @@ def _rewrite(src, dst, data=None, members=None, extra=None):
 
 def test_a_crafted_model_is_bounded_before_anything_is_built(tiny_models, tmp_path,
                                                              monkeypatch):
-    import baselines.sb3_models as m
+    import fluidgrip_env.baselines.sb3_models as m
 
     d, *_ = tiny_models
     src = d / "ppo.zip"

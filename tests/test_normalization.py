@@ -13,10 +13,10 @@ import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
 
-from baselines.evaluate import make_env  # noqa: E402
-from baselines.normalization import EMBEDDED_STATS, EMBEDDED_TRAIN, read_pickle  # noqa: E402
-from baselines.sb3_models import load_model  # noqa: E402
-from baselines.train import train  # noqa: E402
+from fluidgrip_env.baselines.evaluate import make_env  # noqa: E402
+from fluidgrip_env.baselines.normalization import EMBEDDED_STATS, EMBEDDED_TRAIN, read_pickle  # noqa: E402
+from fluidgrip_env.baselines.sb3_models import load_model  # noqa: E402
+from fluidgrip_env.baselines.train import train  # noqa: E402
 
 pytestmark = pytest.mark.slow  # training runs
 

@@ -7,10 +7,9 @@ import subprocess
 import sys
 
 import pytest
-
-from baselines.cli import main
-from baselines.results_store import COLUMNS, ResultsStore, StoreBusyError, read_csv
-from baselines.sweep import read_results, sweep
+from fluidgrip_env.baselines.cli import main
+from fluidgrip_env.baselines.results_store import COLUMNS, ResultsStore, StoreBusyError, read_csv
+from fluidgrip_env.baselines.sweep import read_results, sweep
 
 pytestmark = pytest.mark.slow  # sweeps in subprocesses
 
@@ -39,7 +38,7 @@ def test_two_sweeps_started_together_leave_each_cell_once(tmp_path):
     """Whichever order they run in: each finishes or is refused with the message, and the
     store holds every cell of the grid exactly once."""
     out = tmp_path / "shared"
-    cmd = [sys.executable, "-m", "baselines.cli", "sweep", "--radius-cm", "1.2,1.5",
+    cmd = [sys.executable, "-m", "fluidgrip_env.baselines.cli", "sweep", "--radius-cm", "1.2,1.5",
            "--x-cm=-0.5:0.5:3", "--out", str(out), "--workers", "1", "--no-progress"]
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(2)]

@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-
-from baselines.evaluate import make_env, run_episode
-from baselines.policies import PetriNetCoordination
+from fluidgrip_env.baselines.evaluate import make_env, run_episode
+from fluidgrip_env.baselines.policies import PetriNetCoordination
 
 
 class CopyMeasured:

@@ -95,7 +95,7 @@ def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
 
 
 def test_keeping_rests_changes_a_run_by_rounding_only():
-    from baselines.evaluate import evaluate
+    from fluidgrip_env.baselines.evaluate import evaluate
 
     off = GripperParams(sim=SimParams(rest_fraction=0.0))
     runs = [evaluate(["petri-net", "no-coordination"], [5], env_kwargs=kw, keep_history=True)

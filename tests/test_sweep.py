@@ -4,11 +4,10 @@ import os
 
 import numpy as np
 import pytest
-
-from baselines.cli import main
-from baselines.evaluate import evaluate
-from baselines.sweep import Cell, load_maps, parse_axis, read_results, sweep
-from baselines.sweep_plots import write_maps
+from fluidgrip_env.baselines.cli import main
+from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.sweep import Cell, load_maps, parse_axis, read_results, sweep
+from fluidgrip_env.baselines.sweep_plots import write_maps
 
 pytestmark = pytest.mark.slow  # sweeps in worker processes and on Ray
 

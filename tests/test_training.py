@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.benchmark import aggregate, flatten  # noqa: E402
-from baselines.cli import main  # noqa: E402
+from fluidgrip_env.baselines.benchmark import aggregate, flatten  # noqa: E402
+from fluidgrip_env.baselines.cli import main  # noqa: E402
 
 pytestmark = pytest.mark.slow  # training runs
 
@@ -57,7 +57,7 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     if util.find_spec("rl_zoo3") is None:
         pytest.skip("rl_zoo3 is not installed")
 
-    conf = resources.files("baselines.hyperparams").joinpath("ppo.yml")
+    conf = resources.files("fluidgrip_env.baselines.hyperparams").joinpath("ppo.yml")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v2",
            "--gym-packages", "fluidgrip_env", "--conf-file", str(conf), "-n", "256",
            "--log-folder", str(tmp_path), "--seed", "0", "-params", "n_steps:64",
@@ -66,8 +66,8 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     (model,) = tmp_path.glob("ppo/FluidGrip-v2_*/FluidGrip-v2.zip")
     # the zoo's model is scored behind its statistics, and refused without them: its
     # config.yml says it was trained with normalisation
-    from baselines.evaluate import make_env
-    from baselines.sb3_models import load_model
+    from fluidgrip_env.baselines.evaluate import make_env
+    from fluidgrip_env.baselines.sb3_models import load_model
 
     assert load_model(str(model), make_env(3))._norm
     pkl = model.parent / "FluidGrip-v2" / "vecnormalize.pkl"
@@ -107,7 +107,7 @@ def test_aggregation_means_and_confidence_intervals():
 
 
 def test_benchmark_end_to_end_on_a_tiny_run(tmp_path):
-    from baselines.benchmark import run_benchmark
+    from fluidgrip_env.baselines.benchmark import run_benchmark
 
     run = tmp_path / "ppo_s0"
     assert main(["train", "--algo", "ppo", "--timesteps", "128", "--out", str(run),

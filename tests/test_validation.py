@@ -149,7 +149,7 @@ def test_every_nested_field_is_checked_by_name(build, match):
      "--out {tmp}/file/x: cannot write there"),
 ])
 def test_cli_refuses_bad_arguments_in_one_line_before_any_work(tmp_path, capsys, argv, match):
-    from baselines.cli import main
+    from fluidgrip_env.baselines.cli import main
 
     (tmp_path / "file").write_text("")
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
@@ -167,8 +167,8 @@ def test_cli_output_to_a_full_disk_is_one_line():
     import sys
 
     with open("/dev/full", "w") as full:
-        proc = subprocess.run([sys.executable, "-m", "baselines.cli", "evaluate", "--scenario",
-                               "2", "--policy", "petri-net"], stdout=full,
+        proc = subprocess.run([sys.executable, "-m", "fluidgrip_env.baselines.cli", "evaluate",
+                               "--scenario", "2", "--policy", "petri-net"], stdout=full,
                               stderr=subprocess.PIPE, text=True, timeout=120)
     assert proc.returncode == 1
     assert proc.stderr.strip() == "error: cannot write the output (No space left on device)"
@@ -182,9 +182,9 @@ def test_cli_output_into_a_closed_pipe_stops_quietly():
     r, w = os.pipe()
     os.close(r)  # the reader is gone before the first byte (`fluidgrip evaluate | head -0`)
     try:
-        proc = subprocess.run([sys.executable, "-m", "baselines.cli", "evaluate", "--scenario",
-                               "2", "--policy", "petri-net"], stdout=w, stderr=subprocess.PIPE,
-                              text=True, timeout=120)
+        proc = subprocess.run([sys.executable, "-m", "fluidgrip_env.baselines.cli", "evaluate",
+                               "--scenario", "2", "--policy", "petri-net"], stdout=w,
+                              stderr=subprocess.PIPE, text=True, timeout=120)
     finally:
         os.close(w)
     assert proc.returncode == 141 and proc.stderr == ""
