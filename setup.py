@@ -1,5 +1,5 @@
 """Builds the one extension module, fluidgrip_env._kernels: the env's numba kernels compiled ahead
-of time (`fluidgrip_env/aot_build.py`). Everything else is in pyproject.toml.
+of time (`fluidgrip_env/compiled/build.py`). Everything else is in pyproject.toml.
 
 Where it cannot be built (no C compiler, no numba in the build environment) the install goes on
 without it and the env compiles its kernels with numba's JIT on first use, as it always can.
@@ -18,7 +18,7 @@ class BuildKernels(build_ext):
     def build_extension(self, ext):
         sys.path.insert(0, str(ROOT))
         try:
-            from fluidgrip_env.aot_build import build
+            from fluidgrip_env.compiled.build import build
 
             build(Path(self.get_ext_fullpath(ext.name)))
         except Exception as e:  # noqa: BLE001 - any failure leaves the JIT, which always works

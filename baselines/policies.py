@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fluidgrip_env.compiled import aot
 from fluidgrip_env.coordination import GraspPetriNet
 from fluidgrip_env.envs.wrappers import make_modifier
 
@@ -71,7 +72,7 @@ class PetriNetCoordination(_ScriptedPolicy):
     name = "petri-net"
 
     def _new(self):
-        return GraspPetriNet(len(self.part_fingers)), make_modifier(self.env)
+        return GraspPetriNet(len(self.part_fingers), choose=aot.pick), make_modifier(self.env)
 
     def _act_one(self, obs, row, start):
         k = self._k(obs)
@@ -95,6 +96,6 @@ class PetriNetPhases(_ScriptedPolicy):
     def _act_one(self, obs, row, start):
         k = self._k(obs)
         if start or k == 0 or row not in self._states:
-            self._states[row] = GraspPetriNet(len(self.part_fingers))
+            self._states[row] = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         contact = obs[self.slices["contact"]][self.part_fingers] > 0.5
         return self._states[row].step(contact, k) - 1

@@ -27,7 +27,7 @@ def register_envs() -> None:
 
 register_envs()
 
-from fluidgrip_env.kernel_cache import ensure_fresh  # noqa: E402
+from fluidgrip_env.compiled.cache import ensure_fresh  # noqa: E402
 
 ensure_fresh()  # before any compiled kernel is loaded from numba's cache
 

@@ -30,7 +30,7 @@ import numba
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
-from fluidgrip_env import aot
+from fluidgrip_env.compiled import aot
 
 
 def time_fluidgrip(steps: int, env=None) -> float:
@@ -76,7 +76,7 @@ env.step(env.action_space.sample())
 def startup_s(env_id: str, cold: bool, jit: bool = False) -> float:
     """Wall time of import + make + reset + first step, seen from the parent (fresh process).
     cold: an empty numba cache; jit: FLUIDGRIP_JIT=1, numba's JIT instead of the kernels
-    compiled ahead of time at install (fluidgrip_env/aot.py)."""
+    compiled ahead of time at install (fluidgrip_env/compiled/aot.py)."""
     import subprocess
     import tempfile
 

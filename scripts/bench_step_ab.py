@@ -1,6 +1,6 @@
 """One env step of this checkout against an earlier one, interleaved in fresh processes.
 
-    git worktree add /tmp/base <commit> && (cd /tmp/base && python -m fluidgrip_env.aot_build)
+    git worktree add /tmp/base <commit> && (cd /tmp/base && python -m fluidgrip_env.compiled.build)
     python scripts/bench_step_ab.py --base /tmp/base [--pairs 3] [--out benchmarks]
 
 Each process times the plan's actions over 15 rounds of 40 episodes (after 20 to warm up) and

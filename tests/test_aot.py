@@ -1,11 +1,12 @@
-"""The entry points compiled ahead of time (fluidgrip_env/aot.py) against numba's JIT."""
+"""The entry points compiled ahead of time (fluidgrip_env/compiled/aot.py) against numba's JIT."""
 
 import pickle
 
 import numpy as np
 import pytest
 
-from fluidgrip_env import FluidGripEnv, aot
+from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.compiled import aot
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 
@@ -24,7 +25,8 @@ needs_aot = pytest.mark.skipif(not aot.ENABLED, reason="FLUIDGRIP_JIT asks for t
 def _module():
     mod = aot.compiled_module()
     assert mod is not None, ("fluidgrip_env._kernels is missing or was built from other kernel "
-                             "sources: run scripts/install.sh or python -m fluidgrip_env.aot_build")
+                             "sources: run scripts/install.sh or "
+                             "python -m fluidgrip_env.compiled.build")
     return mod
 
 

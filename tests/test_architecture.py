@@ -52,3 +52,68 @@ def test_the_command_runs_beside_a_folder_called_baselines(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "Table III" in proc.stdout
+
+
+def _layers() -> list[list[str]]:
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    block = text.split("```layers\n", 1)[1].split("```", 1)[0]
+    return [line.split(":", 1)[1].split() for line in block.splitlines() if line.strip()]
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[0] == "baselines":
+        parts.insert(0, "fluidgrip_env")
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path, modules: set[str]) -> set[str]:
+    """The package's modules that `path` imports (anywhere in the file, lazily too)."""
+    import ast
+
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            # `from pkg import mod` imports the submodule where there is one
+            names = [f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules
+                     else node.module for a in node.names]
+        else:
+            continue
+        out |= {n for n in names if n.split(".")[0] == "fluidgrip_env"}
+    return out
+
+
+def _layer_of(name: str, layers) -> int:
+    import fnmatch
+
+    hits = [i for i, pats in enumerate(layers) if any(fnmatch.fnmatchcase(name, p) for p in pats)]
+    assert hits, f"{name} is in no layer of docs/architecture.md"
+    return min(hits)
+
+
+def test_imports_point_one_way():
+    layers = _layers()
+    files = list((ROOT / "fluidgrip_env").rglob("*.py")) + list((ROOT / "baselines").rglob("*.py"))
+    modules = {_module_name(f) for f in files}
+    upward = []
+    for f in files:
+        me = _module_name(f)
+        mine = _layer_of(me, layers)
+        for dep in _imports(f, modules):
+            if _layer_of(dep, layers) > mine:
+                upward.append(f"{me} imports {dep}")
+    assert not upward, upward
+
+
+def test_the_import_check_sees_an_upward_import(tmp_path):
+    # the checker itself: a plant module importing the env is caught
+    bad = tmp_path / "bad.py"
+    bad.write_text("from fluidgrip_env.envs.fluidgrip import FluidGripEnv\n")
+    deps = _imports(bad, {"fluidgrip_env.envs.fluidgrip"})
+    layers = _layers()
+    assert _layer_of("fluidgrip_env.plant.bad", layers) < max(_layer_of(d, layers) for d in deps)

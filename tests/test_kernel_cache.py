@@ -3,7 +3,7 @@
 import hashlib
 import shutil
 
-import fluidgrip_env.kernel_cache as kc
+import fluidgrip_env.compiled.cache as kc
 
 
 def _fake_package(tmp_path):

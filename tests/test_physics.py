@@ -14,8 +14,6 @@ from fluidgrip_env.params import (
     JointParams,
     ObjectParams,
     SimParams,
-    object_array,
-    pack,
 )
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import dynamics as D
@@ -34,6 +32,7 @@ from fluidgrip_env.plant.dynamics import (
 )
 from fluidgrip_env.plant.integrator import integrate_sample, make_work
 from fluidgrip_env.plant.kinematics import finger_points
+from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
 from fluidgrip_env.scenarios import PLANNED_OBJECT
 
@@ -400,7 +399,7 @@ def test_every_caller_of_an_inlined_kernel_is_compiled_with_the_kernel_options()
 
     from numba.core.registry import CPUDispatcher
 
-    from fluidgrip_env.kernel_cache import KERNEL_SOURCES
+    from fluidgrip_env.compiled.cache import KERNEL_SOURCES
 
     dispatchers = {}
     for src in KERNEL_SOURCES:

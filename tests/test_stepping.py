@@ -9,9 +9,10 @@ import pytest
 
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.closed_loop import Workspace, closed_loop_sample
-from fluidgrip_env.params import GripperParams, SimParams, pack
+from fluidgrip_env.params import GripperParams, SimParams
 from fluidgrip_env.plant.dynamics import rhs
 from fluidgrip_env.plant.integrator import at_rest, rest_candidate
+from fluidgrip_env.plant.packing import pack
 
 BASE = GripperParams()
 

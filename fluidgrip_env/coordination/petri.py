@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from fluidgrip_env import aot
 from fluidgrip_env.jit import NO_RUNTIME
 
 PRESHAPE, WAITING_CONTACT, GRASP, WAITING_RELEASE, REMOVAL = 1, 2, 3, 4, 5
@@ -83,9 +82,14 @@ class GraspPetriNet:
 
     State in arrays, which the envs' compiled step updates in place through `advance`:
     `phase` (int64, per finger), `reached_mask` (bool, index = phase), `k_sp` (int64: the
-    first samples with every finger in Grasp and in Removal, -1 = not yet)."""
+    first samples with every finger in Grasp and in Removal, -1 = not yet).
 
-    def __init__(self, n_fingers: int):
+    `choose(name, jitted, args)` picks the function `step` fires through, given the jitted
+    `advance` and its arguments (`fluidgrip_env.compiled.aot.pick`, which the env and the
+    scripted policies pass, takes the ahead-of-time copy where one was built for them); None:
+    the jitted `advance`."""
+
+    def __init__(self, n_fingers: int, choose=None):
         if n_fingers < 1:
             raise ValueError(f"n_fingers must be >= 1, got {n_fingers}")
         self.n = n_fingers
@@ -93,12 +97,14 @@ class GraspPetriNet:
         self.reached_mask = np.zeros(REMOVAL + 1, dtype=bool)
         self.k_sp = np.zeros(2, dtype=np.int64)
         self.contact = np.zeros(self.n, dtype=bool)  # the flags fired on, written by the caller
+        self._choose = choose
         self.reset()
         self._pick()
 
     def _pick(self) -> None:
         # the arrays are only ever written in place, so the pick holds for the net's life
-        self._advance = aot.pick("advance", advance, self._kernel_calls()["advance"])
+        self._advance = advance if self._choose is None else self._choose(
+            "advance", advance, self._kernel_calls()["advance"])
 
     def __getstate__(self):
         return {k: v for k, v in self.__dict__.items() if k != "_advance"}  # not picklable
@@ -108,7 +114,7 @@ class GraspPetriNet:
         self._pick()
 
     def _kernel_calls(self) -> dict:
-        """name -> arguments of the jitted function `step` calls (see aot.EXPORTS)."""
+        """name -> arguments of the jitted function `step` calls (compiled.aot.EXPORTS)."""
         return {"advance": (self.phase, self.contact, self.reached_mask, self.k_sp, 0)}
 
     def reset(self) -> None:

@@ -34,7 +34,7 @@ from fluidgrip_env.envs.encoding import clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
 
 CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the compiled code
-# depends only on the kernel sources kernel_cache.py watches)
+# depends only on the kernel sources compiled/cache.py watches)
 
 # scalars of the episode state `ep`
 # E_IN3: samples with every participating finger in phase 3; E_HELD: those of them in which each

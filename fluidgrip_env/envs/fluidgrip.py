@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from fluidgrip_env import aot
 from fluidgrip_env.closed_loop import (
     FAILURES,
     Workspace,
@@ -17,6 +16,7 @@ from fluidgrip_env.closed_loop import (
     new_control_state,
     substep_factor,
 )
+from fluidgrip_env.compiled import aot
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import (
     C_MHAT,
@@ -38,12 +38,11 @@ from fluidgrip_env.params import (
     ObjectParams,
     check_integer,
     check_range,
-    object_array,
-    pack,
 )
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.kinematics import finger_clearance
+from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
 from fluidgrip_env.scenarios import CM, PLANNED_OBJECT, random_object, resolve
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
@@ -265,7 +264,7 @@ class FluidGripEnv(gym.Env):
       relative). The step kernel's A/B ratios multiply to 0.59; reset refills the arrays the
       compiled step holds instead of rebinding it (143 -> 24 us).
     - v0 (package 0.5.0): the entry points the env calls from Python are compiled ahead of time
-      at install (`fluidgrip_env/aot.py`: numba.pycc, the same source and options), so making
+      at install (`compiled/aot.py`: numba.pycc, the same source and options), so making
       and stepping an env starts neither numba's compiler nor its cache; numba's JIT takes over
       where they are missing, stale or given arrays of other types, with the same values bit for
       bit (tested). The mass-matrix solve of a two-link finger is written out (-16 % a sample);
@@ -406,7 +405,7 @@ class FluidGripEnv(gym.Env):
         padm = np.repeat(self.plan.torque[-1:], La + 1, axis=0)
         self._plan_m = np.concatenate([self.plan.torque, padm]) / self.m_grasp
 
-        self.monitor = GraspPetriNet(len(self.part_fingers))
+        self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         self._renderer = None     # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image)
         self._x = None
@@ -666,7 +665,7 @@ class FluidGripEnv(gym.Env):
         ep = self._ep
         self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], self._flags[1], self._flags[0],
                             self.monitor.phase, ep[self._sl_uv], ep[:E.NE_SCALARS])
-        # the ahead-of-time entry points where they were compiled for these arrays (aot.py)
+        # the ahead-of-time entry points where they were compiled for these arrays (compiled/aot.py)
         calls = self._kernel_calls()
         self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
         self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
@@ -675,7 +674,7 @@ class FluidGripEnv(gym.Env):
     def _kernel_calls(self) -> dict:
         """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`);
         the action buffer stands for what _check_action makes of any action (a float64 array of
-        its shape); `aot_build` compiles the exports for these types."""
+        its shape); `compiled.build` compiles the exports for these types."""
         return {"step_sample": self._call_args,
                 "observe": self._observe_args(self._obs_lo, self._obs_hi, self._obs_out),
                 "clip_action": (self._action,)}

@@ -24,8 +24,9 @@ from fluidgrip_env.closed_loop import FAILURES
 from fluidgrip_env.coordination.petri import GRASP
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.fluidgrip import FluidGripEnv
-from fluidgrip_env.params import check_integer, object_array
+from fluidgrip_env.params import check_integer
 from fluidgrip_env.plant.layout import O_X, O_Y
+from fluidgrip_env.plant.packing import object_array
 from fluidgrip_env.scenarios import CM
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the

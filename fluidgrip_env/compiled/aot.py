@@ -1,6 +1,6 @@
 """The env's entry points compiled ahead of time, and the choice between them and numba's JIT.
 
-`python -m fluidgrip_env.aot_build` (run by the package build, `setup.py`) compiles the jitted
+`python -m fluidgrip_env.compiled.build` (run by the package build, `setup.py`) compiles the jitted
 functions that FluidGripEnv and GraspPetriNet call from Python, `EXPORTS`, with `numba.pycc`
 into the extension module `fluidgrip_env._kernels`: the same Python source, the same numba and
 LLVM, the same options (no reference counting, FMA contraction, the host's CPU). The module needs
@@ -27,7 +27,7 @@ import warnings
 
 import numpy as np
 
-from fluidgrip_env.kernel_cache import sources_digest
+from fluidgrip_env.compiled.cache import sources_digest
 
 MODULE = "fluidgrip_env._kernels"
 # (exported name, module of the jitted function, its return type as numba spells it): what
@@ -83,7 +83,7 @@ def compiled_module():
         if mod is not None and mod.sources_key() != key("sources", ()):
             warnings.warn("fluidgrip_env: the ahead-of-time kernels were built from other kernel "
                           "sources or for another CPU; numba's JIT is used instead (rebuild "
-                          "them with `python -m fluidgrip_env.aot_build` or by reinstalling)",
+                          "them with `python -m fluidgrip_env.compiled.build` or by reinstalling)",
                           stacklevel=2)
             mod = None
         _loaded["module"] = mod

@@ -14,7 +14,7 @@ import hashlib
 import os
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(__file__).resolve().parents[1]  # fluidgrip_env/
 # every module with @njit code, and the layouts they read constants from
 KERNEL_SOURCES = ("closed_loop.py", "plant/dynamics.py", "plant/integrator.py",
                   "plant/layout.py", "control/controller.py", "control/detection.py",

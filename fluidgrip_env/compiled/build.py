@@ -1,6 +1,6 @@
 """Compiles the env's entry points (`aot.EXPORTS`) ahead of time into `fluidgrip_env._kernels`.
 
-    python -m fluidgrip_env.aot_build [OUTPUT]    # default: beside this file
+    python -m fluidgrip_env.compiled.build [OUTPUT]    # default: fluidgrip_env/_kernels*.so
 
 The package build runs it (`setup.py`); run it again after editing a kernel source in an editable
 install (until then `aot.pick` sees the stale key and takes numba's JIT, with a warning).
@@ -38,7 +38,7 @@ def report_types() -> None:
     """(In the NUMBA_DISABLE_JIT child.) Print name -> (argument types, key), pickled."""
     import numba
 
-    from fluidgrip_env import aot
+    from fluidgrip_env.compiled import aot
     from fluidgrip_env.coordination.petri import GraspPetriNet
     from fluidgrip_env.envs.fluidgrip import FluidGripEnv
 
@@ -61,13 +61,13 @@ def build(output: Path) -> None:
     """Compile the exports into the extension module file `output` (its name decides the module
     name, e.g. `_kernels.cpython-311-x86_64-linux-gnu.so`)."""
     output = Path(output).resolve()
-    child = subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--report-types"],
+    child = subprocess.run([sys.executable, "-m", "fluidgrip_env.compiled.build", "--report-types"],
                            env=_child_env(NUMBA_DISABLE_JIT="1"), cwd=ROOT,
                            capture_output=True, text=True)
     if child.returncode != 0:
         raise RuntimeError(f"reporting the argument types failed: {child.stderr[-2000:]}")
     with tempfile.TemporaryDirectory() as cache:
-        done = subprocess.run([sys.executable, "-m", "fluidgrip_env.aot_build", "--compile",
+        done = subprocess.run([sys.executable, "-m", "fluidgrip_env.compiled.build", "--compile",
                                str(output), child.stdout.strip()],
                               env=_child_env(NUMBA_CACHE_DIR=cache), cwd=ROOT,
                               capture_output=True, text=True)
@@ -83,7 +83,7 @@ def compile_module(output: Path, reported: str) -> None:
     from numba.core import types
     from numba.pycc import CC
 
-    from fluidgrip_env.aot import EXPORTS
+    from fluidgrip_env.compiled.aot import EXPORTS
 
     found = pickle.loads(base64.b64decode(reported))
     cc = CC(output.name.split(".")[0])
@@ -106,7 +106,7 @@ def compile_module(output: Path, reported: str) -> None:
 def default_output() -> Path:
     import sysconfig
 
-    return Path(__file__).resolve().parent / f"_kernels{sysconfig.get_config_var('EXT_SUFFIX')}"
+    return Path(__file__).resolve().parents[1] / f"_kernels{sysconfig.get_config_var('EXT_SUFFIX')}"
 
 
 if __name__ == "__main__":
