@@ -1,6 +1,7 @@
 """The entry points compiled ahead of time (fluidgrip_env/compiled/aot.py) against numba's JIT."""
 
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -173,3 +174,24 @@ def test_install_script_installs_the_build_requirements_first():
     listed = re.search(r"BUILD_REQUIRES=\(([^)]*)\)", script).group(1)
     assert re.findall(r'"([^"]+)"', listed) == requires
     assert "--no-build-isolation" in script
+
+
+def test_a_numba_without_pycc_gives_a_clear_message(monkeypatch):
+    # numba.pycc is pending deprecation: without it the build stops with a message that says
+    # the JIT remains, before anything is compiled
+    import sys
+
+    from fluidgrip_env.compiled import build
+
+    monkeypatch.setitem(sys.modules, "numba.pycc", None)  # import numba.pycc raises ImportError
+    with pytest.raises(RuntimeError, match="has no numba.pycc .* runs on numba's JIT"):
+        build.compile_module(Path("/nonexistent/_kernels.so"), "")
+
+
+def test_the_env_runs_on_the_jit_where_the_compiled_module_is_missing(monkeypatch):
+    monkeypatch.setattr(aot, "_loaded", {"module": None})  # as if the build had failed
+    env = FluidGripEnv(scenario=2)
+    env.reset(seed=0)
+    assert env._step_fn is E.step_sample
+    obs, *_ = env.step(env.action_space.sample())
+    assert np.isfinite(obs).all()

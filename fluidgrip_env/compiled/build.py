@@ -80,8 +80,16 @@ def compile_module(output: Path, reported: str) -> None:
     """(In the compiling child.) pycc over the exports with the reported types."""
     import importlib
 
+    import numba
     from numba.core import types
-    from numba.pycc import CC
+
+    try:
+        from numba.pycc import CC
+    except ImportError as e:
+        raise RuntimeError(f"numba {numba.__version__} has no numba.pycc ({e}), so the kernels "
+                           "cannot be compiled ahead of time; the env runs on numba's JIT "
+                           "(its first step in a process compiles for ~25 s, then it is "
+                           "cached)") from None
 
     from fluidgrip_env.compiled.aot import EXPORTS
 
