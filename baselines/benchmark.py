@@ -17,6 +17,7 @@ import os
 import time
 
 import numpy as np
+
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.sb3_models import sidecar
 
@@ -102,7 +103,8 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
         meta = sidecar(os.path.join(d, "model.zip")).get("train")
         if meta is None:
             raise ValueError(f"{d}: no train.json beside model.zip (not a `fluidgrip train` run)")
-        group = meta["algo"] + ("-phase" if meta["action_mode"] == "phase" else "")
+        mode = meta.get("action_mode", "reference")
+        group = meta["algo"] + ("" if mode == "reference" else f"-{mode}")
         policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
     tasks = [(name, group, member, subset, scen) for name, group, member in policies
              for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]

@@ -10,6 +10,7 @@ import sys
 import time
 
 import numpy as np
+
 from fluidgrip_env.baselines.evaluate import (
     SCRIPTED,
     claim_verdicts,
@@ -185,7 +186,8 @@ def cmd_train(args) -> int:
         writable_dir(args.out, "--out")
         meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
                      action_mode=args.action_mode, progress=not args.no_progress,
-                     hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads)
+                     hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
+                     residual_scale=args.residual_scale)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -308,8 +310,13 @@ def main(argv=None) -> int:
     ev.set_defaults(func=cmd_evaluate)
     tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v2")
     tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
-    tr.add_argument("--action-mode", default="reference", choices=["reference", "phase"],
-                    help="references w_s (default) or one grasp phase per finger (PPO only)")
+    tr.add_argument("--action-mode", default="reference",
+                    choices=["reference", "phase", "residual"],
+                    help="references w_s (default), one grasp phase per finger (PPO only), or "
+                         "a correction of the Petri net's w_s")
+    tr.add_argument("--residual-scale", type=float, default=0.25, metavar="S",
+                    help="residual mode: the env gets petri + S * action (0 < S <= 2; "
+                         "default 0.25)")
     tr.add_argument("--scenario", default="random", help="'random' (default) or 1-6")
     tr.add_argument("--timesteps", type=positive_int(10**10), required=True)
     tr.add_argument("--seed", type=nonnegative_int, default=0)

@@ -94,10 +94,15 @@ def policy_env(name: str, env):
         return env
     from fluidgrip_env.baselines.sb3_models import sidecar
 
-    if sidecar(name).get("train", {}).get("action_mode") == "phase":
+    meta = sidecar(name).get("train", {})
+    if meta.get("action_mode") == "phase":
         from fluidgrip_env.envs.wrappers import PhaseActionWrapper
 
         return PhaseActionWrapper(env)
+    if meta.get("action_mode") == "residual":
+        from fluidgrip_env.baselines.residual import DEFAULT_SCALE, ResidualActionWrapper
+
+        return ResidualActionWrapper(env, meta.get("residual_scale") or DEFAULT_SCALE)
     return env
 
 

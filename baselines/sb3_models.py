@@ -18,6 +18,7 @@ import zipfile
 from collections import deque
 
 import numpy as np
+
 from fluidgrip_env.baselines import normalization
 
 REQUIRED_MEMBERS = {"data", "policy.pth"}

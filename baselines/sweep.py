@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+
 from fluidgrip_env.baselines.evaluate import SCRIPTED
 from fluidgrip_env.baselines.results_store import CSV, DB, SPEC, ResultsStore, read_csv
 
@@ -94,7 +95,6 @@ def grid(axes: dict[str, tuple[float, ...]]) -> list[Cell]:
 def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> list[dict]:
     """Evaluate `policy` on each cell; the unit of work of both backends (a pure function)."""
     from fluidgrip_env.baselines.evaluate import make_env, make_policy, policy_env, run_episode
-
     from fluidgrip_env.envs.fluidgrip import ObjectOverlapError
 
     rows = []

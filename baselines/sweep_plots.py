@@ -6,6 +6,7 @@ import os
 import re
 
 import numpy as np
+
 from fluidgrip_env.baselines.plots import save
 
 # Phase sets in the order they are drawn; anything else is "other".

@@ -20,9 +20,10 @@ from importlib import resources
 import gymnasium as gym
 import numpy as np
 import yaml
-from fluidgrip_env.baselines.normalization import embed, statistics
 
 import fluidgrip_env
+from fluidgrip_env.baselines.normalization import embed, statistics
+from fluidgrip_env.baselines.residual import DEFAULT_SCALE, ResidualActionWrapper
 from fluidgrip_env.envs.wrappers import PhaseActionWrapper
 
 ENV_ID = "FluidGrip-v2"
@@ -48,10 +49,15 @@ def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None) -
     return dict(table[env_id])
 
 
-def make_env(env_kwargs: dict, action_mode: str):
+ACTION_MODES = ("reference", "phase", "residual")
+
+
+def make_env(env_kwargs: dict, action_mode: str, residual_scale: float = DEFAULT_SCALE):
     env = gym.make(ENV_ID, **env_kwargs)
     if action_mode == "phase":
         env = PhaseActionWrapper(env)
+    elif action_mode == "residual":
+        env = ResidualActionWrapper(env, residual_scale)
     return env
 
 
@@ -68,7 +74,7 @@ def _normalize_kwargs(value) -> dict | None:
 def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
           action_mode: str = "reference", progress: bool = True, eval_freq: int | None = None,
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
-          threads: int = 1) -> dict:
+          threads: int = 1, residual_scale: float = DEFAULT_SCALE) -> dict:
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
@@ -76,8 +82,8 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
-    if action_mode not in ("reference", "phase"):
-        raise ValueError(f"--action-mode must be 'reference' or 'phase', got {action_mode!r}")
+    if action_mode not in ACTION_MODES:
+        raise ValueError(f"--action-mode must be one of {ACTION_MODES}, got {action_mode!r}")
     if action_mode == "phase" and algo != "ppo":
         raise ValueError(f"--action-mode phase needs discrete actions: use --algo ppo, not {algo}")
     if timesteps < 1:
@@ -88,6 +94,12 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     n_envs = int(n_envs or hp.pop("n_envs", 1))
     hp.pop("n_envs", None)
     norm = _normalize_kwargs(hp.pop("normalize", None))
+    if isinstance(hp.get("policy_kwargs"), str):  # RL Zoo writes them as a Python literal
+        try:
+            hp["policy_kwargs"] = dict(ast.literal_eval(hp["policy_kwargs"]))
+        except (ValueError, SyntaxError, TypeError):
+            raise ValueError("policy_kwargs must be a dict literal such as "
+                             f"\"{{'log_std_init': -2.0}}\", got {hp['policy_kwargs']!r}") from None
     policy = hp.pop("policy", "MlpPolicy")
     env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
     env_kwargs["scenario"] = scenario
@@ -95,8 +107,11 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     noise_std = hp.pop("noise_std", 0.1)
     os.makedirs(out, exist_ok=True)
 
-    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode), n_envs=n_envs, seed=seed)
-    eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode),
+    ResidualActionWrapper(gym.make(ENV_ID), residual_scale).close()  # checks the scale first
+    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale),
+                        n_envs=n_envs, seed=seed)
+    eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode,
+                                             residual_scale),
                             n_envs=1, seed=HELDOUT_SEED + seed)
     if norm:
         venv = VecNormalize(venv, **norm)
@@ -115,6 +130,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     eval_freq = eval_freq or max(timesteps // (10 * n_envs), 1)
     meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
             "action_mode": action_mode, "scenario": scenario, "env_id": ENV_ID,
+            "residual_scale": residual_scale if action_mode == "residual" else None,
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
             "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()}}
     # written now too, so that a checkpoint of a run still going (or killed) says how it was

@@ -19,9 +19,9 @@ import time
 
 def main() -> int:
     import gymnasium as gym
-    from fluidgrip_env.baselines.policies import PetriNetCoordination
 
     import fluidgrip_env  # noqa: F401
+    from fluidgrip_env.baselines.policies import PetriNetCoordination
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--width", type=int, default=480)

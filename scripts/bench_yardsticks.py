@@ -20,9 +20,9 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from fluidgrip_env.baselines.evaluate import make_policy
 
 import fluidgrip_env  # noqa: F401  (registers the ids)
+from fluidgrip_env.baselines.evaluate import make_policy
 
 
 class Constant:

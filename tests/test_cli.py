@@ -5,6 +5,7 @@ import shutil
 import subprocess
 
 import pytest
+
 from fluidgrip_env.baselines.cli import main
 
 

@@ -3,10 +3,10 @@
 from dataclasses import replace
 
 import numpy as np
-from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.baselines.policies import PetriNetCoordination
 
 from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.baselines.evaluate import make_env, run_episode
+from fluidgrip_env.baselines.policies import PetriNetCoordination
 from fluidgrip_env.params import (
     DISTAL,
     ControllerParams,

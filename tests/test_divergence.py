@@ -6,12 +6,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
+from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.baselines.benchmark import aggregate, flatten
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
 from fluidgrip_env.baselines.policies import NoCoordination
-
-from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.closed_loop import substep_factor
 from fluidgrip_env.diagnostics import measure
 from fluidgrip_env.params import GripperParams, ObjectParams, SimParams

@@ -4,9 +4,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
 from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
-
 from fluidgrip_env.params import GripperParams, SimParams
 
 pytestmark = pytest.mark.slow  # Radau references of the 12 paper runs

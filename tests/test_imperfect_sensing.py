@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
 from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
-
 from fluidgrip_env.envs.fluidgrip import DEFAULT_NOISE
 
 

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.results_store import COLUMNS, ResultsStore, StoreBusyError, read_csv
 from fluidgrip_env.baselines.sweep import read_results, sweep

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
 from fluidgrip_env.baselines.policies import PetriNetCoordination
 

@@ -4,6 +4,7 @@ import os
 
 import numpy as np
 import pytest
+
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.sweep import Cell, load_maps, parse_axis, read_results, sweep

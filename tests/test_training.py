@@ -50,6 +50,22 @@ def test_phase_action_ppo_trains_and_evaluates(tmp_path, capsys):
     assert "needs discrete actions" in capsys.readouterr().err
 
 
+def test_residual_ppo_trains_and_evaluates_behind_its_wrapper(tmp_path, capsys):
+    out = tmp_path / "residual"
+    assert main(["train", "--algo", "ppo", "--action-mode", "residual", "--residual-scale",
+                 "0.1", "--timesteps", "128", "--out", str(out), "--no-progress"]) == 0
+    meta = json.loads((out / "train.json").read_text())
+    assert meta["action_mode"] == "residual" and meta["residual_scale"] == 0.1
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", str(out / "model.zip"), "--scenario", "5",
+                 "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert rec["scenario"] == 5 and math.isfinite(rec["q_e"])
+    assert main(["train", "--algo", "ppo", "--action-mode", "residual", "--residual-scale",
+                 "5", "--timesteps", "10", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "residual scale must be" in capsys.readouterr().err
+
+
 def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     from importlib import resources, util
 

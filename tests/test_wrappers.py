@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
 from fluidgrip_env.baselines.policies import PetriNetCoordination, PetriNetPhases
-
 from fluidgrip_env.envs.wrappers import PhaseActionWrapper
 
 

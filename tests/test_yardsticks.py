@@ -8,10 +8,10 @@ from dataclasses import replace
 import gymnasium as gym
 import numpy as np
 import pytest
-from fluidgrip_env.baselines.evaluate import evaluate, paper_agreement, run_episode
-from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 
 import fluidgrip_env  # noqa: F401
+from fluidgrip_env.baselines.evaluate import evaluate, paper_agreement, run_episode
+from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.params import ControllerParams, GripperParams
 from fluidgrip_env.scenarios import SCENARIOS
 
