@@ -225,71 +225,11 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
-    - v2 (package 0.10.0): an object's contact takes more RK4 steps where it is stiff, damped or
-      light (beyond the random ranges; Table II and random objects unchanged bit for bit); a
-      state past a physical bound (pressure, joint or object speed, pad penetration) ends the
-      episode as a failure, rolled back, with a reward of 0; the default scenario is "random"
-      (v1: 1). v1 is retired.
-    - v1 (package 0.9.0): position control presses a finger in detected contact with at most
-      M_grasp; Q_e weights torque deviations by one K_R = 1/(2 max M_grasp); `is_success` is a
-      good grasp (phases, hold, release, movement); criteria in every step's info; the hold
-      reward is capped at the planned hold; the env truncates at k_max (CHANGELOG.md). v0 is
-      retired (`gym.make("FluidGrip-v0")` raises DeprecatedEnv).
-    - v0 (package 0.8.0): the plant's sample runs with the kernel options its docs claimed: the
-      right-hand side, inlined into the integrator, had been compiled with the integrator's
-      options (no FMA contraction, Python's error model) since 0.6.0; the line-pressure Newton
-      is inlined too; every evaluation of a sample after its first rotates the link sines and
-      cosines (stage 1 of each step included). The action is copied into a float64 buffer
-      instead of a new array. Values move in their last digits (3e-14 relative over the paper
-      runs); every count, contact sample and phase is the same.
-    - v0 (package 0.7.0): the start state is at rest (phi0 = -tau0 / (k_stop + k_E); 0.1-0.6
-      left out k_E, and the fingers rang down on their stops over the first six samples), and a
-      sample at rest with its valve commands held is kept instead of integrated
-      (`SimParams.rest_fraction`: no state would move by more than 1e-3 of the Radau reference's
-      absolute tolerance); the paper runs' Q_e move by up to 0.75 % (the start), every count,
-      phase and claim verdict is the same, and keeping rests changes a run by rounding only
-      (4e-14 rad, tested). RK4 stages 2-4 rotate stage 1's sines and cosines by the addition
-      theorem instead of calling sincos (series to half an ulp); the compiled step clips and
-      checks the action and writes the info's contact flags; the info's reward terms are a dict
-      literal. Values move in their last digits (1e-14 relative).
-    - v0 (package 0.6.0): a sample clear of the stops takes 23 RK4 steps instead of 28, with at
-      least two steps on the valve ramp (one step across an opening valve was what broke the
-      agreement with Radau below 26 steps; 21-26 now agree on all 12 paper runs, 20 do not).
-      Q_e, dx, dy and the push impulses of the paper runs move by up to 0.54 %; every count,
-      contact sample, phase and claim verdict is the same. Also: the line-pressure Newton stops
-      on a step below 10 Pa (within 6.2e-3 Pa of the root, was 6e-7 Pa), takes the valve flows
-      from its last linearisation and starts each RK4 stage from the earlier stages' pressures;
-      the right-hand side multiplies by precomputed reciprocals where it divided; a two-link
-      finger's 2 x 2 solve is Cramer's rule; the hot callees are inlined (values within 3.3e-8
-      relative). The step kernel's A/B ratios multiply to 0.59; reset refills the arrays the
-      compiled step holds instead of rebinding it (143 -> 24 us).
-    - v0 (package 0.5.0): the entry points the env calls from Python are compiled ahead of time
-      at install (`compiled/aot.py`: numba.pycc, the same source and options), so making
-      and stepping an env starts neither numba's compiler nor its cache; numba's JIT takes over
-      where they are missing, stale or given arrays of other types, with the same values bit for
-      bit (tested). The mass-matrix solve of a two-link finger is written out (-16 % a sample);
-      FMA fusion rounds it differently, so values move in their last digits against 0.4.0 (the
-      paper runs' Q_e, dx, dy by 1e-16 to 1.5e-14 relative); every discrete outcome is the same.
-    - v0 (package 0.4.0): the whole step (references, sample, monitor, criteria, reward terms,
-      history, observation) is one compiled call, `envs/episode.py`, which the vector env runs row
-      by row, on numba's threads (`num_threads`); the kernels are compiled without numba's
-      reference counting (`fluidgrip_env/jit.py`). Observations, episode criteria and the paper
-      runs' figures are unchanged bit for bit; the `hold` term now uses libm's exp instead of
-      numpy's and can differ in its last bit.
-    - v0 (package 0.3.0): a sample that starts with every joint clear of its stops takes 28 RK4
-      steps instead of 32 (`SimParams.clear_fraction`, `stop_margin`; redone with 32 if a joint
-      reaches a stop), the right-hand side is compiled with FMA contraction and the line-pressure
-      Newton stops at steps below 0.1 Pa (error < 1e-6 Pa); the paper runs' figures move by
-      about 1 % or less (S6 no LC push impulse 29.0 -> 28.8 mN s), every claim verdict stays
-      (docs/model.md, section 5).
-    - v0 (package 0.2.0): the per-step info key `phases` is now `phase` (at the episode's end
-      `phases` is the list of phases reached, as before) and `object_position` an array, so the
-      keys keep one type for Gymnasium's vector envs; `gym.make_vec` gives the native
-      `FluidGripVectorEnv`. Table friction falls from mu_s to mu_k across the Karnopp band instead
-      of jumping at break-away, and RK4 takes 32 steps per sample aligned with the valve ramps
-      (was 50); the paper runs' Q_e move by up to 9 %, every claim verdict stays (docs/model.md,
-      section 5).
-    - v0 (package 0.1.0): initial release.
+    - v2: an object's contact takes more RK4 steps where it is stiff, damped or light; a state
+      past a physical bound ends the episode as a failure; the default scenario is "random".
+    - v1: position control in detected contact presses with at most M_grasp; one K_R in Q_e;
+      `is_success` is a good grasp; the criteria in every step's info.
+    - v0: initial version (v0 and v1 are retired; CHANGELOG.md has every change).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
