@@ -13,3 +13,35 @@ def paper_runs():
     records = evaluate(["petri-net", "no-coordination"], [1, 2, 3, 4, 5, 6], seed=0,
                        keep_history=True)
     return {(r["policy"], r["scenario"]): r for r in records}
+
+
+@pytest.fixture(scope="session")
+def three_joint_hand():
+    """Forefinger with three joints (proximal, middle, distal) beside a two-joint thumb."""
+    from dataclasses import replace
+
+    from fluidgrip_env.params import (
+        DISTAL,
+        ControllerParams,
+        DetectionParams,
+        FingerParams,
+        GripperParams,
+        JointParams,
+        PlanParams,
+        SimParams,
+    )
+
+    mid = replace(DISTAL, link_length=0.02)
+    tip = replace(DISTAL, link_length=0.015, link_mass=0.006)
+    fingers = (FingerParams("thumb", (-0.03, 0.0), -1),
+               FingerParams("forefinger", (0.03, 0.0), 1, joints=(JointParams(), mid, tip)))
+    return GripperParams(
+        fingers=fingers,
+        controller=replace(ControllerParams(), torque_tolerance=(0.0012, 0.0004, 0.0004),
+                           torque_volume=(1.5e-6, 3.1e-6, 3.1e-6)),
+        detection=DetectionParams(on_torque=(0.003, 0.001, 0.001),
+                                  off_torque=(0.0015, 0.0005, 0.0005)),
+        plan=replace(PlanParams(), coupling=(1.0, 0.6, 0.5)),
+        # the 6 g tip resting on its stop is a ~8e3 rad/s mode: explicit RK4 needs h = 0.125 ms
+        # (at 1 ms the env ends the episode with info["failure"], as documented)
+        sim=SimParams(substeps=400))

@@ -9,7 +9,6 @@ import pytest
 
 from fluidgrip_env.envs.vector import FluidGripVectorEnv
 from fluidgrip_env.params import SimParams
-from tests.test_configurations import three_joint_hand
 
 
 def _same(a, b, path=""):
@@ -63,10 +62,10 @@ def test_vector_env_equals_sync_vector_env(kwargs):
     assert _run_both(3, 150, seed=3, **kwargs) == 6
 
 
-def test_vector_env_equals_sync_vector_env_through_failures():
+def test_vector_env_equals_sync_vector_env_through_failures(three_joint_hand):
     """A plant that diverges in its first sample: termination, failure info and episode
     metrics every other step, autoreset in between."""
-    p = replace(three_joint_hand(), sim=SimParams(substeps=50))
+    p = replace(three_joint_hand, sim=SimParams(substeps=50))
     assert _run_both(2, 6, seed=0, scenario="random", params=p) == 6
 
 
