@@ -11,14 +11,9 @@ import time
 
 import numpy as np
 
-from fluidgrip_env.baselines.evaluate import (
-    SCRIPTED,
-    claim_verdicts,
-    evaluate,
-    paper_agreement,
-    paper_comparison,
-)
+from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
 from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
+from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison
 
 CM = 0.01
 
@@ -72,12 +67,12 @@ def format_tables(records) -> str:
         lines.append(f"Entries within tolerance of the paper: {within} of {total} (n_uP, n_uV, Q_e "
                      "within a factor of 2; dx, dy within 0.25 cm; phases equal; * marks a miss)")
         lines.append("")
-    verdicts = claim_verdicts(records)
-    if verdicts:
-        lines.append("Claims (tables.json) on this run:")
-        for text, ok, detail in verdicts:
-            mark = "reproduced    " if ok else "NOT reproduced"
-            lines.append(f"  [{mark}] {text}\n      {detail}")
+    judged = claims(records)
+    if judged:
+        lines.append("Claims (tables.json) on this run (* reported, not required):")
+        for c in judged:
+            mark = "reproduced    " if c.holds else "NOT reproduced"
+            lines.append(f"  [{mark}]{' ' if c.hard else '*'}{c.text}\n      {c.detail}")
     return "\n".join(lines)
 
 

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 import fluidgrip_env  # noqa: F401  (registers the ids)
-from fluidgrip_env.scenarios import SCENARIOS, paper_tables
+from fluidgrip_env.scenarios import SCENARIOS
 
 RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "q_e_torque",
                "push_impulse_ns", "push_undetected_ns", "is_success", "phases_complete",
@@ -16,16 +16,6 @@ SCRIPTED = ("petri-net", "no-coordination")
 
 def make_env(scenario, **kwargs):
     return gym.make("FluidGrip-v2", scenario=scenario, **kwargs)
-
-
-# an entry of Tables III/IV agrees with the paper within these: counts and Q_e within a factor
-# of FACTOR, movements within MOVE_CM, the phases equal
-FACTOR = 2.0
-MOVE_CM = 0.25
-# (our record's key, the paper's key, "ratio" or "difference" or "equal")
-PAPER_ENTRIES = (("n_up", "n_up", "ratio"), ("n_uv", "n_uv", "ratio"),
-                 ("dx_cm", "dx", "difference"), ("dy_cm", "dy", "difference"),
-                 ("q_e", "Q_e", "ratio"), ("phases", "phases", "equal"))
 
 
 def make_policy(name: str, env):
@@ -120,99 +110,3 @@ def key_times(env, hist, policy=None) -> dict:
     out["k_sp3"] = int(all3[0]) + 1 if all3.size else None
     out["k_sp5"] = int(all5[0]) + 1 if all5.size else None
     return out
-
-
-def claim_verdicts(records) -> list[tuple[str, bool | None, str]]:
-    """The claims of tables.json (and the push-impulse proxy), judged on our records."""
-    by = {(r["policy"], r["scenario"]): r for r in records}
-
-    def have(*keys):
-        return all(k in by for k in keys)
-
-    def complete(r):
-        return {1, 3, 5} <= set(r["phases"])
-
-    out = []
-    lc, nc = "petri-net", "no-coordination"
-    if have(*[(lc, s) for s in (1, 3, 4, 5, 6)]):
-        ok = all(complete(by[(lc, s)]) for s in (1, 3, 4, 5, 6)) and all(
-            2 in by[(lc, s)]["phases"] for s in (5, 6))
-        out.append(("With LC, scenarios 1, 3-6 reach phases 1, 3, 5; 5 and 6 pass through phase 2",
-                    ok, ", ".join(f"S{s} {by[(lc, s)]['phases']}" for s in (1, 3, 4, 5, 6))))
-    if have(*[(nc, s) for s in (1, 3, 4, 5, 6)]):
-        base = all(complete(by[(nc, s)]) for s in (1, 3, 4))
-        inc = all(not complete(by[(nc, s)]) for s in (5, 6))
-        detail = ", ".join(f"S{s} {by[(nc, s)]['phases']}" for s in (1, 3, 4, 5, 6))
-        if base and not inc:
-            detail += (" -- not reproduced for 5 and 6: with one policy-independent monitor the "
-                       "early finger pushes the object into the other one and the plan's common "
-                       "release reaches phase 5 (docs/model.md)")
-        out.append(("Without LC only 1, 3, 4 reach 1, 3, 5; 5 and 6 stay incomplete",
-                    base and inc, detail))
-    if have((lc, 2), (nc, 2)):
-        ok = all(sorted(set(by[(p, 2)]["phases"])) == [1] and by[(p, 2)]["phase3_not_reached"]
-                 for p in (lc, nc))
-        out.append(("Scenario 2 reaches phase 1 only, reported as 'phase 3 not reached'", ok,
-                    f"LC {by[(lc, 2)]['phases']}, no LC {by[(nc, 2)]['phases']}"))
-    pairs = [s for s in range(1, 7) if have((lc, s), (nc, s))]
-    if pairs:
-        q = all(by[(lc, s)]["q_e"] < by[(nc, s)]["q_e"] for s in pairs)
-        v = all(by[(lc, s)]["n_uv"] <= by[(nc, s)]["n_uv"] for s in pairs)
-        out.append(("LC lowers Q_e in every scenario and never raises n_uV", q and v,
-                    "; ".join(f"S{s} Q_e {by[(lc, s)]['q_e']:.2f}/{by[(nc, s)]['q_e']:.2f} "
-                              f"n_uV {by[(lc, s)]['n_uv']}/{by[(nc, s)]['n_uv']}" for s in pairs)))
-    pushes = [s for s in (5, 6) if have((lc, s), (nc, s))]
-    if pushes:
-        ok = all(by[(lc, s)]["push_impulse_ns"] < 0.5 * by[(nc, s)]["push_impulse_ns"]
-                 for s in pushes)
-        out.append(("Push impulse before all fingers touch: LC < half of no LC (5, 6)", ok,
-                    "; ".join(f"S{s} {by[(lc, s)]['push_impulse_ns'] * 1e3:.1f}/"
-                              f"{by[(nc, s)]['push_impulse_ns'] * 1e3:.1f} mN s, of which "
-                              f"{by[(lc, s)]['push_undetected_ns'] * 1e3:.1f}/"
-                              f"{by[(nc, s)]['push_undetected_ns'] * 1e3:.1f} before the first "
-                              "contact was detected (no policy can act on it)" for s in pushes)))
-    return out
-
-
-def paper_row(policy: str, scenario) -> dict | None:
-    t = paper_tables()
-    key = "table_III_with_coordination" if policy == "petri-net" else \
-        "table_IV_without_coordination" if policy == "no-coordination" else None
-    if key is None or not isinstance(scenario, int):
-        return None
-    return t[key].get(str(scenario))
-
-
-def paper_comparison(record) -> dict | None:
-    """Per Table III/IV entry: ours, the paper's, their ratio (or difference) and whether it is
-    within the tolerance (FACTOR, MOVE_CM, phases equal); None off the paper's runs."""
-    p = paper_row(record["policy"], record["scenario"])
-    if p is None:
-        return None
-    out = {}
-    for ours_key, key, kind in PAPER_ENTRIES:
-        ours, theirs = record[ours_key], p[key]
-        if kind == "ratio":
-            ratio = ours / theirs
-            out[key] = {"ours": ours, "paper": theirs, "ratio": ratio,
-                        "within": 1.0 / FACTOR <= ratio <= FACTOR}
-        elif kind == "difference":
-            out[key] = {"ours": ours, "paper": theirs, "difference": ours - theirs,
-                        "within": abs(ours - theirs) <= MOVE_CM}
-        else:
-            out[key] = {"ours": list(ours), "paper": list(theirs),
-                        "within": list(ours) == list(theirs)}
-        if "failure" in record:
-            out[key]["within"] = False  # a failed episode agrees with nothing
-    return out
-
-
-def paper_agreement(records) -> tuple[int, int]:
-    """(entries within tolerance, entries compared) over the records of the paper's runs."""
-    within = total = 0
-    for r in records:
-        c = paper_comparison(r)
-        if c is not None:
-            within += sum(e["within"] for e in c.values())
-            total += len(c)
-    return within, total

@@ -2,6 +2,8 @@
 
 import pytest
 
+from fluidgrip_env.metrics import claims
+
 COMPLETE = {1, 3, 5}
 
 
@@ -9,33 +11,29 @@ def phases(runs, pol, s):
     return set(runs[(pol, s)]["phases"])
 
 
+def test_every_hard_claim_of_the_paper_holds(paper_runs):
+    """The claims as `fluidgrip evaluate` judges them (metrics.claims), from one definition."""
+    judged = claims(list(paper_runs.values()))
+    assert len(judged) == 6 and sum(c.hard for c in judged) == 4
+    for c in judged:
+        if c.hard:
+            assert c.holds, f"{c.text}: {c.detail}"
+
+
+def test_the_claims_are_judged_on_the_records(paper_runs):
+    """A claim turns when its records do: each hard claim fails on a doctored record."""
+    recs = {k: dict(v) for k, v in paper_runs.items()}
+    recs[("petri-net", 5)]["phases"] = [1, 3, 5]           # no waiting in phase 2
+    recs[("no-coordination", 4)]["phases"] = [1, 3]        # incomplete without LC
+    recs[("petri-net", 2)]["phases"] = [1, 3]              # a false grasp out of reach
+    recs[("petri-net", 6)]["n_uv"] = recs[("no-coordination", 6)]["n_uv"] + 1
+    assert not any(c.holds for c in claims(list(recs.values())) if c.hard)
+
+
 @pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
-def test_coordination_completes(paper_runs, s):
+def test_coordination_grasps_well(paper_runs, s):
     assert COMPLETE <= phases(paper_runs, "petri-net", s)
     assert paper_runs[("petri-net", s)]["is_success"]
-
-
-@pytest.mark.parametrize("s", [5, 6])
-def test_coordination_waits_in_phase_2(paper_runs, s):
-    assert 2 in phases(paper_runs, "petri-net", s)
-
-
-@pytest.mark.parametrize("s", [1, 3, 4])
-def test_plan_completes_where_contacts_are_simultaneous(paper_runs, s):
-    assert COMPLETE <= phases(paper_runs, "no-coordination", s)
-
-
-@pytest.mark.parametrize("pol", ["petri-net", "no-coordination"])
-def test_out_of_reach_object_reports_phase3_not_reached(paper_runs, pol):
-    r = paper_runs[(pol, 2)]
-    assert sorted(r["phases"]) == [1] and r["phase3_not_reached"] and not r["is_success"]
-
-
-@pytest.mark.parametrize("s", range(1, 7))
-def test_coordination_lowers_deviation_and_never_raises_valve_effort(paper_runs, s):
-    lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
-    assert lc["q_e"] < nc["q_e"]
-    assert lc["n_uv"] <= nc["n_uv"]
 
 
 @pytest.mark.parametrize("s", [1, 3, 4, 5, 6])

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import fluidgrip_env  # noqa: F401
-from fluidgrip_env.baselines.evaluate import evaluate, paper_agreement, run_episode
+from fluidgrip_env.baselines.evaluate import evaluate, run_episode
 from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
+from fluidgrip_env.metrics import paper_agreement
 from fluidgrip_env.params import ControllerParams, GripperParams
 from fluidgrip_env.scenarios import SCENARIOS
 

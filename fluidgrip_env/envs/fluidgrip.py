@@ -29,10 +29,11 @@ from fluidgrip_env.control.layout import (
     finger_contacts_at,
     scalars_at,
 )
-from fluidgrip_env.coordination.petri import GRASP, GraspPetriNet
+from fluidgrip_env.coordination.petri import GraspPetriNet
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.episode import E_K, E_REWARD, E_TERMS, E_UP
+from fluidgrip_env.metrics import episode_criteria
 from fluidgrip_env.params import (
     GripperParams,
     ObjectParams,
@@ -44,7 +45,7 @@ from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.kinematics import finger_clearance
 from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
-from fluidgrip_env.scenarios import CM, PLANNED_OBJECT, random_object, resolve
+from fluidgrip_env.scenarios import PLANNED_OBJECT, random_object, resolve
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 
 P_SCALE = 5.0e5          # Pa per observation unit of pressure
@@ -560,7 +561,7 @@ class FluidGripEnv(gym.Env):
         self.monitor.reset()
         self._prev_action[:] = self._prev_start
         self._obj0 = np.array(self.object.position)
-        self._obj0x, self._obj0y = self.object.position
+        self._obj0_xy = tuple(self.object.position)
         self._ep[:] = 0.0
         self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
         self._failure = None
@@ -723,36 +724,10 @@ class FluidGripEnv(gym.Env):
         return failed
 
     def episode_metrics(self) -> dict:
-        """The paper's criteria for the episode so far (Tables III/IV columns), and success."""
-        v = self._ep.tolist()  # one conversion: every value below is a Python float
-        m = self.monitor.reached_mask.tolist()
-        complete = m[1] and m[3] and m[5]
-        dx = v[E.E_OBJ_X] - self._obj0x
-        dy = v[E.E_OBJ_Y] - self._obj0y
-        moved = math.sqrt(dx * dx + dy * dy)  # as the vector env computes it, bit for bit
-        released = v[E.E_RELEASED] > 0.5 and not any(v[i] > 0.5 for i in self._touch_part)
-        held = int(v[E.E_HELD])
-        push = v[E.E_PUSH]
-        return {
-            "phases": [p for p in range(1, 6) if m[p]],
-            "is_success": (complete and held >= self.hold_samples and released
-                           and moved <= self._move_bound),
-            "phases_complete": complete,
-            "held_samples": held,
-            "released": released,
-            "moved_cm": moved / CM,
-            "phase3_not_reached": not m[GRASP],
-            "n_up": v[E.E_NUP],
-            "n_uv": int(round(v[E.E_NUV])),
-            "dx_cm": abs(dx) / CM,
-            "dy_cm": abs(dy) / CM,
-            "q_e": v[E.E_QE],
-            "q_e_angle": v[E.E_QE_PHI],
-            "q_e_torque": v[E.E_QE_M],
-            "push_impulse_ns": push,
-            "push_undetected_ns": v[E.E_PUSH_UNDET] if v[E.E_DETECTED] else push,
-            "return": v[E.E_RETURN],
-        }
+        """The paper's criteria for the episode so far (Tables III/IV columns), and success
+        (`metrics.episode_criteria`)."""
+        return episode_criteria(self._ep, self.monitor.reached_mask, self._obj0_xy,
+                                self._touch_part, self.hold_samples, self._move_bound)
 
     def history(self) -> dict:
         """Recorded signals of the current episode as arrays (for plots and metrics)."""
@@ -799,7 +774,7 @@ class FluidGripEnv(gym.Env):
         self.monitor.set_state(s["monitor"])
         self._ep[:] = s["episode"]
         self._obj0 = np.array(s["obj0"], dtype=np.float64)
-        self._obj0x, self._obj0y = self._obj0.tolist()
+        self._obj0_xy = tuple(self._obj0.tolist())
         self._prev_action[:] = s["prev_action"]
         self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
         self._hist[:] = s["history"]

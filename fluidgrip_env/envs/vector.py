@@ -21,13 +21,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fluidgrip_env.closed_loop import FAILURES
-from fluidgrip_env.coordination.petri import GRASP
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.fluidgrip import FluidGripEnv
+from fluidgrip_env.metrics import batch_criteria
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.plant.layout import O_X, O_Y
 from fluidgrip_env.plant.packing import object_array
-from fluidgrip_env.scenarios import CM
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
 # parent has: in a child forked after this process stepped rows on threads, rows run on one.
@@ -261,32 +260,9 @@ class FluidGripVectorEnv(VectorEnv):
     def _put_metrics(self, infos, rows, ep):
         """FluidGripEnv.episode_metrics for every stepped row, as arrays over the rows."""
         e = self.envs[0]
-        reached = self._REACHED[rows]
-        complete = reached[:, 1] & reached[:, 3] & reached[:, 5]
-        dx = ep[:, E.E_OBJ_X] - self._O[rows, O_X]
-        dy = ep[:, E.E_OBJ_Y] - self._O[rows, O_Y]
-        moved = np.sqrt(dx * dx + dy * dy)  # as FluidGripEnv.episode_metrics
-        touching = (ep[:, e._sl_touch][:, e.part_fingers] > 0.5).any(axis=1)
-        released = (ep[:, E.E_RELEASED] > 0.5) & ~touching
-        held = ep[:, E.E_HELD].astype(np.int64)
-        success = (complete & (held >= e.hold_samples) & released
-                   & (moved <= e.params.metrics.move_bound))
-        phases = np.empty(len(rows), object)
-        phases[:] = [np.flatnonzero(m).tolist() for m in reached]
-        undetected = np.where(ep[:, E.E_DETECTED] > 0.5, ep[:, E.E_PUSH_UNDET], ep[:, E.E_PUSH])
-        for key, values, dtype in (
-                ("phases", phases, object), ("is_success", success, bool),
-                ("phases_complete", complete, bool), ("held_samples", held, np.int64),
-                ("released", released, bool), ("moved_cm", moved / CM, np.float64),
-                ("phase3_not_reached", ~reached[:, GRASP], bool),
-                ("n_up", ep[:, E.E_NUP], np.float64),
-                ("n_uv", np.round(ep[:, E.E_NUV]).astype(np.int64), np.int64),
-                ("dx_cm", np.abs(dx) / CM, np.float64), ("dy_cm", np.abs(dy) / CM, np.float64),
-                ("q_e", ep[:, E.E_QE], np.float64), ("q_e_angle", ep[:, E.E_QE_PHI], np.float64),
-                ("q_e_torque", ep[:, E.E_QE_M], np.float64),
-                ("push_impulse_ns", ep[:, E.E_PUSH], np.float64),
-                ("push_undetected_ns", undetected, np.float64),
-                ("return", ep[:, E.E_RETURN], np.float64)):
+        crit = batch_criteria(ep, self._REACHED[rows], self._O[rows][:, [O_X, O_Y]],
+                              e._touch_part, e.hold_samples, e._move_bound)
+        for key, (values, dtype) in crit.items():
             infos = self._put(infos, key, rows, values, (), dtype)
         return infos
 
