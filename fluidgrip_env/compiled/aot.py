@@ -50,6 +50,8 @@ def arg_spec(args) -> str:
             f = x.flags
             parts.append(f"{x.dtype.str}:{x.ndim}:{int(f.c_contiguous)}{int(f.writeable)}"
                          f"{int(f.aligned)}")
+        elif isinstance(x, tuple):  # a bundle (episode.StepState, StepTables): its fields
+            parts.append(f"{type(x).__name__}({arg_spec(x)})")
         else:
             parts.append(type(x).__name__)
     return ",".join(parts)

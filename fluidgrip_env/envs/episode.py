@@ -16,7 +16,9 @@ torques M[N] and the true finger contacts[n]), beside the monitor's arrays
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit, prange
 
 from fluidgrip_env.closed_loop import (
@@ -62,6 +64,70 @@ HISTORY = (("phi_s", "N"), ("m_s", "N"), ("phi", "N"), ("m", "N"), ("contact", "
            ("push", 1))
 
 
+class StepState(NamedTuple):
+    """The arrays one env's step reads and writes in place: FluidGripEnv holds one;
+    FluidGripVectorEnv holds the same fields with a leading row axis (but one shared `hist`)."""
+
+    x: np.ndarray          # plant state (plant.layout)
+    cs: np.ndarray         # controller and detection state (control.layout)
+    O: np.ndarray          # the object's row (plant.layout O_*)
+    noise_phi: np.ndarray  # this sample's sensor noise, drawn by the caller: angles, rad
+    noise_p: np.ndarray    # and pressures, Pa
+    uv_new: np.ndarray     # scratch of the closed-loop sample (closed_loop.Workspace) ...
+    cw: np.ndarray
+    sc: np.ndarray
+    aux: np.ndarray
+    stages: np.ndarray
+    out: np.ndarray        # ... and its outputs (closed_loop OUT_*)
+    x_before: np.ndarray   # x and cs at the sample's start, for the roll-back of a failure
+    cs_before: np.ndarray
+    phi_s: np.ndarray      # this sample's references w_s
+    m_s: np.ndarray
+    ep: np.ndarray         # the episode's running criteria (E_* above)
+    phase: np.ndarray      # the monitor (petri.GraspPetriNet's arrays)
+    reached: np.ndarray
+    k_sp: np.ndarray
+    contact: np.ndarray
+    flags: np.ndarray      # detected and true contact per finger, for the info
+    queue: np.ndarray      # detection delay FIFO
+    hist: np.ndarray       # the history table (no rows: not recorded)
+    prev: np.ndarray       # the previous action
+    obs: np.ndarray        # the observation written at the step's end
+
+
+class StepTables(NamedTuple):
+    """What one env's step only reads: fixed for the env's life."""
+
+    J: np.ndarray          # joint, detector, finger and scalar parameter tables (plant.layout)
+    Jd: np.ndarray
+    F: np.ndarray
+    S: np.ndarray
+    finger_of: np.ndarray
+    first: np.ndarray
+    ideal: bool            # detection="ideal": the true contacts instead of the detector's
+    stroke_p: np.ndarray   # the action map of the participating joints (encoding.map_action)
+    mrange_p: np.ndarray
+    part_joints: np.ndarray
+    plan_phi: np.ndarray   # the plan w_r, (k_max, N)
+    plan_m: np.ndarray
+    part_fingers: np.ndarray
+    mgrasp_p: np.ndarray   # M_grasp of the participating joints
+    w: np.ndarray          # the task table (W_* above)
+    lay: np.ndarray        # indices into x and cs (LAY_* above)
+    src: np.ndarray        # the observation encoding (encoding.encode)
+    scale: np.ndarray
+    i_phase: np.ndarray
+    obs_plan: np.ndarray
+    ix: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+# step_rows_threaded passes the bundles flat (a parallel loop's gufunc takes no named tuple):
+# rows, actions, then the StepState fields, then the StepTables fields
+assert (len(StepState._fields), len(StepTables._fields)) == (25, 23)
+
+
 def episode_size(n_joints: int, n_fingers: int) -> int:
     return NE_SCALARS + 2 * n_joints + n_fingers
 
@@ -83,13 +149,17 @@ def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
 
 
 @njit(cache=True, **NO_RUNTIME)
-def finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs, cs_before, out,
-           uv_new, phi_s, m_s, a, prev, part_fingers, part_joints, mgrasp_p, w, lay, first):
+def finish(a, s, t):
     """Everything after the plant's sample: failure roll-back, delayed flags, the monitor, the
     criteria and reward terms into `ep`, every finger's detected and true contact into the bool
     rows flags[0] and flags[1] (the info's, so that Python needs no comparison), the history
     row. Returns True if the sample failed (non-finite state or output: the state is rolled back
     and the episode terminates)."""
+    ep, phase, reached, k_sp, contact = s.ep, s.phase, s.reached, s.k_sp, s.contact
+    flags, queue, hist, x, x_before, cs = s.flags, s.queue, s.hist, s.x, s.x_before, s.cs
+    cs_before, out, uv_new, phi_s, m_s, prev = s.cs_before, s.out, s.uv_new, s.phi_s, s.m_s, s.prev
+    part_fingers, part_joints, mgrasp_p = t.part_fingers, t.part_joints, t.mgrasp_p
+    w, lay, first = t.w, t.lay, t.first
     N = phi_s.shape[0]
     n = queue.shape[1]
     ok = out[OUT_OK] >= 0.5  # the kernel checked the state and every output for NaN/inf
@@ -227,59 +297,53 @@ def observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
 
 
 @njit(cache=True, **NO_RUNTIME)
-def step_sample(a, x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before,
-                cs_before, phi_s, m_s, ep, phase, reached, k_sp, contact, flags, queue, hist, prev,
-                obs, J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints,
-                plan_phi, plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan,
-                ix, lo, hi):
+def step_sample(a, s, t):
     """One env step with the compiled integrator: `encoding.clip_action`, `prepare`,
-    `closed_loop_sample`, `finish`, `observe`. Arguments: the float64 action (clipped in place);
-    the env's state and scratch arrays (all updated in place); its fixed tables. Returns
-    STEP_OK, STEP_FAILED (the sample failed) or STEP_BAD_ACTION (a NaN or inf in the action:
-    nothing else is touched)."""
+    `closed_loop_sample`, `finish`, `observe`. Arguments: the float64 action (clipped in place),
+    the env's StepState `s` (updated in place) and StepTables `t`. Returns STEP_OK, STEP_FAILED
+    (the sample failed) or STEP_BAD_ACTION (a NaN or inf in the action: nothing else is
+    touched)."""
     if not clip_action(a):
         return STEP_BAD_ACTION
-    prepare(a, int(ep[E_K]), stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
-    for i in range(x.shape[0]):
-        x_before[i] = x[i]
-    for i in range(cs.shape[0]):
-        cs_before[i] = cs[i]
-    closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
-                       noise_p, uv_new, cw, sc, aux, stages, out)
-    failed = finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
-                    cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
-                    mgrasp_p, w, lay, first)
-    observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
+    prepare(a, int(s.ep[E_K]), t.stroke_p, t.mrange_p, t.part_joints, t.plan_phi, t.plan_m,
+            s.phi_s, s.m_s)
+    for i in range(s.x.shape[0]):
+        s.x_before[i] = s.x[i]
+    for i in range(s.cs.shape[0]):
+        s.cs_before[i] = s.cs[i]
+    closed_loop_sample(s.x, s.cs, t.J, t.Jd, t.F, t.S, s.O, t.finger_of, t.first, s.phi_s,
+                       s.m_s, t.ideal, s.noise_phi, s.noise_p, s.uv_new, s.cw, s.sc, s.aux,
+                       s.stages, s.out)
+    failed = finish(a, s, t)
+    observe(s.ep, s.cs, s.phase, s.prev, t.src, t.scale, t.i_phase, t.obs_plan, t.ix, t.lo,
+            t.hi, s.obs)
     return STEP_FAILED if failed else STEP_OK
 
 
 @njit(cache=True, **NO_RUNTIME)
-def step_row(j, rows, A, X, CS, O, NOISE_PHI, NOISE_P, UV, CW, SC, AUX, STAGES, OUT, XB, CSB,
-             PHI_S, M_S, EP, PHASE, REACHED, K_SP, CONTACT, FLAGS, QUEUE, hist, PREV, OBS, J, Jd,
-             F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
-             part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi):
-    """`step_sample` for batch row rows[j] (action row j; every other batch array has one row
-    per env; `hist` is shared and may have no rows)."""
+def step_row(j, rows, A, B, t):
+    """`step_sample` for batch row rows[j]: action row j, the StepState of row rows[j] of the
+    batch `B` (a StepState of row-stacked arrays; its `hist` is shared and may have no rows)."""
     i = rows[j]
-    step_sample(A[j], X[i], CS[i], O[i], NOISE_PHI[i], NOISE_P[i], UV[i], CW[i], SC[i], AUX[i],
-                STAGES[i], OUT[i], XB[i], CSB[i], PHI_S[i], M_S[i], EP[i], PHASE[i], REACHED[i],
-                K_SP[i], CONTACT[i], FLAGS[i], QUEUE[i], hist, PREV[i], OBS[i], J, Jd, F, S,
-                finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi, plan_m,
-                part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo, hi)
+    s = StepState(B.x[i], B.cs[i], B.O[i], B.noise_phi[i], B.noise_p[i], B.uv_new[i], B.cw[i],
+                  B.sc[i], B.aux[i], B.stages[i], B.out[i], B.x_before[i], B.cs_before[i],
+                  B.phi_s[i], B.m_s[i], B.ep[i], B.phase[i], B.reached[i], B.k_sp[i],
+                  B.contact[i], B.flags[i], B.queue[i], B.hist, B.prev[i], B.obs[i])
+    step_sample(A[j], s, t)
 
 
 @njit(cache=True, **NO_RUNTIME)
-def step_rows(*args):
-    """`step_row` for every j of the rows args[0], one after the other (arguments as
-    step_row's after j)."""
-    for j in range(args[0].shape[0]):
-        step_row(j, *args)
+def step_rows(rows, A, B, t):
+    """`step_row` for every j of `rows`, one after the other."""
+    for j in range(rows.shape[0]):
+        step_row(j, rows, A, B, t)
 
 
 @njit(cache=True, parallel=True)
 def step_rows_threaded(*args):
-    """`step_rows` on numba's threads (`numba.set_num_threads` before the call sets how many);
-    compiled with the runtime, which the threads need. Each row reads the shared tables and
-    writes only its own rows, so the result does not depend on the threads."""
+    """`step_rows` on numba's threads (`numba.set_num_threads` before the call sets how many),
+    with the bundles passed flat: (rows, A, *B, *t). Compiled with the runtime, which the
+    threads need. Each row reads the shared tables and writes only its own rows, so the result
+    does not depend on the threads."""
     for j in prange(args[0].shape[0]):
-        step_row(j, *args)
+        step_row(j, args[0], args[1], StepState(*args[2:27]), StepTables(*args[27:50]))

@@ -391,9 +391,9 @@ class FluidGripEnv(gym.Env):
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
-        # the fixed tables of `episode.step_sample`, in its argument order; the plan's arrays
-        # are read-only, these copies writeable like every other argument, as they are after
-        # unpickling (aot.pick takes the compiled step only for the types it was built for)
+        # the fixed tables of `episode.step_sample`; the plan's arrays are read-only, these
+        # copies writeable like every other argument, as they are after unpickling (aot.pick
+        # takes the compiled step only for the types it was built for)
         P = self.packed
         mp = params.metrics
         # the planned hold: samples at the full grasp torque, in every joint
@@ -403,13 +403,15 @@ class FluidGripEnv(gym.Env):
         mgrasp_f = [float(self.m_grasp[finger_of == f].sum()) for f in self.part_fingers]
         task = np.array([self.weights[t] for t in E.TERMS]
                         + [mp.hold_tolerance, self.hold_samples] + mgrasp_f)
-        self._tables = (
-            P.joint, self._J_det, P.finger, P.scalar, P.finger_of, P.first,
-            self.detection == "ideal", self._stroke_p, self._mrange_p, self.part_joints,
-            np.array(self.plan.phi, order="C"), np.array(self.plan.torque, order="C"),
-            self.part_fingers, np.ascontiguousarray(self._mgrasp_parr),
-            task, lay, self._obs_src, self._obs_scale,
-            self._i_phase, self._obs_plan, self._ix, self._obs_lo, self._obs_hi)
+        self._tables = E.StepTables(
+            J=P.joint, Jd=self._J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
+            first=P.first, ideal=self.detection == "ideal", stroke_p=self._stroke_p,
+            mrange_p=self._mrange_p, part_joints=self.part_joints,
+            plan_phi=np.array(self.plan.phi, order="C"),
+            plan_m=np.array(self.plan.torque, order="C"), part_fingers=self.part_fingers,
+            mgrasp_p=np.ascontiguousarray(self._mgrasp_parr), w=task, lay=lay,
+            src=self._obs_src, scale=self._obs_scale, i_phase=self._i_phase,
+            obs_plan=self._obs_plan, ix=self._ix, lo=self._obs_lo, hi=self._obs_hi)
         self._hist_cols = self._history_columns()
         # the episode's arrays, updated in place by the compiled step (reset() fills them)
         self._ep = np.zeros(E.episode_size(N, n))
@@ -430,7 +432,7 @@ class FluidGripEnv(gym.Env):
         q = self.part_joints
         self._prev_start = self.reference_to_action(self.plan.phi[0][q], self.plan.torque[0][q])
         self._start = None
-        self._state_args = self._call_args = self._info_views = None
+        self._state = self._call_args = self._info_views = None
         # _bind picks them
         self._step_fn, self._clip_fn, self._observe_fn = E.step_sample, enc.clip_action, E.observe
 
@@ -566,7 +568,7 @@ class FluidGripEnv(gym.Env):
         self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
         self._failure = None
         self._hist[:] = 0.0
-        if self._state_args is None:
+        if self._state is None:
             self._bind()
         info = {
             "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
@@ -591,22 +593,24 @@ class FluidGripEnv(gym.Env):
         return cols
 
     def _bind(self) -> None:
-        """The per-env arrays of `episode.step_sample`, in its argument order (after the
-        action). Rebuilt whenever an array is replaced (reset, set_state, unpickling)."""
+        """The per-env arrays of `episode.step_sample` (its StepState). Rebuilt whenever an
+        array is replaced (reset, set_state, unpickling)."""
         ws = self._ws
-        self._state_args = (
-            self._x, self._cs, self._O, self._noise_phi, self._noise_p, ws.uv_new, ws.cw, ws.sc,
-            ws.aux, ws.stages, ws.out, self._x_before, self._cs_before, self._phi_s, self._m_s,
-            self._ep, self.monitor.phase, self.monitor.reached_mask, self.monitor.k_sp,
-            self.monitor.contact, self._flags, self._queue, self._hist, self._prev_action,
-            self._obs_out)
-        self._call_args = (self._action, *self._state_args, *self._tables)
+        m = self.monitor
+        self._state = E.StepState(
+            x=self._x, cs=self._cs, O=self._O, noise_phi=self._noise_phi,
+            noise_p=self._noise_p, uv_new=ws.uv_new, cw=ws.cw, sc=ws.sc, aux=ws.aux,
+            stages=ws.stages, out=ws.out, x_before=self._x_before, cs_before=self._cs_before,
+            phi_s=self._phi_s, m_s=self._m_s, ep=self._ep, phase=m.phase,
+            reached=m.reached_mask, k_sp=m.k_sp, contact=m.contact, flags=self._flags,
+            queue=self._queue, hist=self._hist, prev=self._prev_action, obs=self._obs_out)
+        self._call_args = (self._action, self._state, self._tables)
         # views into the arrays the step writes, which `step` copies into the info dict (slicing
         # them anew on every step was a quarter of the info's cost)
         ep = self._ep
         self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], self._flags[1], self._flags[0],
                             self.monitor.phase, ep[self._sl_uv], ep[:E.NE_SCALARS])
-        # the ahead-of-time entry points where they were compiled for these arrays (compiled/aot.py)
+        # the ahead-of-time entry points where they were built for these arrays (compiled.aot)
         calls = self._kernel_calls()
         self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
         self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
@@ -703,24 +707,21 @@ class FluidGripEnv(gym.Env):
         """step_sample with scipy's Radau for the plant (the fidelity reference)."""
         from fluidgrip_env.plant.reference import integrate_sample_radau
 
-        (x, cs, O, noise_phi, noise_p, uv_new, cw, sc, aux, stages, out, x_before, cs_before,
-         phi_s, m_s, ep, phase, reached, k_sp, contact, flags, queue, hist, prev,
-         obs) = self._state_args
-        (J, Jd, F, S, finger_of, first, ideal, stroke_p, mrange_p, part_joints, plan_phi,
-         plan_m, part_fingers, mgrasp_p, w, lay, src, scale, i_phase, obs_plan, ix, lo,
-         hi) = self._tables
-        E.prepare(a, self.k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
-        x_before[:] = x
-        cs_before[:] = cs
-        up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
-        uv_prev = cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
-        integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_new, sc, aux)
-        measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
-                     noise_p, uv_new, cw, sc, aux, out)
-        failed = E.finish(ep, phase, reached, k_sp, contact, flags, queue, hist, x, x_before, cs,
-                          cs_before, out, uv_new, phi_s, m_s, a, prev, part_fingers, part_joints,
-                          mgrasp_p, w, lay, first)
-        E.observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs)
+        st, t = self._state, self._tables
+        E.prepare(a, self.k, t.stroke_p, t.mrange_p, t.part_joints, t.plan_phi, t.plan_m,
+                  st.phi_s, st.m_s)
+        st.x_before[:] = st.x
+        st.cs_before[:] = st.cs
+        up = control(st.cs, t.J, t.S, t.finger_of, st.phi_s, st.m_s, st.uv_new, st.cw)
+        uv_prev = st.cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
+        integrate_sample_radau(st.x, t.J, t.F, t.S, st.O, t.first, up, uv_prev, st.uv_new,
+                               st.sc, st.aux)
+        measure_step(st.x, st.cs, t.J, t.Jd, t.S, st.O, t.finger_of, t.first, st.phi_s, st.m_s,
+                     up, t.ideal, st.noise_phi, st.noise_p, st.uv_new, st.cw, st.sc, st.aux,
+                     st.out)
+        failed = E.finish(a, st, t)
+        E.observe(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase, t.obs_plan, t.ix,
+                  t.lo, t.hi, st.obs)
         return failed
 
     def episode_metrics(self) -> dict:
@@ -873,7 +874,7 @@ class FluidGripEnv(gym.Env):
         d = self.__dict__.copy()
         d["_renderer"] = d["_window"] = None
         # references into the other arrays, and the functions picked for them: rebuilt on unpickling
-        d["_state_args"] = d["_call_args"] = d["_info_views"] = None
+        d["_state"] = d["_call_args"] = d["_info_views"] = None
         d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
         return d
 

@@ -116,7 +116,7 @@ class FluidGripVectorEnv(VectorEnv):
             return np.zeros((B, *a.shape), a.dtype)
 
         ws = e._ws
-        # per-row state: FluidGripEnv's arrays (its `_state_args`), one row per env
+        # per-row state: FluidGripEnv's StepState arrays, one row per env
         self._X, self._CS = rows_of(e._x_before), rows_of(e._cs_before)
         self._O = np.zeros((B, object_array(e.planned_object).size))
         self._NOISE_PHI, self._NOISE_P = rows_of(e._noise_phi), rows_of(e._noise_p)
@@ -125,16 +125,18 @@ class FluidGripVectorEnv(VectorEnv):
         self._PHASE, self._REACHED, self._KSP = (rows_of(e.monitor.phase),
                                                  rows_of(e.monitor.reached_mask),
                                                  rows_of(e.monitor.k_sp))
-        contact = rows_of(e.monitor.contact)
         self._FLAGS = rows_of(e._flags)
         self._obs = np.zeros(self.observation_space.shape, np.float32)
-        scratch = tuple(rows_of(a) for a in (ws.uv_new, ws.cw, ws.sc, ws.aux, ws.stages, ws.out,
-                                             e._x_before, e._cs_before, e._phi_s, e._m_s))
-        # in `episode.step_rows`' order (after rows and actions); the rows' histories are not
-        # recorded: a table without rows
-        self._batch = (self._X, self._CS, self._O, self._NOISE_PHI, self._NOISE_P, *scratch,
-                       self._EP, self._PHASE, self._REACHED, self._KSP, contact, self._FLAGS,
-                       self._QUEUE, np.zeros((0, e._hist.shape[1])), self._PREV, self._obs)
+        # the rows' histories are not recorded: a table without rows
+        self._batch = E.StepState(
+            x=self._X, cs=self._CS, O=self._O, noise_phi=self._NOISE_PHI,
+            noise_p=self._NOISE_P, uv_new=rows_of(ws.uv_new), cw=rows_of(ws.cw),
+            sc=rows_of(ws.sc), aux=rows_of(ws.aux), stages=rows_of(ws.stages),
+            out=rows_of(ws.out), x_before=rows_of(e._x_before), cs_before=rows_of(e._cs_before),
+            phi_s=rows_of(e._phi_s), m_s=rows_of(e._m_s), ep=self._EP, phase=self._PHASE,
+            reached=self._REACHED, k_sp=self._KSP, contact=rows_of(e.monitor.contact),
+            flags=self._FLAGS, queue=self._QUEUE, hist=np.zeros((0, e._hist.shape[1])),
+            prev=self._PREV, obs=self._obs)
         self._started = False
 
     # ----------------------------------------------------------------- rows <-> single envs
@@ -220,17 +222,17 @@ class FluidGripVectorEnv(VectorEnv):
                 g = self.envs[i].np_random
                 self._NOISE_PHI[i] = g.normal(0.0, e.noise[0], N)
                 self._NOISE_P[i] = g.normal(0.0, e.noise[1], N)
-        args = (rows, np.ascontiguousarray(a), *self._batch, *e._tables)
+        a = np.ascontiguousarray(a)
         if self.num_threads > 1 and not _threads_forbidden:
             _threads_used()
             before = numba.get_num_threads()  # numba's setting is the caller's: put it back
             numba.set_num_threads(self.num_threads)
             try:
-                E.step_rows_threaded(*args)
+                E.step_rows_threaded(rows, a, *self._batch, *e._tables)
             finally:
                 numba.set_num_threads(before)
         else:
-            E.step_rows(*args)
+            E.step_rows(rows, a, self._batch, e._tables)
         ep = self._EP[rows]
         fail = ep[:, E.E_OK] < 0.5
         terminated[rows] = fail
