@@ -16,7 +16,7 @@ from fluidgrip_env.control.layout import (
     scalars_at,
 )
 from fluidgrip_env.envs.episode import E_UP
-from fluidgrip_env.envs.fluidgrip import P_SCALE
+from fluidgrip_env.envs.observation import P_SCALE
 
 
 def _expected_obs(env: FluidGripEnv) -> np.ndarray:

@@ -20,19 +20,15 @@ from fluidgrip_env.compiled import aot
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import (
     C_MHAT,
-    C_OMM,
-    C_PAM,
-    C_PHIM,
-    C_PLM,
     C_VALVE,
     control_state_size,
     finger_contacts_at,
-    scalars_at,
 )
 from fluidgrip_env.coordination.petri import GraspPetriNet
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.episode import E_K, E_REWARD, E_TERMS, E_UP
+from fluidgrip_env.envs.observation import ObservationLayout
 from fluidgrip_env.metrics import episode_criteria
 from fluidgrip_env.params import (
     GripperParams,
@@ -48,11 +44,6 @@ from fluidgrip_env.plant.state import initial_state
 from fluidgrip_env.scenarios import PLANNED_OBJECT, random_object, resolve
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 
-P_SCALE = 5.0e5          # Pa per observation unit of pressure
-OMEGA_BOUND = 100.0      # rad/s
-PRESSURE_BOUND = (-1.0, 4.0)  # in P_SCALE units: -5 bar .. 20 bar, beyond anything the pump makes
-TORQUE_BOUND = 50.0      # in units of M_grasp of the joint
-ANGLE_BOUND = (-0.5, 2.5)  # rad; the stops hold the joints within about [-0.02, 1.6]
 DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
 MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3200)
 # the dtypes whose arrays `step` copies into its action buffer without _action_copy
@@ -133,7 +124,7 @@ class FluidGripEnv(gym.Env):
     | 1                | pump command u_P of the last sample            | -1 .. 1               |
     | 1                | time k / k_max                                 | -                     |
 
-    Bounds are physical (see the module constants); values are clipped to them as a safeguard,
+    Bounds are physical (`envs/observation.py`); values are clipped to them as a safeguard,
     which the plant's limits keep from ever being active. `env.unwrapped.obs_slices` names the
     blocks ("angle", "contact", "time", ...).
 
@@ -314,67 +305,21 @@ class FluidGripEnv(gym.Env):
             # ranges that hold no object clear of the fingers fail here, not at the first reset
             random_object(np.random.default_rng(0), self._fits, self.random_ranges)
 
-        N, n, La = self.N, self.n, self.lookahead
+        N, n = self.N, self.n
         self.action_space = spaces.Box(-1.0, 1.0, (2 * self.Np,), dtype=np.float32)
-        lo, hi = [], []
-        self.obs_slices: dict[str, slice] = {}
-
-        def block(name, size, a, b):
-            start = sum(len(v) for v in lo)
-            self.obs_slices[name] = slice(start, start + size)
-            lo.append(np.full(size, a))
-            hi.append(np.full(size, b))
-
-        block("angle", N, *ANGLE_BOUND)
-        block("velocity", N, -OMEGA_BOUND, OMEGA_BOUND)
-        block("pressure", N, *PRESSURE_BOUND)
-        block("line_pressure", 1, *PRESSURE_BOUND)
-        block("torque_estimate", N, -TORQUE_BOUND, TORQUE_BOUND)
-        block("contact", n, 0.0, 1.0)
-        block("phase", n, 0.0, 1.0)
-        block("plan_angle", N * (La + 1), *ANGLE_BOUND)
-        block("plan_torque", N * (La + 1), -TORQUE_BOUND, TORQUE_BOUND)
-        block("previous_action", 2 * self.Np, -1.0, 1.0)
-        block("pump_command", 1, -1.0, 1.0)
-        block("time", 1, 0.0, 1.0)
-        self._obs_lo = np.concatenate(lo).astype(np.float32)
-        self._obs_hi = np.concatenate(hi).astype(np.float32)
+        layout = ObservationLayout(N, n, 2 * self.Np, self.part_fingers, self.plan.phi,
+                                   self.plan.torque, self.m_grasp, self.lookahead)
+        self.obs_layout = layout
+        self.obs_slices: dict[str, slice] = layout.slices
+        self._obs_lo, self._obs_hi = layout.lo, layout.hi
         self.observation_space = spaces.Box(self._obs_lo, self._obs_hi, dtype=np.float32)
-        # plan blocks padded past k_max with the last sample, for the look-ahead
-        pad = np.repeat(self.plan.phi[-1:], La + 1, axis=0)
-        self._plan_phi = np.concatenate([self.plan.phi, pad])
-        padm = np.repeat(self.plan.torque[-1:], La + 1, axis=0)
-        self._plan_m = np.concatenate([self.plan.torque, padm]) / self.m_grasp
-
         self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         self._renderer = None     # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image)
         self._x = None
         o = L.offsets(N)
-        # the measured blocks are one gather from the controller state, scaled; the plan blocks
-        # one row of a table made here (the plan is fixed for the env's life)
-        sl = self.obs_slices
-        src = np.concatenate([np.arange(C_PHIM * N, (C_PHIM + 1) * N),
-                              np.arange(C_OMM * N, (C_OMM + 1) * N),
-                              np.arange(C_PAM * N, (C_PAM + 1) * N), [scalars_at(N) + C_PLM],
-                              np.arange(C_MHAT * N, (C_MHAT + 1) * N),
-                              np.arange(finger_contacts_at(N), finger_contacts_at(N) + n)])
-        scale = np.concatenate([np.ones(2 * N), np.full(N + 1, 1.0 / P_SCALE),
-                                1.0 / self.m_grasp, np.ones(n)])
-        assert sl["contact"].stop == src.size == sl["phase"].start
-        self._obs_src, self._obs_scale = src, scale
-        K = self.k_max + 1
-        self._obs_plan = np.stack([
-            np.concatenate([self._plan_phi[k:k + La + 1].ravel(),
-                            self._plan_m[k:k + La + 1].ravel()]) for k in range(K)]
-        ).astype(np.float32)
-        assert sl["plan_angle"].stop == sl["plan_torque"].start  # one block, one row copy
-        self._i_phase = sl["phase"].start + np.asarray(self.part_fingers)
-        ix = np.zeros(enc.NIX, np.int64)
-        ix[enc.IX_PHASE], ix[enc.IX_NPHASE] = sl["phase"].start, n
-        ix[enc.IX_PLAN], ix[enc.IX_PREV] = sl["plan_angle"].start, sl["previous_action"].start
-        ix[enc.IX_PUMP], ix[enc.IX_TIME] = sl["pump_command"].start, sl["time"].start
-        self._ix = ix
+        self._obs_src, self._obs_scale = layout.src, layout.scale
+        self._obs_plan, self._i_phase, self._ix = layout.plan, layout.i_phase, layout.ix
         self._stroke_p = self.stroke[self.part_joints]
         self._mrange_p = self.m_range[self.part_joints]
         self._iota_p = np.arange(self.Np, dtype=np.int64)
