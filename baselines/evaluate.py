@@ -15,7 +15,7 @@ SCRIPTED = ("petri-net", "no-coordination")
 
 
 def make_env(scenario, **kwargs):
-    return gym.make("FluidGrip-v2", scenario=scenario, **kwargs)
+    return gym.make("FluidGrip-v3", scenario=scenario, **kwargs)
 
 
 def make_policy(name: str, env):

@@ -1,4 +1,4 @@
-"""Training stable-baselines3 agents on FluidGrip-v2 (`fluidgrip train`).
+"""Training stable-baselines3 agents on FluidGrip-v3 (`fluidgrip train`).
 
 Hyperparameters come from `baselines/hyperparams/<algo>.yml` (RL Zoo's format, keyed by env id,
 read with a safe YAML loader). Observations are normalised with VecNormalize; its statistics are
@@ -26,7 +26,7 @@ from fluidgrip_env.baselines.normalization import embed, statistics
 from fluidgrip_env.baselines.residual import DEFAULT_SCALE, ResidualActionWrapper
 from fluidgrip_env.envs.wrappers import PhaseActionWrapper
 
-ENV_ID = "FluidGrip-v2"
+ENV_ID = "FluidGrip-v3"
 ALGOS = ("ppo", "sac", "td3")
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
 

@@ -74,22 +74,22 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
         pytest.skip("rl_zoo3 is not installed")
 
     conf = resources.files("fluidgrip_env.baselines.hyperparams").joinpath("ppo.yml")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v2",
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v3",
            "--gym-packages", "fluidgrip_env", "--conf-file", str(conf), "-n", "256",
            "--log-folder", str(tmp_path), "--seed", "0", "-params", "n_steps:64",
            "batch_size:64", "n_envs:2"]
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
-    (model,) = tmp_path.glob("ppo/FluidGrip-v2_*/FluidGrip-v2.zip")
+    (model,) = tmp_path.glob("ppo/FluidGrip-v3_*/FluidGrip-v3.zip")
     # the zoo's model is scored behind its statistics, and refused without them: its
     # config.yml says it was trained with normalisation
     from fluidgrip_env.baselines.evaluate import make_env
     from fluidgrip_env.baselines.sb3_models import load_model
 
     assert load_model(str(model), make_env(3))._norm
-    pkl = model.parent / "FluidGrip-v2" / "vecnormalize.pkl"
+    pkl = model.parent / "FluidGrip-v3" / "vecnormalize.pkl"
     pkl.rename(pkl.with_suffix(".moved"))
     with pytest.raises(ValueError, match=r"trained with observation normalisation "
-                                         r"\(FluidGrip-v2/config.yml\)"):
+                                         r"\(FluidGrip-v3/config.yml\)"):
         load_model(str(model), make_env(3))
 
 

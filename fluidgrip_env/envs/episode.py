@@ -34,6 +34,7 @@ from fluidgrip_env.closed_loop import (
 from fluidgrip_env.coordination.petri import advance
 from fluidgrip_env.envs.encoding import clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.plant.layout import O_X, O_Y
 
 CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the compiled code
 # depends only on the kernel sources compiled/cache.py watches)
@@ -47,11 +48,12 @@ E_TERMS = 20  # then the reward terms, in TERMS order
 TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
 NE_SCALARS = E_TERMS + len(TERMS)
 # the task table `w`: the reward weights in TERMS order, then the hold tolerance (relative), the
-# planned hold (samples: the hold reward is paid for at most these), and the planned grasp
-# torque sum of each participating finger (N m)
+# planned hold (samples: the hold reward is paid for at most these), the movement bound of a
+# good grasp (m), and the planned grasp torque sum of each participating finger (N m)
 W_HOLD_TOL = len(TERMS)
 W_HOLD_N = W_HOLD_TOL + 1
-W_MGRASP_F = W_HOLD_TOL + 2
+W_MOVE = W_HOLD_TOL + 2
+W_MGRASP_F = W_HOLD_TOL + 3
 # what step_sample returns
 STEP_OK, STEP_FAILED, STEP_BAD_ACTION = 0, 1, 2
 # entries of the int64 layout array `lay`
@@ -159,7 +161,7 @@ def finish(a, s, t):
     flags, queue, hist, x, x_before, cs = s.flags, s.queue, s.hist, s.x, s.x_before, s.cs
     cs_before, out, uv_new, phi_s, m_s, prev = s.cs_before, s.out, s.uv_new, s.phi_s, s.m_s, s.prev
     part_fingers, part_joints, mgrasp_p = t.part_fingers, t.part_joints, t.mgrasp_p
-    w, lay, first = t.w, t.lay, t.first
+    w, lay, first, O = t.w, t.lay, t.first, s.O
     N = phi_s.shape[0]
     n = queue.shape[1]
     ok = out[OUT_OK] >= 0.5  # the kernel checked the state and every output for NaN/inf
@@ -248,8 +250,17 @@ def finish(a, s, t):
         if held:
             ep[E_HELD] += 1.0
     if ok and ep[E_GRASPED] > 0.5 and ep[E_RELEASED] < 0.5 and all5:
-        release = w[6]
         ep[E_RELEASED] = 1.0
+        # the release bonus is for a good grasp only (metrics.episode_criteria's is_success,
+        # judged now): the planned hold kept, the object within the movement bound, no
+        # participating finger touching it
+        good = ep[E_HELD] >= w[W_HOLD_N]
+        mx, my = ox - O[O_X], oy - O[O_Y]
+        good = good and math.sqrt(mx * mx + my * my) <= w[W_MOVE]
+        for j in range(nf):
+            good = good and ep[e_touch + part_fingers[j]] < 0.5
+        if good:
+            release = w[6]
     t = E_TERMS
     ep[t], ep[t + 1], ep[t + 2], ep[t + 3] = -w[0] * dev, -w[1] * nv, -w[2] * dch, -w[3] * move_cm
     ep[t + 4], ep[t + 5], ep[t + 6] = grasp, hold, release

@@ -1,4 +1,4 @@
-"""FluidGrip-v2: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
+"""FluidGrip-v3: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
 
 from __future__ import annotations
 
@@ -139,7 +139,9 @@ class FluidGripEnv(gym.Env):
     - `grasp` [+5]: once, when every participating finger reaches phase 3;
     - `hold` [+0.2 x]: per sample in phase 3, for at most the plan's hold (15 samples), the mean
       over joints of exp(-((M_hat - M_grasp)/M_grasp)^2);
-    - `release` [+5]: once, when all reach phase 5 after phase 3.
+    - `release` [+5]: once, when all reach phase 5 after phase 3 with a good grasp: the
+      planned hold kept, the object moved at most `MetricParams.move_bound`, no
+      participating finger touching it (`is_success` judged at the release).
     Each term (already weighted) is in `info["reward_terms"]`; the reward is their sum.
 
     ## Info
@@ -209,7 +211,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v2", scenario=5)
+    >>> env = gym.make("FluidGrip-v3", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -217,11 +219,13 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v3: the release bonus is paid only for a good grasp, so that the return ranks
+      policies as `is_success` does; the dynamics are v2's.
     - v2: an object's contact takes more RK4 steps where it is stiff, damped or light; a state
       past a physical bound ends the episode as a failure; the default scenario is "random".
     - v1: position control in detected contact presses with at most M_grasp; one K_R in Q_e;
       `is_success` is a good grasp; the criteria in every step's info.
-    - v0: initial version (v0 and v1 are retired; CHANGELOG.md has every change).
+    - v0: initial version (v0-v2 are retired; CHANGELOG.md has every change).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -347,7 +351,7 @@ class FluidGripEnv(gym.Env):
         finger_of = P.finger_of
         mgrasp_f = [float(self.m_grasp[finger_of == f].sum()) for f in self.part_fingers]
         task = np.array([self.weights[t] for t in E.TERMS]
-                        + [mp.hold_tolerance, self.hold_samples] + mgrasp_f)
+                        + [mp.hold_tolerance, self.hold_samples, mp.move_bound] + mgrasp_f)
         self._tables = E.StepTables(
             J=P.joint, Jd=self._J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
             first=P.first, ideal=self.detection == "ideal", stroke_p=self._stroke_p,
@@ -777,7 +781,7 @@ class FluidGripEnv(gym.Env):
         the same frame in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v2', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v3', render_mode='rgb_array')")
             return None
         from fluidgrip_env.envs.episode import E_UP
         from fluidgrip_env.plant.dynamics import SC_PA

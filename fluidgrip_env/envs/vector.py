@@ -1,4 +1,4 @@
-"""FluidGripVectorEnv: many FluidGrip-v2 envs stepped as one batch.
+"""FluidGripVectorEnv: many FluidGrip-v3 envs stepped as one batch.
 
 The steps of all envs run in one compiled loop (`episode.step_rows`, or `step_rows_threaded` on
 numba's threads) over the function that FluidGripEnv.step calls once (`episode.step_sample`:
@@ -6,7 +6,7 @@ references, closed-loop sample, monitor, criteria, reward terms, observation); o
 are assembled here, as numpy over the batch. Everything else (validation, plan, reset, the
 episode's metrics) is the single env's own code: the vector env holds one FluidGripEnv per row
 and writes a row's state back into it at the episode's end. Each row gives exactly what
-`gym.make_vec("FluidGrip-v2", n, vectorization_mode="sync")` gives: observations, rewards,
+`gym.make_vec("FluidGrip-v3", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
 
@@ -48,14 +48,14 @@ os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 class FluidGripVectorEnv(VectorEnv):
-    """`num_envs` FluidGrip-v2 envs in one batch (Gymnasium's vector API, next-step autoreset).
+    """`num_envs` FluidGrip-v3 envs in one batch (Gymnasium's vector API, next-step autoreset).
 
     ## Spaces
-    `single_observation_space` and `single_action_space` are FluidGrip-v2's; the batched spaces
+    `single_observation_space` and `single_action_space` are FluidGrip-v3's; the batched spaces
     add a leading `num_envs` axis.
 
     ## Rewards, episode end, info
-    As FluidGrip-v2 (see its docstring), per row; each episode is truncated after
+    As FluidGrip-v3 (see its docstring), per row; each episode is truncated after
     `max_episode_steps` samples (the registration's TimeLimit, 70) or at the plan's end,
     whichever comes first. Infos follow Gymnasium's
     vector convention: every key holds an array over the envs and `_key` marks the rows that
@@ -75,7 +75,7 @@ class FluidGripVectorEnv(VectorEnv):
     |                     |      |         | Results do not depend on it. A child process      |
     |                     |      |         | forked after its parent stepped on threads steps  |
     |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
-    | every FluidGrip-v2 argument | |     | the same for all rows; not `render_mode`, and     |
+    | every FluidGrip-v3 argument | |     | the same for all rows; not `render_mode`, and     |
     |                     |      |         | `integrator` only "rk4"                           |
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
@@ -94,7 +94,7 @@ class FluidGripVectorEnv(VectorEnv):
         self.num_threads = check_integer("num_threads", num_threads, 1, cores)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
-                             "envs: gym.make('FluidGrip-v2', render_mode='rgb_array'))")
+                             "envs: gym.make('FluidGrip-v3', render_mode='rgb_array'))")
         if env_kwargs.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{env_kwargs['integrator']!r}")
