@@ -1,5 +1,6 @@
 import os
 
+import numpy as np
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -45,3 +46,22 @@ def three_joint_hand():
         # the 6 g tip resting on its stop is a ~8e3 rad/s mode: explicit RK4 needs h = 0.125 ms
         # (at 1 ms the env ends the episode with info["failure"], as documented)
         sim=SimParams(substeps=400))
+
+
+def _bitwise_equal(a, b) -> bool:
+    """Nested dicts, tuples, lists and arrays equal bit for bit: arrays in dtype and every
+    value, scalars in value and type."""
+    if isinstance(a, dict):
+        return (isinstance(b, dict) and a.keys() == b.keys()
+                and all(_bitwise_equal(a[k], b[k]) for k in a))
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_bitwise_equal(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
+    return a == b and type(a) is type(b)
+
+
+@pytest.fixture(scope="session")
+def bitwise_equal():
+    """The comparison of two runs that must agree bit for bit."""
+    return _bitwise_equal

@@ -59,19 +59,10 @@ def _episodes(env, seed, episodes=2):
     return out
 
 
-def _same(a, b) -> bool:
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, (tuple, list)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.ndarray):
-        return a.dtype == b.dtype and np.array_equal(a, b)
-    return a == b
-
-
 @needs_aot
 @pytest.mark.parametrize("kwargs", CONFIGS)
-def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monkeypatch):
+def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monkeypatch,
+                                                                  bitwise_equal):
     """The same source, numba, LLVM, options and CPU: the same machine code, so every value is
     the same, not merely close."""
     _module()
@@ -82,12 +73,13 @@ def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monk
     jit = FluidGripEnv(**kwargs)
     want = _episodes(jit, seed=11)
     assert jit._step_fn is E.step_sample and jit._clip_fn is enc.clip_action
-    assert len(got) == len(want) and _same(got, want)
+    assert len(got) == len(want) and bitwise_equal(got, want)
 
 
 @needs_aot
 @pytest.mark.parametrize("scenario", [5, 6])
-def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, monkeypatch):
+def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, monkeypatch,
+                                                                    bitwise_equal):
     """GraspPetriNet.step fires through the compiled `advance`; the scripted policy's episodes
     (scenarios 5 and 6 pass through phase 2) must be the JIT's exactly."""
     from fluidgrip_env.baselines.policies import PetriNetCoordination
@@ -111,7 +103,7 @@ def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, 
     monkeypatch.setattr(aot, "ENABLED", False)
     want, fn = episode()
     assert fn is not mod.advance
-    assert _same(got, want)
+    assert bitwise_equal(got, want)
 
 
 @needs_aot

@@ -30,24 +30,14 @@ def _trace(env, policy, seed):
             return out
 
 
-def _same(a, b):
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, (tuple, list)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.ndarray):
-        return a.dtype == b.dtype and np.array_equal(a, b)
-    return a == b and type(a) is type(b)
-
-
 @pytest.mark.parametrize("scenario,noise", [(1, False), (5, False), (6, True), ("random", True)])
-def test_zero_residual_is_the_petri_net_bit_for_bit(scenario, noise):
+def test_zero_residual_is_the_petri_net_bit_for_bit(scenario, noise, bitwise_equal):
     sc = SCENARIOS[scenario] if isinstance(scenario, int) else scenario
     plain = gym.make("FluidGrip-v3", scenario=sc, sensor_noise=noise)
     want = _trace(plain, PetriNetCoordination(plain), seed=7)
     wrapped = ResidualActionWrapper(gym.make("FluidGrip-v3", scenario=sc, sensor_noise=noise))
     got = _trace(wrapped, Zero(), seed=7)
-    assert _same(got, want)
+    assert bitwise_equal(got, want)
 
 
 def test_a_residual_changes_the_references_by_its_scale():
