@@ -204,6 +204,25 @@ def cmd_benchmark(args) -> int:
     return 0
 
 
+def cmd_train_matrix(args) -> int:
+    from fluidgrip_env.baselines.matrix import matrix, run_matrix
+
+    try:
+        runs = matrix(args.algos, args.modes, args.seeds, args.timesteps)
+        writable_dir(args.out, "--out")
+        done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
+                          address=args.address)
+    except (ValueError, ConnectionError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished runs are kept in {args.out}; the same command trains "
+              "the rest", file=sys.stderr)
+        return 130
+    print(f"{len(done['finished'])} runs were finished, {len(done['trained'])} trained now")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from fluidgrip_env.baselines.sweep import load_maps, parse_axis, read_results, select, sweep
     from fluidgrip_env.baselines.sweep_plots import write_maps
@@ -323,6 +342,19 @@ def main(argv=None) -> int:
                     help="torch threads (default 1)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
+    tm = sub.add_parser("train-matrix", help="train algorithms x action modes x seeds, "
+                        "resumable, on a process pool or Ray")
+    tm.add_argument("--algos", nargs="+", default=["ppo"], choices=["ppo", "sac", "td3"])
+    tm.add_argument("--modes", nargs="+", default=["reference"],
+                    choices=["reference", "phase", "residual"])
+    tm.add_argument("--seeds", nargs="+", type=nonnegative_int, default=[0, 1, 2])
+    tm.add_argument("--timesteps", type=positive_int(10**10), required=True)
+    tm.add_argument("--out", required=True, help="directory of the runs")
+    tm.add_argument("--backend", default="local", choices=["local", "ray"])
+    tm.add_argument("--workers", type=positive_int(1024), default=1,
+                    help="runs at a time (default 1)")
+    tm.add_argument("--address", help="Ray cluster address (default: a local Ray instance)")
+    tm.set_defaults(func=cmd_train_matrix)
     be = sub.add_parser("benchmark", help="scripted baselines vs trained agents, with CIs")
     be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
     be.add_argument("--heldout", type=positive_int(100_000), default=200,

@@ -31,12 +31,16 @@ ALGOS = ("ppo", "sac", "td3")
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
 
 
-def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None) -> dict:
+def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None,
+                     action_mode: str = "reference") -> dict:
+    """The RL Zoo hyperparameters of `algo` from `path`, or the packaged ones: `<algo>.yml`,
+    or `<algo>_<action_mode>.yml` where the package has one (ppo_residual.yml)."""
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {ALGOS}, got {algo!r}")
     if path is None:
         hp_dir = resources.files("fluidgrip_env.baselines.hyperparams")
-        text = hp_dir.joinpath(f"{algo}.yml").read_text()
+        own = hp_dir.joinpath(f"{algo}_{action_mode}.yml")
+        text = (own if own.is_file() else hp_dir.joinpath(f"{algo}.yml")).read_text()
     else:
         with open(path) as fh:
             text = fh.read()
@@ -89,7 +93,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
     torch.set_num_threads(threads)
-    hp = load_hyperparams(algo, path=hyperparams)
+    hp = load_hyperparams(algo, path=hyperparams, action_mode=action_mode)
     hp.pop("n_timesteps", None)
     n_envs = int(n_envs or hp.pop("n_envs", 1))
     hp.pop("n_envs", None)

@@ -137,3 +137,39 @@ def test_benchmark_end_to_end_on_a_tiny_run(tmp_path):
         assert (out / f).is_file()
     pn = next(r for r in summary if r["group"] == "petri-net" and r["set"] == "paper")
     assert pn["episodes"] == 6 and pn["success"] == pytest.approx(5 / 6)  # all but scenario 2
+
+
+def test_the_training_matrix_keeps_finished_runs_and_reruns_a_killed_one(tmp_path):
+    from fluidgrip_env.baselines.matrix import matrix, run_matrix
+
+    runs = matrix(["ppo"], ["reference", "residual"], [0], 64)
+    assert [r["name"] for r in runs] == ["ppo-reference_s0", "ppo-residual_s0"]
+    first = run_matrix(runs, str(tmp_path), log=lambda _: None)
+    assert sorted(first["trained"]) == ["ppo-reference_s0", "ppo-residual_s0"]
+    kept = tmp_path / "ppo-reference_s0" / "model.zip"
+    stamp = kept.stat().st_mtime_ns
+    # a run killed after it started: train.json as train() writes it first, without a wall time
+    killed = tmp_path / "ppo-residual_s0" / "train.json"
+    meta = json.loads(killed.read_text())
+    killed.write_text(json.dumps({**meta, "wall_s": None}))
+    second = run_matrix(runs, str(tmp_path), log=lambda _: None)
+    assert second["finished"] == ["ppo-reference_s0"] and second["trained"] == ["ppo-residual_s0"]
+    assert kept.stat().st_mtime_ns == stamp  # the finished run is not touched
+    aside = tmp_path / "ppo-residual_s0.unfinished-1"
+    assert second["set_aside"] == [str(aside)] and (aside / "train.json").is_file()
+    assert json.loads((tmp_path / "ppo-residual_s0" / "train.json").read_text())["wall_s"] > 0
+    assert run_matrix(runs, str(tmp_path), log=lambda _: None)["trained"] == []
+
+
+def test_the_training_matrix_refuses_what_it_cannot_train(capsys):
+    from fluidgrip_env.baselines.matrix import matrix
+
+    assert [r["name"] for r in matrix(["sac"], ["phase", "residual"], [1], 10)] == [
+        "sac-residual_s1"]  # phases are discrete actions: PPO only
+    for args in ((["a2c"], ["reference"], [0]), (["ppo"], ["wrong"], [0]),
+                 (["ppo"], ["reference"], [0, 0])):
+        with pytest.raises(ValueError, match="--algos|--modes|--seeds"):
+            matrix(*args, 10)
+    with pytest.raises(SystemExit) as exit_:
+        main(["train-matrix", "--algos", "ppo", "--timesteps", "0", "--out", "x"])
+    assert exit_.value.code == 2 and "--timesteps" in capsys.readouterr().err

@@ -1,0 +1,135 @@
+"""A training matrix (algorithms x action modes x seeds) on a process pool or Ray, resumable.
+
+`fluidgrip train-matrix --algos ppo --modes reference residual --seeds 0 1 2 --timesteps N
+--out DIR` trains every combination into DIR/<algo>-<mode>_s<seed> with `train.train`, one run
+a worker (torch on one thread each). A run is finished when its train.json carries a wall time
+and its model.zip exists; the same command skips finished runs and runs the others again. A run
+that died (killed, out of memory, a lost Ray node) is moved aside to
+`<name>.unfinished-<n>` before it starts again, so nothing it wrote is lost or mixed into the
+new run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+
+ACTION_MODES = ("reference", "phase", "residual")
+
+
+def run_name(algo: str, mode: str, seed: int) -> str:
+    return f"{algo}-{mode}_s{seed}"
+
+
+def matrix(algos, modes, seeds, timesteps: int) -> list[dict]:
+    """The runs of the matrix, in a fixed order; the phase mode needs a discrete-action
+    algorithm (PPO), so it is left out for the others."""
+    from fluidgrip_env.baselines.train import ALGOS
+
+    for a in algos:
+        if a not in ALGOS:
+            raise ValueError(f"--algos: each must be one of {ALGOS}, got {a!r}")
+    for m in modes:
+        if m not in ACTION_MODES:
+            raise ValueError(f"--modes: each must be one of {ACTION_MODES}, got {m!r}")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds must be distinct, got {list(seeds)}")
+    return [{"name": run_name(a, m, s), "algo": a, "action_mode": m, "seed": int(s),
+             "timesteps": int(timesteps)}
+            for a in algos for m in modes if not (m == "phase" and a != "ppo") for s in seeds]
+
+
+def finished(run_dir: str) -> bool:
+    meta = os.path.join(run_dir, "train.json")
+    if not (os.path.isfile(meta) and os.path.isfile(os.path.join(run_dir, "model.zip"))):
+        return False
+    try:
+        with open(meta) as fh:
+            m = json.load(fh)
+    except (OSError, ValueError):
+        return False
+    return isinstance(m, dict) and m.get("wall_s") is not None
+
+
+def set_aside(run_dir: str) -> str | None:
+    """Move an unfinished run out of the way; returns where it went (None: nothing there)."""
+    if not os.path.exists(run_dir):
+        return None
+    n = 1
+    while os.path.exists(f"{run_dir}.unfinished-{n}"):
+        n += 1
+    dest = f"{run_dir}.unfinished-{n}"
+    os.replace(run_dir, dest)
+    return dest
+
+
+def train_one(run: dict, out: str) -> dict:
+    """Train one run of the matrix (in a worker); returns its train.json."""
+    from fluidgrip_env.baselines.train import train
+
+    return train(run["algo"], run["timesteps"], run["seed"], os.path.join(out, run["name"]),
+                 action_mode=run["action_mode"], progress=False, threads=1)
+
+
+def _train_tuple(args) -> dict:
+    return train_one(*args)
+
+
+def _local(todo, out, workers) -> Iterator[dict]:
+    if workers <= 1:
+        for run in todo:
+            yield train_one(run, out)
+        return
+    from multiprocessing import get_context
+
+    with get_context("spawn").Pool(workers, maxtasksperchild=1) as pool:
+        yield from pool.imap_unordered(_train_tuple, [(r, out) for r in todo])
+
+
+def _ray(todo, out, workers, address) -> Iterator[dict]:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install 'fluidgrip-env[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    try:
+        # a task that dies with its worker is retried by Ray on another one
+        remote = ray.remote(num_cpus=1, max_retries=2)(train_one)
+        pending = [remote.remote(r, out) for r in todo]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int = 1,
+               address: str | None = None, log=print) -> dict:
+    """Train the runs not finished in `out`; returns {"finished": [...], "trained": [...],
+    "set_aside": [...]} (run names, and the directories unfinished runs were moved to)."""
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be 'local' or 'ray', got {backend!r}")
+    os.makedirs(out, exist_ok=True)
+    out = os.path.abspath(out)
+    done = [r["name"] for r in runs if finished(os.path.join(out, r["name"]))]
+    todo = [r for r in runs if r["name"] not in done]
+    moved = [d for r in todo if (d := set_aside(os.path.join(out, r["name"]))) is not None]
+    for name in done:
+        log(f"{name}: finished, kept")
+    for d in moved:
+        log(f"{os.path.basename(d)}: an unfinished run, set aside")
+    stream = _local(todo, out, workers) if backend == "local" else _ray(todo, out, workers,
+                                                                        address)
+    trained = []
+    for meta in stream:
+        name = run_name(meta["algo"], meta["action_mode"], meta["seed"])
+        trained.append(name)
+        log(f"{name}: trained {meta['timesteps']} steps in {meta['wall_s']:.0f} s")
+    return {"finished": done, "trained": trained, "set_aside": moved}
