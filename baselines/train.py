@@ -81,7 +81,6 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
           threads: int = 1, residual_scale: float = DEFAULT_SCALE) -> dict:
     import stable_baselines3 as sb3
     import torch
-    from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
@@ -144,8 +143,8 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
         checkpoint_callback(meta, save_freq=max(timesteps // (4 * n_envs), 1),
                             save_path=os.path.join(out, "checkpoints"), name_prefix="model",
                             save_vecnormalize=bool(norm)),
-        EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq,
-                     log_path=os.path.join(out, "eval"), deterministic=True, verbose=0),
+        timed_eval_callback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq,
+                            log_path=os.path.join(out, "eval"), deterministic=True, verbose=0),
     ]
     t0 = time.perf_counter()
     model.learn(timesteps, callback=callbacks, progress_bar=progress)
@@ -175,6 +174,30 @@ def _write_json(path: str, obj) -> None:
     from fluidgrip_env.baselines.results_store import atomic_write
 
     atomic_write(path, json.dumps(obj, indent=2) + "\n")
+
+
+def timed_eval_callback(eval_env, **kwargs):
+    """SB3's EvalCallback that also records the wall time since training began at every
+    evaluation (`eval/wall_s.npy`, beside its evaluations.npz): learning curves against
+    wall-clock as well as env-steps."""
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    class TimedEval(EvalCallback):
+        def _on_training_start(self) -> None:
+            super()._on_training_start()
+            self._t0 = time.perf_counter()
+            self._walls: list[float] = []
+
+        def _on_step(self) -> bool:
+            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            go_on = super()._on_step()
+            if due and self.log_path is not None:
+                self._walls.append(time.perf_counter() - self._t0)
+                np.save(os.path.join(os.path.dirname(self.log_path), "wall_s.npy"),
+                        np.array(self._walls))
+            return go_on
+
+    return TimedEval(eval_env, **kwargs)
 
 
 def checkpoint_callback(meta: dict, **kwargs):
