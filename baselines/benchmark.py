@@ -103,8 +103,7 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
         meta = sidecar(os.path.join(d, "model.zip")).get("train")
         if meta is None:
             raise ValueError(f"{d}: no train.json beside model.zip (not a `fluidgrip train` run)")
-        mode = meta.get("action_mode", "reference")
-        group = meta["algo"] + ("" if mode == "reference" else f"-{mode}")
+        group = run_group(meta)
         policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
     tasks = [(name, group, member, subset, scen) for name, group, member in policies
              for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]
@@ -172,18 +171,61 @@ def write_plots(summary, run_dirs, out):
     fig.tight_layout()
     FigureCanvasAgg(fig)
     fig.savefig(os.path.join(out, "bars.png"))
-    fig = Figure(figsize=(6, 4), dpi=80)
-    ax = fig.subplots()
-    for i, d in enumerate(run_dirs):
+    write_learning_curves(held, run_dirs, out)
+
+
+def run_group(meta: dict) -> str:
+    """A trained run's policy group: its algorithm, and its action mode unless 'reference'."""
+    mode = meta.get("action_mode", "reference")
+    return meta["algo"] + ("" if mode == "reference" else f"-{mode}")
+
+
+def write_learning_curves(held, run_dirs, out):
+    """Return and success of every run's evaluations (EvalCallback, held-out random objects)
+    against env-steps and wall-clock, with the scripted baselines' benchmark levels."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 7), dpi=100)
+    axes = fig.subplots(2, 2, sharey="row")
+    groups = sorted({run_group(sidecar(os.path.join(d, "model.zip")).get("train", {}))
+                     for d in run_dirs if sidecar(os.path.join(d, "model.zip")).get("train")})
+    colour = {g: f"C{i + 2}" for i, g in enumerate(groups)}
+    seen = set()
+    for d in run_dirs:
         p = os.path.join(d, "eval", "evaluations.npz")
-        if os.path.isfile(p):
-            ev = np.load(p)
-            meta = sidecar(os.path.join(d, "model.zip")).get("train", {})
-            ax.plot(ev["timesteps"], ev["results"].mean(axis=1), color=f"C{i % 10}",
-                    label=f"{meta.get('algo')} seed {meta.get('seed')}")
-    ax.set_xlabel("training steps")
-    ax.set_ylabel("return on held-out objects")
-    ax.legend(fontsize=6)
+        meta = sidecar(os.path.join(d, "model.zip")).get("train")
+        if not os.path.isfile(p) or not meta:
+            continue
+        ev = np.load(p)
+        g = run_group(meta)
+        label = g if g not in seen else None
+        seen.add(g)
+        steps = ev["timesteps"]
+        wall_p = os.path.join(d, "eval", "wall_s.npy")
+        wall = np.load(wall_p) if os.path.isfile(wall_p) else None
+        rows = [("return", ev["results"].mean(axis=1))]
+        if "successes" in ev.files and ev["successes"].size:
+            rows.append(("success", ev["successes"].mean(axis=1)))
+        for r, (_, y) in enumerate(rows):
+            axes[r, 0].plot(steps, y, color=colour[g], alpha=0.8, label=label)
+            if wall is not None and len(wall) == len(steps):
+                axes[r, 1].plot(wall, y, color=colour[g], alpha=0.8)
+    for name, key, ls in (("petri-net", "petri-net", "-"), ("plan", "no-coordination", "--")):
+        ref = next((r for r in held if r["group"] == key), None)
+        if ref is None:
+            continue
+        for r, m in enumerate(("return", "success")):
+            for c in (0, 1):
+                axes[r, c].axhline(ref[m], color="k", ls=ls, lw=1,
+                                   label=f"{name} (benchmark)" if (r, c) == (0, 0) else None)
+    axes[0, 0].set_ylabel("return (mean of the evaluation's episodes)")
+    axes[1, 0].set_ylabel("success rate")
+    axes[1, 0].set_xlabel("env-steps")
+    axes[1, 1].set_xlabel("wall-clock s (one core a run)")
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("learning curves: evaluations on held-out random objects during training",
+                 fontsize=10)
     fig.tight_layout()
     FigureCanvasAgg(fig)
     fig.savefig(os.path.join(out, "learning_curves.png"))
