@@ -177,7 +177,9 @@ def write_plots(summary, run_dirs, out):
 def run_group(meta: dict) -> str:
     """A trained run's policy group: its algorithm, and its action mode unless 'reference'."""
     mode = meta.get("action_mode", "reference")
-    return meta["algo"] + ("" if mode == "reference" else f"-{mode}")
+    k = meta.get("frame_stack") or 1
+    return (meta["algo"] + ("" if mode == "reference" else f"-{mode}")
+            + (f"-fs{k}" if k > 1 else ""))
 
 
 def write_learning_curves(held, run_dirs, out):

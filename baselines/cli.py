@@ -182,7 +182,7 @@ def cmd_train(args) -> int:
         meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
                      action_mode=args.action_mode, progress=not args.no_progress,
                      hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
-                     residual_scale=args.residual_scale)
+                     residual_scale=args.residual_scale, frame_stack=args.frame_stack)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -208,7 +208,7 @@ def cmd_train_matrix(args) -> int:
     from fluidgrip_env.baselines.matrix import matrix, run_matrix
 
     try:
-        runs = matrix(args.algos, args.modes, args.seeds, args.timesteps)
+        runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks)
         writable_dir(args.out, "--out")
         done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
                           address=args.address)
@@ -328,6 +328,8 @@ def main(argv=None) -> int:
                     choices=["reference", "phase", "residual"],
                     help="references w_s (default), one grasp phase per finger (PPO only), or "
                          "a correction of the Petri net's w_s")
+    tr.add_argument("--frame-stack", type=positive_int(16), default=1, metavar="K",
+                    help="observe the last K observations side by side (1-16; default 1)")
     tr.add_argument("--residual-scale", type=float, default=0.25, metavar="S",
                     help="residual mode: the env gets petri + S * action (0 < S <= 2; "
                          "default 0.25)")
@@ -348,6 +350,8 @@ def main(argv=None) -> int:
     tm.add_argument("--modes", nargs="+", default=["reference"],
                     choices=["reference", "phase", "residual"])
     tm.add_argument("--seeds", nargs="+", type=nonnegative_int, default=[0, 1, 2])
+    tm.add_argument("--frame-stacks", nargs="+", type=positive_int(16), default=[1],
+                    metavar="K", help="observation stack depths (default 1: none)")
     tm.add_argument("--timesteps", type=positive_int(10**10), required=True)
     tm.add_argument("--out", required=True, help="directory of the runs")
     tm.add_argument("--backend", default="local", choices=["local", "ray"])

@@ -79,21 +79,13 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
 
 
 def policy_env(name: str, env):
-    """The env as a policy sees it: phase-action models get the phase interface."""
+    """The env as a policy sees it: a trained model's with the wrappers of its train.json."""
     if name in SCRIPTED:
         return env
     from fluidgrip_env.baselines.sb3_models import sidecar
+    from fluidgrip_env.baselines.wrapping import agent_env_for
 
-    meta = sidecar(name).get("train", {})
-    if meta.get("action_mode") == "phase":
-        from fluidgrip_env.envs.wrappers import PhaseActionWrapper
-
-        return PhaseActionWrapper(env)
-    if meta.get("action_mode") == "residual":
-        from fluidgrip_env.baselines.residual import DEFAULT_SCALE, ResidualActionWrapper
-
-        return ResidualActionWrapper(env, meta.get("residual_scale") or DEFAULT_SCALE)
-    return env
+    return agent_env_for(env, sidecar(name).get("train", {}))
 
 
 def key_times(env, hist, policy=None) -> dict:

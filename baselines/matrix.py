@@ -15,14 +15,14 @@ import json
 import os
 from collections.abc import Iterator
 
-ACTION_MODES = ("reference", "phase", "residual")
+from fluidgrip_env.baselines.wrapping import ACTION_MODES
 
 
-def run_name(algo: str, mode: str, seed: int) -> str:
-    return f"{algo}-{mode}_s{seed}"
+def run_name(algo: str, mode: str, seed: int, frame_stack: int = 1) -> str:
+    return f"{algo}-{mode}" + (f"-fs{frame_stack}" if frame_stack > 1 else "") + f"_s{seed}"
 
 
-def matrix(algos, modes, seeds, timesteps: int) -> list[dict]:
+def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]:
     """The runs of the matrix, in a fixed order; the phase mode needs a discrete-action
     algorithm (PPO), so it is left out for the others."""
     from fluidgrip_env.baselines.train import ALGOS
@@ -35,9 +35,13 @@ def matrix(algos, modes, seeds, timesteps: int) -> list[dict]:
             raise ValueError(f"--modes: each must be one of {ACTION_MODES}, got {m!r}")
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"--seeds must be distinct, got {list(seeds)}")
-    return [{"name": run_name(a, m, s), "algo": a, "action_mode": m, "seed": int(s),
-             "timesteps": int(timesteps)}
-            for a in algos for m in modes if not (m == "phase" and a != "ppo") for s in seeds]
+    for k in frame_stacks:
+        if not 1 <= int(k) <= 16:
+            raise ValueError(f"--frame-stacks: each must be in 1..16, got {k}")
+    return [{"name": run_name(a, m, s, int(k)), "algo": a, "action_mode": m, "seed": int(s),
+             "timesteps": int(timesteps), "frame_stack": int(k)}
+            for a in algos for m in modes if not (m == "phase" and a != "ppo")
+            for k in frame_stacks for s in seeds]
 
 
 def finished(run_dir: str) -> bool:
@@ -69,7 +73,8 @@ def train_one(run: dict, out: str) -> dict:
     from fluidgrip_env.baselines.train import train
 
     return train(run["algo"], run["timesteps"], run["seed"], os.path.join(out, run["name"]),
-                 action_mode=run["action_mode"], progress=False, threads=1)
+                 action_mode=run["action_mode"], progress=False, threads=1,
+                 frame_stack=run.get("frame_stack", 1))
 
 
 def _train_tuple(args) -> dict:
@@ -129,7 +134,8 @@ def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int 
                                                                         address)
     trained = []
     for meta in stream:
-        name = run_name(meta["algo"], meta["action_mode"], meta["seed"])
+        name = run_name(meta["algo"], meta["action_mode"], meta["seed"],
+                        meta.get("frame_stack") or 1)
         trained.append(name)
         log(f"{name}: trained {meta['timesteps']} steps in {meta['wall_s']:.0f} s")
     return {"finished": done, "trained": trained, "set_aside": moved}

@@ -23,8 +23,8 @@ import yaml
 
 import fluidgrip_env
 from fluidgrip_env.baselines.normalization import embed, statistics
-from fluidgrip_env.baselines.residual import DEFAULT_SCALE, ResidualActionWrapper
-from fluidgrip_env.envs.wrappers import PhaseActionWrapper
+from fluidgrip_env.baselines.residual import DEFAULT_SCALE
+from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
 
 ENV_ID = "FluidGrip-v3"
 ALGOS = ("ppo", "sac", "td3")
@@ -53,16 +53,9 @@ def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None,
     return dict(table[env_id])
 
 
-ACTION_MODES = ("reference", "phase", "residual")
-
-
-def make_env(env_kwargs: dict, action_mode: str, residual_scale: float = DEFAULT_SCALE):
-    env = gym.make(ENV_ID, **env_kwargs)
-    if action_mode == "phase":
-        env = PhaseActionWrapper(env)
-    elif action_mode == "residual":
-        env = ResidualActionWrapper(env, residual_scale)
-    return env
+def make_env(env_kwargs: dict, action_mode: str, residual_scale: float = DEFAULT_SCALE,
+             frame_stack: int = 1):
+    return agent_env(gym.make(ENV_ID, **env_kwargs), action_mode, residual_scale, frame_stack)
 
 
 def _normalize_kwargs(value) -> dict | None:
@@ -78,7 +71,8 @@ def _normalize_kwargs(value) -> dict | None:
 def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
           action_mode: str = "reference", progress: bool = True, eval_freq: int | None = None,
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
-          threads: int = 1, residual_scale: float = DEFAULT_SCALE) -> dict:
+          threads: int = 1, residual_scale: float = DEFAULT_SCALE,
+          frame_stack: int = 1) -> dict:
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.env_util import make_vec_env
@@ -110,11 +104,12 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     noise_std = hp.pop("noise_std", 0.1)
     os.makedirs(out, exist_ok=True)
 
-    ResidualActionWrapper(gym.make(ENV_ID), residual_scale).close()  # checks the scale first
-    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale),
+    # the scale and the stack depth are checked before anything is built
+    make_env({}, action_mode, residual_scale, frame_stack).close()
+    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale, frame_stack),
                         n_envs=n_envs, seed=seed)
     eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode,
-                                             residual_scale),
+                                             residual_scale, frame_stack),
                             n_envs=1, seed=HELDOUT_SEED + seed)
     if norm:
         venv = VecNormalize(venv, **norm)
@@ -134,6 +129,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
             "action_mode": action_mode, "scenario": scenario, "env_id": ENV_ID,
             "residual_scale": residual_scale if action_mode == "residual" else None,
+            "frame_stack": frame_stack,
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
             "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()}}
     # written now too, so that a checkpoint of a run still going (or killed) says how it was

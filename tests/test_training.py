@@ -66,6 +66,24 @@ def test_residual_ppo_trains_and_evaluates_behind_its_wrapper(tmp_path, capsys):
     assert "residual scale must be" in capsys.readouterr().err
 
 
+def test_a_frame_stacked_policy_is_evaluated_behind_the_same_stack(tmp_path, capsys):
+    out = tmp_path / "stack"
+    assert main(["train", "--algo", "ppo", "--frame-stack", "3", "--action-mode", "residual",
+                 "--timesteps", "128", "--out", str(out), "--no-progress"]) == 0
+    meta = json.loads((out / "train.json").read_text())
+    assert meta["frame_stack"] == 3
+    stats = json.loads((out / "vecnormalize.json").read_text())
+    assert len(stats["mean"]) == 3 * 63  # normalised over the stacked observation
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", str(out / "model.zip"), "--scenario", "6",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[0])["scenario"] == 6
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", "--algo", "ppo", "--frame-stack", "17", "--timesteps", "10",
+              "--out", str(tmp_path / "x"), "--no-progress"])
+    assert exit_.value.code == 2 and "--frame-stack" in capsys.readouterr().err
+
+
 def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     from importlib import resources, util
 
