@@ -323,7 +323,8 @@ def main(argv=None) -> int:
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
     ev.set_defaults(func=cmd_evaluate)
     tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v3")
-    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
+    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "rppo"],
+                    help="rppo: sb3-contrib's RecurrentPPO (LSTM)")
     tr.add_argument("--action-mode", default="reference",
                     choices=["reference", "phase", "residual"],
                     help="references w_s (default), one grasp phase per finger (PPO only), or "
@@ -346,7 +347,8 @@ def main(argv=None) -> int:
     tr.set_defaults(func=cmd_train)
     tm = sub.add_parser("train-matrix", help="train algorithms x action modes x seeds, "
                         "resumable, on a process pool or Ray")
-    tm.add_argument("--algos", nargs="+", default=["ppo"], choices=["ppo", "sac", "td3"])
+    tm.add_argument("--algos", nargs="+", default=["ppo"],
+                    choices=["ppo", "sac", "td3", "rppo"])
     tm.add_argument("--modes", nargs="+", default=["reference"],
                     choices=["reference", "phase", "residual"])
     tm.add_argument("--seeds", nargs="+", type=nonnegative_int, default=[0, 1, 2])

@@ -24,8 +24,8 @@ def run_name(algo: str, mode: str, seed: int, frame_stack: int = 1) -> str:
 
 def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]:
     """The runs of the matrix, in a fixed order; the phase mode needs a discrete-action
-    algorithm (PPO), so it is left out for the others."""
-    from fluidgrip_env.baselines.train import ALGOS
+    algorithm (PPO, RecurrentPPO), so it is left out for the others."""
+    from fluidgrip_env.baselines.train import ALGOS, DISCRETE
 
     for a in algos:
         if a not in ALGOS:
@@ -40,7 +40,7 @@ def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]
             raise ValueError(f"--frame-stacks: each must be in 1..16, got {k}")
     return [{"name": run_name(a, m, s, int(k)), "algo": a, "action_mode": m, "seed": int(s),
              "timesteps": int(timesteps), "frame_stack": int(k)}
-            for a in algos for m in modes if not (m == "phase" and a != "ppo")
+            for a in algos for m in modes if not (m == "phase" and a not in DISCRETE)
             for k in frame_stacks for s in seeds]
 
 

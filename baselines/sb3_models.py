@@ -112,6 +112,18 @@ def check_architecture(path: str, data: dict, algo_name: str, n_obs: int, n_act:
                          f"{n_critics!r}")
     n_in = n_obs + n_act
     params = 0
+    extra = set()
+    if _recurrent(data):
+        h = kwargs.get("lstm_hidden_size", 256)
+        layers = kwargs.get("n_lstm_layers", 1)
+        for name, v, hi in (("lstm_hidden_size", h, MAX_LSTM), ("n_lstm_layers", layers, 4)):
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+                raise ValueError(f"--policy {path!r}: {name} must be an integer in 1..{hi}, "
+                                 f"got {v!r}")
+        # an actor and a critic LSTM: four gates over the input and the hidden state
+        params += 2 * layers * 4 * h * (max(n_obs, h) + h + 2)
+        extra = {h, 4 * h}
+        n_in = max(n_in, h)
     for widths in nets:
         sizes = [n_in, *widths, max(n_act, 1)]
         params += sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
@@ -120,7 +132,7 @@ def check_architecture(path: str, data: dict, algo_name: str, n_obs: int, n_act:
     if params > MAX_PARAMS:
         raise ValueError(f"--policy {path!r} declares a network of ~{params} parameters; at "
                          f"most {MAX_PARAMS} are accepted")
-    return {n_obs, n_act, n_in, 1, *(w for widths in nets for w in widths)}
+    return {n_obs, n_act, n_in, 1, *extra, *(w for widths in nets for w in widths)}
 
 
 def check_weights(path: str, zf: zipfile.ZipFile, sizes: set) -> None:
@@ -176,6 +188,8 @@ class NormalizedPolicy:
 
         self.model = model
         self.action_mode = action_mode
+        self.recurrent = type(model).__name__ == "RecurrentPPO"
+        self._state = None
         self.observation_space = model.observation_space
         self.action_space = model.action_space
         self._np = np
@@ -186,18 +200,49 @@ class NormalizedPolicy:
         self._norm = norm is not None
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's predict behind the normalisation. A recurrent model keeps its LSTM state here
+        between calls where the caller passes none (the evaluation loop passes only
+        `episode_start`, which resets it)."""
         obs = observation
         if self._norm:
             np = self._np
             obs = np.clip((np.asarray(obs, dtype=np.float64) - self._mean) / self._std,
                           -self._clip, self._clip).astype(np.float32)
-        return self.model.predict(obs, state=state, episode_start=episode_start,
-                                  deterministic=deterministic)
+        if not self.recurrent:
+            return self.model.predict(obs, state=state, episode_start=episode_start,
+                                      deterministic=deterministic)
+        keep = state is None
+        if keep:
+            state = self._state
+            if episode_start is None:
+                episode_start = self._np.array([state is None])
+        action, state = self.model.predict(obs, state=state, episode_start=episode_start,
+                                           deterministic=deterministic)
+        if keep:
+            self._state = state
+        return action, state
+
+
+MAX_LSTM = 1024                   # units of a recurrent policy's LSTM
+
+
+def _recurrent(data: dict) -> bool:
+    """A RecurrentPPO file: its policy class is sb3-contrib's recurrent one (read from the
+    JSON's plain `__module__` field, never unpickled)."""
+    pc = data.get("policy_class")
+    return isinstance(pc, dict) and pc.get("__module__") == "sb3_contrib.common.recurrent.policies"
 
 
 def _algorithm(data: dict):
     import stable_baselines3 as sb3
 
+    if _recurrent(data):
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError:
+            raise ValueError("loading a RecurrentPPO model needs sb3-contrib: "
+                             "pip install 'fluidgrip-env[rl]'") from None
+        return RecurrentPPO
     if "target_entropy" in data:
         return sb3.SAC
     if "policy_delay" in data:
@@ -239,7 +284,8 @@ def load_model(path: str, env):
             raise ValueError(f"--policy {path!r}: its 'data' member is not a JSON object")
         algo = _algorithm(data)
         if algo is None:
-            raise ValueError(f"--policy {path!r}: not a PPO, SAC, TD3, DDPG or A2C model")
+            raise ValueError(f"--policy {path!r}: not a PPO, RecurrentPPO, SAC, TD3, DDPG or "
+                             "A2C model")
         for key, space in (("observation_space", env.observation_space),
                            ("action_space", env.action_space)):
             entry = data.get(key)
@@ -249,7 +295,8 @@ def load_model(path: str, env):
                 raise ValueError(f"--policy {path!r} was trained with {key} of shape {shape}; "
                                  f"this env has {space.shape} (other env version or options)")
         custom = {
-            "policy_class": algo.policy_aliases["MlpPolicy"],
+            "policy_class": algo.policy_aliases[
+                "MlpLstmPolicy" if _recurrent(data) else "MlpPolicy"],
             "observation_space": env.observation_space, "action_space": env.action_space,
             "lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
             "clip_range_vf": None, "exploration_schedule": lambda _: 0.0,
@@ -297,6 +344,6 @@ def load_model(path: str, env):
     try:
         model = algo.load(path, custom_objects=custom, device="cpu")
     except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the user needs one message
-        raise ValueError(f"--policy {path!r} could not be loaded as {algo.__name__} with an "
-                         f"MlpPolicy: {_one_line(exc)}") from None
+        raise ValueError(f"--policy {path!r} could not be loaded as {algo.__name__}: "
+                         f"{_one_line(exc)}") from None
     return NormalizedPolicy(model, norm, meta.get("action_mode", "reference"))

@@ -27,7 +27,8 @@ from fluidgrip_env.baselines.residual import DEFAULT_SCALE
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
 
 ENV_ID = "FluidGrip-v3"
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "rppo")  # rppo: sb3-contrib's RecurrentPPO (an LSTM policy)
+DISCRETE = ("ppo", "rppo")  # the algorithms that take the phase mode's discrete actions
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
 
 
@@ -58,6 +59,19 @@ def make_env(env_kwargs: dict, action_mode: str, residual_scale: float = DEFAULT
     return agent_env(gym.make(ENV_ID, **env_kwargs), action_mode, residual_scale, frame_stack)
 
 
+def algorithm_class(algo: str):
+    if algo == "rppo":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError:
+            raise ValueError("--algo rppo needs sb3-contrib: pip install 'fluidgrip-env[rl]'"
+                             ) from None
+        return RecurrentPPO
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, algo.upper())
+
+
 def _normalize_kwargs(value) -> dict | None:
     if value in (None, False):
         return None
@@ -73,7 +87,6 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
           threads: int = 1, residual_scale: float = DEFAULT_SCALE,
           frame_stack: int = 1) -> dict:
-    import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
@@ -81,8 +94,9 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
 
     if action_mode not in ACTION_MODES:
         raise ValueError(f"--action-mode must be one of {ACTION_MODES}, got {action_mode!r}")
-    if action_mode == "phase" and algo != "ppo":
-        raise ValueError(f"--action-mode phase needs discrete actions: use --algo ppo, not {algo}")
+    if action_mode == "phase" and algo not in DISCRETE:
+        raise ValueError(f"--action-mode phase needs discrete actions: use --algo ppo or "
+                         f"rppo, not {algo}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
     torch.set_num_threads(threads)
@@ -114,11 +128,11 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
     if norm:
         venv = VecNormalize(venv, **norm)
         eval_env = VecNormalize(eval_env, training=False, **norm)
-    cls = getattr(sb3, algo.upper())
+    cls = algorithm_class(algo)
     if noise_type == "normal":
         n = venv.action_space.shape[0]
         hp["action_noise"] = NormalActionNoise(np.zeros(n), noise_std * np.ones(n))
-    if algo == "ppo":
+    if algo in DISCRETE:
         hp["n_steps"] = min(int(hp.get("n_steps", 2048)), max(8, timesteps // n_envs))
         hp["batch_size"] = min(int(hp.get("batch_size", 64)), hp["n_steps"] * n_envs)
     if "learning_starts" in hp:

@@ -84,6 +84,29 @@ def test_a_frame_stacked_policy_is_evaluated_behind_the_same_stack(tmp_path, cap
     assert exit_.value.code == 2 and "--frame-stack" in capsys.readouterr().err
 
 
+def test_a_recurrent_policy_trains_and_carries_its_state_through_an_episode(tmp_path, capsys):
+    pytest.importorskip("sb3_contrib")
+    import gymnasium as gym
+
+    from fluidgrip_env.baselines.evaluate import make_policy, policy_env, run_episode
+
+    out = tmp_path / "rppo"
+    assert main(["train", "--algo", "rppo", "--timesteps", "256", "--out", str(out),
+                 "--no-progress"]) == 0
+    name = str(out / "model.zip")
+    env = policy_env(name, gym.make("FluidGrip-v3", scenario=1))
+    policy = make_policy(name, env)
+    assert policy.recurrent
+    rec, _ = run_episode(env, policy, seed=0)
+    assert math.isfinite(rec["q_e"]) and policy._state is not None
+    h1 = np.array(policy._state[0])
+    run_episode(env, policy, seed=0)  # a new episode starts from a reset state: same end
+    assert np.array_equal(np.array(policy._state[0]), h1)
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", name, "--scenario", "4", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[0])["scenario"] == 4
+
+
 def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     from importlib import resources, util
 

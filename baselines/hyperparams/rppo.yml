@@ -1,0 +1,19 @@
+# sb3-contrib's RecurrentPPO for `fluidgrip train --algo rppo`: PPO's settings (ppo.yml) with an
+# LSTM of 64 units before the actor's and the critic's MLPs; the object's pose is never
+# observed, so the LSTM can carry what the contacts told it across samples.
+FluidGrip-v3:
+  n_envs: 4
+  n_timesteps: !!float 5e5
+  policy: 'MlpLstmPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  policy_kwargs: "{'lstm_hidden_size': 64}"
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  env_kwargs:
+    scenario: random
