@@ -1,28 +1,26 @@
 #!/usr/bin/env bash
-# Trains PPO, SAC and TD3 (3 seeds each) and benchmarks them against both scripted baselines on
-# the six paper scenarios and 200 held-out random objects. Budgets sized for a 2-core machine
-# without GPU: PPO 1e5 steps, SAC and TD3 3e4 steps per seed.
-#   bash scripts/learned_benchmark.sh [RUNS_DIR] [OUT_DIR]
+# The learned-agents benchmark: the training matrix (PPO in the reference, phase and residual
+# action modes; the residual mode with a 4-frame stack and with sb3-contrib's RecurrentPPO), 3
+# seeds each, then every run and both scripted baselines on the six paper scenarios and 200
+# held-out random objects, and success maps of the Petri net beside a learned agent.
+#   bash scripts/learned_benchmark.sh [RUNS_DIR] [OUT_DIR] [MAP_RUN]
+# The matrix commands keep finished runs: after an interruption the same script goes on.
 set -euo pipefail
 RUNS=${1:-runs/learned}
 OUT=${2:-benchmarks/learned}
+MAP_RUN=${3:-ppo-residual_s0}
 mkdir -p "$RUNS" "$OUT"
 start=$(date +%s)
-for seed in 0 1 2; do
-    fluidgrip train --algo ppo --timesteps 100000 --seed $seed --out "$RUNS/ppo_s$seed" --no-progress
-    fluidgrip train --algo sac --timesteps 30000 --seed $seed --out "$RUNS/sac_s$seed" --no-progress
-    fluidgrip train --algo td3 --timesteps 30000 --seed $seed --out "$RUNS/td3_s$seed" --no-progress
-done
+fluidgrip train-matrix --algos ppo --modes reference phase residual --seeds 0 1 2 \
+    --timesteps 1000000 --out "$RUNS" --workers 2
+fluidgrip train-matrix --algos ppo --modes residual --frame-stacks 4 --seeds 0 1 2 \
+    --timesteps 1000000 --out "$RUNS" --workers 2
+fluidgrip train-matrix --algos rppo --modes residual --seeds 0 1 2 \
+    --timesteps 500000 --out "$RUNS" --workers 2
 trained=$(date +%s)
-fluidgrip benchmark --runs "$RUNS"/*_s* --heldout 200 --out "$OUT" --workers 2
+fluidgrip benchmark --runs "$RUNS"/*_s[0-9] --heldout 200 --out "$OUT" --workers 2
+benched=$(date +%s)
+fluidgrip sweep --policy petri-net --policy "$RUNS/$MAP_RUN/model.zip" --out "$OUT/maps" \
+    --workers 2 --no-progress
 end=$(date +%s)
-{
-    echo "Command: \`bash scripts/learned_benchmark.sh $RUNS $OUT\`"
-    echo
-    echo "Wall time: training $((trained - start)) s, evaluation $((end - trained)) s."
-    echo
-    for f in "$RUNS"/*_s*/train.json; do
-        python -c "import json,sys; m=json.load(open('$f')); print(f\"- {m['algo']} seed {m['seed']}: {m['timesteps']} steps in {m['wall_s']:.0f} s\")"
-    done
-} > "$OUT/README.md"
-cat "$OUT/summary.md" >> "$OUT/README.md"
+echo "wall: training $((trained - start)) s, benchmark $((benched - trained)) s, maps $((end - benched)) s"

@@ -21,7 +21,7 @@ from fluidgrip_env.envs.observation import P_SCALE
 
 def _expected_obs(env: FluidGripEnv) -> np.ndarray:
     N, n, La, sl = env.N, env.n, env.lookahead, env.obs_slices
-    cs, kk = env._cs, min(env.k, env.k_max)
+    cs, kk = env.get_state()["cs"], min(env.k, env.k_max)
     b = np.zeros(env.observation_space.shape, np.float32)
     b[sl["angle"]] = cs[C_PHIM * N:(C_PHIM + 1) * N]
     b[sl["velocity"]] = cs[C_OMM * N:(C_OMM + 1) * N]
@@ -35,8 +35,8 @@ def _expected_obs(env: FluidGripEnv) -> np.ndarray:
     rows = [min(k, env.k_max - 1) for k in range(kk, kk + La + 1)]  # padded with the last row
     b[sl["plan_angle"]] = env.plan.phi[rows].ravel()
     b[sl["plan_torque"]] = (env.plan.torque[rows] / env.m_grasp).ravel()
-    b[sl["previous_action"]] = env._prev_action
-    b[sl["pump_command"]] = env._ep[E_UP]
+    b[sl["previous_action"]] = env.get_state()["prev_action"]
+    b[sl["pump_command"]] = env.get_state()["episode"][E_UP]
     b[sl["time"]] = kk / env.k_max
     return np.clip(b, env.observation_space.low, env.observation_space.high)
 
@@ -77,7 +77,7 @@ def test_step_clips_the_action_and_leaves_the_callers_array_alone():
     obs, *_ = env.step(a)
     assert np.all(a == 3.0)
     assert np.all(obs[env.obs_slices["previous_action"]] == 1.0)
-    assert np.array_equal(env._phi_s, env.stroke)  # a = 1 is the end of the stroke
+    assert np.array_equal(env.get_state()["phi_s"], env.stroke)  # a = 1 is the end of the stroke
     a[0] = np.nan
     with pytest.raises(ValueError, match="action must be finite"):
         env.step(a)

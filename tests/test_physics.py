@@ -42,15 +42,15 @@ def test_fluid_is_conserved_with_the_pump_accounted_for():
     env = FluidGripEnv(scenario=3)
     env.reset(seed=0)
     o = L.offsets(env.N)
-    v0 = env._x[o["volume"]:o["volume"] + env.N].sum()
+    v0 = env.get_state()["x"][o["volume"]:o["volume"] + env.N].sum()
     rng = np.random.default_rng(4)
     for _ in range(70):
         env.step(rng.uniform(-1, 1, 8).astype(np.float32))
-        gained = env._x[o["volume"]:o["volume"] + env.N].sum() - v0
+        gained = env.get_state()["x"][o["volume"]:o["volume"] + env.N].sum() - v0
         # the valve flows are Newton's last linearisation, which sums to the pump's flow at the
         # line pressure it returns: what remains is rounding, ~1e-16 of ~1e-6 m^3/s flows over
         # 3.5 s (10^4 fuzz episodes: worst 2.5e-20 m^3); bound: 1e-7 of a stroke
-        assert abs(gained - env._x[o["pumped"]]) < 1e-14
+        assert abs(gained - env.get_state()["x"][o["pumped"]]) < 1e-14
 
 
 def test_line_pressure_and_valve_flows_are_the_flow_balance_to_newtons_bound():
@@ -309,7 +309,7 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
     for ep in range(4):
         env.reset(seed=ep)
         for _ in range(env.k_max):
-            x = env._x.copy()
+            x = env.get_state()["x"].copy()
             x[N:2 * N] += rng.normal(0.0, 3.0, N)  # fast joints: the centripetal bias matters
             sc, aux, _ = make_work(N, P.first, x.size)
             uv = rng.integers(-1, 2, N).astype(float)
@@ -342,8 +342,8 @@ def test_stage_rotations_are_sincos_to_rounding(d):
     env = FluidGripEnv(scenario=1)
     env.reset(seed=0)
     P, N = env.packed, env.N
-    sc, aux, _ = make_work(N, P.first, env._x.size)
-    x0 = env._x.copy()
+    sc, aux, _ = make_work(N, P.first, env.get_state()["x"].size)
+    x0 = env.get_state()["x"].copy()
     x0[:N] = [0.3, 0.9, 0.5, 1.2]
     dx = np.zeros_like(x0)
     z = np.zeros(N)
@@ -377,7 +377,7 @@ def test_a_sample_is_a_function_of_its_start_state_whatever_the_anchors_hold():
     for a in np.linspace(-1.0, 1.0, 12)[:, None] * np.ones(env.action_space.shape):
         env.step(a)  # valves open, fingers moving
     P, N = env.packed, env.N
-    x0 = env._x.copy()
+    x0 = env.get_state()["x"].copy()
     uv = np.ones(N)
     results = []
     for th0, sn0, cs0 in ((0.0, 0.0, 0.0), (0.1, 0.5, 0.5), (x0[0], np.sin(x0[0]), 2.0)):

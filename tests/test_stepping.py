@@ -49,33 +49,34 @@ def test_defaults_take_23_steps_clear_of_the_stops_and_32_on_them():
 
 def _run_until_clear(env, clearance):
     """Step the plan until every joint is more than `clearance` (rad) from its lower stop."""
-    while env.k < env.k_max and env._x[:env.N].min() <= clearance:
+    while env.k < env.k_max and env.get_state()["x"][:env.N].min() <= clearance:
         env.step(env.reference_to_action(env.plan.phi[env.k][env.part_joints],
                                          env.plan.torque[env.k][env.part_joints]))
-    assert env._x[:env.N].min() > clearance
+    assert env.get_state()["x"][:env.N].min() > clearance
 
 
 def test_a_sample_clear_of_the_stops_takes_the_longer_step(env):
     _run_until_clear(env, 3 * BASE.sim.stop_margin)
-    x = _sample(env, env._x, env._cs, BASE)
+    x = _sample(env, env.get_state()["x"], env.get_state()["cs"], BASE)
     # bit for bit the 23-step integration, and measurably not the 32-step one
-    assert np.array_equal(x, _sample(env, env._x, env._cs, _steps(23)))
-    assert not np.array_equal(x, _sample(env, env._x, env._cs, _steps(32)))
+    x0, cs0 = env.get_state()["x"], env.get_state()["cs"]
+    assert np.array_equal(x, _sample(env, x0, cs0, _steps(23)))
+    assert not np.array_equal(x, _sample(env, x0, cs0, _steps(32)))
 
 
 def test_a_sample_on_a_stop_takes_the_short_step(env):
     # at the start every finger rests on its open stop (phi0 < 0); a joint set moving there is
     # no rest
-    assert env._x[:env.N].min() < 0.0
-    x0 = env._x.copy()
+    assert env.get_state()["x"][:env.N].min() < 0.0
+    x0 = env.get_state()["x"].copy()
     x0[env.N] = 0.05  # rad/s
-    x = _sample(env, x0, env._cs, BASE)
-    assert np.array_equal(x, _sample(env, x0, env._cs, _steps(32)))
-    assert not np.array_equal(x, _sample(env, x0, env._cs, _steps(23)))
+    x = _sample(env, x0, env.get_state()["cs"], BASE)
+    assert np.array_equal(x, _sample(env, x0, env.get_state()["cs"], _steps(32)))
+    assert not np.array_equal(x, _sample(env, x0, env.get_state()["cs"], _steps(23)))
 
 
 def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
-    x0 = env._x.copy()
+    x0 = env.get_state()["x"].copy()
     P = pack(BASE, env.plan.grasp_torque)
     dx = np.zeros_like(x0)
     z = np.zeros(env.N)
@@ -87,10 +88,10 @@ def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
     assert at_rest(dx, env.N, BASE.sim.sample_time, BASE.sim.rest_fraction)
     # the plan's first sample holds the valves closed: the state is kept bit for bit (the
     # line-pressure entry is Newton's start, not a state) ...
-    kept = _sample(env, x0, env._cs, BASE)
+    kept = _sample(env, x0, env.get_state()["cs"], BASE)
     assert np.array_equal(kept[:-1], x0[:-1])
     # ... where integrating it moves it by rounding only
-    moved = _sample(env, x0, env._cs, replace(BASE, sim=SimParams(rest_fraction=0.0)))
+    moved = _sample(env, x0, env.get_state()["cs"], replace(BASE, sim=SimParams(rest_fraction=0.0)))
     assert not np.array_equal(moved[:-1], x0[:-1])
     assert np.allclose(moved[:-1], x0[:-1], rtol=0.0, atol=1e-12)
 
@@ -114,25 +115,25 @@ def test_keeping_rests_changes_a_run_by_rounding_only():
 
 
 def test_a_joint_that_reaches_its_stop_on_the_way_is_integrated_again(env):
-    x0 = env._x.copy()
+    x0 = env.get_state()["x"].copy()
     q = 1  # the thumb's distal joint: just clear of the margin, swinging back onto its stop
     x0[:env.N] = 2 * BASE.sim.stop_margin
     x0[q] = 1.2 * BASE.sim.stop_margin
     x0[env.N + q] = -5.0  # rad/s: reaches phi = 0 after ~12 ms of the 50 ms sample
-    x = _sample(env, x0, env._cs, BASE)
+    x = _sample(env, x0, env.get_state()["cs"], BASE)
     assert x[q] < 0.05 * BASE.sim.stop_margin  # it did reach the stop
-    assert np.array_equal(x, _sample(env, x0, env._cs, _steps(32)))
-    assert not np.array_equal(x, _sample(env, x0, env._cs, _steps(23)))
+    assert np.array_equal(x, _sample(env, x0, env.get_state()["cs"], _steps(32)))
+    assert not np.array_equal(x, _sample(env, x0, env.get_state()["cs"], _steps(23)))
 
 
 def test_the_stop_margin_is_where_the_longer_step_starts(env):
     _run_until_clear(env, 3 * BASE.sim.stop_margin)
-    c = env._x[:env.N].min()
+    c = env.get_state()["x"][:env.N].min()
     inside = replace(BASE, sim=SimParams(stop_margin=1.01 * c))  # the state is inside it
     outside = replace(BASE, sim=SimParams(stop_margin=0.99 * c))
-    x = env._x
-    assert np.array_equal(_sample(env, x, env._cs, inside), _sample(env, x, env._cs, _steps(32)))
-    assert np.array_equal(_sample(env, x, env._cs, outside), _sample(env, x, env._cs, _steps(23)))
+    x, cs = env.get_state()["x"], env.get_state()["cs"]
+    assert np.array_equal(_sample(env, x, cs, inside), _sample(env, x, cs, _steps(32)))
+    assert np.array_equal(_sample(env, x, cs, outside), _sample(env, x, cs, _steps(23)))
 
 
 def test_the_valve_ramp_takes_two_steps_at_least_and_its_share_of_more():
