@@ -29,7 +29,7 @@ from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.episode import E_K, E_REWARD, E_TERMS, E_UP
 from fluidgrip_env.envs.observation import ObservationLayout
-from fluidgrip_env.metrics import episode_criteria
+from fluidgrip_env.envs.task import GraspTask, reward_weights_of
 from fluidgrip_env.params import (
     GripperParams,
     ObjectParams,
@@ -50,10 +50,6 @@ MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3
 F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
 BAD_ACTION = ("action must be finite (no NaN or inf); accepted range [-1, 1], finite values "
               "outside it are clipped")
-REWARD_DEFAULTS = {
-    "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 1.0,
-    "grasp": 5.0, "hold": 0.2, "release": 5.0,
-}
 
 
 class ObjectOverlapError(ValueError):
@@ -265,14 +261,7 @@ class FluidGripEnv(gym.Env):
                             f"{type(planned_object).__name__}")
         self.lookahead = check_integer("lookahead", lookahead, 0, 20)
         self.noise = self._check_noise(sensor_noise)
-        self.weights = dict(REWARD_DEFAULTS)
-        if reward_weights is not None:
-            unknown = set(reward_weights) - set(REWARD_DEFAULTS)
-            if unknown:
-                raise ValueError(f"unknown reward_weights key(s) {sorted(unknown)}; accepted: "
-                                 f"{sorted(REWARD_DEFAULTS)}")
-            for k, v in reward_weights.items():
-                self.weights[k] = check_range(f"reward_weights[{k!r}]", v, 0.0, 1e6)
+        self.weights = reward_weights_of(reward_weights)
 
         self.planned_object = planned_object or PLANNED_OBJECT
         self.plan = make_plan(params, self.planned_object)
@@ -334,9 +323,9 @@ class FluidGripEnv(gym.Env):
         lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
         e_uv = E.NE_SCALARS
         self._sl_uv, self._sl_touch = slice(e_uv, e_uv + N), slice(e_uv + 2 * N, e_uv + 2 * N + n)
-        # the true-contact entries of the participating fingers in `ep`, and the movement bound
-        self._touch_part = [e_uv + 2 * N + int(f) for f in self.part_fingers]
-        self._move_bound = params.metrics.move_bound
+        self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
+                              self.packed.finger_of, self.part_fingers, N, n)
+        self.hold_samples = self.task.hold_samples
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
@@ -344,21 +333,13 @@ class FluidGripEnv(gym.Env):
         # copies writeable like every other argument, as they are after unpickling (aot.pick
         # takes the compiled step only for the types it was built for)
         P = self.packed
-        mp = params.metrics
-        # the planned hold: samples at the full grasp torque, in every joint
-        self.hold_samples = int(np.sum(np.all(
-            self.plan.torque >= (1.0 - 1e-12) * self.m_grasp, axis=1)))
-        finger_of = P.finger_of
-        mgrasp_f = [float(self.m_grasp[finger_of == f].sum()) for f in self.part_fingers]
-        task = np.array([self.weights[t] for t in E.TERMS]
-                        + [mp.hold_tolerance, self.hold_samples, mp.move_bound] + mgrasp_f)
         self._tables = E.StepTables(
             J=P.joint, Jd=self._J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
             first=P.first, ideal=self.detection == "ideal", stroke_p=self._stroke_p,
             mrange_p=self._mrange_p, part_joints=self.part_joints,
             plan_phi=np.array(self.plan.phi, order="C"),
             plan_m=np.array(self.plan.torque, order="C"), part_fingers=self.part_fingers,
-            mgrasp_p=np.ascontiguousarray(self._mgrasp_parr), w=task, lay=lay,
+            mgrasp_p=np.ascontiguousarray(self._mgrasp_parr), w=self.task.table, lay=lay,
             src=self._obs_src, scale=self._obs_scale, i_phase=self._i_phase,
             obs_plan=self._obs_plan, ix=self._ix, lo=self._obs_lo, hi=self._obs_hi)
         self._hist_cols = self._history_columns()
@@ -676,8 +657,7 @@ class FluidGripEnv(gym.Env):
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns), and success
         (`metrics.episode_criteria`)."""
-        return episode_criteria(self._ep, self.monitor.reached_mask, self._obj0_xy,
-                                self._touch_part, self.hold_samples, self._move_bound)
+        return self.task.criteria(self._ep, self.monitor.reached_mask, self._obj0_xy)
 
     def history(self) -> dict:
         """Recorded signals of the current episode as arrays (for plots and metrics)."""

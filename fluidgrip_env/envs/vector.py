@@ -263,7 +263,7 @@ class FluidGripVectorEnv(VectorEnv):
         """FluidGripEnv.episode_metrics for every stepped row, as arrays over the rows."""
         e = self.envs[0]
         crit = batch_criteria(ep, self._REACHED[rows], self._O[rows][:, [O_X, O_Y]],
-                              e._touch_part, e.hold_samples, e._move_bound)
+                              e.task.touch_part, e.task.hold_samples, e.task.move_bound)
         for key, (values, dtype) in crit.items():
             infos = self._put(infos, key, rows, values, (), dtype)
         return infos
