@@ -309,7 +309,6 @@ class FluidGripEnv(gym.Env):
         self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         self._renderer = None     # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image)
-        self._x = None
         o = L.offsets(N)
         self._obs_src, self._obs_scale = layout.src, layout.scale
         self._obs_plan, self._i_phase, self._ix = layout.plan, layout.i_phase, layout.ix
@@ -362,9 +361,12 @@ class FluidGripEnv(gym.Env):
         q = self.part_joints
         self._prev_start = self.reference_to_action(self.plan.phi[0][q], self.plan.torque[0][q])
         self._start = None
-        self._state = self._call_args = self._info_views = None
-        # _bind picks them
-        self._step_fn, self._clip_fn, self._observe_fn = E.step_sample, enc.clip_action, E.observe
+        # the state arrays exist from the start (reset fills them in place), so the compiled
+        # step's bundles are bound once here
+        self._x, self._cs = np.zeros(L.state_size(N)), np.zeros(control_state_size(N, n))
+        self._O = np.zeros(L.NO)
+        self._started = False
+        self._bind()
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -476,13 +478,11 @@ class FluidGripEnv(gym.Env):
             self._start = (self.object, self._object_row(self.object), x,
                            new_control_state(self.N, self.n, x[:self.N]))
         _, O, x, cs = self._start
-        if self._x is None:
-            self._O, self._x, self._cs = O.copy(), x.copy(), cs.copy()
-        else:
-            # in place: the compiled step's argument list holds these arrays, and binding it
-            # anew (_bind: the types of 48 arguments checked against the compiled module's)
-            # would cost two thirds of a reset
-            self._O[:], self._x[:], self._cs[:] = O, x, cs
+        # in place: the compiled step's bundles hold these arrays, and binding them anew
+        # (_bind: every array's type checked against the compiled module's) would cost two
+        # thirds of a reset
+        self._O[:], self._x[:], self._cs[:] = O, x, cs
+        self._started = True
         self._v0_total = float(self._x[2 * self.N:3 * self.N].sum())
         self._phi_s[:] = self.plan.phi[0]
         self._m_s[:] = self.plan.torque[0]
@@ -498,8 +498,6 @@ class FluidGripEnv(gym.Env):
         self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
         self._failure = None
         self._hist[:] = 0.0
-        if self._state is None:
-            self._bind()
         info = {
             "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
                      "m_r": self.plan.torque.copy(), "k_pc": self.plan.k_pc.copy(),
@@ -546,6 +544,17 @@ class FluidGripEnv(gym.Env):
         self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
         self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
 
+    @property
+    def step_state(self) -> E.StepState:
+        """The arrays the compiled step reads and writes (`episode.StepState`); the vector env
+        batches them. Its arrays change in place, and are replaced by set_state."""
+        return self._state
+
+    @property
+    def step_tables(self) -> E.StepTables:
+        """What the compiled step only reads (`episode.StepTables`)."""
+        return self._tables
+
     def _kernel_calls(self) -> dict:
         """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`);
         the action buffer stands for what _check_action makes of any action (a float64 array of
@@ -571,7 +580,7 @@ class FluidGripEnv(gym.Env):
     def step(self, action):
         # one compiled call (episode.step_sample) does the work; FluidGripVectorEnv runs the
         # same function over its batch, so what is left here is what has to be Python
-        if self._x is None:
+        if not self._started:
             raise RuntimeError("call reset() before step()")
         if self.integrator == "rk4":
             a = self._action
@@ -713,6 +722,7 @@ class FluidGripEnv(gym.Env):
         self._queue[:] = s["flag_queue"]
         self._failure = None
         self.np_random.bit_generator.state = s["rng"]
+        self._started = True
         self._bind()
 
     def _check_state(self, s) -> None:
@@ -809,8 +819,7 @@ class FluidGripEnv(gym.Env):
 
     def __setstate__(self, d):
         self.__dict__.update(d)
-        if self._x is not None:
-            self._bind()
+        self._bind()
 
 
 def set_state(env: gym.Env, state: dict) -> None:

@@ -26,7 +26,6 @@ from fluidgrip_env.envs.fluidgrip import FluidGripEnv
 from fluidgrip_env.metrics import batch_criteria
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.plant.layout import O_X, O_Y
-from fluidgrip_env.plant.packing import object_array
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
 # parent has: in a child forked after this process stepped rows on threads, rows run on one.
@@ -115,51 +114,34 @@ class FluidGripVectorEnv(VectorEnv):
         def rows_of(a):
             return np.zeros((B, *a.shape), a.dtype)
 
-        ws = e._ws
-        # per-row state: FluidGripEnv's StepState arrays, one row per env
-        self._X, self._CS = rows_of(e._x_before), rows_of(e._cs_before)
-        self._O = np.zeros((B, object_array(e.planned_object).size))
-        self._NOISE_PHI, self._NOISE_P = rows_of(e._noise_phi), rows_of(e._noise_p)
-        self._EP, self._QUEUE, self._PREV = rows_of(e._ep), rows_of(e._queue), rows_of(
-            e._prev_action)
-        self._PHASE, self._REACHED, self._KSP = (rows_of(e.monitor.phase),
-                                                 rows_of(e.monitor.reached_mask),
-                                                 rows_of(e.monitor.k_sp))
-        self._FLAGS = rows_of(e._flags)
-        self._obs = np.zeros(self.observation_space.shape, np.float32)
-        # the rows' histories are not recorded: a table without rows
-        self._batch = E.StepState(
-            x=self._X, cs=self._CS, O=self._O, noise_phi=self._NOISE_PHI,
-            noise_p=self._NOISE_P, uv_new=rows_of(ws.uv_new), cw=rows_of(ws.cw),
-            sc=rows_of(ws.sc), aux=rows_of(ws.aux), stages=rows_of(ws.stages),
-            out=rows_of(ws.out), x_before=rows_of(e._x_before), cs_before=rows_of(e._cs_before),
-            phi_s=rows_of(e._phi_s), m_s=rows_of(e._m_s), ep=self._EP, phase=self._PHASE,
-            reached=self._REACHED, k_sp=self._KSP, contact=rows_of(e.monitor.contact),
-            flags=self._FLAGS, queue=self._QUEUE, hist=np.zeros((0, e._hist.shape[1])),
-            prev=self._PREV, obs=self._obs)
+        # per-row state: the single env's StepState, one row per env; the rows' histories are
+        # not recorded (a table without rows), and the observations are the batch's own
+        one = e.step_state
+        rows = {name: np.zeros((B, *a.shape), a.dtype) for name, a in one._asdict().items()}
+        rows["hist"] = np.zeros((0, one.hist.shape[1]))
+        self._batch = E.StepState(**rows)
+        b = self._batch
+        self._X, self._O, self._EP, self._obs = b.x, b.O, b.ep, b.obs
+        self._NOISE_PHI, self._NOISE_P = b.noise_phi, b.noise_p
+        self._PHASE, self._REACHED, self._FLAGS = b.phase, b.reached, b.flags
         self._started = False
 
     # ----------------------------------------------------------------- rows <-> single envs
+    # what a row carries from one sample to the next (the rest is scratch, written before it
+    # is read, or the sample's own input)
+    CARRIED = ("x", "cs", "O", "ep", "phase", "reached", "k_sp", "flags", "queue", "prev")
+
     def _load_row(self, i: int) -> None:
         """Copy row i's state from its FluidGripEnv just after that env's reset."""
-        e = self.envs[i]
-        for dst, src in zip(self._row_arrays(), self._env_arrays(e), strict=True):
-            dst[i] = src
+        one = self.envs[i].step_state
+        for name in self.CARRIED:
+            getattr(self._batch, name)[i] = getattr(one, name)
 
     def _store_row(self, i: int) -> None:
         """Write row i's state back into its FluidGripEnv (what `episode_metrics` reads)."""
-        e = self.envs[i]
-        for src, dst in zip(self._row_arrays(), self._env_arrays(e), strict=True):
-            dst[...] = src[i]
-
-    def _row_arrays(self):
-        return (self._X, self._CS, self._O, self._EP, self._PHASE, self._REACHED, self._KSP,
-                self._FLAGS, self._QUEUE, self._PREV)
-
-    @staticmethod
-    def _env_arrays(e):
-        return (e._x, e._cs, e._O, e._ep, e.monitor.phase, e.monitor.reached_mask, e.monitor.k_sp,
-                e._flags, e._queue, e._prev_action)
+        one = self.envs[i].step_state
+        for name in self.CARRIED:
+            getattr(one, name)[...] = getattr(self._batch, name)[i]
 
     def _reset_rows(self, rows, seeds, options, infos) -> dict:
         for i in rows:
@@ -217,7 +199,7 @@ class FluidGripVectorEnv(VectorEnv):
     def _step_rows(self, rows, a, rewards, terminated, infos):
         e = self.envs[0]
         N, n = e.N, e.n
-        if e._noisy:
+        if e.noise[0] > 0.0 or e.noise[1] > 0.0:
             for i in rows:
                 g = self.envs[i].np_random
                 self._NOISE_PHI[i] = g.normal(0.0, e.noise[0], N)
@@ -228,11 +210,11 @@ class FluidGripVectorEnv(VectorEnv):
             before = numba.get_num_threads()  # numba's setting is the caller's: put it back
             numba.set_num_threads(self.num_threads)
             try:
-                E.step_rows_threaded(rows, a, *self._batch, *e._tables)
+                E.step_rows_threaded(rows, a, *self._batch, *e.step_tables)
             finally:
                 numba.set_num_threads(before)
         else:
-            E.step_rows(rows, a, self._batch, e._tables)
+            E.step_rows(rows, a, self._batch, e.step_tables)
         ep = self._EP[rows]
         fail = ep[:, E.E_OK] < 0.5
         terminated[rows] = fail
@@ -245,7 +227,8 @@ class FluidGripVectorEnv(VectorEnv):
         infos = self._put(infos, "phase", rows, self._PHASE[rows], (self._PHASE.shape[1],),
                           np.int64)
         infos = self._put(infos, "u_p", rows, ep[:, E.E_UP], (), np.float64)
-        infos = self._put(infos, "u_v", rows, ep[:, e._sl_uv], (N,), np.float64)
+        infos = self._put(infos, "u_v", rows, ep[:, E.NE_SCALARS:E.NE_SCALARS + N], (N,),
+                          np.float64)
         rt = infos.get("reward_terms", {})
         for j, t in enumerate(E.TERMS):
             rt = self._put(rt, t, rows, ep[:, E.E_TERMS + j], (), np.float64)
