@@ -117,3 +117,15 @@ def test_the_import_check_sees_an_upward_import(tmp_path):
     deps = _imports(bad, {"fluidgrip_env.envs.fluidgrip"})
     layers = _layers()
     assert _layer_of("fluidgrip_env.plant.bad", layers) < max(_layer_of(d, layers) for d in deps)
+
+
+def test_nothing_imports_the_top_level_name_baselines():
+    # from the repository's root `baselines` would resolve to the source folder as a package of
+    # its own: the same files as a second set of modules, where a monkeypatch or an isinstance
+    # check silently misses
+    import re
+
+    pattern = re.compile(r"^\s*(import|from)\s+baselines\b", re.M)
+    files = [p for d in ("fluidgrip_env", "baselines", "tests", "scripts")
+             for p in (ROOT / d).rglob("*.py")]
+    assert not [str(p.relative_to(ROOT)) for p in files if pattern.search(p.read_text())]

@@ -201,7 +201,7 @@ def test_an_interrupt_keeps_finished_cells_and_a_rerun_completes(tmp_path):
 
 
 def test_the_cli_answers_an_interrupt_with_130_and_a_hint(tmp_path, capsys, monkeypatch):
-    import baselines.sweep as sw
+    import fluidgrip_env.baselines.sweep as sw
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
