@@ -14,9 +14,9 @@ start=$(date +%s)
 fluidgrip train-matrix --algos ppo --modes reference phase residual --seeds 0 1 2 \
     --timesteps 1000000 --out "$RUNS" --workers 2
 fluidgrip train-matrix --algos ppo --modes residual --frame-stacks 4 --seeds 0 1 2 \
-    --timesteps 1000000 --out "$RUNS" --workers 2
-fluidgrip train-matrix --algos rppo --modes residual --seeds 0 1 2 \
     --timesteps 500000 --out "$RUNS" --workers 2
+fluidgrip train-matrix --algos rppo --modes residual --seeds 0 1 2 \
+    --timesteps 250000 --out "$RUNS" --workers 2
 trained=$(date +%s)
 fluidgrip benchmark --runs "$RUNS"/*_s[0-9] --heldout 200 --out "$OUT" --workers 2
 benched=$(date +%s)
