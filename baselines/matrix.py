@@ -93,26 +93,10 @@ def _local(todo, out, workers) -> Iterator[dict]:
 
 
 def _ray(todo, out, workers, address) -> Iterator[dict]:
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install 'fluidgrip-env[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    try:
-        # a task that dies with its worker is retried by Ray on another one
-        remote = ray.remote(num_cpus=1, max_retries=2)(train_one)
-        pending = [remote.remote(r, out) for r in todo]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
-    finally:
-        if started:
-            ray.shutdown()
+    from fluidgrip_env.baselines.backends import ray_map
+
+    # a run whose worker dies is retried by Ray on another one
+    return ray_map(train_one, [(r, out) for r in todo], workers, address, max_retries=2)
 
 
 def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int = 1,

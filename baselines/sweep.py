@@ -166,25 +166,9 @@ def _local(tasks, seed, env_kwargs, workers) -> Iterator[list[dict]]:
 
 
 def _ray(tasks, seed, env_kwargs, workers, address) -> Iterator[list[dict]]:
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install 'fluidgrip-env[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    try:
-        remote = ray.remote(num_cpus=1)(run_task)
-        pending = [remote.remote(p, c, seed, env_kwargs) for p, c in tasks]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
-    finally:
-        if started:
-            ray.shutdown()
+    from fluidgrip_env.baselines.backends import ray_map
+
+    return ray_map(run_task, [(p, c, seed, env_kwargs) for p, c in tasks], workers, address)
 
 
 def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, seed: int = 0,
