@@ -321,7 +321,7 @@ class FluidGripEnv(gym.Env):
         lay[E.LAY_OX], lay[E.LAY_OY], lay[E.LAY_PUSH] = o["ox"], o["oy"], o["push"]
         lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
         e_uv = E.NE_SCALARS
-        self._sl_uv, self._sl_touch = slice(e_uv, e_uv + N), slice(e_uv + 2 * N, e_uv + 2 * N + n)
+        self._sl_uv = slice(e_uv, e_uv + N)
         self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
                               self.packed.finger_of, self.part_fingers, N, n)
         self.hold_samples = self.task.hold_samples
@@ -522,7 +522,7 @@ class FluidGripEnv(gym.Env):
 
     def _bind(self) -> None:
         """The per-env arrays of `episode.step_sample` (its StepState). Rebuilt whenever an
-        array is replaced (reset, set_state, unpickling)."""
+        array is replaced (construction, set_state, unpickling)."""
         ws = self._ws
         m = self.monitor
         self._state = E.StepState(
