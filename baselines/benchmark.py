@@ -224,7 +224,7 @@ def write_learning_curves(held, run_dirs, out):
     axes[0, 0].set_ylabel("return (mean of the evaluation's episodes)")
     axes[1, 0].set_ylabel("success rate")
     axes[1, 0].set_xlabel("env-steps")
-    axes[1, 1].set_xlabel("wall-clock s (one core a run)")
+    axes[1, 1].set_xlabel("wall-clock s since the run began")
     axes[0, 0].legend(fontsize=7, loc="lower right")
     fig.suptitle("learning curves: evaluations on held-out random objects during training",
                  fontsize=10)
