@@ -69,9 +69,11 @@ def set_aside(run_dir: str) -> str | None:
 
 
 def train_one(run: dict, out: str) -> dict:
-    """Train one run of the matrix (in a worker); returns its train.json."""
+    """Train one run of the matrix (in a worker); returns its train.json. What an earlier
+    attempt left in the run's directory (a Ray retry after a lost worker) is set aside first."""
     from fluidgrip_env.baselines.train import train
 
+    set_aside(os.path.join(out, run["name"]))
     return train(run["algo"], run["timesteps"], run["seed"], os.path.join(out, run["name"]),
                  action_mode=run["action_mode"], progress=False, threads=1,
                  frame_stack=run.get("frame_stack", 1))
