@@ -324,7 +324,6 @@ class FluidGripEnv(gym.Env):
         self._sl_uv = slice(e_uv, e_uv + N)
         self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
                               self.packed.finger_of, self.part_fingers, N, n)
-        self.hold_samples = self.task.hold_samples
         # scratch of the compiled sample (every entry is written before it is read), made once
         self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
         self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
@@ -545,6 +544,11 @@ class FluidGripEnv(gym.Env):
         self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
 
     @property
+    def hold_samples(self) -> int:
+        """The planned hold: samples at the full grasp torque (the task's)."""
+        return self.task.hold_samples
+
+    @property
     def step_state(self) -> E.StepState:
         """The arrays the compiled step reads and writes (`episode.StepState`); the vector env
         batches them. Its arrays change in place, and are replaced by set_state."""
@@ -631,7 +635,7 @@ class FluidGripEnv(gym.Env):
             info["failure"] = self._failure
         # the criteria of the episode so far, on every step: a TimeLimit shorter than the plan
         # ends an episode the env cannot see end, and its last info must carry them too
-        info.update(self.episode_metrics())
+        info.update(self.task.criteria(self._ep, self.monitor.reached_mask, self._obj0_xy))
         if self.render_mode == "human":
             self.render()
         # the plan is over at k_max: the episode is truncated there whatever the TimeLimit

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from fluidgrip_env.envs import episode as E
-from fluidgrip_env.metrics import episode_criteria
+from fluidgrip_env.metrics import batch_criteria, episode_criteria
 from fluidgrip_env.params import check_range
 
 REWARD_DEFAULTS = {
@@ -58,3 +58,8 @@ class GraspTask:
         """The episode's criteria and success (`metrics.episode_criteria`)."""
         return episode_criteria(ep, reached, obj0, self.touch_part, self.hold_samples,
                                 self.move_bound)
+
+    def batch_criteria(self, ep, reached, obj0) -> dict:
+        """`criteria` for rows (`metrics.batch_criteria`)."""
+        return batch_criteria(ep, reached, obj0, self.touch_part, self.hold_samples,
+                              self.move_bound)

@@ -23,7 +23,6 @@ from gymnasium.vector.utils import batch_space
 from fluidgrip_env.closed_loop import FAILURES
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.fluidgrip import FluidGripEnv
-from fluidgrip_env.metrics import batch_criteria
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.plant.layout import O_X, O_Y
 
@@ -245,8 +244,7 @@ class FluidGripVectorEnv(VectorEnv):
     def _put_metrics(self, infos, rows, ep):
         """FluidGripEnv.episode_metrics for every stepped row, as arrays over the rows."""
         e = self.envs[0]
-        crit = batch_criteria(ep, self._REACHED[rows], self._O[rows][:, [O_X, O_Y]],
-                              e.task.touch_part, e.task.hold_samples, e.task.move_bound)
+        crit = e.task.batch_criteria(ep, self._REACHED[rows], self._O[rows][:, [O_X, O_Y]])
         for key, (values, dtype) in crit.items():
             infos = self._put(infos, key, rows, values, (), dtype)
         return infos

@@ -70,15 +70,10 @@ from fluidgrip_env.plant.layout import (
 # reference counting (fluidgrip_env.jit).
 KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_RUNTIME}
 # The hot callees are inlined into their callers in numba's IR: a call passes every array as a
-# struct of 7-9 words, which the callee unpacks again, and LLVM could not optimise across the
-# call. Inlining flow_residual, line_pressure and two_link_accelerations made a step 0.94 of its
-# time, rhs then (one call site in integrate_sample's loop) 0.92 of that, solve_flow (0.8.0)
-# about 0.98; the price is compile time (the ahead-of-time build 17 -> 23 s; solve_flow added
-# 1-3 s to 24-27 s, back to back).
-# Inlined code is compiled with its caller's options, not these: every function that calls an
-# INLINE one is compiled with KERNEL too (tests/test_physics.py). Up to 0.7.0 integrate_sample
-# was not, so rhs ran without FMA contraction and with Python's error model (a zero test before
-# every division): 0.96-0.97 of the step's time once mended.
+# struct the callee unpacks again, and LLVM cannot optimise across the call (the measured gains
+# and the compile time they cost: docs/model.md, section 5). Inlined code is compiled with its
+# caller's options, not these: every function that calls an INLINE one is compiled with KERNEL
+# too (tests/test_physics.py).
 INLINE = {**KERNEL, "inline": "always"}
 
 # rows of the scratch array `sc` (shape (NSC, N)); the last rows hold per-finger values
