@@ -15,6 +15,12 @@ ROOT = Path(__file__).resolve().parent
 
 
 class BuildKernels(build_ext):
+    def build_extensions(self):
+        self.not_built = []
+        super().build_extensions()
+        # what was not built is no output (an editable install copies every output)
+        self.extensions = [e for e in self.extensions if e not in self.not_built]
+
     def build_extension(self, ext):
         sys.path.insert(0, str(ROOT))
         try:
@@ -22,6 +28,7 @@ class BuildKernels(build_ext):
 
             build(Path(self.get_ext_fullpath(ext.name)))
         except Exception as e:  # noqa: BLE001 - any failure leaves the JIT, which always works
+            self.not_built.append(ext)
             self.warn(f"fluidgrip_env: the ahead-of-time kernels were not built ({e!r}); the "
                       "env will compile them with numba's JIT on first use (~25 s, then cached)")
         finally:

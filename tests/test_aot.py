@@ -187,3 +187,40 @@ def test_the_env_runs_on_the_jit_where_the_compiled_module_is_missing(monkeypatc
     assert env._step_fn is E.step_sample
     obs, *_ = env.step(env.action_space.sample())
     assert np.isfinite(obs).all()
+
+
+def test_the_build_children_import_this_source_tree():
+    # the build's children import fluidgrip_env from the tree being built (not from whatever
+    # install happens to be on the path; on a fresh machine there is none)
+    from fluidgrip_env.compiled import build
+
+    first = build._child_env()["PYTHONPATH"].split(":")[0]
+    assert (Path(first) / "fluidgrip_env" / "compiled" / "build.py").samefile(build.__file__)
+
+
+def test_an_install_whose_kernels_fail_to_build_goes_on_without_them(monkeypatch, tmp_path):
+    # setup.py's build_ext: a failed compile warns and leaves no output to copy, so that pip
+    # installs the package (which then runs on the JIT) instead of failing
+    import runpy
+
+    import setuptools
+    from setuptools.dist import Distribution
+
+    from fluidgrip_env.compiled import build
+
+    monkeypatch.setattr(setuptools, "setup", lambda **kw: None)
+    ns = runpy.run_path(str(Path(__file__).resolve().parents[1] / "setup.py"))
+
+    def fail(output):
+        raise RuntimeError("no compiler")
+
+    monkeypatch.setattr(build, "build", fail)
+    dist = Distribution({"name": "x", "ext_modules": [setuptools.Extension("x._k", sources=[])]})
+    cmd = ns["BuildKernels"](dist)
+    cmd.build_lib, cmd.build_temp = str(tmp_path), str(tmp_path)
+    cmd.ensure_finalized()
+    warned = []
+    monkeypatch.setattr(cmd, "warn", warned.append)
+    cmd.build_extensions()
+    assert cmd.extensions == [] and cmd.get_outputs() == []
+    assert "were not built" in warned[0] and "no compiler" in warned[0]
