@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 import fluidgrip_env  # noqa: F401  (registers the ids)
+from fluidgrip_env.envs.info import object_info
 from fluidgrip_env.scenarios import SCENARIOS
 
 RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "q_e_torque",
@@ -44,7 +45,7 @@ def run_episode(env, policy, seed: int | None = None, options: dict | None = Non
         if terminated or truncated:
             break
     record = {k: info[k] for k in RECORD_KEYS}
-    record["object"] = env.unwrapped._object_info()
+    record["object"] = object_info(env.unwrapped.object)
     if "failure" in info:
         record["failure"] = info["failure"]
         record["k"] = env.unwrapped.k

@@ -27,22 +27,24 @@ def measure(env) -> dict:
     `env` is a FluidGripEnv (unwrapped) right after reset() or step().
     """
     u = env.unwrapped
+    sim = u.sim
     N = u.N
     o = L.offsets(N)
-    x = u._x
-    pa = u._ws.sc[0, :N]  # chamber pressures at the end of the last sample
+    x = sim.state.x
+    pa = sim.state.sc[0, :N]  # chamber pressures at the end of the last sample
     obj = u.object
     gap = finger_clearance(u.params, x[:N], (x[o["ox"]], x[o["oy"]]), obj.radius)
-    inf = np.full(u._obs_lo.shape, np.inf, np.float32)
-    raw = u._encode(-inf, inf)  # the observation before clipping
+    lo, hi = u.obs_layout.lo, u.obs_layout.hi
+    inf = np.full(lo.shape, np.inf, np.float32)
+    raw = sim.encode(-inf, inf)  # the observation before clipping
     return {
         "finite": bool(np.isfinite(x).all() and np.isfinite(raw).all()),
-        "obs_clipped": bool(np.any(raw < u._obs_lo) or np.any(raw > u._obs_hi)),
+        "obs_clipped": bool(np.any(raw < lo) or np.any(raw > hi)),
         "p_max": float(pa.max()),
         "p_min": float(pa.min()),
         "penetration": float(max(0.0, -gap.min())),
         "penetration_rel": float(max(0.0, -gap.min()) / obj.radius),
-        "fluid_error": float(abs(x[o["volume"]:o["volume"] + N].sum() - u._v0_total
+        "fluid_error": float(abs(x[o["volume"]:o["volume"] + N].sum() - sim.v0_total
                                  - x[o["pumped"]])),
         "angle_min": float(x[:N].min()),
         "angle_max": float(x[:N].max()),

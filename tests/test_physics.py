@@ -313,8 +313,8 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
             x[N:2 * N] += rng.normal(0.0, 3.0, N)  # fast joints: the centripetal bias matters
             sc, aux, _ = make_work(N, P.first, x.size)
             uv = rng.integers(-1, 2, N).astype(float)
-            rhs(0.01, x, np.zeros_like(x), P.joint, P.finger, P.scalar, env._O, P.first, 0.5,
-                uv, uv, sc, aux)
+            rhs(0.01, x, np.zeros_like(x), P.joint, P.finger, P.scalar, env.sim.state.O,
+                P.first, 0.5, uv, uv, sc, aux)
             for f in range(P.first.size - 1):
                 q0 = P.first[f]
                 assert P.first[f + 1] - q0 == 2
@@ -347,10 +347,10 @@ def test_stage_rotations_are_sincos_to_rounding(d):
     x0[:N] = [0.3, 0.9, 0.5, 1.2]
     dx = np.zeros_like(x0)
     z = np.zeros(N)
-    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, env._O, P.first, 0.0, z, z, sc, aux)
+    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, env.sim.state.O, P.first, 0.0, z, z, sc, aux)
     x = x0.copy()
     x[:N] += d
-    rhs(0.0, x, dx, P.joint, P.finger, P.scalar, env._O, P.first, 0.0, z, z, sc, aux, True)
+    rhs(0.0, x, dx, P.joint, P.finger, P.scalar, env.sim.state.O, P.first, 0.0, z, z, sc, aux, True)
     for f in range(env.n):
         q0, q1 = P.first[f], P.first[f + 1]
         th = -P.finger[f, L.F_SPLAY] + np.cumsum(x[q0:q1])
@@ -384,8 +384,8 @@ def test_a_sample_is_a_function_of_its_start_state_whatever_the_anchors_hold():
         sc, aux, st = make_work(N, P.first, x0.size)
         sc[D.SC_TH0], sc[D.SC_SN0], sc[D.SC_CS0] = th0, sn0, cs0
         x = x0.copy()
-        integrate_sample(x, P.joint, P.finger, P.scalar, env._O, P.first, 0.5, uv, uv, 0.05, 23,
-                         sc, aux, st)
+        integrate_sample(x, P.joint, P.finger, P.scalar, env.sim.state.O, P.first, 0.5, uv,
+                         uv, 0.05, 23, sc, aux, st)
         results.append(x)
     assert np.abs(results[0][N:2 * N]).max() > 0.1  # the fingers turn: the anchors are used
     assert all(np.array_equal(results[0], r) for r in results[1:])

@@ -23,8 +23,9 @@ def _sample(env: FluidGripEnv, x: np.ndarray, cs: np.ndarray, params: GripperPar
     ws = Workspace(env.N, env.n, P.first, x.size)
     x, cs = x.copy(), cs.copy()
     k = min(env.k, env.k_max - 1)
-    closed_loop_sample(x, cs, P.joint, env._J_det, P.finger, P.scalar, env._O, P.finger_of,
-                       P.first, env.plan.phi[k].copy(), env.plan.torque[k].copy(), False,
+    closed_loop_sample(x, cs, P.joint, env.sim.tables.Jd, P.finger, P.scalar, env.sim.state.O,
+                       P.finger_of, P.first, env.plan.phi[k].copy(), env.plan.torque[k].copy(),
+                       False,
                        np.zeros(env.N), np.zeros(env.N), ws.uv_new, ws.cw, ws.sc, ws.aux,
                        ws.stages, ws.out)
     return x
@@ -80,8 +81,8 @@ def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
     P = pack(BASE, env.plan.grasp_torque)
     dx = np.zeros_like(x0)
     z = np.zeros(env.N)
-    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, env._O, P.first, 0.0, z, z, env._ws.sc,
-        env._ws.aux)
+    st = env.sim.state
+    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, st.O, P.first, 0.0, z, z, st.sc, st.aux)
     # the stop spring balances the elastic return at zero gauge pressure: only rounding is
     # left (~1e-13 rad/s^2, against 93 rad/s^2 when phi0 = -tau0/k_stop left out k_E)
     assert np.abs(dx[:-1]).max() < 1e-9

@@ -207,7 +207,7 @@ def test_the_default_task_is_a_random_object_from_adjustable_ranges():
         assert 0.008 <= small.unwrapped.object.radius <= 0.012
     vec = gym.make_vec("FluidGrip-v3", num_envs=3, random_ranges={"radius": (0.008, 0.012)})
     vec.reset(seed=0)
-    assert all(0.008 <= e.object.radius <= 0.012 for e in vec.envs)
+    assert all(0.008 <= o.radius <= 0.012 for o in vec.row_objects)
 
 
 @pytest.mark.parametrize("ranges,match", [

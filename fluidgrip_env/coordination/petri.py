@@ -77,6 +77,15 @@ def advance(phase, contact, reached, k_sp, k):
     return all3, all5
 
 
+def start_net(phase, reached, k_sp) -> None:
+    """The net's arrays (one net's, or a row of a batch's) at the start of a grasp, in place:
+    every finger in Preshape, only Preshape reached."""
+    phase[:] = PRESHAPE
+    reached[:] = False
+    reached[PRESHAPE] = True
+    k_sp[:] = -1
+
+
 class GraspPetriNet:
     """Token positions (phases) of n fingers; `step(contact, k)` fires the enabled transitions.
 
@@ -119,10 +128,7 @@ class GraspPetriNet:
 
     def reset(self) -> None:
         # in place: the envs hold these arrays in their compiled step's argument list
-        self.phase[:] = PRESHAPE
-        self.reached_mask[:] = False
-        self.reached_mask[PRESHAPE] = True
-        self.k_sp[:] = -1
+        start_net(self.phase, self.reached_mask, self.k_sp)
 
     @property
     def reached(self) -> set[int]:

@@ -1,59 +1,29 @@
-"""FluidGrip-v3: coordinate the fingers of a compliant fluidic gripper grasping a cylinder."""
+"""FluidGrip-v3: coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
+
+The Gymnasium glue over the simulation (`simulation.GraspSimulation`: plant, controller, monitor,
+task and observation, stepped by one compiled call): spaces, the RNG, which object each reset
+grasps (`objects.ObjectSource`), the infos (`info`), state snapshots and rendering.
+"""
 
 from __future__ import annotations
 
-import math
 import os
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from fluidgrip_env.closed_loop import (
-    FAILURES,
-    Workspace,
-    measure_step,
-    new_control_state,
-    substep_factor,
+from fluidgrip_env.envs.episode import E_K, E_REWARD
+from fluidgrip_env.envs.info import one_step_info, reset_info, step_fields
+from fluidgrip_env.envs.objects import ObjectSource
+from fluidgrip_env.envs.simulation import (
+    DEFAULT_NOISE,
+    GraspSimulation,
+    ObjectOverlapError,
 )
-from fluidgrip_env.compiled import aot
-from fluidgrip_env.control.controller import control
-from fluidgrip_env.control.layout import (
-    C_MHAT,
-    C_VALVE,
-    control_state_size,
-    finger_contacts_at,
-)
-from fluidgrip_env.coordination.petri import GraspPetriNet
-from fluidgrip_env.envs import encoding as enc
-from fluidgrip_env.envs import episode as E
-from fluidgrip_env.envs.episode import E_K, E_REWARD, E_TERMS, E_UP
-from fluidgrip_env.envs.observation import ObservationLayout
-from fluidgrip_env.envs.task import GraspTask, reward_weights_of
-from fluidgrip_env.params import (
-    GripperParams,
-    ObjectParams,
-    check_integer,
-    check_range,
-)
-from fluidgrip_env.plan import make_plan
+from fluidgrip_env.params import check_integer
 from fluidgrip_env.plant import layout as L
-from fluidgrip_env.plant.kinematics import finger_clearance
-from fluidgrip_env.plant.packing import object_array, pack
-from fluidgrip_env.plant.state import initial_state
-from fluidgrip_env.scenarios import PLANNED_OBJECT, random_object, resolve
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
-
-DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
-MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3200)
-# the dtypes whose arrays `step` copies into its action buffer without _action_copy
-F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
-BAD_ACTION = ("action must be finite (no NaN or inf); accepted range [-1, 1], finite values "
-              "outside it are clipped")
-
-
-class ObjectOverlapError(ValueError):
-    """The object touches or overlaps an open finger at the start: no grasping task."""
 
 
 def _display_reason() -> str | None:
@@ -224,11 +194,16 @@ class FluidGripEnv(gym.Env):
     - v0: initial version (v0-v2 are retired; CHANGELOG.md has every change).
     """
 
+
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    # the simulation's configuration, read through the env (fixed for the env's life)
+    CONFIGURATION = ("params", "planned_object", "plan", "k_max", "packed", "N", "n",
+                     "participating", "part_fingers", "part_joints", "Np", "stroke", "m_grasp",
+                     "m_range", "monitor", "task", "obs_layout", "detection", "integrator",
+                     "detection_delay", "detector_model_error", "lookahead", "noise", "weights")
 
     def __init__(self, scenario="random", *, render_mode: str | None = None,
-                 params: GripperParams | None = None,
-                 planned_object: ObjectParams | None = None, detection: str = "model",
+                 params=None, planned_object=None, detection: str = "model",
                  participating=None, lookahead: int = 3, sensor_noise=False,
                  reward_weights: dict | None = None, integrator: str = "rk4",
                  detection_delay: int = 0, detector_model_error: float = 0.0,
@@ -242,306 +217,68 @@ class FluidGripEnv(gym.Env):
         self.width = check_integer("width", width, 64, 4096)
         self.height = check_integer("height", height, 64, 4096)
         self.random_ranges = random_ranges_of(random_ranges)
-        if params is None:
-            params = GripperParams()
-        if not isinstance(params, GripperParams):
-            raise TypeError(f"params must be a GripperParams, got {type(params).__name__}")
-        self.params = params
-        if detection not in ("model", "ideal"):
-            raise ValueError(f"detection must be 'model' or 'ideal', got {detection!r}")
-        self.detection = detection
-        if integrator not in ("rk4", "radau"):
-            raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
-        self.integrator = integrator
-        self.detection_delay = check_integer("detection_delay", detection_delay, 0, 10)
-        self.detector_model_error = check_range("detector_model_error", detector_model_error,
-                                                -0.5, 0.5)
-        if planned_object is not None and not isinstance(planned_object, ObjectParams):
-            raise TypeError(f"planned_object must be an ObjectParams, got "
-                            f"{type(planned_object).__name__}")
-        self.lookahead = check_integer("lookahead", lookahead, 0, 20)
-        self.noise = self._check_noise(sensor_noise)
-        self.weights = reward_weights_of(reward_weights)
-
-        self.planned_object = planned_object or PLANNED_OBJECT
-        self.plan = make_plan(params, self.planned_object)
-        self.k_max = self.plan.k_max
-        self.packed = pack(params, self.plan.grasp_torque)
-        self._check_step_count()
-        # the detector's actuator model: elastic return torque off by the model error
-        self._J_det = self.packed.joint.copy()
-        self._J_det[:, L.J_TAU0] *= 1.0 + self.detector_model_error
-        self._J_det[:, L.J_KE] *= 1.0 + self.detector_model_error
-        self.N = params.n_joints
-        self.n = len(params.fingers)
-        names = [f.name for f in params.fingers]
-        if participating is None:
-            participating = tuple(names)
-        participating = tuple(participating)
-        bad = [f for f in participating if f not in names]
-        if bad or not participating or len(set(participating)) != len(participating):
-            raise ValueError(f"participating must be distinct finger names from {names}, "
-                             f"got {participating!r}")
-        self.participating = participating
-        self.part_fingers = np.array([names.index(f) for f in participating], np.int64)
-        self.part_joints = np.array([q for q in range(self.N)
-                                     if names[self.packed.finger_of[q]] in participating],
-                                    np.int64)
-        self.Np = len(self.part_joints)
-
-        joints = params.joints()
-        self.stroke = np.array([j.stroke for j in joints])
-        self.m_grasp = self.plan.grasp_torque.copy()
-        self.m_range = 2.0 * self.m_grasp
-        self._scenario = self._resolve_scenario(scenario)
-        if self._scenario == "random":
-            # ranges that hold no object clear of the fingers fail here, not at the first reset
-            random_object(np.random.default_rng(0), self._fits, self.random_ranges)
-
-        N, n = self.N, self.n
-        self.action_space = spaces.Box(-1.0, 1.0, (2 * self.Np,), dtype=np.float32)
-        layout = ObservationLayout(N, n, 2 * self.Np, self.part_fingers, self.plan.phi,
-                                   self.plan.torque, self.m_grasp, self.lookahead)
-        self.obs_layout = layout
-        self.obs_slices: dict[str, slice] = layout.slices
-        self._obs_lo, self._obs_hi = layout.lo, layout.hi
-        self.observation_space = spaces.Box(self._obs_lo, self._obs_hi, dtype=np.float32)
-        self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
-        self._renderer = None     # the FrameRenderer, made at the first render()
+        self.sim = GraspSimulation(
+            params, planned_object=planned_object, detection=detection,
+            participating=participating, lookahead=lookahead, sensor_noise=sensor_noise,
+            reward_weights=reward_weights, integrator=integrator,
+            detection_delay=detection_delay, detector_model_error=detector_model_error)
+        for name in self.CONFIGURATION:
+            setattr(self, name, getattr(self.sim, name))
+        self.object_source = ObjectSource(scenario, self.random_ranges, self.sim)
+        self.action_space, self.observation_space = spaces_of(self.sim)
+        self.obs_slices: dict[str, slice] = self.obs_layout.slices
+        self._renderer = None  # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image)
-        o = L.offsets(N)
-        self._obs_src, self._obs_scale = layout.src, layout.scale
-        self._obs_plan, self._i_phase, self._ix = layout.plan, layout.i_phase, layout.ix
-        self._stroke_p = self.stroke[self.part_joints]
-        self._mrange_p = self.m_range[self.part_joints]
-        self._iota_p = np.arange(self.Np, dtype=np.int64)
-        self._mgrasp_parr = self.m_grasp[self.part_joints]
-        self._sl_cf = slice(finger_contacts_at(N), finger_contacts_at(N) + n)
-        lay = np.zeros(E.NLAY, np.int64)
-        lay[E.LAY_OX], lay[E.LAY_OY], lay[E.LAY_PUSH] = o["ox"], o["oy"], o["push"]
-        lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
-        e_uv = E.NE_SCALARS
-        self._sl_uv = slice(e_uv, e_uv + N)
-        self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
-                              self.packed.finger_of, self.part_fingers, N, n)
-        # scratch of the compiled sample (every entry is written before it is read), made once
-        self._ws = Workspace(N, n, self.packed.first, L.state_size(N))
-        self._noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
-        # the fixed tables of `episode.step_sample`; the plan's arrays are read-only, these
-        # copies writeable like every other argument, as they are after unpickling (aot.pick
-        # takes the compiled step only for the types it was built for)
-        P = self.packed
-        self._tables = E.StepTables(
-            J=P.joint, Jd=self._J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
-            first=P.first, ideal=self.detection == "ideal", stroke_p=self._stroke_p,
-            mrange_p=self._mrange_p, part_joints=self.part_joints,
-            plan_phi=np.array(self.plan.phi, order="C"),
-            plan_m=np.array(self.plan.torque, order="C"), part_fingers=self.part_fingers,
-            mgrasp_p=np.ascontiguousarray(self._mgrasp_parr), w=self.task.table, lay=lay,
-            src=self._obs_src, scale=self._obs_scale, i_phase=self._i_phase,
-            obs_plan=self._obs_plan, ix=self._ix, lo=self._obs_lo, hi=self._obs_hi)
-        self._hist_cols = self._history_columns()
-        # the episode's arrays, updated in place by the compiled step (reset() fills them)
-        self._ep = np.zeros(E.episode_size(N, n))
-        self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
-        self._queue = np.zeros((self.detection_delay, n))
-        self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
-        self._x_before = np.zeros(L.state_size(N))
-        self._cs_before = np.zeros(control_state_size(N, n))
-        self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
-        self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
-        self._prev_action = np.zeros(self.action_space.shape, np.float32)
-        # the action as the compiled step reads it (float64), and the shape `step` accepts
-        self._action = np.zeros(self.action_space.shape)
-        self._action_shape = self.action_space.shape
-        self._obs_out = np.zeros(self._obs_lo.shape, np.float32)
-        # what reset starts from: the plan's first references as an action, and (object, O, x,
-        # cs) of the last object reset with
-        q = self.part_joints
-        self._prev_start = self.reference_to_action(self.plan.phi[0][q], self.plan.torque[0][q])
-        self._start = None
-        # the state arrays exist from the start (reset fills them in place), so the compiled
-        # step's bundles are bound once here
-        self._x, self._cs = np.zeros(L.state_size(N)), np.zeros(control_state_size(N, n))
-        self._O = np.zeros(L.NO)
         self._started = False
-        self._bind()
+        self._bind_info()
 
-    # ----------------------------------------------------------------- helpers
-    @staticmethod
-    def _check_noise(sensor_noise):
-        if sensor_noise is False or sensor_noise is None:
-            return (0.0, 0.0)
-        if sensor_noise is True:
-            return DEFAULT_NOISE
-        try:
-            s_phi, s_p = sensor_noise
-        except (TypeError, ValueError):
-            raise ValueError("sensor_noise must be False, True or a pair (sigma_angle_rad, "
-                             f"sigma_pressure_pa), got {sensor_noise!r}") from None
-        return (check_range("sensor_noise[0] (rad)", s_phi, 0.0, 0.1),
-                check_range("sensor_noise[1] (Pa)", s_p, 0.0, 1e5))
-
-    def _resolve_scenario(self, scenario):
-        obj = resolve(scenario)
-        if obj == "random":
-            return obj
-        self._check_clear(obj)
-        return obj
-
-    def _object_row(self, obj: ObjectParams) -> np.ndarray:
-        """The object's kernel row with the step multiple its contact needs."""
-        O = object_array(obj)
-        O[L.O_SUBSTEPS] = substep_factor(self.packed.joint, self.packed.scalar, O,
-                                         self.params.sim.substeps_clear)
-        return O
-
-    def _check_step_count(self) -> None:
-        """Refuse a gripper whose contact would need more than MAX_STEPS RK4 steps a sample
-        with the stiffest, most damped and lightest object ObjectParams accepts."""
-        worst = self._object_row(ObjectParams(mass=1e-3, stiffness=1e5, damping=50.0))
-        steps = int(self.params.sim.substeps) * int(worst[L.O_SUBSTEPS])
-        if steps > MAX_STEPS:
-            raise ValueError(f"GripperParams: the contact with the stiffest accepted object "
-                             f"needs {steps} RK4 steps a sample (docs/model.md, section 5), at "
-                             f"most {MAX_STEPS} are accepted: heavier links or a shorter "
-                             "SimParams.sample_time")
-
-    def _fits(self, obj: ObjectParams) -> bool:
-        x0 = initial_state(self.params, obj)
-        return bool(np.all(finger_clearance(self.params, x0[:self.N], obj.position,
-                                            obj.radius) > 1e-3))
-
-    def _check_clear(self, obj: ObjectParams) -> None:
-        if not self._fits(obj):
-            raise ObjectOverlapError(
-                f"the object (radius {obj.radius} m at {obj.position} m) overlaps or touches an "
-                "open finger at the start (clearance must be > 1 mm)")
-
-    def reference_to_action(self, phi_s, m_s) -> np.ndarray:
-        """Physical references of the participating joints -> action in [-1, 1] (float32)."""
-        phi_s = np.asarray(phi_s, dtype=float)
-        m_s = np.asarray(m_s, dtype=float)
-        st = self.stroke[self.part_joints]
-        a = np.concatenate([2.0 * phi_s / st - 1.0, m_s / self.m_range[self.part_joints]])
-        return a.astype(np.float32)
-
-    def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
-        """Action (or a batch of actions along the last axis) -> (phi_s, M_s) of the
-        participating joints."""
-        a = np.asarray(action, dtype=float)
-        if a.ndim == 0 or a.shape[-1] != 2 * self.Np:
-            raise ValueError(f"action must have {2 * self.Np} entries along its last axis, got "
-                             f"shape {a.shape}")
-        A = np.ascontiguousarray(a.reshape(-1, 2 * self.Np))
-        phi = np.empty((A.shape[0], self.Np))
-        m = np.empty((A.shape[0], self.Np))
-        enc.map_action_rows(A, self._stroke_p, self._mrange_p, self._iota_p, phi, m)
-        shape = a.shape[:-1] + (self.Np,)
-        return phi.reshape(shape), m.reshape(shape)
-
-    def _action_copy(self, action) -> np.ndarray:
-        """The action as a float64 copy of the action space's shape (not yet clipped)."""
-        a = np.asarray(action)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if a.dtype.kind not in "fiu":
-            raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
-        return a.astype(np.float64)
-
-    def _check_action(self, action) -> np.ndarray:
-        """The action as a float64 copy clipped to [-1, 1]; ValueError where it is not finite
-        (the compiled step makes the same check itself, without this call)."""
-        a = self._action_copy(action)
-        if not self._clip_fn(a):
-            raise ValueError(BAD_ACTION)
-        return a
+    def _bind_info(self) -> None:
+        # views into the arrays the step writes, which `step` copies into the info dict
+        st = self.sim.state
+        self._info_fields = step_fields(st.ep, st.flags, st.phase, self.N)
+        self._ep = st.ep
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if options:
-            unknown = set(options) - {"scenario"}
-            if unknown:
-                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; accepted: "
-                                 "['scenario']")
-            if "scenario" in options:
-                self._scenario = self._resolve_scenario(options["scenario"])
-        if self._scenario == "random":
-            self.object = random_object(self.np_random, self._fits, self.random_ranges)
-        else:
-            self.object = self._scenario
-        if self._start is None or self._start[0] is not self.object:
-            # the start of an episode with this object (the same for every reset with it)
-            x = initial_state(self.params, self.object)
-            self._start = (self.object, self._object_row(self.object), x,
-                           new_control_state(self.N, self.n, x[:self.N]))
-        _, O, x, cs = self._start
-        # in place: the compiled step's bundles hold these arrays, and binding them anew
-        # (_bind: every array's type checked against the compiled module's) would cost two
-        # thirds of a reset
-        self._O[:], self._x[:], self._cs[:] = O, x, cs
+        self.object_source.apply(options)
+        obj = self.object_source.draw(self.np_random)
+        self.sim.start(obj)
         self._started = True
-        self._v0_total = float(self._x[2 * self.N:3 * self.N].sum())
-        self._phi_s[:] = self.plan.phi[0]
-        self._m_s[:] = self.plan.torque[0]
-        self._noise_phi[:] = 0.0
-        self._noise_p[:] = 0.0
-        self._queue[:] = 0.0
-        self._flags[:] = False
-        self.monitor.reset()
-        self._prev_action[:] = self._prev_start
-        self._obj0 = np.array(self.object.position)
-        self._obj0_xy = tuple(self.object.position)
-        self._ep[:] = 0.0
-        self._ep[E.E_OBJ_X], self._ep[E.E_OBJ_Y] = self._obj0
-        self._failure = None
-        self._hist[:] = 0.0
-        info = {
-            "plan": {"t": self.plan.t.copy(), "phi_r": self.plan.phi.copy(),
-                     "m_r": self.plan.torque.copy(), "k_pc": self.plan.k_pc.copy(),
-                     "k_pde": self.plan.k_pde.copy(), "k_max": self.k_max,
-                     "participating_joints": self.part_joints.copy()},
-            "object": self._object_info(),
-        }
+        info = reset_info(self.plan, self.part_joints, obj)
         if self.render_mode == "human":
             self.render()
-        return self._obs(), info
+        return self.sim.observation.copy(), info
 
-    def _history_columns(self) -> dict:
-        """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""
-        w = {"N": self.N, "n": self.n, "np": len(self.part_fingers)}
-        cols, c = {}, 0
-        for name, size in E.HISTORY:
-            width = w.get(size, size)
-            dtype = bool if "contact" in name else (np.int64 if name == "phase" else np.float64)
-            cols[name] = (c if size == 1 else slice(c, c + width), dtype)
-            c += width
-        return cols
-
-    def _bind(self) -> None:
-        """The per-env arrays of `episode.step_sample` (its StepState). Rebuilt whenever an
-        array is replaced (construction, set_state, unpickling)."""
-        ws = self._ws
-        m = self.monitor
-        self._state = E.StepState(
-            x=self._x, cs=self._cs, O=self._O, noise_phi=self._noise_phi,
-            noise_p=self._noise_p, uv_new=ws.uv_new, cw=ws.cw, sc=ws.sc, aux=ws.aux,
-            stages=ws.stages, out=ws.out, x_before=self._x_before, cs_before=self._cs_before,
-            phi_s=self._phi_s, m_s=self._m_s, ep=self._ep, phase=m.phase,
-            reached=m.reached_mask, k_sp=m.k_sp, contact=m.contact, flags=self._flags,
-            queue=self._queue, hist=self._hist, prev=self._prev_action, obs=self._obs_out)
-        self._call_args = (self._action, self._state, self._tables)
-        # views into the arrays the step writes, which `step` copies into the info dict (slicing
-        # them anew on every step was a quarter of the info's cost)
+    def step(self, action):
+        # one compiled call (GraspSimulation.step) does the work; FluidGripVectorEnv runs the
+        # same function over its batch, so what is left here is what has to be Python
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        sim = self.sim
+        failed = sim.step(action, self.np_random if sim.noisy else None)
+        info = one_step_info(self._info_fields)
+        if failed:
+            info["failure"] = sim.failure
+        # the criteria of the episode so far, on every step: a TimeLimit shorter than the plan
+        # ends an episode the env cannot see end, and its last info must carry them too
+        info.update(sim.criteria())
+        if self.render_mode == "human":
+            self.render()
         ep = self._ep
-        self._info_views = (ep[E.E_OBJ_X:E.E_OBJ_Y + 1], self._flags[1], self._flags[0],
-                            self.monitor.phase, ep[self._sl_uv], ep[:E.NE_SCALARS])
-        # the ahead-of-time entry points where they were built for these arrays (compiled.aot)
-        calls = self._kernel_calls()
-        self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
-        self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
-        self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
+        # the plan is over at k_max: the episode is truncated there whatever the TimeLimit
+        return (sim.observation.copy(), float(ep[E_REWARD]), failed,
+                not failed and float(ep[E_K]) >= self.k_max, info)
+
+    @property
+    def object(self):
+        """The object of the current episode (ObjectParams)."""
+        return self.sim.object
+
+    @property
+    def k(self) -> int:
+        """Samples taken in this episode."""
+        return self.sim.k
 
     @property
     def hold_samples(self) -> int:
@@ -549,224 +286,53 @@ class FluidGripEnv(gym.Env):
         return self.task.hold_samples
 
     @property
-    def step_state(self) -> E.StepState:
+    def step_state(self):
         """The arrays the compiled step reads and writes (`episode.StepState`); the vector env
-        batches them. Its arrays change in place, and are replaced by set_state."""
-        return self._state
+        batches them. They change in place."""
+        return self.sim.state
 
     @property
-    def step_tables(self) -> E.StepTables:
+    def step_tables(self):
         """What the compiled step only reads (`episode.StepTables`)."""
-        return self._tables
+        return self.sim.tables
 
-    def _kernel_calls(self) -> dict:
-        """name -> arguments of each jitted function this env calls from Python (`aot.EXPORTS`);
-        the action buffer stands for what _check_action makes of any action (a float64 array of
-        its shape); `compiled.build` compiles the exports for these types."""
-        return {"step_sample": self._call_args,
-                "observe": self._observe_args(self._obs_lo, self._obs_hi, self._obs_out),
-                "clip_action": (self._action,)}
+    def reference_to_action(self, phi_s, m_s) -> np.ndarray:
+        """Physical references of the participating joints -> action in [-1, 1] (float32)."""
+        return self.sim.reference_to_action(phi_s, m_s)
 
-    def _observe_args(self, lo, hi, out) -> tuple:
-        return (self._ep, self._cs, self.monitor.phase, self._prev_action, self._obs_src,
-                self._obs_scale, self._i_phase, self._obs_plan, self._ix, lo, hi, out)
-
-    @property
-    def k(self) -> int:
-        """Samples taken in this episode."""
-        return int(self._ep[E.E_K])
-
-    def _object_info(self) -> dict:
-        o = self.object
-        return {"radius": o.radius, "position": tuple(o.position), "mass": o.mass,
-                "stiffness": o.stiffness, "static_friction": o.static_friction}
-
-    def step(self, action):
-        # one compiled call (episode.step_sample) does the work; FluidGripVectorEnv runs the
-        # same function over its batch, so what is left here is what has to be Python
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
-        if self.integrator == "rk4":
-            a = self._action
-            if (type(action) is np.ndarray and action.shape == self._action_shape
-                    and (action.dtype is F32 or action.dtype is F64)):
-                # the common case (a policy's or the plan's array) without _action_copy's new
-                # array: a third of its cost
-                a[:] = action
-            else:
-                a[:] = self._action_copy(action)
-            # the noise is drawn only for a valid action: the step checks it before anything
-            # else, so a rejected action leaves the env and its RNG as they were
-            if self._noisy:
-                if not np.isfinite(a).all():
-                    raise ValueError(BAD_ACTION)
-                self._draw_noise()
-            status = self._step_fn(*self._call_args)
-            failed = False
-            if status:  # not E.STEP_OK, which is 0
-                if status == E.STEP_BAD_ACTION:
-                    raise ValueError(BAD_ACTION)
-                failed = True
-        else:
-            a = self._check_action(action)
-            if self._noisy:
-                self._draw_noise()
-            failed = self._step_radau(a)
-        if failed:
-            self._failure = FAILURES[float(self._ep[E.E_OK])]
-        obj, touch, contact, phase, uv, scalars = self._info_views
-        # one conversion for every scalar the step returns (ep's head, `episode` layout); the
-        # indices are this module's names for E's, one lookup each instead of two
-        ep = scalars.tolist()
-        dev, valve, pump, move, grasp, hold, release = ep[E_TERMS:]
-        info = {
-            "object_position": obj.copy(),
-            "true_contact": touch.copy(),
-            "contact": contact.copy(),
-            "phase": phase.copy(),
-            "u_p": ep[E_UP],
-            "u_v": uv.copy(),
-            # a literal costs a third of dict(zip(E.TERMS, ...)); its keys are E.TERMS, in order
-            # (tests/test_episode.py)
-            "reward_terms": {"deviation": dev, "valve": valve, "pump": pump, "movement": move,
-                             "grasp": grasp, "hold": hold, "release": release},
-        }
-        if failed:
-            info["failure"] = self._failure
-        # the criteria of the episode so far, on every step: a TimeLimit shorter than the plan
-        # ends an episode the env cannot see end, and its last info must carry them too
-        info.update(self.task.criteria(self._ep, self.monitor.reached_mask, self._obj0_xy))
-        if self.render_mode == "human":
-            self.render()
-        # the plan is over at k_max: the episode is truncated there whatever the TimeLimit
-        return (self._obs_out.copy(), ep[E_REWARD], failed, not failed and ep[E_K] >= self.k_max,
-                info)
-
-    def _draw_noise(self) -> None:
-        self._noise_phi[:] = self.np_random.normal(0.0, self.noise[0], self.N)
-        self._noise_p[:] = self.np_random.normal(0.0, self.noise[1], self.N)
-
-    def _step_radau(self, a) -> bool:
-        """step_sample with scipy's Radau for the plant (the fidelity reference)."""
-        from fluidgrip_env.plant.reference import integrate_sample_radau
-
-        st, t = self._state, self._tables
-        E.prepare(a, self.k, t.stroke_p, t.mrange_p, t.part_joints, t.plan_phi, t.plan_m,
-                  st.phi_s, st.m_s)
-        st.x_before[:] = st.x
-        st.cs_before[:] = st.cs
-        up = control(st.cs, t.J, t.S, t.finger_of, st.phi_s, st.m_s, st.uv_new, st.cw)
-        uv_prev = st.cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
-        integrate_sample_radau(st.x, t.J, t.F, t.S, st.O, t.first, up, uv_prev, st.uv_new,
-                               st.sc, st.aux)
-        measure_step(st.x, st.cs, t.J, t.Jd, t.S, st.O, t.finger_of, t.first, st.phi_s, st.m_s,
-                     up, t.ideal, st.noise_phi, st.noise_p, st.uv_new, st.cw, st.sc, st.aux,
-                     st.out)
-        failed = E.finish(a, st, t)
-        E.observe(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase, t.obs_plan, t.ix,
-                  t.lo, t.hi, st.obs)
-        return failed
+    def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
+        """Action (or a batch of actions along the last axis) -> (phi_s, M_s) of the
+        participating joints."""
+        return self.sim.action_to_reference(action)
 
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns), and success
         (`metrics.episode_criteria`)."""
-        return self.task.criteria(self._ep, self.monitor.reached_mask, self._obj0_xy)
+        return self.sim.criteria()
 
     def history(self) -> dict:
         """Recorded signals of the current episode as arrays (for plots and metrics)."""
-        kk = min(self.k, self.k_max)
-        return {name: self._hist[:kk, col].astype(dtype)
-                for name, (col, dtype) in self._hist_cols.items()}
-
-    def _obs(self) -> np.ndarray:
-        out = np.empty(self._obs_lo.shape, np.float32)
-        self._observe_fn(*self._observe_args(self._obs_lo, self._obs_hi, out))
-        return out
-
-    def _encode(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """The observation clipped to [lo, hi] (float32 arrays; +-inf: unclipped, which
-        `diagnostics.measure` reads to see what clipping hides; the bounds' types decide
-        whether the compiled observe fits, so it is picked here)."""
-        out = np.empty(self._obs_lo.shape, np.float32)
-        args = self._observe_args(lo, hi, out)
-        aot.pick("observe", E.observe, args)(*args)
-        return out
+        return self.sim.history()
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
         """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode, RNG."""
-        return {
-            "x": self._x.copy(), "cs": self._cs.copy(), "v0": self._v0_total,
-            "object": self.object, "monitor": self.monitor.state(), "episode": self._ep.copy(),
-            "obj0": self._obj0.copy(), "prev_action": self._prev_action.copy(),
-            "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
-            "flag_queue": self._queue.copy(), "rng": self.np_random.bit_generator.state,
-        }
+        return self.sim.get_state() | {"rng": self.np_random.bit_generator.state}
 
     def set_state(self, s: dict) -> None:
         """Restore a snapshot of `get_state()`. Every entry is checked (keys, types, shapes,
         dtypes, finiteness, the object's fit) before anything changes, so a bad snapshot leaves
         the env as it was. This is the unwrapped env's method: on a `gym.make` env use
         `fluidgrip_env.set_state(env, s)`, which also restores the TimeLimit's step count."""
-        self._check_state(s)
-        self.object = s["object"]
-        self._O = self._object_row(self.object)
-        self._x = np.array(s["x"], dtype=np.float64)
-        self._v0_total = float(s["v0"])
-        self._cs = np.array(s["cs"], dtype=np.float64)
-        self.monitor.set_state(s["monitor"])
-        self._ep[:] = s["episode"]
-        self._obj0 = np.array(s["obj0"], dtype=np.float64)
-        self._obj0_xy = tuple(self._obj0.tolist())
-        self._prev_action[:] = s["prev_action"]
-        self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
-        self._hist[:] = s["history"]
-        self._noise_phi[:] = 0.0
-        self._noise_p[:] = 0.0
-        self._queue[:] = s["flag_queue"]
-        self._failure = None
-        self.np_random.bit_generator.state = s["rng"]
-        self._started = True
-        self._bind()
-
-    def _check_state(self, s) -> None:
-        """ValueError/TypeError naming the first bad entry of a snapshot; changes nothing."""
-        if not isinstance(s, dict):
-            raise TypeError(f"state must be a dict from get_state(), got {type(s).__name__}")
-        # the shapes of x and cs from their roll-back copies, which exist before any reset
-        arrays = {"x": self._x_before, "cs": self._cs_before, "episode": self._ep,
-                  "obj0": np.zeros(2),
-                  "prev_action": self._prev_action, "phi_s": self._phi_s, "m_s": self._m_s,
-                  "history": self._hist, "flag_queue": self._queue}
-        keys = {*arrays, "v0", "object", "monitor", "rng"}
-        if set(s) != keys:
-            raise ValueError(f"state needs exactly the keys {sorted(keys)}; missing "
-                             f"{sorted(keys - set(s))}, unknown {sorted(set(s) - keys)}")
-        for name, ref in arrays.items():
-            a = s[name]
-            if not isinstance(a, np.ndarray) or a.dtype != ref.dtype or a.shape != ref.shape:
-                got = (f"{a.dtype}{a.shape}" if isinstance(a, np.ndarray)
-                       else type(a).__name__)
-                raise ValueError(f"state[{name!r}] must be a {ref.dtype} array of shape "
-                                 f"{ref.shape}, got {got}")
-            if not np.isfinite(a).all():
-                raise ValueError(f"state[{name!r}] must be finite (no NaN or inf)")
-        check_range("state['v0']", s["v0"], 0.0, math.inf, hi_open=True)
-        obj = s["object"]
-        if not isinstance(obj, ObjectParams):
-            raise TypeError(f"state['object'] must be ObjectParams, got {type(obj).__name__}")
-        if not self._fits(obj):
-            raise ValueError("state['object'] overlaps or touches an open finger")
-        self.monitor.check_state(s["monitor"], self.k_max)
-        k = s["episode"][E.E_K]
-        if not (k == int(k) and 0 <= k <= self.k_max):
-            raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
-                             f"0..{self.k_max}")
+        self.sim.check_state(s, extra=("rng",))
         probe = type(self.np_random.bit_generator)()
         try:
             probe.state = s["rng"]
         except (TypeError, ValueError, KeyError) as exc:
             raise ValueError(f"state['rng'] is no {type(probe).__name__} state: {exc}") from None
+        self.sim.set_state(s)
+        self.np_random.bit_generator.state = s["rng"]
+        self._started = True
 
     # ----------------------------------------------------------------- render
     def render(self):
@@ -777,20 +343,22 @@ class FluidGripEnv(gym.Env):
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
                             "gym.make('FluidGrip-v3', render_mode='rgb_array')")
             return None
+        from fluidgrip_env.control.layout import finger_contacts_at
         from fluidgrip_env.envs.episode import E_UP
         from fluidgrip_env.plant.dynamics import SC_PA
         from fluidgrip_env.viz.frame import FrameRenderer
 
         if self._renderer is None:
             self._renderer = FrameRenderer(self.params, self.width, self.height)
+        st = self.sim.state
+        x, cs = st.x, st.cs
         o = L.offsets(self.N)
         cf = finger_contacts_at(self.N)
         phases = np.zeros(self.n, np.int64)
-        phases[self.part_fingers] = self.monitor.phase
+        phases[self.part_fingers] = st.phase
         frame = self._renderer.frame(
-            self._x[:self.N], (self._x[o["ox"]], self._x[o["oy"]]), self.object.radius,
-            self._cs[cf:cf + self.n] > 0.5, phases, self._ws.sc[SC_PA, :self.N],
-            self._x[o["p_line"]], self._ep[E_UP], self.k / self.k_max)
+            x[:self.N], (x[o["ox"]], x[o["oy"]]), self.object.radius, cs[cf:cf + self.n] > 0.5,
+            phases, st.sc[SC_PA, :self.N], x[o["p_line"]], st.ep[E_UP], self.k / self.k_max)
         if self.render_mode == "rgb_array":
             return frame
         import matplotlib.pyplot as plt
@@ -816,14 +384,19 @@ class FluidGripEnv(gym.Env):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_renderer"] = d["_window"] = None
-        # references into the other arrays, and the functions picked for them: rebuilt on unpickling
-        d["_state"] = d["_call_args"] = d["_info_views"] = None
-        d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
+        d["_info_fields"] = d["_ep"] = None  # views into the simulation's arrays: rebound
         return d
 
     def __setstate__(self, d):
         self.__dict__.update(d)
-        self._bind()
+        self._bind_info()
+
+
+def spaces_of(sim: GraspSimulation) -> tuple[spaces.Box, spaces.Box]:
+    """The action and observation spaces of one env over `sim`."""
+    lo, hi = sim.obs_layout.lo, sim.obs_layout.hi
+    return (spaces.Box(-1.0, 1.0, (sim.n_action,), dtype=np.float32),
+            spaces.Box(lo, hi, dtype=np.float32))
 
 
 def set_state(env: gym.Env, state: dict) -> None:
@@ -843,3 +416,6 @@ def set_state(env: gym.Env, state: dict) -> None:
         elif isinstance(w, OrderEnforcing):
             w._has_reset = True
         w = w.env
+
+
+__all__ = ["DEFAULT_NOISE", "FluidGripEnv", "ObjectOverlapError", "set_state", "spaces_of"]

@@ -1,0 +1,532 @@
+"""The simulation under the env: one gripper, its plan and its task, stepped a sample at a time.
+
+`GraspSimulation` is what dm_control calls the physics: the plant, the low-level controller,
+the contact detector and the Petri-net monitor, their state (`episode.StepState`) and the fixed
+tables (`episode.StepTables`), the compiled kernels picked for them (`compiled.aot`), and the
+integrator (RK4 in the compiled step, or scipy's Radau as the fidelity reference). The compiled
+step also computes the task's reward terms and the observation in the same call, so the
+simulation holds the task (`task.GraspTask`) and the observation layout
+(`observation.ObservationLayout`) whose tables it reads. It draws no random numbers: objects and
+sensor noise come from the caller's generator (the env's `np_random`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fluidgrip_env.closed_loop import (
+    FAILURES,
+    Workspace,
+    measure_step,
+    new_control_state,
+    substep_factor,
+)
+from fluidgrip_env.compiled import aot
+from fluidgrip_env.control.controller import control
+from fluidgrip_env.control.layout import (
+    C_MHAT,
+    C_VALVE,
+    control_state_size,
+    finger_contacts_at,
+)
+from fluidgrip_env.coordination.petri import GraspPetriNet, start_net
+from fluidgrip_env.envs import encoding as enc
+from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.observation import ObservationLayout
+from fluidgrip_env.envs.task import GraspTask, reward_weights_of
+from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, check_range
+from fluidgrip_env.plan import make_plan
+from fluidgrip_env.plant import layout as L
+from fluidgrip_env.plant.kinematics import finger_clearance
+from fluidgrip_env.plant.packing import object_array, pack
+from fluidgrip_env.plant.state import initial_state
+from fluidgrip_env.scenarios import PLANNED_OBJECT
+
+DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
+MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3200)
+# the dtypes whose arrays `step` copies into its action buffer without `action_copy`
+F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
+
+
+def bad_action(name: str = "action") -> str:
+    """The message for an action (or a batch, `name`) with a NaN or inf."""
+    return (f"{name} must be finite (no NaN or inf); accepted range [-1, 1], finite values "
+            "outside it are clipped")
+
+
+BAD_ACTION = bad_action()
+
+
+class ObjectOverlapError(ValueError):
+    """The object touches or overlaps an open finger at the start: no grasping task."""
+
+
+def noise_of(sensor_noise) -> tuple[float, float]:
+    """The sensor noise sigmas (rad, Pa) of the env's `sensor_noise` argument."""
+    if sensor_noise is False or sensor_noise is None:
+        return (0.0, 0.0)
+    if sensor_noise is True:
+        return DEFAULT_NOISE
+    try:
+        s_phi, s_p = sensor_noise
+    except (TypeError, ValueError):
+        raise ValueError("sensor_noise must be False, True or a pair (sigma_angle_rad, "
+                         f"sigma_pressure_pa), got {sensor_noise!r}") from None
+    return (check_range("sensor_noise[0] (rad)", s_phi, 0.0, 0.1),
+            check_range("sensor_noise[1] (Pa)", s_p, 0.0, 1e5))
+
+
+class GraspSimulation:
+    """The gripper `params` with the plan for `planned_object`, the fingers `participating`
+    (names) under the agent's references, the task's reward `weights` and `lookahead` plan
+    samples in the observation. Arguments as FluidGripEnv's (its docstring), each checked."""
+
+    def __init__(self, params: GripperParams | None = None, *,
+                 planned_object: ObjectParams | None = None, detection: str = "model",
+                 participating=None, lookahead: int = 3, sensor_noise=False,
+                 reward_weights: dict | None = None, integrator: str = "rk4",
+                 detection_delay: int = 0, detector_model_error: float = 0.0):
+        if params is None:
+            params = GripperParams()
+        if not isinstance(params, GripperParams):
+            raise TypeError(f"params must be a GripperParams, got {type(params).__name__}")
+        self.params = params
+        if detection not in ("model", "ideal"):
+            raise ValueError(f"detection must be 'model' or 'ideal', got {detection!r}")
+        self.detection = detection
+        if integrator not in ("rk4", "radau"):
+            raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
+        self.integrator = integrator
+        self.detection_delay = check_integer("detection_delay", detection_delay, 0, 10)
+        self.detector_model_error = check_range("detector_model_error", detector_model_error,
+                                                -0.5, 0.5)
+        if planned_object is not None and not isinstance(planned_object, ObjectParams):
+            raise TypeError(f"planned_object must be an ObjectParams, got "
+                            f"{type(planned_object).__name__}")
+        self.lookahead = check_integer("lookahead", lookahead, 0, 20)
+        self.noise = noise_of(sensor_noise)
+        self.weights = reward_weights_of(reward_weights)
+
+        self.planned_object = planned_object or PLANNED_OBJECT
+        self.plan = make_plan(params, self.planned_object)
+        self.k_max = self.plan.k_max
+        self.packed = pack(params, self.plan.grasp_torque)
+        self._check_step_count()
+        # the detector's actuator model: elastic return torque off by the model error
+        J_det = self.packed.joint.copy()
+        J_det[:, L.J_TAU0] *= 1.0 + self.detector_model_error
+        J_det[:, L.J_KE] *= 1.0 + self.detector_model_error
+        self.N = N = params.n_joints
+        self.n = n = len(params.fingers)
+        names = [f.name for f in params.fingers]
+        if participating is None:
+            participating = tuple(names)
+        participating = tuple(participating)
+        bad = [f for f in participating if f not in names]
+        if bad or not participating or len(set(participating)) != len(participating):
+            raise ValueError(f"participating must be distinct finger names from {names}, "
+                             f"got {participating!r}")
+        self.participating = participating
+        self.part_fingers = np.array([names.index(f) for f in participating], np.int64)
+        self.part_joints = np.array([q for q in range(N)
+                                     if names[self.packed.finger_of[q]] in participating],
+                                    np.int64)
+        self.Np = len(self.part_joints)
+        self.n_action = 2 * self.Np
+
+        self.stroke = np.array([j.stroke for j in params.joints()])
+        self.m_grasp = self.plan.grasp_torque.copy()
+        self.m_range = 2.0 * self.m_grasp
+        self.obs_layout = layout = ObservationLayout(
+            N, n, self.n_action, self.part_fingers, self.plan.phi, self.plan.torque,
+            self.m_grasp, self.lookahead)
+        self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
+        self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
+                              self.packed.finger_of, self.part_fingers, N, n)
+        o = L.offsets(N)
+        lay = np.zeros(E.NLAY, np.int64)
+        lay[E.LAY_OX], lay[E.LAY_OY], lay[E.LAY_PUSH] = o["ox"], o["oy"], o["push"]
+        lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
+        q = self.part_joints
+        self._stroke_p, self._mrange_p = self.stroke[q], self.m_range[q]
+        self._iota_p = np.arange(self.Np, dtype=np.int64)
+        # the fixed tables of `episode.step_sample`; the plan's arrays are read-only, these
+        # copies writeable like every other argument, as they are after unpickling (aot.pick
+        # takes the compiled step only for the types it was built for)
+        P = self.packed
+        self.tables = E.StepTables(
+            J=P.joint, Jd=J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
+            first=P.first, ideal=self.detection == "ideal", stroke_p=self._stroke_p,
+            mrange_p=self._mrange_p, part_joints=q,
+            plan_phi=np.array(self.plan.phi, order="C"),
+            plan_m=np.array(self.plan.torque, order="C"), part_fingers=self.part_fingers,
+            mgrasp_p=np.ascontiguousarray(self.m_grasp[q]), w=self.task.table, lay=lay,
+            src=layout.src, scale=layout.scale, i_phase=layout.i_phase, obs_plan=layout.plan,
+            ix=layout.ix, lo=layout.lo, hi=layout.hi)
+        self.noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
+        # what an episode starts from: the plan's first references as the previous action,
+        # and (object, O, x, cs) of the last object started
+        self.start_action = self.reference_to_action(self.plan.phi[0][q],
+                                                     self.plan.torque[0][q])
+        self._start = None
+        # the state arrays exist from the start (start() fills them in place), so the compiled
+        # step's bundles are bound once here: scratch of the compiled sample (every entry is
+        # written before it is read), then the episode's arrays
+        self._ws = Workspace(N, n, P.first, L.state_size(N))
+        self._x, self._cs = np.zeros(L.state_size(N)), np.zeros(control_state_size(N, n))
+        self._O = np.zeros(L.NO)
+        self._ep = np.zeros(E.episode_size(N, n))
+        self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
+        self._queue = np.zeros((self.detection_delay, n))
+        self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
+        self._x_before = np.zeros(L.state_size(N))
+        self._cs_before = np.zeros(control_state_size(N, n))
+        self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
+        self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
+        self._prev_action = np.zeros(self.n_action, np.float32)
+        # the action as the compiled step reads it (float64), and the shape `step` accepts
+        self._action = np.zeros(self.n_action)
+        self._action_shape = (self.n_action,)
+        self._obs_out = np.zeros(layout.lo.shape, np.float32)
+        self.object = None
+        self.failure = None
+        self._hist_cols = self._history_columns()
+        self._bind()
+
+    # ----------------------------------------------------------------- objects
+    def object_row(self, obj: ObjectParams) -> np.ndarray:
+        """The object's kernel row with the step multiple its contact needs."""
+        O = object_array(obj)
+        O[L.O_SUBSTEPS] = substep_factor(self.packed.joint, self.packed.scalar, O,
+                                         self.params.sim.substeps_clear)
+        return O
+
+    def _check_step_count(self) -> None:
+        """Refuse a gripper whose contact would need more than MAX_STEPS RK4 steps a sample
+        with the stiffest, most damped and lightest object ObjectParams accepts."""
+        worst = self.object_row(ObjectParams(mass=1e-3, stiffness=1e5, damping=50.0))
+        steps = int(self.params.sim.substeps) * int(worst[L.O_SUBSTEPS])
+        if steps > MAX_STEPS:
+            raise ValueError(f"GripperParams: the contact with the stiffest accepted object "
+                             f"needs {steps} RK4 steps a sample (docs/model.md, section 5), at "
+                             f"most {MAX_STEPS} are accepted: heavier links or a shorter "
+                             "SimParams.sample_time")
+
+    def fits(self, obj: ObjectParams) -> bool:
+        """Whether `obj` is clear (> 1 mm) of every open finger."""
+        x0 = initial_state(self.params, obj)
+        return bool(np.all(finger_clearance(self.params, x0[:self.N], obj.position,
+                                            obj.radius) > 1e-3))
+
+    def check_clear(self, obj: ObjectParams) -> None:
+        """ObjectOverlapError where `obj` touches or overlaps an open finger."""
+        if not self.fits(obj):
+            raise ObjectOverlapError(
+                f"the object (radius {obj.radius} m at {obj.position} m) overlaps or touches an "
+                "open finger at the start (clearance must be > 1 mm)")
+
+    def _start_of(self, obj: ObjectParams) -> tuple:
+        """(object, O, x, cs) an episode with `obj` starts from (the same for every start)."""
+        if self._start is None or self._start[0] is not obj:
+            x = initial_state(self.params, obj)
+            self._start = (obj, self.object_row(obj), x, new_control_state(self.N, self.n,
+                                                                           x[:self.N]))
+        return self._start
+
+    def start_state(self, obj: ObjectParams, st: E.StepState) -> None:
+        """Fill the state arrays `st` (this simulation's, or a row of a batch) in place for an
+        episode with `obj`, its observation included."""
+        _, O, x, cs = self._start_of(obj)
+        # in place: the compiled step's bundles hold these arrays, and binding them anew
+        # (every array's type checked against the compiled module's) would cost two thirds
+        # of a reset
+        st.O[:], st.x[:], st.cs[:] = O, x, cs
+        st.phi_s[:] = self.plan.phi[0]
+        st.m_s[:] = self.plan.torque[0]
+        st.noise_phi[:] = 0.0
+        st.noise_p[:] = 0.0
+        st.queue[:] = 0.0
+        st.flags[:] = False
+        start_net(st.phase, st.reached, st.k_sp)
+        st.prev[:] = self.start_action
+        st.ep[:] = 0.0
+        st.ep[E.E_OBJ_X], st.ep[E.E_OBJ_Y] = obj.position
+        st.hist[:] = 0.0
+        t = self.tables
+        # a row of a batch has the types of this simulation's own arrays: the same kernel
+        self._observe_fn(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase,
+                         t.obs_plan, t.ix, t.lo, t.hi, st.obs)
+
+    def start(self, obj: ObjectParams) -> None:
+        """Start an episode with `obj` (checked clear by the caller)."""
+        self.object = obj
+        self.start_state(obj, self._state)
+        self.v0_total = float(self._x[2 * self.N:3 * self.N].sum())
+        self.obj0 = np.array(obj.position)
+        self._obj0_xy = tuple(obj.position)
+        self.failure = None
+
+    # ----------------------------------------------------------------- actions
+    def reference_to_action(self, phi_s, m_s) -> np.ndarray:
+        """Physical references of the participating joints -> action in [-1, 1] (float32)."""
+        phi_s = np.asarray(phi_s, dtype=float)
+        m_s = np.asarray(m_s, dtype=float)
+        st = self.stroke[self.part_joints]
+        a = np.concatenate([2.0 * phi_s / st - 1.0, m_s / self.m_range[self.part_joints]])
+        return a.astype(np.float32)
+
+    def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
+        """Action (or a batch of actions along the last axis) -> (phi_s, M_s) of the
+        participating joints."""
+        a = np.asarray(action, dtype=float)
+        if a.ndim == 0 or a.shape[-1] != self.n_action:
+            raise ValueError(f"action must have {self.n_action} entries along its last axis, "
+                             f"got shape {a.shape}")
+        A = np.ascontiguousarray(a.reshape(-1, self.n_action))
+        phi = np.empty((A.shape[0], self.Np))
+        m = np.empty((A.shape[0], self.Np))
+        enc.map_action_rows(A, self._stroke_p, self._mrange_p, self._iota_p, phi, m)
+        shape = a.shape[:-1] + (self.Np,)
+        return phi.reshape(shape), m.reshape(shape)
+
+    def action_copy(self, action, shape=None, name="action") -> np.ndarray:
+        """The action (of `shape`: one action by default) as a float64 copy, not yet clipped;
+        a one-line ValueError for a wrong shape or dtype."""
+        shape = self._action_shape if shape is None else shape
+        a = np.asarray(action)
+        if a.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"{name} must be real numbers, got dtype {a.dtype}")
+        return a.astype(np.float64)
+
+    def _check_action(self, action) -> np.ndarray:
+        """The action as a float64 copy clipped to [-1, 1]; ValueError where it is not finite
+        (the compiled step makes the same check itself, without this call)."""
+        a = self.action_copy(action)
+        if not self._clip_fn(a):
+            raise ValueError(BAD_ACTION)
+        return a
+
+    def draw_noise(self, rng, noise_phi, noise_p) -> None:
+        """This sample's sensor noise from `rng` into the arrays given."""
+        noise_phi[:] = rng.normal(0.0, self.noise[0], self.N)
+        noise_p[:] = rng.normal(0.0, self.noise[1], self.N)
+
+    # ----------------------------------------------------------------- step
+    def step(self, action, rng) -> bool:
+        """One sample with `action` (noise drawn from `rng` where the sensors are noisy);
+        True where the plant left its bounds (then `failure` names the bound and the sample
+        is rolled back). ValueError for an action that is not finite or has the wrong shape,
+        before anything changes."""
+        if self.integrator == "rk4":
+            a = self._action
+            if (type(action) is np.ndarray and action.shape == self._action_shape
+                    and (action.dtype is F32 or action.dtype is F64)):
+                # the common case (a policy's or the plan's array) without action_copy's new
+                # array: a third of its cost
+                a[:] = action
+            else:
+                a[:] = self.action_copy(action)
+            # the noise is drawn only for a valid action: the step checks it before anything
+            # else, so a rejected action leaves the simulation and the RNG as they were
+            if self.noisy:
+                if not np.isfinite(a).all():
+                    raise ValueError(BAD_ACTION)
+                self.draw_noise(rng, self._noise_phi, self._noise_p)
+            status = self._step_fn(*self._call_args)
+            failed = False
+            if status:  # not E.STEP_OK, which is 0
+                if status == E.STEP_BAD_ACTION:
+                    raise ValueError(BAD_ACTION)
+                failed = True
+        else:
+            a = self._check_action(action)
+            if self.noisy:
+                self.draw_noise(rng, self._noise_phi, self._noise_p)
+            failed = self._step_radau(a)
+        if failed:
+            self.failure = FAILURES[float(self._ep[E.E_OK])]
+        return failed
+
+    def _step_radau(self, a) -> bool:
+        """step_sample with scipy's Radau for the plant (the fidelity reference)."""
+        from fluidgrip_env.plant.reference import integrate_sample_radau
+
+        st, t = self._state, self.tables
+        E.prepare(a, self.k, t.stroke_p, t.mrange_p, t.part_joints, t.plan_phi, t.plan_m,
+                  st.phi_s, st.m_s)
+        st.x_before[:] = st.x
+        st.cs_before[:] = st.cs
+        up = control(st.cs, t.J, t.S, t.finger_of, st.phi_s, st.m_s, st.uv_new, st.cw)
+        uv_prev = st.cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
+        integrate_sample_radau(st.x, t.J, t.F, t.S, st.O, t.first, up, uv_prev, st.uv_new,
+                               st.sc, st.aux)
+        measure_step(st.x, st.cs, t.J, t.Jd, t.S, st.O, t.finger_of, t.first, st.phi_s, st.m_s,
+                     up, t.ideal, st.noise_phi, st.noise_p, st.uv_new, st.cw, st.sc, st.aux,
+                     st.out)
+        failed = E.finish(a, st, t)
+        E.observe(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase, t.obs_plan, t.ix,
+                  t.lo, t.hi, st.obs)
+        return failed
+
+    # ----------------------------------------------------------------- reading
+    @property
+    def k(self) -> int:
+        """Samples taken in this episode."""
+        return int(self._ep[E.E_K])
+
+    @property
+    def state(self) -> E.StepState:
+        """The arrays the compiled step reads and writes (`episode.StepState`); they change
+        in place."""
+        return self._state
+
+    @property
+    def observation(self) -> np.ndarray:
+        """The observation the last step (or start) wrote; it changes in place."""
+        return self._obs_out
+
+    def criteria(self) -> dict:
+        """The paper's criteria for the episode so far, and success (`task.criteria`)."""
+        return self.task.criteria(self._ep, self.monitor.reached_mask, self._obj0_xy)
+
+    def _history_columns(self) -> dict:
+        """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""
+        w = {"N": self.N, "n": self.n, "np": len(self.part_fingers)}
+        cols, c = {}, 0
+        for name, size in E.HISTORY:
+            width = w.get(size, size)
+            dtype = bool if "contact" in name else (np.int64 if name == "phase" else np.float64)
+            cols[name] = (c if size == 1 else slice(c, c + width), dtype)
+            c += width
+        return cols
+
+    def history(self) -> dict:
+        """Recorded signals of the current episode as arrays (for plots and metrics)."""
+        kk = min(self.k, self.k_max)
+        return {name: self._hist[:kk, col].astype(dtype)
+                for name, (col, dtype) in self._hist_cols.items()}
+
+    def encode(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """The observation clipped to [lo, hi] (float32 arrays; +-inf: unclipped, which
+        `diagnostics.measure` reads to see what clipping hides; the bounds' types decide
+        whether the compiled observe fits, so it is picked here)."""
+        out = np.empty(self._obs_out.shape, np.float32)
+        args = self._observe_args(lo, hi, out)
+        aot.pick("observe", E.observe, args)(*args)
+        return out
+
+    # ----------------------------------------------------------------- kernels
+    def _bind(self) -> None:
+        """The arrays of `episode.step_sample` (its StepState) and the kernels picked for
+        them. Rebuilt whenever an array is replaced (construction, unpickling)."""
+        ws = self._ws
+        m = self.monitor
+        self._state = E.StepState(
+            x=self._x, cs=self._cs, O=self._O, noise_phi=self._noise_phi,
+            noise_p=self._noise_p, uv_new=ws.uv_new, cw=ws.cw, sc=ws.sc, aux=ws.aux,
+            stages=ws.stages, out=ws.out, x_before=self._x_before, cs_before=self._cs_before,
+            phi_s=self._phi_s, m_s=self._m_s, ep=self._ep, phase=m.phase,
+            reached=m.reached_mask, k_sp=m.k_sp, contact=m.contact, flags=self._flags,
+            queue=self._queue, hist=self._hist, prev=self._prev_action, obs=self._obs_out)
+        self._call_args = (self._action, self._state, self.tables)
+        # the ahead-of-time entry points where they were built for these arrays (compiled.aot)
+        calls = self.kernel_calls()
+        self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
+        self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
+        self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
+
+    def kernel_calls(self) -> dict:
+        """name -> arguments of each jitted function called from Python (`aot.EXPORTS`);
+        the action buffer stands for what `step` makes of any action (a float64 array of its
+        shape); `compiled.build` compiles the exports for these types."""
+        t = self.tables
+        return {"step_sample": self._call_args,
+                "observe": self._observe_args(t.lo, t.hi, self._obs_out),
+                "clip_action": (self._action,)}
+
+    def _observe_args(self, lo, hi, out) -> tuple:
+        t = self.tables
+        return (self._ep, self._cs, self.monitor.phase, self._prev_action, t.src, t.scale,
+                t.i_phase, t.obs_plan, t.ix, lo, hi, out)
+
+    # ----------------------------------------------------------------- state
+    def get_state(self) -> dict:
+        """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode."""
+        return {
+            "x": self._x.copy(), "cs": self._cs.copy(), "v0": self.v0_total,
+            "object": self.object, "monitor": self.monitor.state(), "episode": self._ep.copy(),
+            "obj0": self.obj0.copy(), "prev_action": self._prev_action.copy(),
+            "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
+            "flag_queue": self._queue.copy(),
+        }
+
+    STATE_KEYS = ("x", "cs", "v0", "object", "monitor", "episode", "obj0", "prev_action",
+                  "phi_s", "m_s", "history", "flag_queue")
+
+    def set_state(self, s: dict) -> None:
+        """Restore a snapshot of `get_state()` (checked by `check_state` first)."""
+        self.object = s["object"]
+        self._O[:] = self.object_row(self.object)
+        self._x[:] = s["x"]
+        self.v0_total = float(s["v0"])
+        self._cs[:] = s["cs"]
+        self.monitor.set_state(s["monitor"])
+        self._ep[:] = s["episode"]
+        self.obj0 = np.array(s["obj0"], dtype=np.float64)
+        self._obj0_xy = tuple(self.obj0.tolist())
+        self._prev_action[:] = s["prev_action"]
+        self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
+        self._hist[:] = s["history"]
+        self._noise_phi[:] = 0.0
+        self._noise_p[:] = 0.0
+        self._queue[:] = s["flag_queue"]
+        self.failure = None
+
+    def check_state(self, s: dict, extra=()) -> None:
+        """ValueError/TypeError naming the first bad entry of a snapshot (with the keys
+        `extra` beside `STATE_KEYS`, which the caller checks); changes nothing."""
+        if not isinstance(s, dict):
+            raise TypeError(f"state must be a dict from get_state(), got {type(s).__name__}")
+        arrays = {"x": self._x, "cs": self._cs, "episode": self._ep, "obj0": np.zeros(2),
+                  "prev_action": self._prev_action, "phi_s": self._phi_s, "m_s": self._m_s,
+                  "history": self._hist, "flag_queue": self._queue}
+        keys = {*self.STATE_KEYS, *extra}
+        if set(s) != keys:
+            raise ValueError(f"state needs exactly the keys {sorted(keys)}; missing "
+                             f"{sorted(keys - set(s))}, unknown {sorted(set(s) - keys)}")
+        for name, ref in arrays.items():
+            a = s[name]
+            if not isinstance(a, np.ndarray) or a.dtype != ref.dtype or a.shape != ref.shape:
+                got = (f"{a.dtype}{a.shape}" if isinstance(a, np.ndarray)
+                       else type(a).__name__)
+                raise ValueError(f"state[{name!r}] must be a {ref.dtype} array of shape "
+                                 f"{ref.shape}, got {got}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"state[{name!r}] must be finite (no NaN or inf)")
+        check_range("state['v0']", s["v0"], 0.0, math.inf, hi_open=True)
+        obj = s["object"]
+        if not isinstance(obj, ObjectParams):
+            raise TypeError(f"state['object'] must be ObjectParams, got {type(obj).__name__}")
+        if not self.fits(obj):
+            raise ValueError("state['object'] overlaps or touches an open finger")
+        self.monitor.check_state(s["monitor"], self.k_max)
+        k = s["episode"][E.E_K]
+        if not (k == int(k) and 0 <= k <= self.k_max):
+            raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
+                             f"0..{self.k_max}")
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        # references into the other arrays, and the functions picked for them: rebuilt on
+        # unpickling
+        d["_state"] = d["_call_args"] = None
+        d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._bind()
