@@ -50,13 +50,22 @@ O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK, O_SUBSTEPS = range(9)
 NO = 9
 
 
-def state_size(n_joints: int) -> int:
-    return 4 * n_joints + 8
+# the state vector's blocks in order, with their sizes in joints ("N") or entries
+STATE_BLOCKS = (("phi", "N"), ("omega", "N"), ("volume", "N"), ("xi", "N"), ("nu", 1),
+                ("ox", 1), ("oy", 1), ("ovx", 1), ("ovy", 1), ("pumped", 1), ("push", 1),
+                ("p_line", 1))
 
 
 def offsets(n_joints: int) -> dict[str, int]:
-    """Named offsets, for Python-side code (the kernels compute them inline)."""
-    N = n_joints
-    return {"phi": 0, "omega": N, "volume": 2 * N, "xi": 3 * N, "nu": 4 * N, "ox": 4 * N + 1,
-            "oy": 4 * N + 2, "ovx": 4 * N + 3, "ovy": 4 * N + 4, "pumped": 4 * N + 5,
-            "push": 4 * N + 6, "p_line": 4 * N + 7}
+    """Named offsets of STATE_BLOCKS, for Python-side code (the kernels compute them inline:
+    tests/test_packing.py checks them against these)."""
+    out, at = {}, 0
+    for name, size in STATE_BLOCKS:
+        out[name] = at
+        at += n_joints if size == "N" else size
+    return out
+
+
+def state_size(n_joints: int) -> int:
+    name, size = STATE_BLOCKS[-1]
+    return offsets(n_joints)[name] + (n_joints if size == "N" else size)

@@ -24,6 +24,80 @@ class Packed:
     first: np.ndarray       # (n + 1,) int64: first joint of each finger, then N
 
 
+def _get(p, path: str):
+    for name in path.split("."):
+        p = getattr(p, name)
+    return p
+
+
+# where each column comes from: a dotted path into GripperParams (`p`) or a function of it; a
+# joint column's function also gets the JointParams `jp`, the joint's index in its finger `j`,
+# its index in the hand `q`, the plan's grasp torques `mg` and K_R `k_r`
+# (tests/test_packing.py: every column is declared once)
+JOINT_SOURCES = {
+    L.J_LEN: lambda p, jp, j, q, mg, k_r: jp.link_length,
+    L.J_MASS: lambda p, jp, j, q, mg, k_r: jp.link_mass,
+    L.J_INERTIA: lambda p, jp, j, q, mg, k_r: jp.link_mass * jp.link_length ** 2 / 12.0,
+    L.J_A0: lambda p, jp, j, q, mg, k_r: jp.displacement,
+    L.J_SPAN: lambda p, jp, j, q, mg, k_r: jp.stroke,
+    L.J_V0: lambda p, jp, j, q, mg, k_r: jp.dead_volume,
+    L.J_CA: lambda p, jp, j, q, mg, k_r: jp.compliance,
+    L.J_TAPER_RATE: lambda p, jp, j, q, mg, k_r: jp.displacement_taper / jp.stroke,
+    L.J_CA_INV: lambda p, jp, j, q, mg, k_r: 1.0 / jp.compliance,
+    L.J_TAU0: lambda p, jp, j, q, mg, k_r: jp.return_torque,
+    L.J_KE: lambda p, jp, j, q, mg, k_r: jp.return_stiffness,
+    L.J_D: lambda p, jp, j, q, mg, k_r: jp.damping,
+    L.J_ETOL_M: lambda p, jp, j, q, mg, k_r: p.controller.torque_tolerance[j],
+    L.J_VOL_M: lambda p, jp, j, q, mg, k_r: p.controller.torque_volume[j],
+    L.J_M_ON: lambda p, jp, j, q, mg, k_r: p.detection.on_torque[j],
+    L.J_M_OFF: lambda p, jp, j, q, mg, k_r: p.detection.off_torque[j],
+    L.J_MGRASP: lambda p, jp, j, q, mg, k_r: mg[q],
+    L.J_KPOS: lambda p, jp, j, q, mg, k_r: mg[q] / p.controller.torque_overshoot,
+    L.J_KR: lambda p, jp, j, q, mg, k_r: k_r,
+}
+FINGER_SOURCES = {  # functions of the FingerParams
+    L.F_BX: lambda f: f.base[0], L.F_BY: lambda f: f.base[1],
+    L.F_MIRROR: lambda f: f.mirror, L.F_SPLAY: lambda f: f.splay,
+}
+SCALAR_SOURCES = {
+    L.S_KV: "hydraulics.valve_conductance", L.S_PCR: "hydraulics.p_cr",
+    L.S_QMAX: "hydraulics.pump_flow", L.S_GP: "hydraulics.pump_slip",
+    L.S_TAUM_INV: lambda p: 1.0 / p.hydraulics.pump_lag, L.S_TAUV: "hydraulics.valve_time",
+    L.S_PMIN: "hydraulics.p_min",
+    L.S_RF: "contact.pad_radius", L.S_MUC: "contact.pad_friction",
+    L.S_KT: "contact.pad_stiffness", L.S_CT: "contact.pad_damping",
+    L.S_FFLOOR: "contact.pad_force_floor",
+    L.S_TRELAX_INV: lambda p: 1.0 / p.contact.pad_relax_time,
+    L.S_KSTOP: "contact.stop_stiffness", L.S_DSTOP: "contact.stop_damping",
+    L.S_G: "contact.gravity", L.S_VTOL: "contact.stick_velocity",
+    L.S_TSTICK: "contact.stick_time",
+    L.S_TA: "sim.sample_time", L.S_NSUB: lambda p: int(p.sim.substeps),
+    L.S_NCLEAR: "sim.substeps_clear", L.S_STOPMARGIN: "sim.stop_margin",
+    L.S_REST: "sim.rest_fraction", L.S_HLAMBDA: "sim.step_limit",
+    L.S_PBOUND: "sim.pressure_bound", L.S_WBOUND: "sim.joint_speed_bound",
+    L.S_VBOUND: "sim.object_speed_bound", L.S_DBOUND: "sim.penetration_bound",
+    L.S_ETOL_PHI: "controller.angle_tolerance", L.S_KEEP: "controller.keep_open",
+    L.S_WTORQUE: "controller.torque_weight", L.S_REVERSE: "controller.reverse_ratio",
+    L.S_FLOWGAIN: "controller.flow_gain", L.S_KI: "controller.integral_gain",
+    L.S_PGUARD: "controller.p_guard_low", L.S_ETOL_REL: "controller.torque_tolerance_rel",
+    L.S_TDEAD: "controller.torque_deadband", L.S_SYMM: "controller.compliance_raise",
+    L.S_FLOWGAIN_POS: "controller.position_flow_gain",
+    L.S_KEEP_POS: "controller.position_keep_open",
+    L.S_PLIMIT: "controller.position_torque_limit",
+    L.S_OFFN: lambda p: int(p.detection.off_samples), L.S_QE_GUARD: "metrics.angle_guard",
+}
+OBJECT_SOURCES = {  # ObjectParams paths; O_SUBSTEPS is 1 here (see object_array)
+    L.O_R: "radius", L.O_X: lambda o: o.position[0], L.O_Y: lambda o: o.position[1],
+    L.O_M: "mass", L.O_K: "stiffness", L.O_C: "damping", L.O_MUS: "static_friction",
+    L.O_MUK: "kinetic_friction", L.O_SUBSTEPS: lambda o: 1.0,
+}
+
+
+def _fill(row, sources, *args) -> None:
+    for col, src in sources.items():
+        row[col] = _get(args[0], src) if isinstance(src, str) else src(*args)
+
+
 def pack(p: GripperParams, grasp_torque) -> Packed:
     """`grasp_torque` (N,) are the plan's M_grasp, which set K_R of Q_e, the compliance of
     torque control and the force limit of position control."""
@@ -37,91 +111,20 @@ def pack(p: GripperParams, grasp_torque) -> Packed:
     q = 0
     for i, f in enumerate(p.fingers):
         first[i] = q
-        F[i, L.F_BX], F[i, L.F_BY] = f.base
-        F[i, L.F_MIRROR] = f.mirror
-        F[i, L.F_SPLAY] = f.splay
+        _fill(F[i], FINGER_SOURCES, f)
         for j, jp in enumerate(f.joints):
             finger_of[q] = i
-            row = J[q]
-            row[L.J_LEN] = jp.link_length
-            row[L.J_MASS] = jp.link_mass
-            row[L.J_INERTIA] = jp.link_mass * jp.link_length ** 2 / 12.0
-            row[L.J_A0] = jp.displacement
-            row[L.J_SPAN] = jp.stroke
-            row[L.J_V0] = jp.dead_volume
-            row[L.J_CA] = jp.compliance
-            row[L.J_TAPER_RATE] = jp.displacement_taper / jp.stroke
-            row[L.J_CA_INV] = 1.0 / jp.compliance
-            row[L.J_TAU0] = jp.return_torque
-            row[L.J_KE] = jp.return_stiffness
-            row[L.J_D] = jp.damping
-            row[L.J_ETOL_M] = p.controller.torque_tolerance[j]
-            row[L.J_VOL_M] = p.controller.torque_volume[j]
-            row[L.J_M_ON] = p.detection.on_torque[j]
-            row[L.J_M_OFF] = p.detection.off_torque[j]
-            row[L.J_MGRASP] = grasp_torque[q]
-            row[L.J_KPOS] = grasp_torque[q] / p.controller.torque_overshoot
-            row[L.J_KR] = k_r
+            _fill(J[q], JOINT_SOURCES, p, jp, j, q, grasp_torque, k_r)
             q += 1
     first[n] = N
-    h, c, ct, dt = p.hydraulics, p.contact, p.controller, p.detection
     S = np.zeros(L.NS)
-    S[L.S_KV] = h.valve_conductance
-    S[L.S_PCR] = h.p_cr
-    S[L.S_QMAX] = h.pump_flow
-    S[L.S_GP] = h.pump_slip
-    S[L.S_TAUM_INV] = 1.0 / h.pump_lag
-    S[L.S_TAUV] = h.valve_time
-    S[L.S_PMIN] = h.p_min
-    S[L.S_RF] = c.pad_radius
-    S[L.S_MUC] = c.pad_friction
-    S[L.S_KT] = c.pad_stiffness
-    S[L.S_CT] = c.pad_damping
-    S[L.S_FFLOOR] = c.pad_force_floor
-    S[L.S_TRELAX_INV] = 1.0 / c.pad_relax_time
-    S[L.S_KSTOP] = c.stop_stiffness
-    S[L.S_DSTOP] = c.stop_damping
-    S[L.S_G] = c.gravity
-    S[L.S_VTOL] = c.stick_velocity
-    S[L.S_TSTICK] = c.stick_time
-    S[L.S_TA] = p.sim.sample_time
-    S[L.S_NSUB] = int(p.sim.substeps)
-    S[L.S_NCLEAR] = p.sim.substeps_clear
-    S[L.S_STOPMARGIN] = p.sim.stop_margin
-    S[L.S_REST] = p.sim.rest_fraction
-    S[L.S_ETOL_PHI] = ct.angle_tolerance
-    S[L.S_KEEP] = ct.keep_open
-    S[L.S_WTORQUE] = ct.torque_weight
-    S[L.S_REVERSE] = ct.reverse_ratio
-    S[L.S_FLOWGAIN] = ct.flow_gain
-    S[L.S_KI] = ct.integral_gain
-    S[L.S_PGUARD] = ct.p_guard_low
-    S[L.S_OFFN] = int(dt.off_samples)
-    S[L.S_QE_GUARD] = p.metrics.angle_guard
-    S[L.S_ETOL_REL] = ct.torque_tolerance_rel
-    S[L.S_TDEAD] = ct.torque_deadband
-    S[L.S_SYMM] = ct.compliance_raise
-    S[L.S_FLOWGAIN_POS] = ct.position_flow_gain
-    S[L.S_KEEP_POS] = ct.position_keep_open
-    S[L.S_PLIMIT] = ct.position_torque_limit
-    S[L.S_HLAMBDA] = p.sim.step_limit
-    S[L.S_PBOUND] = p.sim.pressure_bound
-    S[L.S_WBOUND] = p.sim.joint_speed_bound
-    S[L.S_VBOUND] = p.sim.object_speed_bound
-    S[L.S_DBOUND] = p.sim.penetration_bound
+    _fill(S, SCALAR_SOURCES, p)
     return Packed(J, F, S, finger_of, first)
 
 
 def object_array(o: ObjectParams) -> np.ndarray:
     """The object's kernel row, with the fixed step (O_SUBSTEPS = 1): right for the paper's and
-    the random objects; FluidGripEnv puts each object's own multiple in."""
+    the random objects; the simulation puts each object's own multiple in."""
     a = np.zeros(L.NO)
-    a[L.O_SUBSTEPS] = 1.0
-    a[L.O_R] = o.radius
-    a[L.O_X], a[L.O_Y] = o.position
-    a[L.O_M] = o.mass
-    a[L.O_K] = o.stiffness
-    a[L.O_C] = o.damping
-    a[L.O_MUS] = o.static_friction
-    a[L.O_MUK] = o.kinetic_friction
+    _fill(a, OBJECT_SOURCES, o)
     return a
