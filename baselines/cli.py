@@ -322,7 +322,7 @@ def main(argv=None) -> int:
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
     ev.set_defaults(func=cmd_evaluate)
-    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v3")
+    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v4")
     tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "rppo"],
                     help="rppo: sb3-contrib's RecurrentPPO (LSTM)")
     tr.add_argument("--action-mode", default="reference",

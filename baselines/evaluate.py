@@ -16,7 +16,7 @@ SCRIPTED = ("petri-net", "no-coordination")
 
 
 def make_env(scenario, **kwargs):
-    return gym.make("FluidGrip-v3", scenario=scenario, **kwargs)
+    return gym.make("FluidGrip-v4", scenario=scenario, **kwargs)
 
 
 def make_policy(name: str, env):

@@ -36,7 +36,7 @@ AXIS_RANGES = {"radius_cm": (0.0, 10.0), "x_cm": (-50.0, 50.0), "y_cm": (-50.0, 
 MAX_POINTS = 10_000
 # episodes of one sweep (policies x cells): ~1 day on 2 cores at ~0.1 s an episode
 MAX_EPISODES = 1_000_000
-ENV_ID = "FluidGrip-v3"
+ENV_ID = "FluidGrip-v4"
 
 
 def parse_axis(name: str, text: str) -> tuple[float, ...]:

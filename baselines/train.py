@@ -1,4 +1,4 @@
-"""Training stable-baselines3 agents on FluidGrip-v3 (`fluidgrip train`).
+"""Training stable-baselines3 agents on FluidGrip-v4 (`fluidgrip train`).
 
 Hyperparameters come from `baselines/hyperparams/<algo>.yml` (RL Zoo's format, keyed by env id,
 read with a safe YAML loader). Observations are normalised with VecNormalize; its statistics are
@@ -26,7 +26,7 @@ from fluidgrip_env.baselines.normalization import embed, statistics
 from fluidgrip_env.baselines.residual import DEFAULT_SCALE
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
 
-ENV_ID = "FluidGrip-v3"
+ENV_ID = "FluidGrip-v4"
 ALGOS = ("ppo", "sac", "td3", "rppo")  # rppo: sb3-contrib's RecurrentPPO (an LSTM policy)
 DISCRETE = ("ppo", "rppo")  # the algorithms that take the phase mode's discrete actions
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on

@@ -2,18 +2,18 @@
 flexible fluidic actuators (the paper's elastic two-finger grasp, Section III).
 
 Importing the package registers the env ids in `ENV_IDS`; registration is idempotent, and
-`gym.make("fluidgrip_env:FluidGrip-v3")` imports it first (for spawned workers).
+`gym.make("fluidgrip_env:FluidGrip-v4")` imports it first (for spawned workers).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.11.0"
-# FluidGrip-v0 (package <= 0.8.0), v1 (0.9.0) and v2 (0.10.0) are retired: their results differ
-# (CHANGELOG.md). Left unregistered, gym.make of any raises Gymnasium's DeprecatedEnv naming
-# FluidGrip-v3.
-ENV_IDS = ("FluidGrip-v3",)
+__version__ = "0.12.0"
+# FluidGrip-v0 (package <= 0.8.0), v1 (0.9.0), v2 (0.10.0) and v3 (0.11.0) are retired: their
+# results differ (CHANGELOG.md). Left unregistered, gym.make of any raises Gymnasium's
+# DeprecatedEnv naming FluidGrip-v4.
+ENV_IDS = ("FluidGrip-v4",)
 
 
 def register_envs() -> None:

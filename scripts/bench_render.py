@@ -28,7 +28,7 @@ def main() -> int:
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--out", default="benchmarks")
     args = ap.parse_args()
-    env = gym.make("FluidGrip-v3", scenario=5, render_mode="rgb_array", width=args.width,
+    env = gym.make("FluidGrip-v4", scenario=5, render_mode="rgb_array", width=args.width,
                    height=args.height)
     pol = PetriNetCoordination(env.unwrapped)
     t_episode = time.perf_counter()

@@ -71,7 +71,7 @@ def main() -> int:
                  f"| local (process pool) | {len(rows['local'])} | {wall['local']:.1f} |\n"
                  f"| ray (local instance) | {len(rows['ray'])} | {wall['ray']:.1f} |\n\n"
                  f"Ray rows equal the local rows cell for cell: {same}.\n"
-                 "Cells with is_success (FluidGrip-v3: phases, hold, release, movement): "
+                 "Cells with is_success (FluidGrip-v4: phases, hold, release, movement): "
                  f"petri-net {success['petri-net']}/{cells}, "
                  f"no-coordination {success['no-coordination']}/{cells}.\n")
     docs = os.path.join(ROOT, "docs")

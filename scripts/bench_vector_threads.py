@@ -2,7 +2,7 @@
 
     python scripts/bench_vector_threads.py [--envs 64] [--rounds 3] [--out benchmarks]
 
-Each round times 140 steps of gym.make_vec("FluidGrip-v3", envs) per mode (SyncVectorEnv of
+Each round times 140 steps of gym.make_vec("FluidGrip-v4", envs) per mode (SyncVectorEnv of
 single envs; the native FluidGripVectorEnv with num_threads=1 and with num_threads=cores), with
 random objects and precomputed uniform actions, first on the idle host, then with one busy
 process per core but one, then with one per core (the loads of a shared machine or of parallel

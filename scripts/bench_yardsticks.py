@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     runs = {}
     for name, make in POLICIES.items():
-        env = gym.make("FluidGrip-v3", scenario="random")
+        env = gym.make("FluidGrip-v4", scenario="random")
         policy = make(env)
         runs[name] = [episode(env, policy, s) for s in range(args.objects)]
         env.close()

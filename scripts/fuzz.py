@@ -1,4 +1,4 @@
-"""Fuzz FluidGrip-v3 with extreme action patterns on random objects; record what breaks.
+"""Fuzz FluidGrip-v4 with extreme action patterns on random objects; record what breaks.
 
     python scripts/fuzz.py --episodes 10000 --workers 2 [--out benchmarks]
 
@@ -74,7 +74,7 @@ def episode(seed: int) -> dict:
               "detection_delay": int(rng.integers(0, 3)),
               "detector_model_error": float(rng.uniform(-0.2, 0.2))}
     try:
-        env = gym.make("FluidGrip-v3", **kwargs)
+        env = gym.make("FluidGrip-v4", **kwargs)
     except ObjectOverlapError:
         # a finger touches the object at rest: no episode (the env refuses it by design)
         return {"seed": seed, "overlap": True}

@@ -26,7 +26,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=1_000_000)
     ap.add_argument("--out", default="benchmarks")
     args = ap.parse_args(argv)
-    env = gym.make("FluidGrip-v3", scenario="random", sensor_noise=True)
+    env = gym.make("FluidGrip-v4", scenario="random", sensor_noise=True)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (4096, 8)).astype(np.float32)

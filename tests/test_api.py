@@ -14,13 +14,13 @@ def test_gymnasium_check_env_without_warnings():
     from gymnasium.utils.env_checker import check_env
     from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
-    env = gym.make("FluidGrip-v3", scenario=1)
+    env = gym.make("FluidGrip-v4", scenario=1)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         # the checker would make the env in every render mode, and "human" needs a display,
         # which CI has not (its refusal: test_render_and_workers.py); rgb_array is checked here
         check_env(env.unwrapped, skip_render_check=True)
-        frames = gym.make("FluidGrip-v3", scenario=1, render_mode="rgb_array")
+        frames = gym.make("FluidGrip-v4", scenario=1, render_mode="rgb_array")
         frames.reset(seed=0)
         env_render_passive_checker(frames.unwrapped)
 
@@ -37,7 +37,7 @@ def test_sb3_check_env_without_warnings():
 def test_make_raises_no_passive_checker_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env = gym.make("FluidGrip-v3", scenario="random")
+        env = gym.make("FluidGrip-v4", scenario="random")
         obs, _ = env.reset(seed=3)
         env.step(env.action_space.sample())
         env.close()
@@ -48,12 +48,12 @@ def test_registration_is_idempotent_and_module_prefix_works():
     fluidgrip_env.register_envs()
     fluidgrip_env.register_envs()
     assert {k: gym.registry[k].entry_point for k in ENV_IDS} == before
-    env = gym.make("fluidgrip_env:FluidGrip-v3")
+    env = gym.make("fluidgrip_env:FluidGrip-v4")
     assert env.spec.max_episode_steps == env.unwrapped.k_max == 70
 
 
 def test_episode_truncates_at_k_max_and_reports_metrics():
-    env = gym.make("FluidGrip-v3", scenario=1)
+    env = gym.make("FluidGrip-v4", scenario=1)
     obs, info = env.reset(seed=0)
     plan = info["plan"]
     assert plan["phi_r"].shape == (70, 4) and plan["k_pc"].shape == (4,)

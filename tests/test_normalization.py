@@ -92,24 +92,24 @@ def test_rl_zoo_layout_is_found_and_read_safely(tmp_path):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    venv = VecNormalize(make_vec_env("FluidGrip-v3", n_envs=1, seed=0), norm_reward=False)
+    venv = VecNormalize(make_vec_env("FluidGrip-v4", n_envs=1, seed=0), norm_reward=False)
     model = sb3.PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, device="cpu")
     model.learn(32)
-    run = tmp_path / "ppo" / "FluidGrip-v3_1"
-    (run / "FluidGrip-v3").mkdir(parents=True)
-    model.save(run / "FluidGrip-v3.zip")
-    venv.save(str(run / "FluidGrip-v3" / "vecnormalize.pkl"))
+    run = tmp_path / "ppo" / "FluidGrip-v4_1"
+    (run / "FluidGrip-v4").mkdir(parents=True)
+    model.save(run / "FluidGrip-v4.zip")
+    venv.save(str(run / "FluidGrip-v4" / "vecnormalize.pkl"))
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    env = gym.make("FluidGrip-v3", scenario=3)
-    pol = load_model(str(run / "FluidGrip-v3.zip"), env)
+    env = gym.make("FluidGrip-v4", scenario=3)
+    pol = load_model(str(run / "FluidGrip-v4.zip"), env)
     assert pol._norm and np.array_equal(pol._mean, venv.obs_rms.mean)
     # the same actions as SB3's own path: VecNormalize.load, then the model on its output
-    sb3_norm = VecNormalize.load(str(run / "FluidGrip-v3" / "vecnormalize.pkl"),
-                                 DummyVecEnv([lambda: gym.make("FluidGrip-v3", scenario=3)]))
+    sb3_norm = VecNormalize.load(str(run / "FluidGrip-v4" / "vecnormalize.pkl"),
+                                 DummyVecEnv([lambda: gym.make("FluidGrip-v4", scenario=3)]))
     sb3_norm.training = False
-    sb3_model = sb3.PPO.load(run / "FluidGrip-v3.zip", device="cpu")
+    sb3_model = sb3.PPO.load(run / "FluidGrip-v4.zip", device="cpu")
     obs, _ = env.reset(seed=0)
     for _ in range(20):
         ours = pol.predict(obs)[0]

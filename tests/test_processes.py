@@ -14,7 +14,7 @@ def episode_digest(seed):
 
     import fluidgrip_env  # noqa: F401
 
-    env = gym.make("fluidgrip_env:FluidGrip-v3", scenario="random", sensor_noise=True)
+    env = gym.make("fluidgrip_env:FluidGrip-v4", scenario="random", sensor_noise=True)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     h = hashlib.sha256(obs.tobytes())
@@ -41,7 +41,7 @@ def test_subproc_vec_env_matches_dummy_vec_env():
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     def make():
-        return gym.make("fluidgrip_env:FluidGrip-v3", scenario="random", sensor_noise=True)
+        return gym.make("fluidgrip_env:FluidGrip-v4", scenario="random", sensor_noise=True)
 
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (30, 2, 8)).astype(np.float32)

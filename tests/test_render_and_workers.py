@@ -8,7 +8,7 @@ import fluidgrip_env  # noqa: F401  (registers the ids)
 
 
 def test_rgb_array_render_is_headless():
-    env = gym.make("FluidGrip-v3", scenario=3, render_mode="rgb_array")
+    env = gym.make("FluidGrip-v4", scenario=3, render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape == (480, 480, 3)
@@ -26,7 +26,7 @@ def test_a_frame_shows_its_size_the_object_the_phases_and_the_detected_contacts(
     from fluidgrip_env.baselines.policies import PetriNetCoordination
     from fluidgrip_env.viz.frame import CONTACT_COLOR, FINGER_COLORS, OBJECT_COLOR
 
-    env = gym.make("FluidGrip-v3", scenario=1, render_mode="rgb_array", width=320, height=240)
+    env = gym.make("FluidGrip-v4", scenario=1, render_mode="rgb_array", width=320, height=240)
     u = env.unwrapped
     pol = PetriNetCoordination(u)
     obs, info = env.reset(seed=0)
@@ -54,9 +54,9 @@ def test_human_mode_without_a_display_says_so(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(ValueError, match="render_mode='human' needs a display"):
-        gym.make("FluidGrip-v3", render_mode="human")
+        gym.make("FluidGrip-v4", render_mode="human")
     with pytest.raises(ValueError, match=r"width must be an integer in \[64, 4096\]"):
-        gym.make("FluidGrip-v3", render_mode="rgb_array", width=10)
+        gym.make("FluidGrip-v4", render_mode="rgb_array", width=10)
 
 
 @pytest.mark.slow
@@ -65,7 +65,7 @@ def test_spawned_subprocess_vec_env():
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     def make():
-        return gym.make("fluidgrip_env:FluidGrip-v3", scenario="random")
+        return gym.make("fluidgrip_env:FluidGrip-v4", scenario="random")
 
     vec = SubprocVecEnv([make, make], start_method="spawn")
     vec.seed(3)

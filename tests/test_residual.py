@@ -33,15 +33,15 @@ def _trace(env, policy, seed):
 @pytest.mark.parametrize("scenario,noise", [(1, False), (5, False), (6, True), ("random", True)])
 def test_zero_residual_is_the_petri_net_bit_for_bit(scenario, noise, bitwise_equal):
     sc = SCENARIOS[scenario] if isinstance(scenario, int) else scenario
-    plain = gym.make("FluidGrip-v3", scenario=sc, sensor_noise=noise)
+    plain = gym.make("FluidGrip-v4", scenario=sc, sensor_noise=noise)
     want = _trace(plain, PetriNetCoordination(plain), seed=7)
-    wrapped = ResidualActionWrapper(gym.make("FluidGrip-v3", scenario=sc, sensor_noise=noise))
+    wrapped = ResidualActionWrapper(gym.make("FluidGrip-v4", scenario=sc, sensor_noise=noise))
     got = _trace(wrapped, Zero(), seed=7)
     assert bitwise_equal(got, want)
 
 
 def test_a_residual_changes_the_references_by_its_scale():
-    env = ResidualActionWrapper(gym.make("FluidGrip-v3", scenario=SCENARIOS[1]), scale=0.5)
+    env = ResidualActionWrapper(gym.make("FluidGrip-v4", scenario=SCENARIOS[1]), scale=0.5)
     env.reset(seed=0)
     base = env.base_action()
     r = np.full(8, 0.2, np.float32)
@@ -56,7 +56,7 @@ def test_a_residual_changes_the_references_by_its_scale():
 
 
 def test_residual_actions_and_scales_are_checked():
-    env = ResidualActionWrapper(gym.make("FluidGrip-v3", scenario=SCENARIOS[1]))
+    env = ResidualActionWrapper(gym.make("FluidGrip-v4", scenario=SCENARIOS[1]))
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(8))
     env.reset(seed=0)
@@ -65,12 +65,12 @@ def test_residual_actions_and_scales_are_checked():
             env.step(bad)
     for scale in (0.0, -1.0, 3.0, float("nan"), True, "0.2"):
         with pytest.raises(ValueError, match="residual scale must be"):
-            ResidualActionWrapper(gym.make("FluidGrip-v3"), scale=scale)
+            ResidualActionWrapper(gym.make("FluidGrip-v4"), scale=scale)
 
 
 def test_the_residual_wrapper_runs_through_the_evaluation_path():
-    env = ResidualActionWrapper(gym.make("FluidGrip-v3", scenario=SCENARIOS[5]))
+    env = ResidualActionWrapper(gym.make("FluidGrip-v4", scenario=SCENARIOS[5]))
     rec, hist = run_episode(env, Zero(), seed=0)
-    plain = gym.make("FluidGrip-v3", scenario=SCENARIOS[5])
+    plain = gym.make("FluidGrip-v4", scenario=SCENARIOS[5])
     want, _ = run_episode(plain, PetriNetCoordination(plain), seed=0)
     assert rec == want and rec["phases"] == [1, 2, 3, 4, 5]

@@ -116,7 +116,7 @@ def test_the_export_matches_the_store_and_the_spec_is_kept(done):
     assert tuple((done / "results.csv").read_text().splitlines()[0].split(",")) == COLUMNS
     assert read_csv(str(done / "results.csv")) == read_results(str(done))
     spec = json.loads((done / "sweep.json").read_text())
-    assert spec["env_id"] == "FluidGrip-v3" and spec["seed"] == 0
+    assert spec["env_id"] == "FluidGrip-v4" and spec["seed"] == 0
 
 
 def test_a_refused_grid_writes_nothing(done, capsys):

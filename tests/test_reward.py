@@ -57,7 +57,7 @@ def test_reward_is_the_sum_of_its_terms_and_weights_apply():
     obs, info = env.reset(seed=0)
     pol = PetriNetCoordination(env)
     pol.reset(info)
-    total = 0.0
+    total = bonus = 0.0
     while True:
         a, _ = pol.predict(obs)
         obs, r, term, trunc, info = env.step(a)
@@ -65,7 +65,8 @@ def test_reward_is_the_sum_of_its_terms_and_weights_apply():
         assert r == pytest.approx(sum(terms.values()), abs=1e-12)
         assert terms["valve"] == 0.0
         total += r
+        bonus += terms["grasp"] + terms["release"]
         if term or trunc:
             break
     assert info["return"] == pytest.approx(total)
-    assert total > 15.0  # grasp (10) + release (5) paid once each
+    assert bonus == 15.0  # grasp (10, the weight given) + release (5) paid once each

@@ -76,7 +76,7 @@ def test_a_restored_env_steps_like_the_original():
 
 
 def test_a_wrapped_env_is_restored_with_its_time_limit():
-    env = gym.make("FluidGrip-v3")
+    env = gym.make("FluidGrip-v4")
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, np.float32)
     for _ in range(30):

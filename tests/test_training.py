@@ -94,7 +94,7 @@ def test_a_recurrent_policy_trains_and_carries_its_state_through_an_episode(tmp_
     assert main(["train", "--algo", "rppo", "--timesteps", "256", "--out", str(out),
                  "--no-progress"]) == 0
     name = str(out / "model.zip")
-    env = policy_env(name, gym.make("FluidGrip-v3", scenario=1))
+    env = policy_env(name, gym.make("FluidGrip-v4", scenario=1))
     policy = make_policy(name, env)
     assert policy.recurrent
     rec, _ = run_episode(env, policy, seed=0)
@@ -115,22 +115,22 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
         pytest.skip("rl_zoo3 is not installed")
 
     conf = resources.files("fluidgrip_env.baselines.hyperparams").joinpath("ppo.yml")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v3",
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v4",
            "--gym-packages", "fluidgrip_env", "--conf-file", str(conf), "-n", "256",
            "--log-folder", str(tmp_path), "--seed", "0", "-params", "n_steps:64",
            "batch_size:64", "n_envs:2"]
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
-    (model,) = tmp_path.glob("ppo/FluidGrip-v3_*/FluidGrip-v3.zip")
+    (model,) = tmp_path.glob("ppo/FluidGrip-v4_*/FluidGrip-v4.zip")
     # the zoo's model is scored behind its statistics, and refused without them: its
     # config.yml says it was trained with normalisation
     from fluidgrip_env.baselines.evaluate import make_env
     from fluidgrip_env.baselines.sb3_models import load_model
 
     assert load_model(str(model), make_env(3))._norm
-    pkl = model.parent / "FluidGrip-v3" / "vecnormalize.pkl"
+    pkl = model.parent / "FluidGrip-v4" / "vecnormalize.pkl"
     pkl.rename(pkl.with_suffix(".moved"))
     with pytest.raises(ValueError, match=r"trained with observation normalisation "
-                                         r"\(FluidGrip-v3/config.yml\)"):
+                                         r"\(FluidGrip-v4/config.yml\)"):
         load_model(str(model), make_env(3))
 
 

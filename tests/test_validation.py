@@ -193,7 +193,7 @@ def test_cli_output_into_a_closed_pipe_stops_quietly():
 def test_the_default_task_is_a_random_object_from_adjustable_ranges():
     import gymnasium as gym
 
-    env = gym.make("FluidGrip-v3")
+    env = gym.make("FluidGrip-v4")
     radii = []
     for seed in range(20):
         env.reset(seed=seed)
@@ -201,11 +201,11 @@ def test_the_default_task_is_a_random_object_from_adjustable_ranges():
     env.reset(seed=3)
     assert env.unwrapped.object.radius == radii[3]  # the same seed, the same object
     assert len(set(radii)) == 20
-    small = gym.make("FluidGrip-v3", random_ranges={"radius": (0.008, 0.012)})
+    small = gym.make("FluidGrip-v4", random_ranges={"radius": (0.008, 0.012)})
     for seed in range(20):
         small.reset(seed=seed)
         assert 0.008 <= small.unwrapped.object.radius <= 0.012
-    vec = gym.make_vec("FluidGrip-v3", num_envs=3, random_ranges={"radius": (0.008, 0.012)})
+    vec = gym.make_vec("FluidGrip-v4", num_envs=3, random_ranges={"radius": (0.008, 0.012)})
     vec.reset(seed=0)
     assert all(0.008 <= o.radius <= 0.012 for o in vec.row_objects)
 

@@ -31,9 +31,9 @@ def _same(a, b, path=""):
 
 
 def _run_both(n, steps, seed, **kwargs):
-    vec = gym.make_vec("FluidGrip-v3", num_envs=n, vectorization_mode="vector_entry_point",
+    vec = gym.make_vec("FluidGrip-v4", num_envs=n, vectorization_mode="vector_entry_point",
                        **kwargs)
-    ref = gym.make_vec("FluidGrip-v3", num_envs=n, vectorization_mode="sync", **kwargs)
+    ref = gym.make_vec("FluidGrip-v4", num_envs=n, vectorization_mode="sync", **kwargs)
     assert isinstance(vec, FluidGripVectorEnv)
     o1, i1 = vec.reset(seed=seed)
     o2, i2 = ref.reset(seed=seed)
@@ -74,8 +74,8 @@ def test_rows_on_one_thread_equal_rows_on_all():
     writes only its own state), including autoresets and the noise drawn per row."""
     kw = {"num_envs": 5, "vectorization_mode": "vector_entry_point", "scenario": "random",
           "sensor_noise": True}
-    one = gym.make_vec("FluidGrip-v3", **kw)  # the default: one thread
-    many = gym.make_vec("FluidGrip-v3", num_threads=numba.config.NUMBA_NUM_THREADS, **kw)
+    one = gym.make_vec("FluidGrip-v4", **kw)  # the default: one thread
+    many = gym.make_vec("FluidGrip-v4", num_threads=numba.config.NUMBA_NUM_THREADS, **kw)
     assert many.num_threads == numba.config.NUMBA_NUM_THREADS and one.num_threads == 1
     o1, _ = one.reset(seed=7)
     o2, _ = many.reset(seed=7)
@@ -90,7 +90,7 @@ def test_rows_on_one_thread_equal_rows_on_all():
 
 
 def test_make_vec_defaults_to_the_native_env():
-    env = gym.make_vec("FluidGrip-v3", num_envs=2)
+    env = gym.make_vec("FluidGrip-v4", num_envs=2)
     assert isinstance(env, FluidGripVectorEnv) and env.observation_space.shape == (2, 63)
 
 
@@ -126,7 +126,7 @@ def test_bad_actions_and_order_are_refused():
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
 def test_the_callers_numba_thread_count_is_left_as_it_was():
-    env = gym.make_vec("FluidGrip-v3", num_envs=2, num_threads=2)
+    env = gym.make_vec("FluidGrip-v4", num_envs=2, num_threads=2)
     env.reset(seed=0)
     numba.set_num_threads(1)
     try:
@@ -137,7 +137,7 @@ def test_the_callers_numba_thread_count_is_left_as_it_was():
 
 
 def _child_steps(q):
-    env = gym.make_vec("FluidGrip-v3", num_envs=3)
+    env = gym.make_vec("FluidGrip-v4", num_envs=3)
     env.reset(seed=2)
     q.put(env.step(np.zeros(env.action_space.shape, np.float32))[0])
 
@@ -147,7 +147,7 @@ def test_a_child_forked_after_threaded_steps_still_steps():
     did; the vector env then steps the child's rows on one thread, with the same result."""
     import multiprocessing as mp
 
-    env = gym.make_vec("FluidGrip-v3", num_envs=3)
+    env = gym.make_vec("FluidGrip-v4", num_envs=3)
     env.reset(seed=2)
     obs = env.step(np.zeros(env.action_space.shape, np.float32))[0]
     ctx = mp.get_context("fork")

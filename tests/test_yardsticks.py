@@ -32,7 +32,7 @@ def _rollout(env, act, seed):
 
 @pytest.mark.parametrize("name", ["uniform", "zero", "minus", "plus", "bang-bang"])
 def test_trivial_policies_do_not_succeed(name):
-    env = gym.make("FluidGrip-v3", scenario="random")
+    env = gym.make("FluidGrip-v4", scenario="random")
     shape = env.action_space.shape
     act = {"uniform": lambda o, k: env.action_space.sample(),
            "zero": lambda o, k: np.zeros(shape, np.float32),
@@ -45,7 +45,7 @@ def test_trivial_policies_do_not_succeed(name):
 
 
 def test_petri_net_succeeds_on_most_random_objects():
-    env = gym.make("FluidGrip-v3", scenario="random")
+    env = gym.make("FluidGrip-v4", scenario="random")
     policy = PetriNetCoordination(env)
     wins = sum(run_episode(env, policy, seed=s)[0]["is_success"] for s in OBJECTS)
     # benchmarks/yardsticks.md: 0.895 over 400 objects; 0.85 of 20 is the issue's target
@@ -55,7 +55,7 @@ def test_petri_net_succeeds_on_most_random_objects():
 def test_the_return_ranks_the_policies_as_success_does():
     """v3: the release bonus pays for a good grasp only, so on the same random objects the
     Petri net (more successes) earns more than the plan, and both more than trivial policies."""
-    env = gym.make("FluidGrip-v3", scenario="random")
+    env = gym.make("FluidGrip-v4", scenario="random")
     returns, wins = {}, {}
     for name, pol in (("petri-net", PetriNetCoordination(env)), ("plan", NoCoordination(env))):
         recs = [run_episode(env, pol, seed=s)[0] for s in OBJECTS]
@@ -72,7 +72,7 @@ def test_the_release_bonus_is_for_a_good_grasp_only():
     the 15 planned samples: no success, so no release bonus; the Petri net's good grasp earns
     it."""
     for policy, scenario, success in (("no-coordination", 3, False), ("petri-net", 3, True)):
-        env = gym.make("FluidGrip-v3", scenario=SCENARIOS[scenario])
+        env = gym.make("FluidGrip-v4", scenario=SCENARIOS[scenario])
         pol = NoCoordination(env) if policy == "no-coordination" else PetriNetCoordination(env)
         obs, info = env.reset(seed=0)
         pol.reset(info)
@@ -91,7 +91,7 @@ def test_success_needs_each_part():
     object less than the bound; tightening any one bound turns it into a failure."""
     rec = evaluate(["petri-net"], [1])[0]
     assert rec["is_success"] and rec["phases_complete"] and rec["released"]
-    env = gym.make("FluidGrip-v3", scenario=1)
+    env = gym.make("FluidGrip-v4", scenario=1)
     assert rec["held_samples"] >= env.unwrapped.hold_samples
     for metrics in ({"move_bound": rec["moved_cm"] * 0.01 * 0.5}, {"hold_tolerance": 1e-3}):
         p = GripperParams(metrics=replace(GripperParams().metrics, **metrics))
@@ -100,7 +100,7 @@ def test_success_needs_each_part():
 
 @pytest.mark.parametrize("steps", [30, 100])
 def test_metrics_on_every_episode_end(steps):
-    env = gym.make("FluidGrip-v3", scenario=1, max_episode_steps=steps)
+    env = gym.make("FluidGrip-v4", scenario=1, max_episode_steps=steps)
     policy = NoCoordination(env)
     obs, _ = env.reset(seed=0)
     n = 0
@@ -117,7 +117,7 @@ def test_metrics_on_every_episode_end(steps):
 
 
 def test_vector_env_truncates_at_its_limit_with_metrics():
-    envs = gym.make_vec("FluidGrip-v3", num_envs=2, max_episode_steps=30, scenario=1)
+    envs = gym.make_vec("FluidGrip-v4", num_envs=2, max_episode_steps=30, scenario=1)
     envs.reset(seed=0)
     for _ in range(30):
         _, _, term, trunc, infos = envs.step(np.zeros(envs.action_space.shape, np.float32))
@@ -130,7 +130,7 @@ def test_position_control_in_contact_presses_with_at_most_the_limit():
     touching finger to the force limit of hybrid control, not to what the pump can make."""
     def peak(limit):
         p = GripperParams(controller=replace(ControllerParams(), position_torque_limit=limit))
-        env = gym.make("FluidGrip-v3", scenario=SCENARIOS[3], params=p)
+        env = gym.make("FluidGrip-v4", scenario=SCENARIOS[3], params=p)
         a = np.zeros(env.action_space.shape, np.float32)
         a[:env.unwrapped.Np] = 1.0  # phi_s = 90 deg, M_s = 0: position mode throughout
         env.reset(seed=0)
@@ -154,7 +154,7 @@ def test_q_e_torque_weight_is_one_factor_read_from_the_paper():
     """In scenario 2 nothing is touched, so no-LC minus LC is exactly K_R^2 sum M_r^2 (eq. 19
     with one K_R for all joints)."""
     lc, nc = evaluate(["petri-net", "no-coordination"], [2])
-    env = gym.make("FluidGrip-v3", scenario=2)
+    env = gym.make("FluidGrip-v4", scenario=2)
     u = env.unwrapped
     k_r = u.params.metrics.k_r(u.m_grasp)
     assert k_r == pytest.approx(1.0 / (2.0 * u.m_grasp.max()))
@@ -171,7 +171,7 @@ def test_entries_within_tolerance_of_the_paper():
     assert within >= 43
 
 
-@pytest.mark.parametrize("old", ["FluidGrip-v0", "FluidGrip-v1", "FluidGrip-v2"])
+@pytest.mark.parametrize("old", ["FluidGrip-v0", "FluidGrip-v1", "FluidGrip-v2", "FluidGrip-v3"])
 def test_retired_versions_name_the_current_one(old):
-    with pytest.raises(gym.error.DeprecatedEnv, match="FluidGrip-v3"):
+    with pytest.raises(gym.error.DeprecatedEnv, match="FluidGrip-v4"):
         gym.make(old)

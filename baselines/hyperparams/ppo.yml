@@ -1,7 +1,7 @@
-# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v3
+# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v4
 # --gym-packages fluidgrip_env --conf-file baselines/hyperparams/ppo.yml` reads it, and so does
 # `fluidgrip train --algo ppo`.
-FluidGrip-v3:
+FluidGrip-v4:
   n_envs: 4
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'

@@ -2,7 +2,7 @@
 # baselines/hyperparams/ppo_residual.yml`: as ppo.yml, but the policy starts close to a zero
 # residual (log_std_init -1.5: an exploration noise of 0.22 of the action range, times the
 # residual scale), so the first episodes are the Petri net's.
-FluidGrip-v3:
+FluidGrip-v4:
   n_envs: 4
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'

@@ -1,6 +1,6 @@
 # RecurrentPPO in the residual mode: rppo.yml, starting close to a zero residual (as
 # ppo_residual.yml).
-FluidGrip-v3:
+FluidGrip-v4:
   n_envs: 4
   n_timesteps: !!float 5e5
   policy: 'MlpLstmPolicy'

@@ -1,5 +1,5 @@
 # RL Zoo format, keyed by env id (see ppo.yml).
-FluidGrip-v3:
+FluidGrip-v4:
   n_envs: 1
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'

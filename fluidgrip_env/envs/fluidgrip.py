@@ -1,4 +1,4 @@
-"""FluidGrip-v3: coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
+"""FluidGrip-v4: coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
 
 The Gymnasium glue over the simulation (`simulation.GraspSimulation`: plant, controller, monitor,
 task and observation, stepped by one compiled call): spaces, the RNG, which object each reset
@@ -101,7 +101,8 @@ class FluidGripEnv(gym.Env):
       against the commanded reference and the true joint torques;
     - `valve` [-0.01 x]: open valves this sample (eq. 21); `pump` [-0.05 x]: pump direction changes
       (eq. 22, 1/2 for a step to or from zero);
-    - `movement` [-1.0 x]: object displacement this sample, cm;
+    - `movement` [-10 x]: object displacement this sample, cm (a shove of 5 mm costs as much
+      as the release bonus);
     - `grasp` [+5]: once, when every participating finger reaches phase 3;
     - `hold` [+0.2 x]: per sample in phase 3, for at most the plan's hold (15 samples), the mean
       over joints of exp(-((M_hat - M_grasp)/M_grasp)^2);
@@ -177,7 +178,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v3", scenario=5)
+    >>> env = gym.make("FluidGrip-v4", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -185,13 +186,15 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v4: the movement costs 10 per cm (was 1), so that a policy is not paid to shove the
+      object for fewer valve openings; the dynamics are v2's.
     - v3: the release bonus is paid only for a good grasp, so that the return ranks
       policies as `is_success` does; the dynamics are v2's.
     - v2: an object's contact takes more RK4 steps where it is stiff, damped or light; a state
       past a physical bound ends the episode as a failure; the default scenario is "random".
     - v1: position control in detected contact presses with at most M_grasp; one K_R in Q_e;
       `is_success` is a good grasp; the criteria in every step's info.
-    - v0: initial version (v0-v2 are retired; CHANGELOG.md has every change).
+    - v0: initial version (v0-v3 are retired; CHANGELOG.md has every change).
     """
 
 
@@ -341,7 +344,7 @@ class FluidGripEnv(gym.Env):
         the same frame in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v3', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v4', render_mode='rgb_array')")
             return None
         from fluidgrip_env.control.layout import finger_contacts_at
         from fluidgrip_env.envs.episode import E_UP

@@ -16,7 +16,7 @@ from fluidgrip_env.metrics import batch_criteria, episode_criteria
 from fluidgrip_env.params import check_range
 
 REWARD_DEFAULTS = {
-    "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 1.0,
+    "deviation": 0.05, "valve": 0.01, "pump": 0.05, "movement": 10.0,
     "grasp": 5.0, "hold": 0.2, "release": 5.0,
 }
 
