@@ -145,7 +145,9 @@ def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
             "residual_scale": residual_scale if action_mode == "residual" else None,
             "frame_stack": frame_stack,
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
-            "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()}}
+            "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()},
+            # the env's arguments beyond the scenario (reward weights, sensor noise, ...)
+            "env_kwargs": {k: _json_value(v) for k, v in env_kwargs.items() if k != "scenario"}}
     # written now too, so that a checkpoint of a run still going (or killed) says how it was
     # trained, normalisation included
     _write_json(os.path.join(out, "train.json"), meta)

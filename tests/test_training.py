@@ -4,6 +4,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -214,3 +215,19 @@ def test_the_training_matrix_refuses_what_it_cannot_train(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["train-matrix", "--algos", "ppo", "--timesteps", "0", "--out", "x"])
     assert exit_.value.code == 2 and "--timesteps" in capsys.readouterr().err
+
+
+def test_a_run_records_the_env_arguments_of_its_hyperparameters(tmp_path):
+    # a run trained on other reward weights must say so (its returns are on another scale)
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    hp = yaml.safe_load((root / "baselines" / "hyperparams" / "ppo.yml").read_text())
+    hp["FluidGrip-v4"]["env_kwargs"] = {"reward_weights": {"movement": 3.0}}
+    conf = tmp_path / "ppo.yml"
+    conf.write_text(yaml.safe_dump(hp))
+    out = tmp_path / "run"
+    assert main(["train", "--algo", "ppo", "--timesteps", "64", "--out", str(out),
+                 "--hyperparams", str(conf), "--no-progress"]) == 0
+    meta = json.loads((out / "train.json").read_text())
+    assert meta["env_kwargs"] == {"reward_weights": {"movement": 3.0}}
