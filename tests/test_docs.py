@@ -20,3 +20,13 @@ def test_readme_example(capsys):
     shown = re.search(r"# (\[[\d, ]+\]) \.\.\.", code).group(1)  # the output the README shows
     assert out.startswith(shown) and out.strip().endswith("True")
     assert {1, 2, 3, 5} <= set(eval(shown))  # scenario 5 waits in phase 2, then completes
+
+
+def test_readme_simulation_example():
+    # the bare simulation of the Layout section runs as printed
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", readme, re.S)[1]
+    assert "GraspSimulation" in code
+    ns = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    assert ns["failed"] is False and ns["sim"].k == 1
