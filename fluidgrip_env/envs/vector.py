@@ -125,8 +125,6 @@ class FluidGripVectorEnv(VectorEnv):
         rows = {name: np.zeros((B, *a.shape), a.dtype) for name, a in one._asdict().items()}
         rows["hist"] = np.zeros((0, one.hist.shape[1]))
         self._batch = b = E.StepState(**rows)
-        self._rows = [E.StepState(**{name: a if name == "hist" else a[i]
-                                     for name, a in rows.items()}) for i in range(B)]
         self._EP, self._obs, self._O = b.ep, b.obs, b.O
         self._NOISE_PHI, self._NOISE_P = b.noise_phi, b.noise_p
         self._PHASE, self._REACHED, self._FLAGS = b.phase, b.reached, b.flags
@@ -140,11 +138,16 @@ class FluidGripVectorEnv(VectorEnv):
             self._rngs[i], _ = seeding.np_random(seed)
         return self._rngs[i]
 
+    def _row(self, i: int) -> E.StepState:
+        """Row i's views of the batch (the shared history table has no rows)."""
+        return E.StepState(**{name: a if name == "hist" else a[i]
+                              for name, a in self._batch._asdict().items()})
+
     def _reset_rows(self, rows, seeds, infos) -> dict:
         for i in rows:
             rng = self._rng(i, seeds[i])
             obj = self.row_objects[i] = self.object_source.draw(rng)
-            self.sim.start_state(obj, self._rows[i])
+            self.sim.start_state(obj, self._row(i))
             infos = self._add_info(infos, reset_info(self.sim.plan, self.sim.part_joints, obj), i)
         return infos
 
