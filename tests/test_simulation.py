@@ -39,7 +39,9 @@ def test_a_simulation_snapshot_restores_its_episode():
     for _ in range(20):
         sim.step(a, None)
     later = sim.observation.copy()
-    sim.check_state(snap)
+    with pytest.raises(ValueError, match="state\\['x'\\] must be finite"):
+        sim.set_state(snap | {"x": np.full_like(snap["x"], np.nan)})
+    assert sim.k == 40  # the bad snapshot changed nothing
     sim.set_state(snap)
     assert sim.k == 20
     for _ in range(20):

@@ -333,7 +333,7 @@ class FluidGripEnv(gym.Env):
             probe.state = s["rng"]
         except (TypeError, ValueError, KeyError) as exc:
             raise ValueError(f"state['rng'] is no {type(probe).__name__} state: {exc}") from None
-        self.sim.set_state(s)
+        self.sim.set_state(s, checked=True)
         self.np_random.bit_generator.state = s["rng"]
         self._started = True
 

@@ -467,8 +467,11 @@ class GraspSimulation:
     STATE_KEYS = ("x", "cs", "v0", "object", "monitor", "episode", "obj0", "prev_action",
                   "phi_s", "m_s", "history", "flag_queue")
 
-    def set_state(self, s: dict) -> None:
-        """Restore a snapshot of `get_state()` (checked by `check_state` first)."""
+    def set_state(self, s: dict, checked: bool = False) -> None:
+        """Restore a snapshot of `get_state()`; unless the caller has `checked` it,
+        `check_state` first, so that a bad snapshot changes nothing."""
+        if not checked:
+            self.check_state(s)
         self.object = s["object"]
         self._O[:] = self.object_row(self.object)
         self._x[:] = s["x"]
