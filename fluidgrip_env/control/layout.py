@@ -9,9 +9,9 @@ last pump command, measured line pressure. Then one contact flag per finger at 8
 from numba import njit
 
 C_VALVE, C_TMODE, C_CJ, C_OFF, C_MHAT, C_PHIM, C_PAM, C_OMM = range(8)
-NBLOCK = 8
+NBLOCK = C_OMM + 1  # the counts: the last index + 1
 C_SIG, C_INTEG, C_UP, C_PLM = range(4)
-NSCAL = 4
+NSCAL = C_PLM + 1
 
 
 def scalars_at(n_joints: int) -> int:

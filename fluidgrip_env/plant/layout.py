@@ -13,11 +13,11 @@ its time derivative is zero).
 J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER_RATE, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
 # J_KR: the weight K_R of the torque deviation in Q_e (eq. 19), 1/(N m)
 J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS, J_CA_INV, J_KR = range(11, 19)
-NJ = 19
+NJ = J_KR + 1  # each table's width: its last column + 1
 
 # per-finger columns
 F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)
-NF = 4
+NF = F_SPLAY + 1
 
 # scalar columns
 # S_TAUM_INV and S_TRELAX_INV are 1/tau_m and 1/t_relax (the right-hand side multiplies)
@@ -28,7 +28,7 @@ NF = 4
 # the RK4 step's limit h * lambda on the contact's fastest rate, and the physical bounds past
 # which a state counts as diverged (SimParams)
 S_HLAMBDA, S_PBOUND, S_WBOUND, S_VBOUND, S_DBOUND = range(38, 43)
-NS = 43
+NS = S_DBOUND + 1
 
 # absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
 # reference's (plant.reference.atol_vector), and the scale of the rest test
@@ -47,7 +47,7 @@ ATOL_PUSH = 1e-12    # N s
 # O_SUBSTEPS: the multiple of SimParams' step counts this object's contact needs
 # (closed_loop.substep_factor, filled once per object by the env; object_array puts 1)
 O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK, O_SUBSTEPS = range(9)
-NO = 9
+NO = O_SUBSTEPS + 1
 
 
 # the state vector's blocks in order, with their sizes in joints ("N") or entries
