@@ -83,6 +83,10 @@ class GraspSimulation:
     (names) under the agent's references, the task's reward `weights` and `lookahead` plan
     samples in the observation. Arguments as FluidGripEnv's (its docstring), each checked."""
 
+    # the entries of a snapshot (get_state)
+    STATE_KEYS = ("x", "cs", "v0", "object", "monitor", "episode", "obj0", "prev_action",
+                  "phi_s", "m_s", "history", "flag_queue")
+
     def __init__(self, params: GripperParams | None = None, *,
                  planned_object: ObjectParams | None = None, detection: str = "model",
                  participating=None, lookahead: int = 3, sensor_noise=False,
@@ -463,9 +467,6 @@ class GraspSimulation:
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
             "flag_queue": self._queue.copy(),
         }
-
-    STATE_KEYS = ("x", "cs", "v0", "object", "monitor", "episode", "obj0", "prev_action",
-                  "phi_s", "m_s", "history", "flag_queue")
 
     def set_state(self, s: dict, checked: bool = False) -> None:
         """Restore a snapshot of `get_state()`; unless the caller has `checked` it,
