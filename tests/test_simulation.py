@@ -49,6 +49,12 @@ def test_a_simulation_snapshot_restores_its_episode():
     assert np.array_equal(sim.observation, later)
 
 
+def test_a_simulation_steps_only_after_its_start():
+    sim = GraspSimulation()
+    with pytest.raises(RuntimeError, match="start"):
+        sim.step(np.zeros(sim.n_action, np.float32), None)
+
+
 def test_a_simulation_checks_its_arguments():
     with pytest.raises(ValueError, match="integrator must be 'rk4' or 'radau'"):
         GraspSimulation(integrator="euler")

@@ -325,6 +325,8 @@ class GraspSimulation:
         True where the plant left its bounds (then `failure` names the bound and the sample
         is rolled back). ValueError for an action that is not finite or has the wrong shape,
         before anything changes."""
+        if self.object is None:
+            raise RuntimeError("call start(obj) (or set_state) before step()")
         if self.integrator == "rk4":
             a = self._action
             if (type(action) is np.ndarray and action.shape == self._action_shape
