@@ -57,6 +57,7 @@ def main() -> int:
     ap.add_argument("--pairs", type=int, default=3)
     ap.add_argument("--out", default=os.path.join(ROOT, "benchmarks"))
     args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)  # before the timing, so that its results have a place
     rows = []
     for scenario in ("1", "5", "random"):
         for _ in range(args.pairs):

@@ -1,0 +1,75 @@
+"""Score every checkpoint of training runs on the benchmark's held-out objects: how a run's
+success, Q_e and object movement evolve with its budget (a learning curve measured on the same
+200 objects as `fluidgrip benchmark`, where the training's own evaluations use 5).
+
+    python scripts/eval_checkpoints.py RUN [RUN ...] [--heldout 200] [--out benchmarks/learned]
+
+Writes <out>/checkpoints.{json,md} with the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import re
+import sys
+
+import numpy as np
+
+from fluidgrip_env.baselines.benchmark import flatten, heldout_objects
+from fluidgrip_env.baselines.evaluate import evaluate
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+METRICS = ("success", "q_e", "movement_cm", "n_uv", "n_up", "return")
+
+
+def models_of(run: str) -> list[tuple[int, str]]:
+    """(env-steps, model path) of a run's checkpoints, the last one replaced by the final
+    model (the same weights; its normalisation statistics are those at the end of training)."""
+    found = {}
+    for p in glob.glob(os.path.join(run, "checkpoints", "model_*_steps.zip")):
+        found[int(re.search(r"model_(\d+)_steps\.zip$", p).group(1))] = p
+    with open(os.path.join(run, "train.json")) as fh:
+        found[int(json.load(fh)["timesteps"])] = os.path.join(run, "model.zip")
+    return sorted(found.items())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--heldout", type=int, default=200)
+    ap.add_argument("--out", default=os.path.join(ROOT, "benchmarks", "learned"))
+    args = ap.parse_args()
+    for run in args.runs:
+        if not os.path.isfile(os.path.join(run, "train.json")):
+            sys.exit(f"error: {run} is no finished run of `fluidgrip train` (no train.json)")
+    os.makedirs(args.out, exist_ok=True)
+    objs = heldout_objects(args.heldout)
+    rows = []
+    for run in args.runs:
+        for steps, path in models_of(run):
+            recs = [flatten(r, "", "", "heldout") for r in evaluate([path], objs)]
+            row = {"run": os.path.basename(os.path.normpath(run)), "steps": steps}
+            row.update({m: float(np.nanmean([r[m] for r in recs])) for m in METRICS})
+            rows.append(row)
+            print(row, flush=True)
+    cmd = "python scripts/eval_checkpoints.py " + " ".join(sys.argv[1:])
+    with open(os.path.join(args.out, "checkpoints.json"), "w") as fh:
+        json.dump({"command": cmd, "heldout": args.heldout, "rows": rows}, fh, indent=2)
+    lines = [f"Command: `{cmd}`", "",
+             f"Each run's checkpoints on the {args.heldout} held-out objects of `fluidgrip "
+             "benchmark` (means over the objects).", "",
+             "| run | env-steps | success | Q_e | movement cm | n_uV | n_uP | return |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['run']} | {r['steps']:,} | {r['success']:.3f} | {r['q_e']:.2f} | "
+                     f"{r['movement_cm']:.3f} | {r['n_uv']:.1f} | {r['n_up']:.1f} | "
+                     f"{r['return']:.2f} |")
+    with open(os.path.join(args.out, "checkpoints.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
