@@ -197,7 +197,6 @@ class FluidGripEnv(gym.Env):
     - v0: initial version (v0-v3 are retired; CHANGELOG.md has every change).
     """
 
-
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
     # the simulation's configuration, read through the env (fixed for the env's life)
     CONFIGURATION = ("params", "planned_object", "plan", "k_max", "packed", "N", "n",
