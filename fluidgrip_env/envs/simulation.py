@@ -243,9 +243,8 @@ class GraspSimulation:
         """Fill the state arrays `st` (this simulation's, or a row of a batch) in place for an
         episode with `obj`, its observation included."""
         _, O, x, cs = self._start_of(obj)
-        # in place: the compiled step's bundles hold these arrays, and binding them anew
-        # (every array's type checked against the compiled module's) would cost two thirds
-        # of a reset
+        # in place: the compiled step's bundles hold these arrays, so they are bound (each
+        # array's type checked against the compiled module's) once, not at every start
         st.O[:], st.x[:], st.cs[:] = O, x, cs
         st.phi_s[:] = self.plan.phi[0]
         st.m_s[:] = self.plan.torque[0]
@@ -277,8 +276,7 @@ class GraspSimulation:
         """Physical references of the participating joints -> action in [-1, 1] (float32)."""
         phi_s = np.asarray(phi_s, dtype=float)
         m_s = np.asarray(m_s, dtype=float)
-        st = self.stroke[self.part_joints]
-        a = np.concatenate([2.0 * phi_s / st - 1.0, m_s / self.m_range[self.part_joints]])
+        a = np.concatenate([2.0 * phi_s / self._stroke_p - 1.0, m_s / self._mrange_p])
         return a.astype(np.float32)
 
     def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
@@ -331,8 +329,7 @@ class GraspSimulation:
             a = self._action
             if (type(action) is np.ndarray and action.shape == self._action_shape
                     and (action.dtype is F32 or action.dtype is F64)):
-                # the common case (a policy's or the plan's array) without action_copy's new
-                # array: a third of its cost
+                # the common case (a policy's or the plan's array): no new array
                 a[:] = action
             else:
                 a[:] = self.action_copy(action)
