@@ -2,9 +2,11 @@
 success, Q_e and object movement evolve with its budget (a learning curve measured on the same
 200 objects as `fluidgrip benchmark`, where the training's own evaluations use 5).
 
-    python scripts/eval_checkpoints.py RUN [RUN ...] [--heldout 200] [--out benchmarks/learned]
+    python scripts/eval_checkpoints.py RUN [RUN ...] [--heldout 200] [--final-only]
+                                       [--out benchmarks/learned]
 
-Writes <out>/checkpoints.{json,md} with the command.
+Writes <out>/checkpoints.{json,md} with the command; `--final-only` scores each run's final
+model alone. Each row says how its run was trained (train.json).
 """
 
 from __future__ import annotations
@@ -36,10 +38,29 @@ def models_of(run: str) -> list[tuple[int, str]]:
     return sorted(found.items())
 
 
+def trained_with(run: str) -> str:
+    """The run's training settings that the benchmark's runs vary, from its train.json."""
+    with open(os.path.join(run, "train.json")) as fh:
+        meta = json.load(fh)
+    hp = meta.get("hyperparams", {})
+    parts = [f"{meta['algo']} {meta['action_mode']}",
+             f"lr {hp.get('learning_rate')}",
+             f"{meta.get('n_envs')}x{hp.get('n_steps')} steps/update",
+             f"{hp.get('n_epochs')} epochs"]
+    if meta.get("residual_scale") is not None:
+        parts.append(f"scale {meta['residual_scale']}")
+    if (meta.get("frame_stack") or 1) > 1:
+        parts.append(f"{meta['frame_stack']} frames")
+    for k, v in sorted((meta.get("env_kwargs") or {}).get("reward_weights", {}).items()):
+        parts.append(f"reward {k} {v}")
+    return ", ".join(parts)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--heldout", type=int, default=200)
+    ap.add_argument("--final-only", action="store_true", help="score the final models only")
     ap.add_argument("--out", default=os.path.join(ROOT, "benchmarks", "learned"))
     args = ap.parse_args()
     for run in args.runs:
@@ -49,9 +70,11 @@ def main() -> None:
     objs = heldout_objects(args.heldout)
     rows = []
     for run in args.runs:
-        for steps, path in models_of(run):
+        models = models_of(run)
+        for steps, path in models[-1:] if args.final_only else models:
             recs = [flatten(r, "", "", "heldout") for r in evaluate([path], objs)]
-            row = {"run": os.path.basename(os.path.normpath(run)), "steps": steps}
+            row = {"run": os.path.basename(os.path.normpath(run)), "steps": steps,
+                   "trained_with": trained_with(run)}
             row.update({m: float(np.nanmean([r[m] for r in recs])) for m in METRICS})
             rows.append(row)
             print(row, flush=True)
@@ -61,10 +84,12 @@ def main() -> None:
     lines = [f"Command: `{cmd}`", "",
              f"Each run's checkpoints on the {args.heldout} held-out objects of `fluidgrip "
              "benchmark` (means over the objects).", "",
-             "| run | env-steps | success | Q_e | movement cm | n_uV | n_uP | return |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| run | trained with | env-steps | success | Q_e | movement cm | n_uV | n_uP | "
+             "return |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['run']} | {r['steps']:,} | {r['success']:.3f} | {r['q_e']:.2f} | "
+        lines.append(f"| {r['run']} | {r['trained_with']} | {r['steps']:,} | "
+                     f"{r['success']:.3f} | {r['q_e']:.2f} | "
                      f"{r['movement_cm']:.3f} | {r['n_uv']:.1f} | {r['n_up']:.1f} | "
                      f"{r['return']:.2f} |")
     with open(os.path.join(args.out, "checkpoints.md"), "w") as fh:

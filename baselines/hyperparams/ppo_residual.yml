@@ -1,20 +1,24 @@
-# PPO for `fluidgrip train --algo ppo --action-mode residual --hyperparams
-# baselines/hyperparams/ppo_residual.yml`: as ppo.yml, but the policy starts close to a zero
+# PPO for `fluidgrip train --algo ppo --action-mode residual`: the policy starts close to a zero
 # residual (log_std_init -1.5: an exploration noise of 0.22 of the action range, times the
-# residual scale), so the first episodes are the Petri net's.
+# residual scale), so the first episodes are the Petri net's, and moves away from it slowly.
+# Each update averages over 8192 env-steps (~117 episodes, one random object each), taken in 5
+# epochs with lr 1e-4, clip 0.1 and a KL stop: with 1024-step updates, 10 epochs and lr 3e-4
+# (0.12.0) the policy drifted away from the Petri net's return it started at on some seeds
+# (benchmarks/learned/README.md).
 FluidGrip-v4:
-  n_envs: 4
-  n_timesteps: !!float 2e6
+  n_envs: 8
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   policy_kwargs: "{'log_std_init': -1.5}"
-  n_steps: 256
-  batch_size: 256
-  n_epochs: 10
+  n_steps: 1024
+  batch_size: 1024
+  n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
-  clip_range: 0.2
+  learning_rate: !!float 1e-4
+  clip_range: 0.1
+  target_kl: 0.02
   ent_coef: 0.0
   env_kwargs:
     scenario: random
