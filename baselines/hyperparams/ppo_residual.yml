@@ -2,9 +2,8 @@
 # residual (log_std_init -1.5: an exploration noise of 0.22 of the action range, times the
 # residual scale), so the first episodes are the Petri net's, and moves away from it slowly.
 # Each update averages over 8192 env-steps (~117 episodes, one random object each), taken in 5
-# epochs with lr 1e-4, clip 0.1 and a KL stop: with 1024-step updates, 10 epochs and lr 3e-4
-# (0.12.0) the policy drifted away from the Petri net's return it started at on some seeds
-# (benchmarks/learned/README.md).
+# epochs with lr 1e-4, clip 0.1 and a KL stop, so that noisy updates do not carry the policy
+# below the Petri net's return it starts at (the pilots: benchmarks/learned/README.md).
 FluidGrip-v4:
   n_envs: 8
   n_timesteps: !!float 1e6
