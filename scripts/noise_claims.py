@@ -22,19 +22,17 @@ import numpy as np
 
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.params import DEG
 
-DEG = np.pi / 180.0
 POLICIES = ("petri-net", "no-coordination")
 # (angle sigma in degrees, pressure sigma in Pa); (0.1, 200) is `sensor_noise=True`
 SETTINGS = ((0.1, 200.0), (0.0, 200.0), (0.1, 0.0), (0.05, 200.0), (0.025, 200.0),
             (0.01, 200.0), (0.001, 200.0))
 
 
-def first_valve_departure(noise, seed: int, base) -> int | None:
-    """The first sample at which the Petri net's valve commands in scenario 5 differ from the
-    noise-free run `base` (None: never)."""
-    r = evaluate(["petri-net"], [5], seed=seed, env_kwargs={"sensor_noise": noise},
-                 keep_history=True)[0]
+def first_valve_departure(r, base) -> int | None:
+    """The first sample at which the valve commands of record `r` differ from those of the
+    noise-free record `base` (None: never)."""
     a, b = np.asarray(base["_history"]["u_v"]), np.asarray(r["_history"]["u_v"])
     k = np.nonzero((a != b).any(axis=1))[0]
     return int(k[0]) if k.size else None
@@ -54,7 +52,8 @@ def main() -> None:
         noise = (angle_deg * DEG, pressure)
         held, failing, q, departs = 0, {}, {}, []
         for s in range(args.seeds):
-            recs = evaluate(POLICIES, range(1, 7), seed=s, env_kwargs={"sensor_noise": noise})
+            recs = evaluate(POLICIES, range(1, 7), seed=s, env_kwargs={"sensor_noise": noise},
+                            keep_history=True)
             hard = [c for c in metrics.claims(recs) if c.hard]
             held += all(c.holds for c in hard)
             for c in hard:
@@ -63,7 +62,8 @@ def main() -> None:
             for r in recs:
                 if r["scenario"] in (1, 5):
                     q.setdefault(f"S{r['scenario']} {r['policy']}", []).append(r["q_e"])
-            departs.append(first_valve_departure(noise, s, base))
+            s5 = next(r for r in recs if r["scenario"] == 5 and r["policy"] == "petri-net")
+            departs.append(first_valve_departure(s5, base))
         row = {"angle_deg": angle_deg, "pressure_pa": pressure, "seeds": args.seeds,
                "held": held, "failing": failing,
                "q_e": {k: [min(v), float(np.median(v)), max(v)] for k, v in q.items()},
