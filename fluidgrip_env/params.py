@@ -8,7 +8,7 @@ per env, whose column layout lives in `fluidgrip_env.plant.layout`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -60,6 +60,15 @@ def check_sequence(name: str, value, lo: float, hi: float, *, lo_open: bool = Fa
         check_range(f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
 
 
+def freeze_sequences(obj) -> None:
+    """Store every list-valued field of the frozen dataclass `obj` as a tuple: the params are
+    hashed (the plan is cached on them), and a list, accepted by check_sequence, is not."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, list):
+            object.__setattr__(obj, f.name, tuple(value))
+
+
 @dataclass(frozen=True)
 class JointParams:
     """One finger joint with its flexible fluidic actuator and the link distal to it."""
@@ -109,6 +118,7 @@ class FingerParams:
     joints: tuple[JointParams, ...] = (JointParams(), DISTAL)
 
     def __post_init__(self):
+        freeze_sequences(self)
         if not isinstance(self.name, str) or not self.name:
             raise TypeError(f"FingerParams.name must be a non-empty string, got {self.name!r}")
         if isinstance(self.mirror, bool) or self.mirror not in (-1, 1) or not isinstance(
@@ -190,6 +200,7 @@ class ObjectParams:
     kinetic_friction: float = 0.3       # mu_k on the table
 
     def __post_init__(self):
+        freeze_sequences(self)
         check_range("radius", self.radius, 0.0, 0.1, lo_open=True)
         check_sequence("position", self.position, -0.5, 0.5, length=2)
         check_range("mass", self.mass, 1e-3, 10.0)
@@ -234,6 +245,7 @@ class ControllerParams:
     p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
 
     def __post_init__(self):
+        freeze_sequences(self)
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
         check_range("ControllerParams.compliance_raise", self.compliance_raise, 0.0, 10.0)
         _check_fields(self, {"angle_tolerance": (0.0, 1.0), "torque_overshoot": (0.0, math.pi),
@@ -262,6 +274,7 @@ class DetectionParams:
     off_samples: int = 2                # consecutive samples below M_off before contact is off
 
     def __post_init__(self):
+        freeze_sequences(self)
         check_sequence("DetectionParams.on_torque", self.on_torque, 0.0, 1.0, lo_open=True)
         check_sequence("DetectionParams.off_torque", self.off_torque, 0.0, 1.0, lo_open=True)
         if len(self.on_torque) != len(self.off_torque):
@@ -294,6 +307,7 @@ class PlanParams:
     torque_fall: float = 0.20           # s
 
     def __post_init__(self):
+        freeze_sequences(self)
         check_range("PlanParams.duration", self.duration, 0.0, 60.0, lo_open=True)
         for name in ("t_close", "t_fast_end", "t_closed", "t_open", "t_opened", "t_torque_off"):
             check_range(f"PlanParams.{name}", getattr(self, name), 0.0, self.duration)
@@ -413,6 +427,7 @@ class GripperParams:
     sim: SimParams = field(default_factory=SimParams)
 
     def __post_init__(self):
+        freeze_sequences(self)
         if len(self.fingers) < 1 or not all(isinstance(f, FingerParams) for f in self.fingers):
             raise ValueError("GripperParams.fingers must be a non-empty tuple of FingerParams")
         names = [f.name for f in self.fingers]

@@ -223,3 +223,18 @@ def test_the_default_task_is_a_random_object_from_adjustable_ranges():
 def test_bad_random_ranges_are_refused_at_construction(ranges, match):
     with pytest.raises(ValueError, match=match):
         FluidGripEnv(random_ranges=ranges)
+
+
+def test_lists_for_tuple_parameters_are_stored_as_tuples():
+    # check_sequence accepts lists; the params are hashed (the plan is cached on them), so a
+    # list must not reach the env as one (it raised TypeError: unhashable type in make_plan)
+    from fluidgrip_env.params import DetectionParams, GripperParams, PlanParams, default_fingers
+    p = GripperParams(fingers=list(default_fingers()),
+                      detection=DetectionParams(on_torque=[0.003, 0.001],
+                                                off_torque=[0.0015, 0.0005]),
+                      plan=PlanParams(coupling=[1.0, 0.6]))
+    assert isinstance(p.fingers, tuple) and isinstance(p.detection.on_torque, tuple)
+    assert p == GripperParams()
+    env = FluidGripEnv(scenario=1, params=p)
+    env.reset(seed=0)
+    assert np.isfinite(env.step(np.zeros(8, np.float32))[1])
