@@ -171,6 +171,26 @@ def test_entries_within_tolerance_of_the_paper():
     assert within >= 43
 
 
+def test_the_fit_search_space_holds_the_defaults():
+    """scripts/fit_controller.py starts from the defaults (and 0.9.0's pulsed loop) and reports
+    them as references: their trial values must lie in its ranges, and the defaults' rebuild
+    GripperParams() exactly."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "scripts" / "fit_controller.py"
+    spec = importlib.util.spec_from_file_location("fit_controller", path)
+    fit = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fit)
+    d = fit.defaults()
+    assert fit.params_of(d) == GripperParams()
+    for start in (d, fit.pulsed()):  # the trials every search starts from
+        for name, _, _, lo, hi, _ in fit.SPACE:
+            assert lo <= start[name] <= hi, name
+    moved = fit.params_of({**d, "flow_gain": 0.9, "detection_scale": 2.0})
+    assert moved.controller.flow_gain == 0.9
+    assert moved.detection.on_torque == tuple(2.0 * v for v in GripperParams().detection.on_torque)
+
+
 @pytest.mark.parametrize("old", ["FluidGrip-v0", "FluidGrip-v1", "FluidGrip-v2", "FluidGrip-v3"])
 def test_retired_versions_name_the_current_one(old):
     with pytest.raises(gym.error.DeprecatedEnv, match="FluidGrip-v4"):

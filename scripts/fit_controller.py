@@ -1,0 +1,280 @@
+"""How far do the controller's global gains (and the pad friction) go towards Tables III/IV and
+towards claims that survive sensor noise? A two-objective optuna search (issue 18).
+
+    python scripts/fit_controller.py [--objective pareto|entries] [--trials 3000] \
+        [--workers 2] [--seeds 10] [--storage runs/fit/journal.log] [--out benchmarks/fit]
+
+Each trial sets the parameters of SPACE (global: the same for every scenario and policy) and runs
+both baselines on the six Table II scenarios: noise-free at seed 0, and with the default sensor
+noise at reset seeds 0..S-1. Maximised, both:
+1. agreement: the Table III/IV entries within tolerance (metrics.paper_agreement) of the
+   noise-free runs plus their mean over the noisy runs, so a configuration cannot buy claim
+   margins by making one policy worse under noise (0-144);
+2. robustness: the noise seeds on which every hard claim of `metrics.claims` holds (0-S).
+Constraints: every hard claim holds on the noise-free runs, and with ideal detection.
+`--objective entries` asks only how many entries any configuration reaches: it maximises the
+noise-free entries under the noise-free claims (no noisy runs, ~10x faster a trial), and reports
+the best trials with their figures under noise.
+K_R (the weighting of Q_e's torque term) is a reading of the paper, not a gain: not searched.
+
+The search resumes from --storage (optuna's journal file, shared by the workers). The Pareto
+front (or the best trials), with the defaults' figures for reference, goes to
+<out>/fit_controller[_entries].json and .md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import multiprocessing as mp
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from fluidgrip_env import metrics
+from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
+from fluidgrip_env.params import DEG, GripperParams
+
+POLICIES = ("petri-net", "no-coordination")
+# (trial name, params group, field, low, high, scale to SI); joint pairs scale their default
+SPACE = (
+    ("angle_tolerance_deg", "controller", "angle_tolerance", 0.5, 4.0, DEG),
+    ("position_flow_gain", "controller", "position_flow_gain", 0.3, 2.0, 1.0),
+    ("position_keep_open", "controller", "position_keep_open", 0.3, 1.5, 1.0),
+    ("flow_gain", "controller", "flow_gain", 0.3, 1.2, 1.0),
+    ("keep_open", "controller", "keep_open", 0.3, 1.2, 1.0),
+    ("reverse_ratio", "controller", "reverse_ratio", 1.0, 3.0, 1.0),
+    ("torque_tolerance_rel", "controller", "torque_tolerance_rel", 0.05, 0.35, 1.0),
+    ("torque_overshoot_deg", "controller", "torque_overshoot", 8.0, 40.0, DEG),
+    ("torque_deadband_deg", "controller", "torque_deadband", 0.0, 5.0, DEG),
+    ("compliance_raise", "controller", "compliance_raise", 0.0, 2.0, 1.0),
+    ("integral_gain", "controller", "integral_gain", 0.0, 1.0, 1.0),
+    ("torque_weight", "controller", "torque_weight", 1.0, 3.0, 1.0),
+    ("position_torque_limit", "controller", "position_torque_limit", 0.5, 2.0, 1.0),
+    ("pad_friction", "contact", "pad_friction", 0.3, 1.0, 1.0),
+    # M_on and M_off together, as multiples of their defaults (M_off / M_on stays 1/2)
+    ("detection_scale", "detection", ("on_torque", "off_torque"), 0.8, 2.0, None),
+)
+
+
+def defaults() -> dict:
+    """The trial values of the default parameters."""
+    p = GripperParams()
+    out = {}
+    for name, group, fld, _, _, scale in SPACE:
+        out[name] = 1.0 if scale is None else getattr(getattr(p, group), fld) / scale
+    return out
+
+
+def pulsed() -> dict:
+    """0.9.0's pulsed position loop (docs/model.md, section 2: 55 entries, not adopted)."""
+    return {**defaults(), "angle_tolerance_deg": 3.5, "position_flow_gain": 1.6,
+            "position_keep_open": 0.5, "flow_gain": 0.8, "keep_open": 1.0, "reverse_ratio": 1.5,
+            "torque_tolerance_rel": 0.25}
+
+
+def params_of(values: dict) -> GripperParams:
+    """GripperParams with the trial values of SPACE."""
+    base = GripperParams()
+    changes: dict[str, dict] = {}
+    for name, group, fld, _, _, scale in SPACE:
+        g = changes.setdefault(group, {})
+        if scale is None:
+            for f in fld:
+                g[f] = tuple(values[name] * v for v in getattr(getattr(base, group), f))
+        else:
+            g[fld] = values[name] * scale
+    return dataclasses.replace(base, **{g: dataclasses.replace(getattr(base, g), **kv)
+                                        for g, kv in changes.items()})
+
+
+def figures(params: GripperParams, seeds: int) -> dict:
+    """Agreement and claims of one configuration (the trial's objectives and constraints)."""
+    def hard_hold(recs):
+        return all(c.holds for c in metrics.claims(recs) if c.hard)
+
+    clean = evaluate(POLICIES, range(1, 7), seed=0, env_kwargs={"params": params})
+    out = {"within": metrics.paper_agreement(clean)[0], "claims": hard_hold(clean),
+           "claims_ideal": False, "held": 0, "within_noise_mean": 0.0}
+    if not out["claims"] or seeds == 0:
+        return out  # infeasible (the noisy runs would not change that), or not asked
+    ideal = evaluate(POLICIES, range(1, 7), seed=0,
+                     env_kwargs={"params": params, "detection": "ideal"})
+    out["claims_ideal"] = hard_hold(ideal)
+    held, within = 0, 0
+    for s in range(seeds):
+        recs = evaluate(POLICIES, range(1, 7), seed=s,
+                        env_kwargs={"params": params, "sensor_noise": True})
+        held += hard_hold(recs)
+        within += metrics.paper_agreement(recs)[0]
+    out["held"], out["within_noise_mean"] = held, within / seeds
+    return out
+
+
+def random_success(params: GripperParams, objects: int) -> float:
+    """The Petri net's success on random objects (reset seeds 0..objects-1): does a
+    configuration fitted on six scenarios generalise? The issue asks >= 0.85."""
+    env = make_env("random", params=params)
+    policy = make_policy("petri-net", env)
+    ok = sum(bool(run_episode(env, policy, seed=s)[0]["is_success"]) for s in range(objects))
+    env.close()
+    return ok / objects
+
+
+def _objective(trial, objective: str, seeds: int):
+    values = {name: trial.suggest_float(name, lo, hi) for name, _, _, lo, hi, _ in SPACE}
+    f = figures(params_of(values), seeds if objective == "pareto" else 0)
+    for k in ("within", "claims", "claims_ideal", "held", "within_noise_mean"):
+        trial.set_user_attr(k, f[k])
+    # optuna's constraints: <= 0 is feasible
+    constraint = {"claims": 0.0 if f["claims"] else 1.0}
+    if objective == "pareto":
+        constraint["claims_ideal"] = 0.0 if f["claims_ideal"] else 1.0
+    trial.set_user_attr("constraint", list(constraint.values()))
+    for key, value in constraint.items():
+        trial.set_constraint(key, value)
+    if objective == "entries":
+        return float(f["within"])
+    return float(f["within"] + f["within_noise_mean"]), float(f["held"])
+
+
+def _study(storage: str, objective: str, sampler_seed: int):
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sampler = optuna.samplers.TPESampler(seed=sampler_seed, n_startup_trials=50)
+    return optuna.create_study(study_name=f"fit_controller_{objective}",
+                               storage=JournalStorage(JournalFileBackend(storage)),
+                               directions=["maximize"] * (2 if objective == "pareto" else 1),
+                               sampler=sampler, load_if_exists=True)
+
+
+def _worker(storage: str, objective: str, worker: int, n_trials: int, seeds: int) -> None:
+    study = _study(storage, objective, worker)
+    study.optimize(lambda t: _objective(t, objective, seeds), n_trials=n_trials)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--objective", choices=("pareto", "entries"), default="pareto")
+    ap.add_argument("--trials", type=int, default=3000, help="in all, over the workers")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=10, help="sensor-noise reset seeds")
+    ap.add_argument("--objects", type=int, default=200,
+                    help="random objects for the Petri net's success of the reported trials")
+    ap.add_argument("--storage", default="runs/fit/journal.log")
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "benchmarks"
+                                         / "fit"))
+    args = ap.parse_args()
+    for name, lo, hi in (("trials", 0, 100000), ("workers", 1, 64), ("seeds", 1, 100),
+                         ("objects", 1, 100000)):
+        v = getattr(args, name)
+        if not lo <= v <= hi:
+            sys.exit(f"error: --{name} must be in {lo}..{hi}, got {v}")
+    try:
+        import optuna  # noqa: F401  (the rl extra brings it)
+        optuna.trial.Trial.set_constraint  # noqa: B018  (optuna >= 5)
+    except (ImportError, AttributeError):
+        sys.exit("error: the search needs optuna >= 5: pip install -e '.[rl]'")
+    Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    study = _study(args.storage, args.objective, 0)
+    if not study.trials:  # the search starts from the defaults and 0.9.0's pulsed loop
+        study.enqueue_trial(defaults())
+        study.enqueue_trial(pulsed())
+    done = len(study.trials)
+    todo = max(0, args.trials - done)
+    if todo:
+        per = [todo // args.workers + (i < todo % args.workers) for i in range(args.workers)]
+        ctx = mp.get_context("spawn")
+        procs = [ctx.Process(target=_worker, args=(args.storage, args.objective, i, n,
+                                                   args.seeds))
+                 for i, n in enumerate(per) if n]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join()
+    report(_study(args.storage, args.objective, 0), args, time.perf_counter() - t0)
+
+
+def report(study, args, wall: float) -> None:
+    import optuna
+
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    feasible = [t for t in done if max(t.user_attrs["constraint"]) <= 0.0]
+    refs = {"defaults": defaults(), "0.9.0 pulsed loop": pulsed()}
+    ref_figs = {k: figures(params_of(v), args.seeds) for k, v in refs.items()}
+    for k, v in refs.items():
+        ref_figs[k]["success_random"] = random_success(params_of(v), args.objects)
+    if args.objective == "pareto":
+        best = sorted(study.best_trials, key=lambda t: (-t.values[1], -t.values[0]))
+        rows = [{"trial": t.number, "params": t.params,
+                 **{k: t.user_attrs[k] for k in ("within", "within_noise_mean", "held",
+                                                 "claims_ideal")}} for t in best]
+        # PED-ANOVA ranks the parameters that reach low target values: maximised, so negated
+        targets = {"agreement": lambda t: -t.values[0],
+                   "claims under noise": lambda t: -t.values[1]}
+        title = (f"Pareto front: Table III/IV entries within tolerance (of 72) noise-free plus "
+                 f"their mean over the noise seeds 0-{args.seeds - 1}, against the seeds on "
+                 "which every hard claim holds; feasible: every hard claim holds noise-free and "
+                 "with ideal detection. First rows: the defaults and 0.9.0's pulsed loop.")
+    else:
+        best = sorted(feasible, key=lambda t: -t.values[0])[:10]
+        # the best trials' figures under noise and with ideal detection, run now
+        rows = [{"trial": t.number, "params": t.params,
+                 **{k: v for k, v in figures(params_of(t.params), args.seeds).items()
+                    if k != "claims"}} for t in best]
+        targets = {"entries": lambda t: -t.values[0]}
+        title = ("The ten trials with the most Table III/IV entries within tolerance (of 72), "
+                 "noise-free, among those keeping every hard claim noise-free; their figures "
+                 f"under noise (seeds 0-{args.seeds - 1}) and with ideal detection run after "
+                 "the search. First rows: the defaults and 0.9.0's pulsed loop.")
+    rows = [r for r in rows if r["params"] not in refs.values()]  # they are the first rows
+    for r in rows:
+        r["success_random"] = random_success(params_of(r["params"]), args.objects)
+    importance = {}
+    if len(feasible) > 1:  # over the feasible trials only: the others' values mean little
+        ranked = optuna.create_study(directions=study.directions)
+        ranked.add_trials(feasible)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="PedAnovaImportanceEvaluator")
+            importance = {name: optuna.importance.get_param_importances(ranked, target=target)
+                          for name, target in targets.items()}
+    cmd = "python scripts/fit_controller.py " + " ".join(sys.argv[1:])
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = "fit_controller" + ("" if args.objective == "pareto" else "_entries")
+    (out / f"{stem}.json").write_text(json.dumps(
+        {"command": cmd.strip(), "wall_s": wall, "trials": len(done), "feasible": len(feasible),
+         "seeds": args.seeds,
+         "references": {k: {"params": refs[k], **f} for k, f in ref_figs.items()}, "rows": rows,
+         "importance": importance}, indent=2) + "\n")
+    names = [s[0] for s in SPACE]
+    lines = [f"Command: `{cmd.strip()}` ({wall:.0f} s this call; {len(done)} trials in the "
+             f"journal, {len(feasible)} feasible)", "", title, "",
+             f"Petri net success: on {args.objects} random objects (reset seeds 0-"
+             f"{args.objects - 1}).", "",
+             "| trial | within | within, noise mean | claims hold under noise | ideal "
+             "detection | Petri net success | " + " | ".join(names) + " |",
+             "|---" * (6 + len(names)) + "|"]
+    for label, r, p in ([(k, ref_figs[k], refs[k]) for k in refs]
+                        + [(r["trial"], r, r["params"]) for r in rows]):
+        lines.append(f"| {label} | {r['within']} | {r['within_noise_mean']:.1f} | "
+                     f"{r['held']}/{args.seeds} | {'yes' if r['claims_ideal'] else 'no'} | "
+                     f"{r['success_random']:.3f} | "
+                     + " | ".join(f"{p[n]:.3g}" for n in names) + " |")
+    for name, imp in importance.items():
+        top = ", ".join(f"{k} {v:.2f}" for k, v in list(imp.items())[:5])
+        lines += ["", f"Parameter importance for {name} (optuna's PED-ANOVA over the feasible "
+                  f"trials): {top}"]
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
