@@ -187,7 +187,8 @@ def main() -> None:
     if not study.trials:  # the search starts from the defaults and 0.9.0's pulsed loop
         study.enqueue_trial(defaults())
         study.enqueue_trial(pulsed())
-    done = len(study.trials)
+    # the waiting (enqueued) trials are run by the workers as part of their share
+    done = sum(t.state != optuna.trial.TrialState.WAITING for t in study.trials)
     todo = max(0, args.trials - done)
     if todo:
         per = [todo // args.workers + (i < todo % args.workers) for i in range(args.workers)]
