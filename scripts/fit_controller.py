@@ -13,7 +13,7 @@ noise at reset seeds 0..S-1. Maximised, both:
 2. robustness: the noise seeds on which every hard claim of `metrics.claims` holds (0-S).
 Constraints: every hard claim holds on the noise-free runs, and with ideal detection.
 `--objective entries` asks only how many entries any configuration reaches: it maximises the
-noise-free entries under the noise-free claims (no noisy runs, ~10x faster a trial), and reports
+noise-free entries under the noise-free claims (no noisy runs), and reports
 the best trials with their figures under noise.
 K_R (the weighting of Q_e's torque term) is a reading of the paper, not a gain: not searched.
 
@@ -69,7 +69,7 @@ def defaults() -> dict:
 
 
 def pulsed() -> dict:
-    """0.9.0's pulsed position loop (docs/model.md, section 2: 55 entries, not adopted)."""
+    """0.9.0's pulsed position loop (docs/model.md, section 2: tried, not adopted)."""
     return {**defaults(), "angle_tolerance_deg": 3.5, "position_flow_gain": 1.6,
             "position_keep_open": 0.5, "flow_gain": 0.8, "keep_open": 1.0, "reverse_ratio": 1.5,
             "torque_tolerance_rel": 0.25}
