@@ -1,100 +1,22 @@
-"""The paper's criteria: eqs. 18-22, a good grasp, Tables III/IV and the claims built on them.
+"""The paper's criteria against the paper: Tables III/IV and the claims built on them.
 
 Where each part is computed:
 - per sample (compiled, inside the step): the terms of Q_e (eqs. 18-20: the relative angle
   deviation and K_R times the torque deviation, squared), the open valves (eq. 21) and the pump's
-  change of direction (eq. 22), in `closed_loop.measure_step`; their sums, the push impulse, the
-  hold and the release, in `envs/episode.finish`, into the episode array `ep`;
-- per episode (here): the criteria read from `ep` and the monitor, for one env
-  (`episode_criteria`, which `FluidGripEnv` puts in every step's info) and for a batch of
-  rows (`batch_criteria`, `FluidGripVectorEnv`), with one definition of a good grasp
-  (`is_success`, docs/model.md section 4);
-- against the paper: the Table III/IV entries within tolerance (`paper_comparison`,
+  change of direction (eq. 22), in `closed_loop.measure_step`;
+- per episode: their sums, the push impulse, the hold, the release and a good grasp
+  (`is_success`, docs/model.md section 4), in the task (`task.py`: `record` and `judge`, compiled
+  into the step; `GraspTask.criteria` and `batch_criteria` read them);
+- against the paper (here): the Table III/IV entries within tolerance (`paper_comparison`,
   `paper_agreement`) and the paper's qualitative claims (`claims`), which the CLI prints and
   the tests assert.
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
-import numpy as np
-
-from fluidgrip_env.coordination.petri import GRASP
-from fluidgrip_env.envs import episode as E
-from fluidgrip_env.scenarios import CM, paper_tables
-
-# ------------------------------------------------------------------ the episode's criteria
-
-
-def episode_criteria(ep, reached, obj0, touch_part, hold_samples: int,
-                     move_bound: float) -> dict:
-    """The criteria of one episode so far. `ep`: the episode array, `reached`: the monitor's
-    reached mask (index = phase), `obj0`: the object's start (x, y), m; `touch_part`: the
-    indices in `ep` of the participating fingers' true contacts; `hold_samples`: the planned
-    hold; `move_bound`: the largest movement of a good grasp, m."""
-    v = ep.tolist()  # one conversion: every value below is a Python float
-    m = reached.tolist()
-    complete = m[1] and m[3] and m[5]
-    dx = v[E.E_OBJ_X] - obj0[0]
-    dy = v[E.E_OBJ_Y] - obj0[1]
-    moved = math.sqrt(dx * dx + dy * dy)  # as batch_criteria computes it, bit for bit
-    released = v[E.E_RELEASED] > 0.5 and not any(v[i] > 0.5 for i in touch_part)
-    held = int(v[E.E_HELD])
-    push = v[E.E_PUSH]
-    return {
-        "phases": [p for p in range(1, 6) if m[p]],
-        "is_success": complete and held >= hold_samples and released and moved <= move_bound,
-        "phases_complete": complete,
-        "held_samples": held,
-        "released": released,
-        "moved_cm": moved / CM,
-        "phase3_not_reached": not m[GRASP],
-        "n_up": v[E.E_NUP],
-        "n_uv": int(round(v[E.E_NUV])),
-        "dx_cm": abs(dx) / CM,
-        "dy_cm": abs(dy) / CM,
-        "q_e": v[E.E_QE],
-        "q_e_angle": v[E.E_QE_PHI],
-        "q_e_torque": v[E.E_QE_M],
-        "push_impulse_ns": push,
-        "push_undetected_ns": v[E.E_PUSH_UNDET] if v[E.E_DETECTED] else push,
-        "return": v[E.E_RETURN],
-    }
-
-
-def batch_criteria(ep, reached, obj0, touch_part, hold_samples: int,
-                   move_bound: float) -> dict:
-    """`episode_criteria` for rows: `ep` (B, size), `reached` (B, 6), `obj0` (B, 2); returns
-    name -> (array over the rows, its dtype), the same values as episode_criteria row by row
-    (tested through the vector env)."""
-    complete = reached[:, 1] & reached[:, 3] & reached[:, 5]
-    dx = ep[:, E.E_OBJ_X] - obj0[:, 0]
-    dy = ep[:, E.E_OBJ_Y] - obj0[:, 1]
-    moved = np.sqrt(dx * dx + dy * dy)
-    touching = (ep[:, touch_part] > 0.5).any(axis=1)
-    released = (ep[:, E.E_RELEASED] > 0.5) & ~touching
-    held = ep[:, E.E_HELD].astype(np.int64)
-    success = complete & (held >= hold_samples) & released & (moved <= move_bound)
-    phases = np.empty(len(ep), object)
-    phases[:] = [np.flatnonzero(m).tolist() for m in reached]
-    undetected = np.where(ep[:, E.E_DETECTED] > 0.5, ep[:, E.E_PUSH_UNDET], ep[:, E.E_PUSH])
-    return {
-        "phases": (phases, object), "is_success": (success, bool),
-        "phases_complete": (complete, bool), "held_samples": (held, np.int64),
-        "released": (released, bool), "moved_cm": (moved / CM, np.float64),
-        "phase3_not_reached": (~reached[:, GRASP], bool),
-        "n_up": (ep[:, E.E_NUP], np.float64),
-        "n_uv": (np.round(ep[:, E.E_NUV]).astype(np.int64), np.int64),
-        "dx_cm": (np.abs(dx) / CM, np.float64), "dy_cm": (np.abs(dy) / CM, np.float64),
-        "q_e": (ep[:, E.E_QE], np.float64), "q_e_angle": (ep[:, E.E_QE_PHI], np.float64),
-        "q_e_torque": (ep[:, E.E_QE_M], np.float64),
-        "push_impulse_ns": (ep[:, E.E_PUSH], np.float64),
-        "push_undetected_ns": (undetected, np.float64),
-        "return": (ep[:, E.E_RETURN], np.float64),
-    }
-
+from fluidgrip_env.scenarios import paper_tables
 
 # ------------------------------------------------------------------ Tables III/IV
 

@@ -15,8 +15,8 @@ from fluidgrip_env.control.layout import (
     finger_contacts_at,
     scalars_at,
 )
-from fluidgrip_env.envs.episode import E_UP
 from fluidgrip_env.envs.observation import P_SCALE
+from fluidgrip_env.task import E_UP
 
 
 def _expected_obs(env: FluidGripEnv) -> np.ndarray:

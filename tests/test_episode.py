@@ -5,7 +5,7 @@ import pytest
 
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.coordination.petri import GraspPetriNet
-from fluidgrip_env.envs.episode import TERMS
+from fluidgrip_env.task import TERMS
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"participating": ("thumb",), "detection_delay": 1}])
@@ -56,3 +56,59 @@ def test_net_records_the_first_all_grasp_sample_even_at_k_0():
     other.set_state(s)
     assert (other.k_sp3, other.k_sp5, other.reached) == (0, 1, {1, 3, 5})
     assert np.array_equal(other.phase, net.phase)
+
+
+def test_criteria_are_the_records_at_start_after_a_step_and_after_a_restore():
+    """The compiled step writes the criteria (task.judge), the env reads them: after a reset
+    they say phase 1 only; every step's info holds the step entries (info.step_fields, in
+    their order) and then exactly `episode_metrics()`; a restored snapshot brings its own."""
+    from fluidgrip_env.envs.info import step_fields
+
+    env = FluidGripEnv(scenario=1)
+    env.reset(seed=0)
+    start = env.episode_metrics()
+    assert start["phases"] == [1] and not start["is_success"] and start["phase3_not_reached"]
+    assert start["moved_cm"] == 0.0 and start["q_e"] == 0.0
+    st = env.step_state
+    keys = list(step_fields(st.ep, st.flags, st.phase, env.N))
+    a = env.reference_to_action(env.plan.phi[0][env.part_joints],
+                                env.plan.torque[0][env.part_joints])
+    snap = None
+    for k in range(40):
+        _, _, _, _, info = env.step(a)
+        assert list(info)[:len(keys)] == keys
+        assert {k: info[k] for k in list(info)[len(keys):]} == env.episode_metrics()
+        if k == 20:
+            snap, at = env.get_state(), env.episode_metrics()
+    assert env.episode_metrics() != at
+    env.set_state(snap)
+    assert env.episode_metrics() == at
+
+
+def test_step_info_reads_the_criteria_when_asked_and_is_a_plain_dict_when_seen_whole():
+    """info.StepInfo: one criterion read reads one; whatever sees the whole dict sees every
+    criterion; what the caller set or deleted stays so."""
+    import copy
+    import pickle
+
+    env = FluidGripEnv(scenario=1)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(5):
+        info = env.step(a)[4]
+    want = env.episode_metrics()
+    stored = dict.__len__(info)  # the step's entries only: nothing read yet
+    assert "is_success" in info and dict.__len__(info) == stored
+    assert info["q_e"] == want["q_e"] and info.get("n_uv") == want["n_uv"]
+    assert dict.__len__(info) == stored + 2 and info.get("nothing", 7) == 7
+    with pytest.raises(KeyError):
+        info["nothing"]
+    info["q_e"] = -1.0  # the caller's value wins over the record's
+    whole = dict(info)
+    assert len(info) == len(whole) == stored + len(want)
+    assert {k: whole[k] for k in want} == want | {"q_e": -1.0}
+    for seen in ({**info}, info.copy(), copy.deepcopy(info), pickle.loads(pickle.dumps(info))):
+        assert type(seen) is dict and seen.keys() == whole.keys()
+    fresh = env.step(a)[4]
+    del fresh["is_success"]
+    assert "is_success" not in fresh and "q_e" in dict(fresh) and fresh == dict(fresh)

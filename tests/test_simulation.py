@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
-from fluidgrip_env.envs.episode import E_K, E_REWARD
 from fluidgrip_env.envs.simulation import GraspSimulation
 from fluidgrip_env.scenarios import SCENARIOS
+from fluidgrip_env.task import E_K, E_REWARD
 
 
 @pytest.mark.parametrize("integrator", ["rk4", "radau"])

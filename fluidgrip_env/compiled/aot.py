@@ -36,6 +36,7 @@ MODULE = "fluidgrip_env._kernels"
 EXPORTS = (("step_sample", "fluidgrip_env.envs.episode", "int64"),
            ("observe", "fluidgrip_env.envs.episode", "none"),
            ("clip_action", "fluidgrip_env.envs.encoding", "boolean"),
+           ("judge", "fluidgrip_env.task", "none"),
            ("advance", "fluidgrip_env.coordination.petri", "UniTuple(boolean, 2)"))
 ENABLED = os.environ.get("FLUIDGRIP_JIT", "") in ("", "0")
 

@@ -8,57 +8,36 @@ is what has to be Python: checking the action's shape and dtype (its values are 
 clipped here), drawing sensor noise from the env's RNG, and building the info dict from the
 arrays written here.
 
-The episode's running state is one float64 array `ep` (layout below, then u_V[N], the true joint
-torques M[N] and the true finger contacts[n]), beside the monitor's arrays
-(`petri.GraspPetriNet`), the detection-delay queue and the history table.
+The episode's running state is the task's record `ep` (`task.py`: its layout, the criteria and the
+reward terms), beside the monitor's arrays (`petri.GraspPetriNet`), the detection-delay queue and
+the history table.
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
-from fluidgrip_env.closed_loop import (
-    NOUT_SCALARS,
-    OUT_DIRCHG,
-    OUT_NVALVE,
-    OUT_OK,
-    OUT_QE_M,
-    OUT_QE_PHI,
-    OUT_UP,
-    closed_loop_sample,
-)
+from fluidgrip_env.closed_loop import OUT_OK, closed_loop_sample
 from fluidgrip_env.coordination.petri import advance
 from fluidgrip_env.envs.encoding import clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
-from fluidgrip_env.plant.layout import O_X, O_Y
+from fluidgrip_env.task import (
+    E_K,
+    E_OBJ_X,
+    E_OBJ_Y,
+    E_OK,
+    E_PUSH,
+    E_UP,
+    LAY_CF,
+    NE_SCALARS,
+    record,
+)
 
-CM = 0.01  # m; the movement term is in cm (scenarios.CM, copied so that the compiled code
-# depends only on the kernel sources compiled/cache.py watches)
-
-# scalars of the episode state `ep`
-# E_IN3: samples with every participating finger in phase 3; E_HELD: those of them in which each
-# participating finger's true torque sum is within the hold tolerance of its planned one
-(E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
- E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD, E_IN3, E_HELD) = range(20)
-E_TERMS = 20  # then the reward terms, in TERMS order
-TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
-NE_SCALARS = E_TERMS + len(TERMS)
-# the task table `w`: the reward weights in TERMS order, then the hold tolerance (relative), the
-# planned hold (samples: the hold reward is paid for at most these), the movement bound of a
-# good grasp (m), and the planned grasp torque sum of each participating finger (N m)
-W_HOLD_TOL = len(TERMS)
-W_HOLD_N = W_HOLD_TOL + 1
-W_MOVE = W_HOLD_TOL + 2
-W_MGRASP_F = W_HOLD_TOL + 3
 # what step_sample returns
 STEP_OK, STEP_FAILED, STEP_BAD_ACTION = 0, 1, 2
-# entries of the int64 layout array `lay`
-LAY_OX, LAY_OY, LAY_PUSH, LAY_CF, LAY_MHAT = range(5)
-NLAY = 5
 # the history table's columns, in order, with their widths in terms of (N joints, n fingers,
 # n_p participating fingers); FluidGripEnv.history() splits the table by the same list
 HISTORY = (("phi_s", "N"), ("m_s", "N"), ("phi", "N"), ("m", "N"), ("contact", "n"),
@@ -130,10 +109,6 @@ class StepTables(NamedTuple):
 assert (len(StepState._fields), len(StepTables._fields)) == (25, 23)
 
 
-def episode_size(n_joints: int, n_fingers: int) -> int:
-    return NE_SCALARS + 2 * n_joints + n_fingers
-
-
 def history_width(n_joints: int, n_fingers: int, n_part: int) -> int:
     w = {"N": n_joints, "n": n_fingers, "np": n_part}
     return sum(w.get(s, s) for _, s in HISTORY)
@@ -159,9 +134,8 @@ def finish(a, s, t):
     and the episode terminates)."""
     ep, phase, reached, k_sp, contact = s.ep, s.phase, s.reached, s.k_sp, s.contact
     flags, queue, hist, x, x_before, cs = s.flags, s.queue, s.hist, s.x, s.x_before, s.cs
-    cs_before, out, uv_new, phi_s, m_s, prev = s.cs_before, s.out, s.uv_new, s.phi_s, s.m_s, s.prev
-    part_fingers, part_joints, mgrasp_p = t.part_fingers, t.part_joints, t.mgrasp_p
-    w, lay, first, O = t.w, t.lay, t.first, s.O
+    cs_before, out, phi_s, m_s, prev = s.cs_before, s.out, s.phi_s, s.m_s, s.prev
+    part_fingers = t.part_fingers
     N = phi_s.shape[0]
     n = queue.shape[1]
     ok = out[OUT_OK] >= 0.5  # the kernel checked the state and every output for NaN/inf
@@ -173,7 +147,7 @@ def finish(a, s, t):
     ep[E_OK] = out[OUT_OK]  # 1.0, or the failure code (closed_loop.FAILURES)
     for i in range(a.shape[0]):
         prev[i] = a[i]
-    cf = lay[LAY_CF]
+    cf = t.lay[LAY_CF]
     d = queue.shape[0]
     if d > 0:
         # the flags reach the controller d samples late: a FIFO of d rows
@@ -191,84 +165,8 @@ def finish(a, s, t):
     k = int(ep[E_K]) + 1
     all3, all5 = advance(phase, contact, reached, k_sp, k)
     ep[E_K] = k
-    ox, oy = x[lay[LAY_OX]], x[lay[LAY_OY]]
-    ddx, ddy = ox - ep[E_OBJ_X], oy - ep[E_OBJ_Y]
-    move_cm = math.sqrt(ddx * ddx + ddy * ddy) / CM
-    ep[E_OBJ_X], ep[E_OBJ_Y] = ox, oy
+    record(s, t, ok, all3, all5, any_contact)  # the task's criteria and reward terms
     e_uv, e_m, e_touch = NE_SCALARS, NE_SCALARS + N, NE_SCALARS + 2 * N
-    q_phi = q_m = nv = dch = 0.0
-    if ok:
-        ep[E_UP] = out[OUT_UP]
-        for q in range(N):
-            ep[e_uv + q] = uv_new[q]
-            ep[e_m + q] = out[NOUT_SCALARS + q]
-        for f in range(n):
-            ep[e_touch + f] = out[NOUT_SCALARS + N + f]
-        # push impulse of the approach: until every finger has touched at the same time
-        if ep[E_ALL_TOUCHED] < 0.5:
-            ip = lay[LAY_PUSH]
-            ep[E_PUSH] += x[ip] - x_before[ip]
-            all_t = True
-            for j in range(nf):
-                all_t = all_t and ep[e_touch + part_fingers[j]] > 0.5
-            ep[E_ALL_TOUCHED] = 1.0 if all_t else 0.0
-        # the part no policy can act on: up to the end of the sample in which a contact is
-        # first detected (every policy sees the contact only from the next sample on)
-        if ep[E_DETECTED] < 0.5 and any_contact:
-            ep[E_DETECTED] = 1.0
-            ep[E_PUSH_UNDET] = ep[E_PUSH]
-        q_phi, q_m = out[OUT_QE_PHI], out[OUT_QE_M]
-        nv, dch = out[OUT_NVALVE], out[OUT_DIRCHG]
-    dev = q_phi + q_m
-    ep[E_QE] += dev
-    ep[E_QE_PHI] += q_phi
-    ep[E_QE_M] += q_m
-    ep[E_NUV] += nv
-    ep[E_NUP] += dch
-    grasp = hold = release = 0.0
-    # a failed sample (rolled back) earns nothing: every term is 0
-    if ok and all3:
-        if ep[E_GRASPED] < 0.5:
-            grasp = w[4]
-            ep[E_GRASPED] = 1.0
-        if ep[E_IN3] < w[W_HOLD_N]:
-            s = 0.0
-            npj = part_joints.shape[0]
-            for j in range(npj):
-                # closeness of M_hat to the grasp torque, exp(-((M_hat - M_grasp)/M_grasp)^2)
-                r = (cs[lay[LAY_MHAT] + part_joints[j]] - mgrasp_p[j]) / mgrasp_p[j]
-                s += math.exp(-(r * r))
-            hold = w[5] * s / npj
-        ep[E_IN3] += 1.0
-        held = True
-        for j in range(nf):
-            f = part_fingers[j]
-            mf = 0.0
-            for q in range(first[f], first[f + 1]):
-                mf += ep[e_m + q]
-            held = held and abs(mf - w[W_MGRASP_F + j]) <= w[W_HOLD_TOL] * w[W_MGRASP_F + j]
-        if held:
-            ep[E_HELD] += 1.0
-    if ok and ep[E_GRASPED] > 0.5 and ep[E_RELEASED] < 0.5 and all5:
-        ep[E_RELEASED] = 1.0
-        # the release bonus is for a good grasp only (metrics.episode_criteria's is_success,
-        # judged now): the planned hold kept, the object within the movement bound, no
-        # participating finger touching it
-        good = ep[E_HELD] >= w[W_HOLD_N]
-        mx, my = ox - O[O_X], oy - O[O_Y]
-        good = good and math.sqrt(mx * mx + my * my) <= w[W_MOVE]
-        for j in range(nf):
-            good = good and ep[e_touch + part_fingers[j]] < 0.5
-        if good:
-            release = w[6]
-    t = E_TERMS
-    ep[t], ep[t + 1], ep[t + 2], ep[t + 3] = -w[0] * dev, -w[1] * nv, -w[2] * dch, -w[3] * move_cm
-    ep[t + 4], ep[t + 5], ep[t + 6] = grasp, hold, release
-    reward = 0.0
-    for i in range(len(TERMS)):
-        reward += ep[t + i]
-    ep[E_REWARD] = reward
-    ep[E_RETURN] += reward
     for f in range(n):
         flags[0, f] = cs[cf + f] > 0.5
         flags[1, f] = ep[e_touch + f] > 0.5
@@ -294,7 +192,7 @@ def finish(a, s, t):
         for q in range(N):
             h[c + q] = ep[e_uv + q]
         c += N
-        h[c], h[c + 1], h[c + 2] = ox, oy, ep[E_PUSH]
+        h[c], h[c + 1], h[c + 2] = ep[E_OBJ_X], ep[E_OBJ_Y], ep[E_PUSH]
     return not ok
 
 

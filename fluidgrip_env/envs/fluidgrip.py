@@ -13,8 +13,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from fluidgrip_env.envs.episode import E_K, E_REWARD
-from fluidgrip_env.envs.info import one_step_info, reset_info, step_fields
+from fluidgrip_env.envs.info import one_step_info, reset_info, step_fields, step_views
 from fluidgrip_env.envs.objects import ObjectSource
 from fluidgrip_env.envs.simulation import (
     DEFAULT_NOISE,
@@ -24,6 +23,7 @@ from fluidgrip_env.envs.simulation import (
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
+from fluidgrip_env.task import E_K, E_REWARD, NE_SCALARS
 
 
 def _display_reason() -> str | None:
@@ -237,8 +237,9 @@ class FluidGripEnv(gym.Env):
     def _bind_info(self) -> None:
         # views into the arrays the step writes, which `step` copies into the info dict
         st = self.sim.state
-        self._info_fields = step_fields(st.ep, st.flags, st.phase, self.N)
+        self._info_views = step_views(step_fields(st.ep, st.flags, st.phase, self.N))
         self._ep = st.ep
+        self._ep_head = st.ep[:NE_SCALARS]  # what the info reads as floats
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -259,18 +260,18 @@ class FluidGripEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         sim = self.sim
         failed = sim.step(action, self.np_random if sim.noisy else None)
-        info = one_step_info(self._info_fields)
+        v = self._ep_head.tolist()  # the record as the step left it, one conversion
+        # the criteria of the episode so far are in every step's info (a TimeLimit shorter than
+        # the plan ends an episode the env cannot see end, and its last info must carry them
+        # too); the compiled step wrote them (`task.judge`), the info reads them when asked
+        info = one_step_info(self._info_views, v)
         if failed:
             info["failure"] = sim.failure
-        # the criteria of the episode so far, on every step: a TimeLimit shorter than the plan
-        # ends an episode the env cannot see end, and its last info must carry them too
-        info.update(sim.criteria())
         if self.render_mode == "human":
             self.render()
-        ep = self._ep
         # the plan is over at k_max: the episode is truncated there whatever the TimeLimit
-        return (sim.observation.copy(), float(ep[E_REWARD]), failed,
-                not failed and float(ep[E_K]) >= self.k_max, info)
+        return (sim.observation.copy(), v[E_REWARD], failed,
+                not failed and v[E_K] >= self.k_max, info)
 
     @property
     def object(self):
@@ -309,7 +310,7 @@ class FluidGripEnv(gym.Env):
 
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns), and success
-        (`metrics.episode_criteria`)."""
+        (`task.criteria`)."""
         return self.sim.criteria()
 
     def history(self) -> dict:
@@ -346,8 +347,8 @@ class FluidGripEnv(gym.Env):
                             "gym.make('FluidGrip-v4', render_mode='rgb_array')")
             return None
         from fluidgrip_env.control.layout import finger_contacts_at
-        from fluidgrip_env.envs.episode import E_UP
         from fluidgrip_env.plant.dynamics import SC_PA
+        from fluidgrip_env.task import E_UP
         from fluidgrip_env.viz.frame import FrameRenderer
 
         if self._renderer is None:
@@ -386,7 +387,8 @@ class FluidGripEnv(gym.Env):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_renderer"] = d["_window"] = None
-        d["_info_fields"] = d["_ep"] = None  # views into the simulation's arrays: rebound
+        # views into the simulation's arrays: rebound
+        d["_info_views"] = d["_ep"] = d["_ep_head"] = None
         return d
 
     def __setstate__(self, d):

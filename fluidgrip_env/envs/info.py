@@ -4,14 +4,22 @@
 writes, for one env or for rows of a batch alike; `one_step_info` copies one env's out as the
 env returns them (arrays, Python floats). The vector env batches the same views, and a row of
 its infos is the single env's info bit for bit (tests/test_vector.py). The episode's criteria
-are `task.GraspTask.criteria` / `batch_criteria` (metrics.py).
+are `task.criteria` / `batch_criteria`, read from the record the step wrote.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fluidgrip_env.envs.episode import E_OBJ_X, E_OBJ_Y, E_TERMS, E_UP, NE_SCALARS, TERMS
+from fluidgrip_env.task import (
+    CRITERIA,
+    E_OBJ_X,
+    E_OBJ_Y,
+    E_TERMS,
+    E_UP,
+    NE_SCALARS,
+    TERMS,
+)
 
 
 def step_fields(ep, flags, phase, N: int) -> dict:
@@ -28,17 +36,146 @@ def step_fields(ep, flags, phase, N: int) -> dict:
     }
 
 
-def one_step_info(fields: dict) -> dict:
-    """One env's info from its `step_fields` (bound once): arrays copied, scalars as floats."""
-    info = {}
-    for key, v in fields.items():
-        if type(v) is dict:
-            info[key] = {t: x.item() for t, x in v.items()}
-        elif v.ndim:
-            info[key] = v.copy()
-        else:
-            info[key] = v.item()
+class StepInfo(dict):
+    """A step's info: a dict of the step's entries that holds the episode's criteria so far too
+    (`task.CRITERIA`, after the step's entries), each read from the episode record `v` only
+    when asked. Reading one criterion (`info["is_success"]`, `info.get(...)`, `in`) reads that
+    one; anything that sees the whole dict (iterating, keys, items, values, len, ==, repr,
+    copy, pickle, `dict(info)`, `{**info}`, json) first puts all of them in, and is then a
+    plain dict's. An entry the caller set or deleted stays as the caller left it. So a step
+    that nobody reads the criteria of does not build them (tests/test_episode.py)."""
+
+    __slots__ = ("_v",)
+
+    def _fill(self):
+        v = self._v
+        if v is not None:
+            self._v = None
+            for name, get in CRITERIA.items():
+                if not dict.__contains__(self, name):
+                    dict.__setitem__(self, name, get(v))
+
+    def __missing__(self, key):
+        v = self._v
+        if v is None or key not in CRITERIA:
+            raise KeyError(key)
+        value = CRITERIA[key](v)
+        dict.__setitem__(self, key, value)
+        return value
+
+    def get(self, key, default=None):
+        if dict.__contains__(self, key) or self._v is None or key not in CRITERIA:
+            return dict.get(self, key, default)
+        return self[key]
+
+    def __contains__(self, key):
+        return dict.__contains__(self, key) or (self._v is not None and key in CRITERIA)
+
+    def __delitem__(self, key):
+        self._fill()
+        dict.__delitem__(self, key)
+
+    def pop(self, key, *default):
+        self._fill()
+        return dict.pop(self, key, *default)
+
+    def popitem(self):
+        self._fill()
+        return dict.popitem(self)
+
+    def setdefault(self, key, default=None):
+        self._fill()
+        return dict.setdefault(self, key, default)
+
+    def clear(self):
+        self._v = None
+        dict.clear(self)
+
+    def copy(self):
+        self._fill()
+        return dict.copy(self)
+
+    def keys(self):
+        self._fill()
+        return dict.keys(self)
+
+    def items(self):
+        self._fill()
+        return dict.items(self)
+
+    def values(self):
+        self._fill()
+        return dict.values(self)
+
+    def __iter__(self):
+        self._fill()
+        return dict.__iter__(self)
+
+    def __reversed__(self):
+        self._fill()
+        return dict.__reversed__(self)
+
+    def __len__(self):
+        self._fill()
+        return dict.__len__(self)
+
+    def __eq__(self, other):
+        self._fill()
+        if isinstance(other, StepInfo):
+            other._fill()
+        return dict.__eq__(self, other)
+
+    def __ne__(self, other):
+        eq = self.__eq__(other)
+        return eq if eq is NotImplemented else not eq
+
+    __hash__ = None
+
+    def __or__(self, other):
+        self._fill()
+        return dict.__or__(dict.copy(self), other)
+
+    def __ror__(self, other):
+        self._fill()
+        return dict.__or__(dict(other), dict.copy(self))
+
+    def __repr__(self):
+        self._fill()
+        return dict.__repr__(self)
+
+    def __reduce_ex__(self, protocol):
+        self._fill()
+        return (dict, (dict.copy(self),))
+
+
+def one_step_info(views: tuple, v: list) -> StepInfo:
+    """One env's info from its arrays (`step_views`, bound once) and its record `v`
+    (`ep[:NE_SCALARS].tolist()`): the entries of `step_fields` in its order
+    (tests/test_episode.py), the arrays copied, the scalars as floats, the criteria read when
+    asked."""
+    obj, true_contact, contact, phase, u_v = views
+    info = StepInfo({
+        "object_position": obj.copy(),
+        "true_contact": true_contact.copy(),
+        "contact": contact.copy(),
+        "phase": phase.copy(),
+        "u_p": v[E_UP],
+        "u_v": u_v.copy(),
+        # a literal costs a third of dict(zip(TERMS, ...)); its keys are TERMS, in order
+        # (tests/test_episode.py)
+        "reward_terms": {"deviation": v[E_TERMS], "valve": v[E_TERMS + 1],
+                         "pump": v[E_TERMS + 2], "movement": v[E_TERMS + 3],
+                         "grasp": v[E_TERMS + 4], "hold": v[E_TERMS + 5],
+                         "release": v[E_TERMS + 6]},
+    })
+    info._v = v
     return info
+
+
+def step_views(fields: dict) -> tuple:
+    """The array entries of `step_fields`, in the order `one_step_info` unpacks them."""
+    return tuple(fields[k] for k in ("object_position", "true_contact", "contact", "phase",
+                                     "u_v"))
 
 
 def reset_info(plan, part_joints, obj) -> dict:

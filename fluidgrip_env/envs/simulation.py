@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from fluidgrip_env import task as T
 from fluidgrip_env.closed_loop import (
     FAILURES,
     Workspace,
@@ -35,7 +36,6 @@ from fluidgrip_env.coordination.petri import GraspPetriNet, start_net
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.observation import ObservationLayout
-from fluidgrip_env.envs.task import GraspTask, reward_weights_of
 from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, check_range
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
@@ -43,6 +43,7 @@ from fluidgrip_env.plant.kinematics import finger_clearance
 from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
 from fluidgrip_env.scenarios import PLANNED_OBJECT
+from fluidgrip_env.task import GraspTask, reward_weights_of
 
 DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
 MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3200)
@@ -150,9 +151,9 @@ class GraspSimulation:
         self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
                               self.packed.finger_of, self.part_fingers, N, n)
         o = L.offsets(N)
-        lay = np.zeros(E.NLAY, np.int64)
-        lay[E.LAY_OX], lay[E.LAY_OY], lay[E.LAY_PUSH] = o["ox"], o["oy"], o["push"]
-        lay[E.LAY_CF], lay[E.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
+        lay = np.zeros(T.NLAY, np.int64)
+        lay[T.LAY_OX], lay[T.LAY_OY], lay[T.LAY_PUSH] = o["ox"], o["oy"], o["push"]
+        lay[T.LAY_CF], lay[T.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
         q = self.part_joints
         self._stroke_p, self._mrange_p = self.stroke[q], self.m_range[q]
         self._iota_p = np.arange(self.Np, dtype=np.int64)
@@ -181,7 +182,7 @@ class GraspSimulation:
         self._ws = Workspace(N, n, P.first, L.state_size(N))
         self._x, self._cs = np.zeros(L.state_size(N)), np.zeros(control_state_size(N, n))
         self._O = np.zeros(L.NO)
-        self._ep = np.zeros(E.episode_size(N, n))
+        self._ep = np.zeros(T.episode_size(N, n))
         self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
         self._queue = np.zeros((self.detection_delay, n))
         self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
@@ -255,9 +256,10 @@ class GraspSimulation:
         start_net(st.phase, st.reached, st.k_sp)
         st.prev[:] = self.start_action
         st.ep[:] = 0.0
-        st.ep[E.E_OBJ_X], st.ep[E.E_OBJ_Y] = obj.position
+        st.ep[T.E_OBJ_X], st.ep[T.E_OBJ_Y] = obj.position
         st.hist[:] = 0.0
         t = self.tables
+        self._judge_fn(st, t)  # the criteria at the start (phase 1 reached)
         # a row of a batch has the types of this simulation's own arrays: the same kernel
         self._observe_fn(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase,
                          t.obs_plan, t.ix, t.lo, t.hi, st.obs)
@@ -268,7 +270,6 @@ class GraspSimulation:
         self.start_state(obj, self._state)
         self.v0_total = float(self._x[2 * self.N:3 * self.N].sum())
         self.obj0 = np.array(obj.position)
-        self._obj0_xy = tuple(obj.position)
         self.failure = None
 
     # ----------------------------------------------------------------- actions
@@ -351,7 +352,7 @@ class GraspSimulation:
                 self.draw_noise(rng, self._noise_phi, self._noise_p)
             failed = self._step_radau(a)
         if failed:
-            self.failure = FAILURES[float(self._ep[E.E_OK])]
+            self.failure = FAILURES[float(self._ep[T.E_OK])]
         return failed
 
     def _step_radau(self, a) -> bool:
@@ -379,7 +380,7 @@ class GraspSimulation:
     @property
     def k(self) -> int:
         """Samples taken in this episode."""
-        return int(self._ep[E.E_K])
+        return int(self._ep[T.E_K])
 
     @property
     def state(self) -> E.StepState:
@@ -393,8 +394,9 @@ class GraspSimulation:
         return self._obs_out
 
     def criteria(self) -> dict:
-        """The paper's criteria for the episode so far, and success (`task.criteria`)."""
-        return self.task.criteria(self._ep, self.monitor.reached_mask, self._obj0_xy)
+        """The paper's criteria for the episode so far, and success (`task.criteria`:
+        what the compiled step's `task.judge` wrote)."""
+        return T.criteria(self._ep.tolist())
 
     def _history_columns(self) -> dict:
         """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""
@@ -441,6 +443,7 @@ class GraspSimulation:
         self._step_fn = aot.pick("step_sample", E.step_sample, calls["step_sample"])
         self._clip_fn = aot.pick("clip_action", enc.clip_action, calls["clip_action"])
         self._observe_fn = aot.pick("observe", E.observe, calls["observe"])
+        self._judge_fn = aot.pick("judge", T.judge, calls["judge"])
 
     def kernel_calls(self) -> dict:
         """name -> arguments of each jitted function called from Python (`aot.EXPORTS`);
@@ -449,7 +452,7 @@ class GraspSimulation:
         t = self.tables
         return {"step_sample": self._call_args,
                 "observe": self._observe_args(t.lo, t.hi, self._obs_out),
-                "clip_action": (self._action,)}
+                "clip_action": (self._action,), "judge": (self._state, t)}
 
     def _observe_args(self, lo, hi, out) -> tuple:
         t = self.tables
@@ -480,7 +483,6 @@ class GraspSimulation:
         self.monitor.set_state(s["monitor"])
         self._ep[:] = s["episode"]
         self.obj0 = np.array(s["obj0"], dtype=np.float64)
-        self._obj0_xy = tuple(self.obj0.tolist())
         self._prev_action[:] = s["prev_action"]
         self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
         self._hist[:] = s["history"]
@@ -517,7 +519,7 @@ class GraspSimulation:
         if not self.fits(obj):
             raise ValueError("state['object'] overlaps or touches an open finger")
         self.monitor.check_state(s["monitor"], self.k_max)
-        k = s["episode"][E.E_K]
+        k = s["episode"][T.E_K]
         if not (k == int(k) and 0 <= k <= self.k_max):
             raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
                              f"0..{self.k_max}")
@@ -527,7 +529,7 @@ class GraspSimulation:
         # references into the other arrays, and the functions picked for them: rebuilt on
         # unpickling
         d["_state"] = d["_call_args"] = None
-        d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = None
+        d["_step_fn"] = d["_clip_fn"] = d["_observe_fn"] = d["_judge_fn"] = None
         return d
 
     def __setstate__(self, d):

@@ -22,6 +22,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from fluidgrip_env import task as T
 from fluidgrip_env.closed_loop import FAILURES
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.fluidgrip import spaces_of
@@ -29,7 +30,6 @@ from fluidgrip_env.envs.info import reset_info, step_fields
 from fluidgrip_env.envs.objects import ObjectSource
 from fluidgrip_env.envs.simulation import GraspSimulation, bad_action
 from fluidgrip_env.params import check_integer
-from fluidgrip_env.plant.layout import O_X, O_Y
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
@@ -127,7 +127,7 @@ class FluidGripVectorEnv(VectorEnv):
         self._batch = b = E.StepState(**rows)
         self._EP, self._obs, self._O = b.ep, b.obs, b.O
         self._NOISE_PHI, self._NOISE_P = b.noise_phi, b.noise_p
-        self._PHASE, self._REACHED, self._FLAGS = b.phase, b.reached, b.flags
+        self._PHASE, self._FLAGS = b.phase, b.flags
         self._rngs = [None] * B  # each row's generator, as a single env's np_random
         self.row_objects = [None] * B
         self._started = False
@@ -187,7 +187,7 @@ class FluidGripVectorEnv(VectorEnv):
         rows = np.flatnonzero(active)
         if rows.size:
             infos = self._step_rows(rows, a[rows], rewards, terminated, infos)
-        truncated = active & (self._EP[:, E.E_K] >= self._episode_end)
+        truncated = active & (self._EP[:, T.E_K] >= self._episode_end)
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
@@ -208,9 +208,9 @@ class FluidGripVectorEnv(VectorEnv):
         else:
             E.step_rows(rows, a, self._batch, sim.tables)
         ep = self._EP[rows]
-        fail = ep[:, E.E_OK] < 0.5
+        fail = ep[:, T.E_OK] < 0.5
         terminated[rows] = fail
-        rewards[rows] = ep[:, E.E_REWARD]
+        rewards[rows] = ep[:, T.E_REWARD]
         # infos: the single env's entries (info.step_fields), as SyncVectorEnv batches them
         for key, v in step_fields(ep, self._FLAGS[rows], self._PHASE[rows], sim.N).items():
             if type(v) is dict:
@@ -221,11 +221,11 @@ class FluidGripVectorEnv(VectorEnv):
                 infos["_" + key] = self._mask(infos, "_" + key, rows)
             else:
                 infos = self._put(infos, key, rows, v, v.shape[1:], v.dtype)
-        crit = sim.task.batch_criteria(ep, self._REACHED[rows], self._O[rows][:, [O_X, O_Y]])
+        crit = T.batch_criteria(ep)
         for key, (values, dtype) in crit.items():
             infos = self._put(infos, key, rows, values, (), dtype)
         for i in rows[fail]:
-            infos = self._add_info(infos, {"failure": FAILURES[float(self._EP[i, E.E_OK])]}, i)
+            infos = self._add_info(infos, {"failure": FAILURES[float(self._EP[i, T.E_OK])]}, i)
         return infos
 
     def _mask(self, infos, key, rows):
