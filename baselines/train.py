@@ -82,7 +82,7 @@ def _normalize_kwargs(value) -> dict | None:
     return dict(value)
 
 
-def train(algo: str, timesteps: int, seed: int, out: str, scenario="random",
+def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
           action_mode: str = "reference", progress: bool = True, eval_freq: int | None = None,
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
           threads: int = 1, residual_scale: float = DEFAULT_SCALE,

@@ -9,14 +9,17 @@ M_hat and C; the per-sample metric terms are written to `out`.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from fluidgrip_env.control.controller import NCW, control
+from fluidgrip_env.control.controller import NCW as NCW_CONTROL
+from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.plant.bundles import Held
 from fluidgrip_env.plant.dynamics import A_DMAX, A_PL, SC_FN, SC_PA, SC_TAUC
 from fluidgrip_env.plant.integrator import (
     at_rest,
@@ -66,6 +69,35 @@ FAILURES = {
 }
 
 
+# rows of `cw` past the controller's (controller.CW_*): the sensor readings of measure_step
+CW_PHIM, CW_PAM, CW_TOUCH = range(NCW_CONTROL, NCW_CONTROL + 3)
+NCW = NCW_CONTROL + 3
+
+
+class Detector(NamedTuple):
+    """The contact detection's tables: its own actuator model (plant.layout J_* columns, with
+    the model error), each joint's finger, and whether the true contacts replace its flags."""
+
+    Jd: np.ndarray
+    finger_of: np.ndarray
+    ideal: bool
+
+
+class Reference(NamedTuple):
+    """This sample's references w_s = (phi_s, M_s) of every joint."""
+
+    phi_s: np.ndarray
+    m_s: np.ndarray
+
+
+class Noise(NamedTuple):
+    """This sample's sensor noise, drawn by the caller from the env's RNG: angles (rad) and
+    chamber pressures (Pa), one per joint."""
+
+    phi: np.ndarray
+    p: np.ndarray
+
+
 def out_size(n_joints: int, n_fingers: int) -> int:
     return NOUT_SCALARS + n_joints + 2 * n_fingers
 
@@ -92,10 +124,15 @@ def sign(v):
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
-def measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
-                 noise_p, uv_new, cw, sc, aux, out):
-    """After the plant has been integrated over the sample (sc/aux hold its final outputs):
-    sensors, detection (with the detector's own model Jd) and the per-sample metric terms."""
+def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
+    """After the plant (bundles.Plant) has been integrated over the sample with the pump
+    command `up` and the valve commands `uv_new` (work.sc and work.aux hold its final outputs):
+    the sensors with their `noise` (Noise), the detection (`det`, Detector: the detector's own
+    model) and the per-sample metric terms against the references `ref` (Reference) into
+    `out`."""
+    J, S, O, first = plant.J, plant.S, plant.O, plant.first
+    phi_s, m_s = ref
+    sc, aux = work.sc, work.aux
     N = phi_s.shape[0]
     nf = first.shape[0] - 1
     nsc = c_sc(N)
@@ -108,15 +145,15 @@ def measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, no
     cs[nsc + C_UP] = up
     cs[nsc + C_PLM] = aux[A_PL]
     # sensors: angles and chamber pressures, plus the caller's noise draws
-    phim = cw[0]
-    pam = cw[1]
-    touch = cw[2]
+    phim = cw[CW_PHIM]
+    pam = cw[CW_PAM]
+    touch = cw[CW_TOUCH]
     for q in range(N):
-        phim[q] = x[q] + noise_phi[q]
-        pam[q] = sc[SC_PA, q] + noise_p[q]
+        phim[q] = x[q] + noise.phi[q]
+        pam[q] = sc[SC_PA, q] + noise.p[q]
     for f in range(nf):
         touch[f] = 1.0 if sc[SC_FN, f] > 0.0 else 0.0
-    detect(cs, Jd, S, finger_of, phim, pam, ideal, touch[:nf])
+    detect(cs, det.Jd, S, det.finger_of, phim, pam, det.ideal, touch[:nf])
     # per-sample metric terms (eqs. 18-22) against the true plant outputs
     qphi = 0.0
     qm = 0.0
@@ -190,11 +227,17 @@ def held(uv_prev, uv_new):
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
-def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, ideal, noise_phi,
-                       noise_p, uv_new, cw, sc, aux, stages, out):
+def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
+    """One sample: the controller's commands from cs and the references `ref` (Reference)
+    into uv_new (and its scratch cw), the plant (bundles.Plant) integrated over the sample with
+    them held (its scratch `work`, bundles.Scratch), then `measure_step` into cs and out."""
+    J, S, O = plant.J, plant.S, plant.O
+    phi_s, m_s = ref
     N = phi_s.shape[0]
-    up = control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw)
+    up = control(cs, J, S, det.finger_of, phi_s, m_s, uv_new, cw)
     uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
+    u = Held(up, uv_prev, uv_new)
+    stages = work.stages
     f = int(O[O_SUBSTEPS])  # substep_factor, computed once per object
     ncl = int(S[S_NCLEAR]) * f
     nsub = int(S[S_NSUB]) * f
@@ -208,7 +251,7 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
         # evaluation instead of 93-129 (SimParams.rest_fraction)
         io_pl = x.shape[0] - 1
         p_start = x[io_pl]
-        integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, 0, sc, aux, stages)
+        integrate_sample(x, plant, u, ta, 0, work)
         done = at_rest(stages[0], N, ta, frac)
         if not done:
             x[io_pl] = p_start  # Newton's start as it was: the sample is integrated as without
@@ -220,13 +263,10 @@ def closed_loop_sample(x, cs, J, Jd, F, S, O, finger_of, first, phi_s, m_s, idea
         # formatting, which costs seconds of cold start
         for i in range(x.shape[0]):
             backup[i] = x[i]
-        done = integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, ncl, sc,
-                                aux, stages) >= 0.0
+        done = integrate_sample(x, plant, u, ta, ncl, work) >= 0.0
         if not done:
             for i in range(x.shape[0]):
                 x[i] = backup[i]
     if not done:
-        integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_new, ta, nsub, sc, aux,
-                         stages)
-    measure_step(x, cs, J, Jd, S, O, finger_of, first, phi_s, m_s, up, ideal, noise_phi,
-                 noise_p, uv_new, cw, sc, aux, out)
+        integrate_sample(x, plant, u, ta, nsub, work)
+    measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out)

@@ -129,3 +129,29 @@ def test_nothing_imports_the_top_level_name_baselines():
     files = [p for d in ("fluidgrip_env", "baselines", "tests", "scripts")
              for p in (ROOT / d).rglob("*.py")]
     assert not [str(p.relative_to(ROOT)) for p in files if pattern.search(p.read_text())]
+
+
+def _positional_parameters(path: Path) -> list[tuple[str, int]]:
+    import ast
+
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            a = node.args
+            out.append((node.name, len(a.posonlyargs) + len(a.args) + (1 if a.vararg else 0)))
+    return out
+
+
+def test_no_function_takes_more_than_twelve_positional_parameters():
+    """Data that travels together travels as one bundle (plant.bundles, closed_loop's,
+    episode.StepState/StepTables); keyword-only options (an env's constructor) are options."""
+    files = [p for d in ("fluidgrip_env", "baselines") for p in (ROOT / d).rglob("*.py")]
+    long = [(str(p.relative_to(ROOT)), name, n) for p in files
+            for name, n in _positional_parameters(p) if n > 12]
+    assert not long
+
+
+def test_the_parameter_count_sees_a_long_list(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("def f(" + ", ".join(f"a{i}" for i in range(13)) + "):\n    pass\n")
+    assert _positional_parameters(f) == [("f", 13)]

@@ -18,6 +18,7 @@ from fluidgrip_env.params import (
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import dynamics as D
 from fluidgrip_env.plant import layout as L
+from fluidgrip_env.plant.bundles import Held, Plant, Scratch
 from fluidgrip_env.plant.dynamics import (
     A_FOX,
     A_FOY,
@@ -86,7 +87,7 @@ def test_line_pressure_and_valve_flows_are_the_flow_balance_to_newtons_bound():
         x[io] = rng.uniform(-1.0, 1.0)
         x[io + 7] = rng.uniform(-1e5, 5e5)  # Newton's start, anywhere
         # t_rel past the valve ramp: the openings are the commands
-        rhs(0.01, x, dx, P.joint, P.finger, P.scalar, O, P.first, 0.0, u, u, sc, aux)
+        rhs(0.01, x, dx, Plant(P.joint, P.finger, P.scalar, O, P.first), Held(0.0, u, u), sc, aux)
         pl = aux[A_PL]
         if pl <= h.p_min:
             continue  # cavitation: the pump delivers what the valves pass, by definition
@@ -171,8 +172,8 @@ def test_closed_chambers_without_damping_conserve_energy():
     e0 = _energy(p, P, x)
     energies = []
     for _ in range(10):
-        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed,
-                         0.05, 500, sc, aux, st)
+        integrate_sample(x, Plant(P.joint, P.finger, P.scalar, O, P.first),
+                         Held(0.0, closed, closed), 0.05, 500, Scratch(sc, aux, st))
         energies.append(_energy(p, P, x))
     energies = np.array(energies)
     assert np.abs(x[N:2 * N]).max() > 0.05  # it really moved
@@ -210,8 +211,8 @@ def test_contact_force_points_from_object_to_finger_and_vanishes_without_overlap
     O = object_array(PLANNED_OBJECT)
     sc, aux, _ = make_work(p.n_joints, P.first, x.size)
     dx = np.zeros_like(x)
-    rhs(0.0, x, dx, P.joint, P.finger, P.scalar, O, P.first, 0.0, np.zeros(4), np.zeros(4), sc,
-        aux)
+    rhs(0.0, x, dx, Plant(P.joint, P.finger, P.scalar, O, P.first),
+        Held(0.0, np.zeros(4), np.zeros(4)), sc, aux)
     f_obj = np.array([aux[A_FOX], aux[A_FOY]])
     if overlap < 0:
         assert np.all(f_obj == 0.0) and np.all(sc[SC_TAUC, :4] == 0.0)
@@ -235,8 +236,8 @@ def test_stuck_object_stays_put_under_sub_static_load(overlap, moves):
     start = x[[o["ox"], o["oy"]]].copy()
     closed = np.zeros(4)
     for _ in range(4):
-        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, 0.0, closed, closed, 0.05,
-                         50, sc, aux, st)
+        integrate_sample(x, Plant(P.joint, P.finger, P.scalar, O, P.first),
+                         Held(0.0, closed, closed), 0.05, 50, Scratch(sc, aux, st))
     moved = np.linalg.norm(x[[o["ox"], o["oy"]]] - start)
     if moves:
         assert moved > 1e-4
@@ -258,8 +259,8 @@ def test_friction_has_no_jump_where_the_object_breaks_loose():
         O = object_array(PLANNED_OBJECT)
         sc, aux, _ = make_work(p.n_joints, P.first, x.size)
         dx = np.zeros_like(x)
-        rhs(0.0, x, dx, P.joint, P.finger, P.scalar, O, P.first, 0.0, np.zeros(4), np.zeros(4),
-            sc, aux)
+        rhs(0.0, x, dx, Plant(P.joint, P.finger, P.scalar, O, P.first),
+            Held(0.0, np.zeros(4), np.zeros(4)), sc, aux)
         acc[f] = np.hypot(dx[o["ox"] + 2], dx[o["oy"] + 2])
     assert acc[1.0 - 1e-4] == 0.0  # stuck
     # above: 1e-4 of the static load over the mass, ~4e-4 m/s^2; bound 10x that, 1e-3 of the jump
@@ -286,8 +287,8 @@ def test_rk4_keeps_fourth_order_over_a_sample_in_which_valves_open():
 
     def run(nsub, up):
         x = x0.copy()
-        integrate_sample(x, P.joint, P.finger, P.scalar, O, P.first, up, np.zeros(N),
-                         np.ones(N), 0.05, nsub, sc, aux, st)
+        integrate_sample(x, Plant(P.joint, P.finger, P.scalar, O, P.first),
+                         Held(up, np.zeros(N), np.ones(N)), 0.05, nsub, Scratch(sc, aux, st))
         return x[:N]
 
     for up in (0.6, 0.3, -0.6):
@@ -313,8 +314,9 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
             x[N:2 * N] += rng.normal(0.0, 3.0, N)  # fast joints: the centripetal bias matters
             sc, aux, _ = make_work(N, P.first, x.size)
             uv = rng.integers(-1, 2, N).astype(float)
-            rhs(0.01, x, np.zeros_like(x), P.joint, P.finger, P.scalar, env.sim.state.O,
-                P.first, 0.5, uv, uv, sc, aux)
+            rhs(0.01, x, np.zeros_like(x),
+                Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first), Held(0.5, uv, uv),
+                sc, aux)
             for f in range(P.first.size - 1):
                 q0 = P.first[f]
                 assert P.first[f + 1] - q0 == 2
@@ -347,10 +349,12 @@ def test_stage_rotations_are_sincos_to_rounding(d):
     x0[:N] = [0.3, 0.9, 0.5, 1.2]
     dx = np.zeros_like(x0)
     z = np.zeros(N)
-    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, env.sim.state.O, P.first, 0.0, z, z, sc, aux)
+    rhs(0.0, x0, dx, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first),
+        Held(0.0, z, z), sc, aux)
     x = x0.copy()
     x[:N] += d
-    rhs(0.0, x, dx, P.joint, P.finger, P.scalar, env.sim.state.O, P.first, 0.0, z, z, sc, aux, True)
+    rhs(0.0, x, dx, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first), Held(0.0, z, z),
+        sc, aux, True)
     for f in range(env.n):
         q0, q1 = P.first[f], P.first[f + 1]
         th = -P.finger[f, L.F_SPLAY] + np.cumsum(x[q0:q1])
@@ -384,8 +388,8 @@ def test_a_sample_is_a_function_of_its_start_state_whatever_the_anchors_hold():
         sc, aux, st = make_work(N, P.first, x0.size)
         sc[D.SC_TH0], sc[D.SC_SN0], sc[D.SC_CS0] = th0, sn0, cs0
         x = x0.copy()
-        integrate_sample(x, P.joint, P.finger, P.scalar, env.sim.state.O, P.first, 0.5, uv,
-                         uv, 0.05, 23, sc, aux, st)
+        integrate_sample(x, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first),
+                         Held(0.5, uv, uv), 0.05, 23, Scratch(sc, aux, st))
         results.append(x)
     assert np.abs(results[0][N:2 * N]).max() > 0.1  # the fingers turn: the anchors are used
     assert all(np.array_equal(results[0], r) for r in results[1:])

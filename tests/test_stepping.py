@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
-from fluidgrip_env.closed_loop import Workspace, closed_loop_sample
+from fluidgrip_env.closed_loop import Detector, Noise, Reference, Workspace, closed_loop_sample
 from fluidgrip_env.params import GripperParams, SimParams
+from fluidgrip_env.plant.bundles import Held, Plant, Scratch
 from fluidgrip_env.plant.dynamics import rhs
 from fluidgrip_env.plant.integrator import at_rest, rest_candidate
 from fluidgrip_env.plant.packing import pack
@@ -23,11 +24,11 @@ def _sample(env: FluidGripEnv, x: np.ndarray, cs: np.ndarray, params: GripperPar
     ws = Workspace(env.N, env.n, P.first, x.size)
     x, cs = x.copy(), cs.copy()
     k = min(env.k, env.k_max - 1)
-    closed_loop_sample(x, cs, P.joint, env.sim.tables.Jd, P.finger, P.scalar, env.sim.state.O,
-                       P.finger_of, P.first, env.plan.phi[k].copy(), env.plan.torque[k].copy(),
-                       False,
-                       np.zeros(env.N), np.zeros(env.N), ws.uv_new, ws.cw, ws.sc, ws.aux,
-                       ws.stages, ws.out)
+    closed_loop_sample(x, cs, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first),
+                       Detector(env.sim.tables.Jd, P.finger_of, False),
+                       Reference(env.plan.phi[k].copy(), env.plan.torque[k].copy()),
+                       Noise(np.zeros(env.N), np.zeros(env.N)), ws.uv_new, ws.cw,
+                       Scratch(ws.sc, ws.aux, ws.stages), ws.out)
     return x
 
 
@@ -82,7 +83,8 @@ def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
     dx = np.zeros_like(x0)
     z = np.zeros(env.N)
     st = env.sim.state
-    rhs(0.0, x0, dx, P.joint, P.finger, P.scalar, st.O, P.first, 0.0, z, z, st.sc, st.aux)
+    rhs(0.0, x0, dx, Plant(P.joint, P.finger, P.scalar, st.O, P.first), Held(0.0, z, z), st.sc,
+        st.aux)
     # the stop spring balances the elastic return at zero gauge pressure: only rounding is
     # left (~1e-13 rad/s^2, against 93 rad/s^2 when phi0 = -tau0/k_stop left out k_E)
     assert np.abs(dx[:-1]).max() < 1e-9

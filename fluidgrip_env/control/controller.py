@@ -36,6 +36,7 @@ from fluidgrip_env.control.layout import (
     c_cf,
     c_sc,
 )
+from fluidgrip_env.plant.bundles import Orifices
 from fluidgrip_env.plant.dynamics import KERNEL, displacement, solve_flow
 from fluidgrip_env.plant.layout import (
     J_CA,
@@ -170,8 +171,8 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             p0 += cw[CW_PA, q] / nopen
             lo = min(lo, cw[CW_PA, q])
             hi = max(hi, cw[CW_PA, q])
-    pt = solve_flow(qd, 0.0, cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], p0, lo, hi, True,
-                    cw[CW_Q], cw[CW_DQ])[0]
+    valves = Orifices(cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], cw[CW_Q], cw[CW_DQ])
+    pt = solve_flow(qd, 0.0, valves, p0, lo, hi, True)[0]
     if pt < S[S_PGUARD]:
         pt = S[S_PGUARD]
     # pump law inverted for that pressure and flow (quasi-static line), then the integral part

@@ -7,7 +7,9 @@ FluidGripVectorEnv run), and from FluidGripEnv's own helpers for batches of acti
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
 
 from fluidgrip_env.jit import NO_RUNTIME
@@ -48,11 +50,27 @@ def map_action_rows(A, stroke, mrange, q, PHI, M):
         map_action(A[j], stroke, mrange, q, PHI[j], M[j])
 
 
+class ObsTables(NamedTuple):
+    """How `encode` writes the observation (observation.ObservationLayout's tables): the
+    entries of cs it reads and their scales, where each participating finger's phase goes,
+    the plan rows (one per sample), the blocks' offsets (IX_*) and the bounds."""
+
+    src: np.ndarray
+    scale: np.ndarray
+    i_phase: np.ndarray
+    plan: np.ndarray
+    ix: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+
 @njit(cache=True, **NO_RUNTIME)
-def encode(cs, src, scale, phase, i_phase, plan_row, prev, up, t, ix, lo, hi, out):
-    """Write the observation into `out` (float32): the measured blocks cs[src] * scale, the
-    phases (p - 1) / 4 at i_phase (0 for fingers that do not participate), the plan row, the
-    previous action, the pump command and the time, each clipped to [lo, hi]."""
+def encode(cs, phase, prev, up, t, plan_row, tab, out):
+    """Write the observation into `out` (float32) by the tables `tab` (ObsTables): the
+    measured blocks cs[src] * scale, the phases (p - 1) / 4 at i_phase (0 for fingers that do
+    not participate), the plan row, the previous action, the pump command `up` and the time
+    `t`, each clipped to [lo, hi]."""
+    src, scale, i_phase, ix, lo, hi = tab.src, tab.scale, tab.i_phase, tab.ix, tab.lo, tab.hi
     nm = src.shape[0]
     for i in range(nm):
         out[i] = cs[src[i]] * scale[i]

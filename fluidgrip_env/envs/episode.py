@@ -20,10 +20,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from fluidgrip_env.closed_loop import OUT_OK, closed_loop_sample
+from fluidgrip_env.closed_loop import OUT_OK, Detector, Noise, Reference, closed_loop_sample
 from fluidgrip_env.coordination.petri import advance
-from fluidgrip_env.envs.encoding import clip_action, encode, map_action
+from fluidgrip_env.envs.encoding import ObsTables, clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.plant.bundles import Plant, Scratch
 from fluidgrip_env.task import (
     E_K,
     E_OBJ_X,
@@ -102,11 +103,6 @@ class StepTables(NamedTuple):
     ix: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
-
-
-# step_rows_threaded passes the bundles flat (a parallel loop's gufunc takes no named tuple):
-# rows, actions, then the StepState fields, then the StepTables fields
-assert (len(StepState._fields), len(StepTables._fields)) == (25, 23)
 
 
 def history_width(n_joints: int, n_fingers: int, n_part: int) -> int:
@@ -197,12 +193,18 @@ def finish(a, s, t):
 
 
 @njit(cache=True, **NO_RUNTIME)
-def observe(ep, cs, phase, prev, src, scale, i_phase, obs_plan, ix, lo, hi, obs):
-    """The observation after sample k (encoding.encode with the plan row and time of k)."""
-    k_max = obs_plan.shape[0] - 1
+def observe(ep, cs, phase, prev, tab, obs):
+    """The observation after sample k (encoding.encode by the tables `tab`, ObsTables, with
+    the plan row and time of k)."""
+    k_max = tab.plan.shape[0] - 1
     kk = min(int(ep[E_K]), k_max)
-    encode(cs, src, scale, phase, i_phase, obs_plan[kk], prev, ep[E_UP], kk / k_max, ix, lo, hi,
-           obs)
+    encode(cs, phase, prev, ep[E_UP], kk / k_max, tab.plan[kk], tab, obs)
+
+
+@njit(cache=True, **NO_RUNTIME)
+def obs_tables(t):
+    """The observation's tables of the StepTables `t`."""
+    return ObsTables(t.src, t.scale, t.i_phase, t.obs_plan, t.ix, t.lo, t.hi)
 
 
 @njit(cache=True, **NO_RUNTIME)
@@ -220,12 +222,12 @@ def step_sample(a, s, t):
         s.x_before[i] = s.x[i]
     for i in range(s.cs.shape[0]):
         s.cs_before[i] = s.cs[i]
-    closed_loop_sample(s.x, s.cs, t.J, t.Jd, t.F, t.S, s.O, t.finger_of, t.first, s.phi_s,
-                       s.m_s, t.ideal, s.noise_phi, s.noise_p, s.uv_new, s.cw, s.sc, s.aux,
-                       s.stages, s.out)
+    closed_loop_sample(s.x, s.cs, Plant(t.J, t.F, t.S, s.O, t.first),
+                       Detector(t.Jd, t.finger_of, t.ideal), Reference(s.phi_s, s.m_s),
+                       Noise(s.noise_phi, s.noise_p), s.uv_new, s.cw,
+                       Scratch(s.sc, s.aux, s.stages), s.out)
     failed = finish(a, s, t)
-    observe(s.ep, s.cs, s.phase, s.prev, t.src, t.scale, t.i_phase, t.obs_plan, t.ix, t.lo,
-            t.hi, s.obs)
+    observe(s.ep, s.cs, s.phase, s.prev, obs_tables(t), s.obs)
     return STEP_FAILED if failed else STEP_OK
 
 
@@ -249,10 +251,9 @@ def step_rows(rows, A, B, t):
 
 
 @njit(cache=True, parallel=True)
-def step_rows_threaded(*args):
-    """`step_rows` on numba's threads (`numba.set_num_threads` before the call sets how many),
-    with the bundles passed flat: (rows, A, *B, *t). Compiled with the runtime, which the
-    threads need. Each row reads the shared tables and writes only its own rows, so the result
-    does not depend on the threads."""
-    for j in prange(args[0].shape[0]):
-        step_row(j, args[0], args[1], StepState(*args[2:27]), StepTables(*args[27:50]))
+def step_rows_threaded(rows, A, B, t):
+    """`step_rows` on numba's threads (`numba.set_num_threads` before the call sets how many).
+    Compiled with the runtime, which the threads need. Each row reads the shared tables and
+    writes only its own rows, so the result does not depend on the threads."""
+    for j in prange(rows.shape[0]):
+        step_row(j, rows, A, B, t)

@@ -19,6 +19,9 @@ import numpy as np
 from fluidgrip_env import task as T
 from fluidgrip_env.closed_loop import (
     FAILURES,
+    Detector,
+    Noise,
+    Reference,
     Workspace,
     measure_step,
     new_control_state,
@@ -35,10 +38,12 @@ from fluidgrip_env.control.layout import (
 from fluidgrip_env.coordination.petri import GraspPetriNet, start_net
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.encoding import ObsTables
 from fluidgrip_env.envs.observation import ObservationLayout
 from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, check_range
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
+from fluidgrip_env.plant.bundles import Held, Plant, Scratch
 from fluidgrip_env.plant.kinematics import finger_clearance
 from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
@@ -170,6 +175,8 @@ class GraspSimulation:
             mgrasp_p=np.ascontiguousarray(self.m_grasp[q]), w=self.task.table, lay=lay,
             src=layout.src, scale=layout.scale, i_phase=layout.i_phase, obs_plan=layout.plan,
             ix=layout.ix, lo=layout.lo, hi=layout.hi)
+        self._obs_tables = ObsTables(layout.src, layout.scale, layout.i_phase, layout.plan,
+                                     layout.ix, layout.lo, layout.hi)
         self.noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
         # what an episode starts from: the plan's first references as the previous action,
         # and (object, O, x, cs) of the last object started
@@ -261,8 +268,7 @@ class GraspSimulation:
         t = self.tables
         self._judge_fn(st, t)  # the criteria at the start (phase 1 reached)
         # a row of a batch has the types of this simulation's own arrays: the same kernel
-        self._observe_fn(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase,
-                         t.obs_plan, t.ix, t.lo, t.hi, st.obs)
+        self._observe_fn(st.ep, st.cs, st.phase, st.prev, self._obs_tables, st.obs)
 
     def start(self, obj: ObjectParams) -> None:
         """Start an episode with `obj` (checked clear by the caller)."""
@@ -366,14 +372,13 @@ class GraspSimulation:
         st.cs_before[:] = st.cs
         up = control(st.cs, t.J, t.S, t.finger_of, st.phi_s, st.m_s, st.uv_new, st.cw)
         uv_prev = st.cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
-        integrate_sample_radau(st.x, t.J, t.F, t.S, st.O, t.first, up, uv_prev, st.uv_new,
-                               st.sc, st.aux)
-        measure_step(st.x, st.cs, t.J, t.Jd, t.S, st.O, t.finger_of, t.first, st.phi_s, st.m_s,
-                     up, t.ideal, st.noise_phi, st.noise_p, st.uv_new, st.cw, st.sc, st.aux,
-                     st.out)
+        plant = Plant(t.J, t.F, t.S, st.O, t.first)
+        integrate_sample_radau(st.x, plant, Held(up, uv_prev, st.uv_new), st.sc, st.aux)
+        measure_step(st.x, st.cs, plant, Detector(t.Jd, t.finger_of, t.ideal),
+                     Reference(st.phi_s, st.m_s), Noise(st.noise_phi, st.noise_p), up,
+                     st.uv_new, st.cw, Scratch(st.sc, st.aux, st.stages), st.out)
         failed = E.finish(a, st, t)
-        E.observe(st.ep, st.cs, st.phase, st.prev, t.src, t.scale, t.i_phase, t.obs_plan, t.ix,
-                  t.lo, t.hi, st.obs)
+        E.observe(st.ep, st.cs, st.phase, st.prev, self._obs_tables, st.obs)
         return failed
 
     # ----------------------------------------------------------------- reading
@@ -456,8 +461,8 @@ class GraspSimulation:
 
     def _observe_args(self, lo, hi, out) -> tuple:
         t = self.tables
-        return (self._ep, self._cs, self.monitor.phase, self._prev_action, t.src, t.scale,
-                t.i_phase, t.obs_plan, t.ix, lo, hi, out)
+        tab = ObsTables(t.src, t.scale, t.i_phase, t.obs_plan, t.ix, lo, hi)
+        return (self._ep, self._cs, self.monitor.phase, self._prev_action, tab, out)
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:

@@ -202,7 +202,7 @@ class FluidGripVectorEnv(VectorEnv):
             before = numba.get_num_threads()  # numba's setting is the caller's: put it back
             numba.set_num_threads(self.num_threads)
             try:
-                E.step_rows_threaded(rows, a, *self._batch, *sim.tables)
+                E.step_rows_threaded(rows, a, self._batch, sim.tables)
             finally:
                 numba.set_num_threads(before)
         else:

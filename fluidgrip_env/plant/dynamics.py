@@ -22,6 +22,7 @@ import math
 from numba import njit
 
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.plant.bundles import Orifices
 from fluidgrip_env.plant.layout import (
     F_BX,
     F_BY,
@@ -117,10 +118,12 @@ def return_torque(J, q, phi):
 
 
 @njit(**INLINE)
-def flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv):
-    """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp, with the regularised
-    square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4) (odd, smooth, monotone; one sqrt pair and one
-    division per open valve); each open valve's flow s_q kv g and its derivative go to qv, dqv."""
+def flow_residual(p, supply, slope, o):
+    """f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) and df/dp over the valves `o`
+    (bundles.Orifices), with the regularised square-root law g(dp) = dp / (dp^2 + p_cr^2)^(1/4)
+    (odd, smooth, monotone; one sqrt pair and one division per open valve); each open valve's
+    flow s_q kv g and its derivative go to o.qv, o.dqv."""
+    pa, s, n, kv, pcr, qv, dqv = o
     f = supply - slope * p
     df = -slope
     for q in range(n):
@@ -138,10 +141,11 @@ def flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv):
 
 
 @njit(**INLINE)
-def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
-    """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q), which falls with p;
-    returns (p, pe), pe the last iterate where flow_residual wrote the valve flows qv and their
-    derivatives dqv (the flows at p are then qv + dqv (p - pe) to O(|p - pe|^2)).
+def solve_flow(supply, slope, o, p0, lo, hi, widen):
+    """Root p of f(p) = supply - slope*p - sum_q s_q kv g(p - pa_q) over the valves `o`
+    (bundles.Orifices), which falls with p; returns (p, pe), pe the last iterate where
+    flow_residual wrote the valve flows o.qv and their derivatives o.dqv (the flows at p are
+    then qv + dqv (p - pe) to O(|p - pe|^2)).
 
     [lo, hi] must bracket the root unless `widen`, which widens it first. Newton steps, bisection
     whenever Newton would leave the bracket; stops once a Newton step is below 10 Pa. The error
@@ -154,13 +158,13 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
     if widen:
         step = 1.0e4
         for _ in range(200):
-            if flow_residual(lo, supply, slope, pa, s, n, kv, pcr, qv, dqv)[0] >= 0.0:
+            if flow_residual(lo, supply, slope, o)[0] >= 0.0:
                 break
             lo -= step
             step *= 2.0
         step = 1.0e4
         for _ in range(200):
-            if flow_residual(hi, supply, slope, pa, s, n, kv, pcr, qv, dqv)[0] <= 0.0:
+            if flow_residual(hi, supply, slope, o)[0] <= 0.0:
                 break
             hi += step
             step *= 2.0
@@ -168,7 +172,7 @@ def solve_flow(supply, slope, pa, s, n, kv, pcr, p0, lo, hi, widen, qv, dqv):
     pe = p
     for _ in range(100):
         pe = p
-        f, df = flow_residual(p, supply, slope, pa, s, n, kv, pcr, qv, dqv)
+        f, df = flow_residual(p, supply, slope, o)
         newton = df < 0.0
         pn = p - f / df if newton else p
         # a Newton step below 10 Pa leaves < 6.2e-3 Pa (quadratic convergence; docstring).
@@ -210,13 +214,12 @@ def line_pressure(S, nu, sc, n, p0):
     if not any_open:
         p = max(pst, pmin)
         return p, p
-    qv = sc[SC_Q]
-    dqv = sc[SC_DQ]
+    o = Orifices(pa, s, n, S[S_KV], S[S_PCR], sc[SC_Q], sc[SC_DQ])
     if lo < pmin:
-        if flow_residual(pmin, qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], qv, dqv)[0] <= 0.0:
+        if flow_residual(pmin, qmax * nu, gp, o)[0] <= 0.0:
             return pmin, pmin  # the pump cavitates: it delivers only what the valves pass there
         lo = pmin
-    return solve_flow(qmax * nu, gp, pa, s, n, S[S_KV], S[S_PCR], p0, lo, hi, False, qv, dqv)
+    return solve_flow(qmax * nu, gp, o, p0, lo, hi, False)
 
 
 @njit(**KERNEL)
@@ -318,11 +321,13 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
 
 
 @njit(**INLINE)
-def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=False):
-    """dx/dt for the whole plant; also fills `aux` and the contact torques sc[SC_TAUC].
+def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
+    """dx/dt for the whole plant (bundles.Plant); also fills `aux` and the contact torques
+    sc[SC_TAUC].
 
-    t_rel is the time since the start of the current sample (valve ramps), up the pump command and
-    uv_prev/uv_now the valve commands of the previous and current sample (all held, eq. 17).
+    t_rel is the time since the start of the current sample (valve ramps), `u` the inputs held
+    over it (bundles.Held: the pump command, the valve commands of the previous and current
+    sample, eq. 17).
 
     Each link's sine and cosine: without `rotate`, math.sin and math.cos, kept in sc as the
     anchor (SC_TH0, SC_SN0, SC_CS0); with it, the anchor rotated by the angle's distance d from
@@ -333,9 +338,10 @@ def rhs(t_rel, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, rotate=Fa
     does not grow along the sample, and the first evaluation sets them from the sample's start
     state, so the sample stays a function of that state alone.
     """
-    N = first.shape[0] - 1
-    N = first[N]
+    J, F, S, O, first = plant
+    up, uv_prev, uv_now = u
     nf = first.shape[0] - 1
+    N = first[nf]
     io = 4 * N
     pmin = S[S_PMIN]
 

@@ -101,10 +101,11 @@ def at_rest(dx, n_joints, ta, frac):
 
 
 @njit(**KERNEL)
-def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, aux, stages):
-    """Advance x in place over [0, ta] in nsub RK4 steps; leaves aux/sc at the final state and
-    returns the smallest stop clearance (stop_clearance) over the step ends. nsub = 0 is one
-    evaluation at x: its rates in stages[0], the outputs in aux/sc.
+def integrate_sample(x, plant, u, ta, nsub, work):
+    """Advance x in place over [0, ta] in nsub RK4 steps of the plant (bundles.Plant) with the
+    inputs `u` held (bundles.Held); leaves the scratch `work` (bundles.Scratch: sc, aux) at the
+    final state and returns the smallest stop clearance (stop_clearance) over the step ends.
+    nsub = 0 is one evaluation at x: its rates in work.stages[0], the outputs in aux/sc.
 
     The valve openings are linear ramps that end at t = valve_time: the steps are sized so that
     one step ends there (ramp_steps), since a kink inside a step costs RK4 its order.
@@ -116,6 +117,8 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
     tolerance (dynamics.solve_flow), and only through the sample's own evaluations, so the
     trajectory is still a function of the state at the sample's start.
     """
+    J, S, first = plant.J, plant.S, plant.first
+    sc, aux, stages = work
     n = x.shape[0]
     k1, k2, k3, k4, xs = stages[0], stages[1], stages[2], stages[3], stages[4]
     io_pl = n - 1
@@ -152,7 +155,7 @@ def integrate_sample(x, J, F, S, O, first, up, uv_prev, uv_now, ta, nsub, sc, au
             xin, k, te = xs, k3, t + 0.5 * h
         else:
             xin, k, te = xs, k4, t + h
-        rhs(te, xin, k, J, F, S, O, first, up, uv_prev, uv_now, sc, aux, 0 < e)
+        rhs(te, xin, k, plant, u, sc, aux, 0 < e)
         if istep == nsub:
             break
         if st == 0:

@@ -26,19 +26,20 @@ def atol_vector(n_joints: int) -> np.ndarray:
     ])
 
 
-def integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_now, sc, aux,
-                           rtol: float = 1e-8):
-    """Advance x in place over one sample with Radau; leaves sc/aux at the final state."""
+def integrate_sample_radau(x, plant, u, sc, aux, rtol: float = 1e-8):
+    """Advance x in place over one sample of the plant (bundles.Plant) with the inputs `u` held
+    (bundles.Held) with Radau; leaves sc/aux at the final state."""
     dx = np.zeros_like(x)
 
     def f(t, y):
         out = np.empty_like(y)
-        rhs(t, y, out, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+        rhs(t, y, out, plant, u, sc, aux)
         return out
 
+    S = plant.S
     ta = S[S_TA]
     tv = min(S[S_TAUV], ta)
-    atol = atol_vector(int(first[-1]))
+    atol = atol_vector(int(plant.first[-1]))
     y = x.copy()
     for t0, t1 in ((0.0, tv), (tv, ta)):
         if t1 <= t0:
@@ -48,5 +49,5 @@ def integrate_sample_radau(x, J, F, S, O, first, up, uv_prev, uv_now, sc, aux,
             raise RuntimeError(f"Radau failed on [{t0}, {t1}]: {sol.message}")
         y = sol.y[:, -1]
     x[:] = y
-    rhs(ta, x, dx, J, F, S, O, first, up, uv_prev, uv_now, sc, aux)
+    rhs(ta, x, dx, plant, u, sc, aux)
     x[-1] = aux[A_PL]
