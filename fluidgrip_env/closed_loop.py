@@ -19,6 +19,7 @@ from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.layout import X_OMEGA, X_OVX, X_OVY, X_PLINE, at
 from fluidgrip_env.plant.bundles import Held
 from fluidgrip_env.plant.dynamics import A_DMAX, A_PL, SC_FN, SC_PA, SC_TAUC
 from fluidgrip_env.plant.integrator import (
@@ -173,11 +174,11 @@ def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
     for q in range(N):
         if ok > 0.0 and not abs(sc[SC_PA, q]) <= pb:
             ok = FAIL_PRESSURE
-        if ok > 0.0 and not abs(x[N + q]) <= wb:
+        if ok > 0.0 and not abs(x[at(X_OMEGA, N, 0) + q]) <= wb:
             ok = FAIL_JOINT_SPEED
-    io = 4 * N
     vb = S[S_VBOUND]
-    if ok > 0.0 and not x[io + 3] * x[io + 3] + x[io + 4] * x[io + 4] <= vb * vb:
+    ovx, ovy = x[at(X_OVX, N, 0)], x[at(X_OVY, N, 0)]
+    if ok > 0.0 and not ovx * ovx + ovy * ovy <= vb * vb:
         ok = FAIL_OBJECT_SPEED
     if ok > 0.0 and not aux[A_DMAX] <= S[S_DBOUND] * O[O_R]:
         ok = FAIL_PENETRATION
@@ -249,7 +250,7 @@ def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
         # rates at x move no state by more than frac of its tolerance, x is a rest and stays
         # (the gripper waiting for its plan, an object held with the valves closed); one
         # evaluation instead of 93-129 (SimParams.rest_fraction)
-        io_pl = x.shape[0] - 1
+        io_pl = at(X_PLINE, N, 0)
         p_start = x[io_pl]
         integrate_sample(x, plant, u, ta, 0, work)
         done = at_rest(stages[0], N, ta, frac)

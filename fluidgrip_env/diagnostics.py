@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fluidgrip_env.plant import layout as L
+from fluidgrip_env.layout import STATE
 from fluidgrip_env.plant.kinematics import finger_clearance
 
 
@@ -29,7 +29,7 @@ def measure(env) -> dict:
     u = env.unwrapped
     sim = u.sim
     N = u.N
-    o = L.offsets(N)
+    o = STATE.offsets(N)
     x = sim.state.x
     pa = sim.state.sc[0, :N]  # chamber pressures at the end of the last sample
     obj = u.object

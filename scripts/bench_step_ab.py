@@ -50,18 +50,22 @@ if CPU:  # under valgrind: the host CPU as it is outside, so that the built kern
     ll.get_host_cpu_name = lambda: _name
     ll.get_host_cpu_features = lambda: _Features()
 from fluidgrip_env import FluidGripEnv
+scenario = sys.argv[1]
+env = FluidGripEnv(scenario=scenario if scenario == "random" else int(scenario))
+"""
+
+# the tree's Petri net (its JIT-compiled helpers stay out of the callgrind replay)
+POLICY = r"""
 import importlib
 try:
     import fluidgrip_env.baselines.policies as P
     assert os.path.dirname(os.path.dirname(P.__file__)) == os.environ["PYTHONPATH"]
 except (ImportError, AssertionError):  # 0.8.0: the tree's top-level package of that name
     P = importlib.import_module("baselines.policies")
-scenario = sys.argv[1]
-env = FluidGripEnv(scenario=scenario if scenario == "random" else int(scenario))
 policy = P.PetriNetCoordination(env)
 """
 
-TIMER = SETUP + r"""
+TIMER = SETUP + POLICY + r"""
 import time
 clock = time.perf_counter
 def episode(seed):
@@ -88,7 +92,7 @@ for r in range(12):
 print(float(np.median(rounds)))
 """
 
-RECORD = SETUP + r"""
+RECORD = SETUP + POLICY + r"""
 out = []
 for i in range(12):
     obs, _ = env.reset(seed=i)

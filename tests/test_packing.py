@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from fluidgrip_env.layout import STATE
 from fluidgrip_env.params import GripperParams, ObjectParams
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant import packing
@@ -32,10 +33,29 @@ def test_a_changed_parameter_lands_in_its_column_only():
 
 
 def test_state_offsets_are_the_kernels_convention():
-    # the kernels address the scalars after the four joint blocks as x[4 N + i]
+    # the state's four joint blocks, then its scalars (layout.STATE, which the kernels read
+    # through layout.at)
     N = 4
-    o = L.offsets(N)
+    o = STATE.offsets(N)
     assert [o[k] for k in ("phi", "omega", "volume", "xi")] == [0, N, 2 * N, 3 * N]
     assert [o[k] - 4 * N for k in ("nu", "ox", "oy", "ovx", "ovy", "pumped", "push",
                                    "p_line")] == list(range(8))
-    assert L.state_size(N) == 4 * N + 8
+    assert STATE.size(N) == 4 * N + 8
+
+
+@pytest.mark.parametrize("N, n", [(4, 2), (6, 3), (1, 1)])
+def test_a_layout_gives_the_kernels_and_python_the_same_offsets(N, n):
+    """layout.at (compiled, from the block's constant) and Layout.offsets (Python) agree, and
+    the named views tile the array in order."""
+    from fluidgrip_env.layout import Layout, at
+
+    spec = Layout("t", (("a", "N"), ("b", 2), ("c", "n"), ("d", 1), ("e", "N")))
+    o = spec.offsets(N, n)
+    assert all(at(spec.coef(k), N, n) == o[k] for k in o)
+    assert spec.size(N, n) == 2 * N + n + 3
+    a = np.arange(float(spec.size(N, n)))
+    views = spec.views(a, N, n)
+    assert np.array_equal(np.concatenate(list(views.values())), a)
+    assert views["d"].tolist() == [o["d"]] and views["e"][0] == N + 2 + n + 1
+    with pytest.raises(ValueError, match="needs"):
+        spec.views(a[:-1], N, n)

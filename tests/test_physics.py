@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.layout import STATE
 from fluidgrip_env.params import (
     DISTAL,
     ContactParams,
@@ -42,7 +43,7 @@ def test_fluid_is_conserved_with_the_pump_accounted_for():
     """Chambers gain exactly what the pump delivered (random references stress every valve)."""
     env = FluidGripEnv(scenario=3)
     env.reset(seed=0)
-    o = L.offsets(env.N)
+    o = STATE.offsets(env.N)
     v0 = env.get_state()["x"][o["volume"]:o["volume"] + env.N].sum()
     rng = np.random.default_rng(4)
     for _ in range(70):
@@ -198,7 +199,7 @@ def _contact_setup(overlap):
     n = (qpt - c) / np.linalg.norm(qpt - c)
     gap = np.linalg.norm(qpt - c) - PLANNED_OBJECT.radius - p.contact.pad_radius
     shift = (gap + overlap) * n
-    o = L.offsets(N)
+    o = STATE.offsets(N)
     x[o["ox"]] += shift[0]
     x[o["oy"]] += shift[1]
     x[:2] = 0.0  # thumb open, far from the object
@@ -232,7 +233,7 @@ def test_stuck_object_stays_put_under_sub_static_load(overlap, moves):
     P.joint[:, L.J_INERTIA] *= 1e9
     O = object_array(PLANNED_OBJECT)
     sc, aux, st = make_work(p.n_joints, P.first, x.size)
-    o = L.offsets(p.n_joints)
+    o = STATE.offsets(p.n_joints)
     start = x[[o["ox"], o["oy"]]].copy()
     closed = np.zeros(4)
     for _ in range(4):
@@ -250,7 +251,7 @@ def test_friction_has_no_jump_where_the_object_breaks_loose():
     """Just above the static limit (load mu_s m g (1 + 1e-4)) the object at rest accelerates by
     ~(load - mu_s m g)/m, not by (mu_s - mu_k) g = 0.98 m/s^2 as with a sudden drop to mu_k:
     the force is continuous across break-away (the integrator's order depends on it)."""
-    o = L.offsets(4)
+    o = STATE.offsets(4)
     w = PLANNED_OBJECT.mass * ContactParams().gravity
     limit = PLANNED_OBJECT.static_friction * w / PLANNED_OBJECT.stiffness  # overlap at mu_s m g
     acc = {}
@@ -276,7 +277,7 @@ def test_rk4_keeps_fourth_order_over_a_sample_in_which_valves_open():
     far = ObjectParams(radius=0.01, position=(0.0, 0.3))  # no contact, no table friction
     O = object_array(far)
     N = p.n_joints
-    o = L.offsets(N)
+    o = STATE.offsets(N)
     x0 = initial_state(p, far)
     phi = np.radians([30.0, 20.0, 30.0, 20.0])  # mid-range, at rest: no stop is touched
     x0[:N] = phi
@@ -411,9 +412,10 @@ def test_every_caller_of_an_inlined_kernel_is_compiled_with_the_kernel_options()
         for name, obj in vars(mod).items():
             if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
                 dispatchers[(mod.__name__, name)] = obj
-    # by id: a module global named in a function may be unhashable
+    # by id: a module global named in a function may be unhashable; the inlined kernels are
+    # those with KERNEL's float options (dynamics.INLINE), not integer helpers (layout.at)
     inline = {id(obj) for obj in dispatchers.values()
-              if obj.targetoptions.get("inline") == "always"}
+              if obj.targetoptions.get("inline") == "always" and "fastmath" in obj.targetoptions}
     assert id(D.rhs) in inline and id(D.solve_flow) in inline
     callers = []
     for (modname, name), obj in dispatchers.items():

@@ -19,7 +19,7 @@ PACKAGE = Path(__file__).resolve().parents[1]  # fluidgrip_env/
 KERNEL_SOURCES = ("closed_loop.py", "plant/bundles.py", "plant/dynamics.py", "plant/integrator.py",
                   "plant/layout.py", "control/controller.py", "control/detection.py",
                   "control/layout.py", "coordination/petri.py", "envs/encoding.py",
-                  "envs/episode.py", "task.py", "jit.py")
+                  "envs/episode.py", "task.py", "layout.py", "jit.py")
 STAMP = "kernel-sources.sha1"
 
 

@@ -21,7 +21,6 @@ from fluidgrip_env.envs.simulation import (
     ObjectOverlapError,
 )
 from fluidgrip_env.params import check_integer
-from fluidgrip_env.plant import layout as L
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 from fluidgrip_env.task import E_K, E_REWARD, NE_SCALARS
 
@@ -346,22 +345,14 @@ class FluidGripEnv(gym.Env):
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
                             "gym.make('FluidGrip-v4', render_mode='rgb_array')")
             return None
-        from fluidgrip_env.control.layout import finger_contacts_at
-        from fluidgrip_env.plant.dynamics import SC_PA
-        from fluidgrip_env.task import E_UP
         from fluidgrip_env.viz.frame import FrameRenderer
 
         if self._renderer is None:
             self._renderer = FrameRenderer(self.params, self.width, self.height)
-        st = self.sim.state
-        x, cs = st.x, st.cs
-        o = L.offsets(self.N)
-        cf = finger_contacts_at(self.N)
-        phases = np.zeros(self.n, np.int64)
-        phases[self.part_fingers] = st.phase
+        r = self.sim.readings()
         frame = self._renderer.frame(
-            x[:self.N], (x[o["ox"]], x[o["oy"]]), self.object.radius, cs[cf:cf + self.n] > 0.5,
-            phases, st.sc[SC_PA, :self.N], x[o["p_line"]], st.ep[E_UP], self.k / self.k_max)
+            r["angles"], r["object_position"], self.object.radius, r["contacts"], r["phases"],
+            r["chamber_pressures"], r["line_pressure"], r["pump_command"], self.k / self.k_max)
         if self.render_mode == "rgb_array":
             return frame
         import matplotlib.pyplot as plt

@@ -40,10 +40,12 @@ from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.encoding import ObsTables
 from fluidgrip_env.envs.observation import ObservationLayout
+from fluidgrip_env.layout import STATE
 from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, check_range
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.bundles import Held, Plant, Scratch
+from fluidgrip_env.plant.dynamics import SC_PA
 from fluidgrip_env.plant.kinematics import finger_clearance
 from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
@@ -155,7 +157,7 @@ class GraspSimulation:
         self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
                               self.packed.finger_of, self.part_fingers, N, n)
-        o = L.offsets(N)
+        o = STATE.offsets(N)
         lay = np.zeros(T.NLAY, np.int64)
         lay[T.LAY_OX], lay[T.LAY_OY], lay[T.LAY_PUSH] = o["ox"], o["oy"], o["push"]
         lay[T.LAY_CF], lay[T.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
@@ -186,14 +188,14 @@ class GraspSimulation:
         # the state arrays exist from the start (start() fills them in place), so the compiled
         # step's bundles are bound once here: scratch of the compiled sample (every entry is
         # written before it is read), then the episode's arrays
-        self._ws = Workspace(N, n, P.first, L.state_size(N))
-        self._x, self._cs = np.zeros(L.state_size(N)), np.zeros(control_state_size(N, n))
+        self._ws = Workspace(N, n, P.first, STATE.size(N))
+        self._x, self._cs = np.zeros(STATE.size(N)), np.zeros(control_state_size(N, n))
         self._O = np.zeros(L.NO)
         self._ep = np.zeros(T.episode_size(N, n))
         self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
         self._queue = np.zeros((self.detection_delay, n))
         self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
-        self._x_before = np.zeros(L.state_size(N))
+        self._x_before = np.zeros(STATE.size(N))
         self._cs_before = np.zeros(control_state_size(N, n))
         self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
         self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
@@ -402,6 +404,21 @@ class GraspSimulation:
         """The paper's criteria for the episode so far, and success (`task.criteria`:
         what the compiled step's `task.judge` wrote)."""
         return T.criteria(self._ep.tolist())
+
+    def readings(self) -> dict:
+        """What a frame shows of the simulation now, by name (copies): the true joint angles
+        (rad), the object's position (m), the detected contact per finger, each finger's phase
+        (0 for a finger that does not participate), the chamber pressures and the line pressure
+        (Pa, true), the last pump command."""
+        x = STATE.views(self._x, self.N)
+        cf = finger_contacts_at(self.N)
+        phases = np.zeros(self.n, np.int64)
+        phases[self.part_fingers] = self.monitor.phase
+        return {"angles": x["phi"].copy(), "object_position": (float(x["ox"][0]),
+                                                              float(x["oy"][0])),
+                "contacts": self._cs[cf:cf + self.n] > 0.5, "phases": phases,
+                "chamber_pressures": self._ws.sc[SC_PA, :self.N].copy(),
+                "line_pressure": float(x["p_line"][0]), "pump_command": float(self._ep[T.E_UP])}
 
     def _history_columns(self) -> dict:
         """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""

@@ -22,6 +22,20 @@ import math
 from numba import njit
 
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.layout import (
+    X_NU,
+    X_OMEGA,
+    X_OVX,
+    X_OVY,
+    X_OX,
+    X_OY,
+    X_PLINE,
+    X_PUMPED,
+    X_PUSH,
+    X_VOLUME,
+    X_XI,
+    at,
+)
 from fluidgrip_env.plant.bundles import Orifices
 from fluidgrip_env.plant.layout import (
     F_BX,
@@ -271,9 +285,10 @@ def finger_accelerations(x, dx, J, sc, N, q0, m):
                 sc[SC_M, i * m + j] += mk * (gi_x * sc[SC_GX, q0 + j]
                                              + gi_y * sc[SC_GY, q0 + j]) + J[qk, J_INERTIA]
     solve_small(sc, m)
+    iom = at(X_OMEGA, N, 0)
     for i in range(m):
-        dx[q0 + i] = x[N + q0 + i]
-        dx[N + q0 + i] = sc[SC_B, i]
+        dx[q0 + i] = x[iom + q0 + i]
+        dx[iom + q0 + i] = sc[SC_B, i]
 
 
 @njit(**INLINE)
@@ -314,10 +329,11 @@ def two_link_accelerations(x, dx, J, sc, N, q0):
     # Cramer's rule: one division instead of elimination's three in a row (their latencies add
     # up); the matrix is SPD with a condition number of ~30, so it loses nothing measurable
     inv = 1.0 / (m00 * m11 - m01 * m01)
-    dx[q0] = x[N + q0]
-    dx[q1] = x[N + q1]
-    dx[N + q0] = (m11 * b0 - m01 * b1) * inv
-    dx[N + q1] = (m00 * b1 - m01 * b0) * inv
+    iom = at(X_OMEGA, N, 0)
+    dx[q0] = x[iom + q0]
+    dx[q1] = x[iom + q1]
+    dx[iom + q0] = (m11 * b0 - m01 * b1) * inv
+    dx[iom + q1] = (m00 * b1 - m01 * b0) * inv
 
 
 @njit(**INLINE)
@@ -342,16 +358,15 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
     up, uv_prev, uv_now = u
     nf = first.shape[0] - 1
     N = first[nf]
-    io = 4 * N
     pmin = S[S_PMIN]
 
     # --- hydraulics (eqs. 14-16)
     ramp = min(t_rel / S[S_TAUV], 1.0)  # the same for every valve: one division, not N
     for q in range(N):
-        sc[SC_PA, q] = chamber_pressure(J, q, x[q], x[2 * N + q], pmin)
+        sc[SC_PA, q] = chamber_pressure(J, q, x[q], x[at(X_VOLUME, N, 0) + q], pmin)
         sc[SC_S, q] = uv_prev[q] + (uv_now[q] - uv_prev[q]) * ramp
-    nu = x[io]
-    pl, pe = line_pressure(S, nu, sc, N, x[io + 7])
+    nu = x[at(X_NU, N, 0)]
+    pl, pe = line_pressure(S, nu, sc, N, x[at(X_PLINE, N, 0)])
     qsum = 0.0
     for q in range(N):
         qv = 0.0
@@ -360,14 +375,14 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
             # no square roots again, and the flows sum to the pump's at pl (pumped volume and
             # chambers agree to rounding); the linearisation's own error is ~g''(pl - pe)^2
             qv = sc[SC_Q, q] + sc[SC_DQ, q] * (pl - pe)
-        dx[2 * N + q] = qv
+        dx[at(X_VOLUME, N, 0) + q] = qv
         qsum += qv
-    dx[io] = (up - nu) * S[S_TAUM_INV]
+    dx[at(X_NU, N, 0)] = (up - nu) * S[S_TAUM_INV]
     if pl <= pmin:
-        dx[io + 5] = qsum
+        dx[at(X_PUMPED, N, 0)] = qsum
     else:
-        dx[io + 5] = S[S_QMAX] * nu - S[S_GP] * pl
-    dx[io + 7] = 0.0
+        dx[at(X_PUMPED, N, 0)] = S[S_QMAX] * nu - S[S_GP] * pl
+    dx[at(X_PLINE, N, 0)] = 0.0
     aux[A_PL] = pl
     aux[A_QSUM] = qsum
 
@@ -381,7 +396,7 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
         py = F[f, F_BY]
         for q in range(q0, first[f + 1]):
             th += x[q]
-            thd += x[N + q]
+            thd += x[at(X_OMEGA, N, 0) + q]
             if rotate and abs(th - sc[SC_TH0, q]) <= ROTATE_MAX:
                 d = th - sc[SC_TH0, q]
                 d2 = d * d
@@ -409,7 +424,7 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
 
     # --- contacts: links are capsules of radius r_f, the object a disc
     R = O[O_R]
-    ox, oy, ovx, ovy = x[io + 1], x[io + 2], x[io + 3], x[io + 4]
+    ox, oy, ovx, ovy = x[at(X_OX, N, 0)], x[at(X_OY, N, 0)], x[at(X_OVX, N, 0)], x[at(X_OVY, N, 0)]
     rf, mu, kt, ct = S[S_RF], S[S_MUC], S[S_KT], S[S_CT]
     fox = 0.0
     foy = 0.0
@@ -424,7 +439,7 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
             ll = J[q, J_LEN]
             ex = ox - sc[SC_JX, q]
             ey = oy - sc[SC_JY, q]
-            ixi = 3 * N + q
+            ixi = at(X_XI, N, 0) + q
             # the distance to the segment is at least the distance to its line: a link farther
             # than that (1 nm to spare for rounding) is out of contact without the division and
             # square root below, and the outcome is the one they would give
@@ -457,8 +472,8 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
             vpx = 0.0
             vpy = 0.0
             for i in range(q0, q + 1):
-                vpx += x[N + i] * sc[SC_GX, i]
-                vpy += x[N + i] * sc[SC_GY, i]
+                vpx += x[at(X_OMEGA, N, 0) + i] * sc[SC_GX, i]
+                vpy += x[at(X_OMEGA, N, 0) + i] * sc[SC_GY, i]
             rvx = vpx - ovx
             rvy = vpy - ovy
             ddelta = -(rvx * nx + rvy * ny)
@@ -510,21 +525,21 @@ def rhs(t_rel, x, dx, plant, u, sc, aux, rotate=False):
             mub = O[O_MUS] + (O[O_MUK] - O[O_MUS]) * speed / S[S_VTOL]
             frx = mub * w * rx / rr
             fry = mub * w * ry / rr
-    dx[io + 1] = ovx
-    dx[io + 2] = ovy
-    dx[io + 3] = (fox + frx) / mo
-    dx[io + 4] = (foy + fry) / mo
+    dx[at(X_OX, N, 0)] = ovx
+    dx[at(X_OY, N, 0)] = ovy
+    dx[at(X_OVX, N, 0)] = (fox + frx) / mo
+    dx[at(X_OVY, N, 0)] = (foy + fry) / mo
     # push impulse: contact force on the object while some, not all, fingers touch it
     if 0 < ntouch < nf:
-        dx[io + 6] = math.sqrt(fox * fox + foy * foy)
+        dx[at(X_PUSH, N, 0)] = math.sqrt(fox * fox + foy * foy)
     else:
-        dx[io + 6] = 0.0
+        dx[at(X_PUSH, N, 0)] = 0.0
 
     # --- finger mechanics (eq. 13): M(phi) domega = tau - bias, per finger
     kst, dst = S[S_KSTOP], S[S_DSTOP]
     for q in range(N):
         phi = x[q]
-        om = x[N + q]
+        om = x[at(X_OMEGA, N, 0) + q]
         t = sc[SC_PA, q] * displacement(J, q, phi) - return_torque(J, q, phi) \
             - J[q, J_D] * om + sc[SC_TAUC, q]
         if phi < 0.0:

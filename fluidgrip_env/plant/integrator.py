@@ -14,6 +14,20 @@ import math
 import numpy as np
 from numba import njit
 
+from fluidgrip_env.layout import (
+    X_NU,
+    X_OMEGA,
+    X_OVX,
+    X_OVY,
+    X_OX,
+    X_OY,
+    X_PLINE,
+    X_PUMPED,
+    X_PUSH,
+    X_VOLUME,
+    X_XI,
+    at,
+)
 from fluidgrip_env.plant.dynamics import A_PL, KERNEL, NA, NSC, rhs
 from fluidgrip_env.plant.layout import (
     ATOL_NU,
@@ -72,11 +86,12 @@ def rest_candidate(x, n_joints, ta, frac):
     rates are states themselves (the joint and object velocities). Every test is written as
     `<=`, so that a NaN is never at rest."""
     N = n_joints
+    iom = at(X_OMEGA, N, 0)
     for q in range(N):
-        if not abs(x[N + q]) * ta <= frac * ATOL_PHI:
+        if not abs(x[iom + q]) * ta <= frac * ATOL_PHI:
             return False
-    io = 4 * N
-    return abs(x[io + 3]) * ta <= frac * ATOL_POS and abs(x[io + 4]) * ta <= frac * ATOL_POS
+    return (abs(x[at(X_OVX, N, 0)]) * ta <= frac * ATOL_POS
+            and abs(x[at(X_OVY, N, 0)]) * ta <= frac * ATOL_POS)
 
 
 @njit(**KERNEL)
@@ -87,17 +102,20 @@ def at_rest(dx, n_joints, ta, frac):
     and within ~frac * ATOL of a fixed point: a plant at rest (closed_loop_sample). A NaN rate
     is no rest."""
     N = n_joints
+    iom, ivol, ixi = at(X_OMEGA, N, 0), at(X_VOLUME, N, 0), at(X_XI, N, 0)
     for q in range(N):
-        if not (abs(dx[q]) * ta <= frac * ATOL_PHI and abs(dx[N + q]) * ta <= frac * ATOL_OMEGA
-                and abs(dx[2 * N + q]) * ta <= frac * ATOL_VOLUME
-                and abs(dx[3 * N + q]) * ta <= frac * ATOL_XI):
+        if not (abs(dx[q]) * ta <= frac * ATOL_PHI
+                and abs(dx[iom + q]) * ta <= frac * ATOL_OMEGA
+                and abs(dx[ivol + q]) * ta <= frac * ATOL_VOLUME
+                and abs(dx[ixi + q]) * ta <= frac * ATOL_XI):
             return False
-    io = 4 * N
-    return (abs(dx[io]) * ta <= frac * ATOL_NU
-            and abs(dx[io + 1]) * ta <= frac * ATOL_POS and abs(dx[io + 2]) * ta <= frac * ATOL_POS
-            and abs(dx[io + 3]) * ta <= frac * ATOL_VEL and abs(dx[io + 4]) * ta <= frac * ATOL_VEL
-            and abs(dx[io + 5]) * ta <= frac * ATOL_PUMPED
-            and abs(dx[io + 6]) * ta <= frac * ATOL_PUSH)
+    return (abs(dx[at(X_NU, N, 0)]) * ta <= frac * ATOL_NU
+            and abs(dx[at(X_OX, N, 0)]) * ta <= frac * ATOL_POS
+            and abs(dx[at(X_OY, N, 0)]) * ta <= frac * ATOL_POS
+            and abs(dx[at(X_OVX, N, 0)]) * ta <= frac * ATOL_VEL
+            and abs(dx[at(X_OVY, N, 0)]) * ta <= frac * ATOL_VEL
+            and abs(dx[at(X_PUMPED, N, 0)]) * ta <= frac * ATOL_PUMPED
+            and abs(dx[at(X_PUSH, N, 0)]) * ta <= frac * ATOL_PUSH)
 
 
 @njit(**KERNEL)
@@ -121,7 +139,7 @@ def integrate_sample(x, plant, u, ta, nsub, work):
     sc, aux, stages = work
     n = x.shape[0]
     k1, k2, k3, k4, xs = stages[0], stages[1], stages[2], stages[3], stages[4]
-    io_pl = n - 1
+    io_pl = at(X_PLINE, first[first.shape[0] - 1], 0)
     tv = S[S_TAUV]
     na = ramp_steps(ta, tv, nsub)
     ha = min(tv, ta) / na if na > 0 else 0.0

@@ -1,11 +1,4 @@
-"""Column indices of the packed parameter arrays and offsets in the state vector.
-
-The state vector of a hand with N joints (one link per joint) is, in order:
-phi[N], omega[N], V_A[N], xi[N] (pad-friction element per link), nu (pump speed),
-object x, y, vx, vy, pumped volume (quadrature of the pump law), push impulse (quadrature),
-line pressure (the algebraic variable of the quasi-static line, kept as Newton's start value;
-its time derivative is zero).
-"""
+"""Column indices of the packed parameter arrays (the state vector's layout: `layout.STATE`)."""
 
 # per-joint columns
 # J_TAPER_RATE is the displacement taper over the span (1/rad), J_CA_INV the chamber's stiffness
@@ -48,24 +41,3 @@ ATOL_PUSH = 1e-12    # N s
 # (closed_loop.substep_factor, filled once per object by the env; object_array puts 1)
 O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK, O_SUBSTEPS = range(9)
 NO = O_SUBSTEPS + 1
-
-
-# the state vector's blocks in order, with their sizes in joints ("N") or entries
-STATE_BLOCKS = (("phi", "N"), ("omega", "N"), ("volume", "N"), ("xi", "N"), ("nu", 1),
-                ("ox", 1), ("oy", 1), ("ovx", 1), ("ovy", 1), ("pumped", 1), ("push", 1),
-                ("p_line", 1))
-
-
-def offsets(n_joints: int) -> dict[str, int]:
-    """Named offsets of STATE_BLOCKS, for Python-side code (the kernels compute them inline:
-    tests/test_packing.py checks them against these)."""
-    out, at = {}, 0
-    for name, size in STATE_BLOCKS:
-        out[name] = at
-        at += n_joints if size == "N" else size
-    return out
-
-
-def state_size(n_joints: int) -> int:
-    name, size = STATE_BLOCKS[-1]
-    return offsets(n_joints)[name] + (n_joints if size == "N" else size)

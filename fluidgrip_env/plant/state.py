@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fluidgrip_env.layout import STATE
 from fluidgrip_env.params import GripperParams, ObjectParams
-from fluidgrip_env.plant import layout as L
 
 
 def initial_state(p: GripperParams, obj: ObjectParams) -> np.ndarray:
@@ -15,8 +15,8 @@ def initial_state(p: GripperParams, obj: ObjectParams) -> np.ndarray:
     at rest: without a command it stays where it is, unless the object already touches a finger
     (docs/model.md, start state)."""
     N = p.n_joints
-    x = np.zeros(L.state_size(N))
-    o = L.offsets(N)
+    x = np.zeros(STATE.size(N))
+    o = STATE.offsets(N)
     for q, jp in enumerate(p.joints()):
         phi0 = -jp.return_torque / (p.contact.stop_stiffness + jp.return_stiffness)
         x[o["phi"] + q] = phi0
