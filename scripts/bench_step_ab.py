@@ -12,8 +12,10 @@ Two measures, each in fresh processes, the reference's and this checkout's alter
   the ratio new/ref of each alternating pair, then their median;
 - instructions (`--instructions`, needs valgrind): the instructions a step executes, counted by
   callgrind, which no load on the machine changes. Each tree first records its own Petri net's
-  actions, then replays them under callgrind for 2 and for 12 episodes; the difference over the
-  10 extra episodes' steps is a step's count (its reset's share included, 1/70 of a reset).
+  actions, then replays them under callgrind for 2 and for 12 episodes (the two at once); the
+  difference over the 10 extra episodes' steps is a step's count (its reset's share included,
+  1/70 of a reset). OpenBLAS runs on one thread in every process (its idle threads' spinning
+  would count).
 
 Writes nothing unless `--out DIR` (then DIR/step_ab.json and DIR/step_ab.md, with the command).
 """
@@ -97,7 +99,7 @@ out = []
 for i in range(12):
     obs, _ = env.reset(seed=i)
     acts = []
-    while True:
+    for _ in range(env.k_max):  # 0.8.0's env did not truncate at k_max itself
         a, _ = policy.predict(obs)
         acts.append(np.asarray(a, np.float32))
         obs, _, te, tr, _ = env.step(a)
@@ -108,22 +110,30 @@ np.save(sys.argv[2], np.array(out, dtype=object), allow_pickle=True)
 """
 
 REPLAY = SETUP + r"""
-episodes = np.load(sys.argv[2], allow_pickle=True)[:int(sys.argv[3])]
-for i, acts in enumerate(episodes):
+episodes = [np.asarray(e, np.float32) for e in np.load(sys.argv[2], allow_pickle=True)]
+for i, acts in enumerate(episodes[:int(sys.argv[3])]):
     env.reset(seed=i)
     for a in acts:
         env.step(a)
 """
 
 
-def run(tree: str, script: str, *args, prefix=(), extra_env=None) -> str:
-    env = {**os.environ, "PYTHONPATH": tree, **(extra_env or {})}
+def start(tree: str, script: str, *args, prefix=(), extra_env=None) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": tree, "OPENBLAS_NUM_THREADS": "1", **(extra_env or {})}
     env.pop("FLUIDGRIP_JIT", None)
-    done = subprocess.run([*prefix, sys.executable, "-c", script, *args], env=env, cwd=tree,
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{tree}: {done.stderr[-1500:]}")
-    return done.stdout + done.stderr
+    return subprocess.Popen([*prefix, sys.executable, "-c", script, *args], env=env, cwd=tree,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(tree: str, proc: subprocess.Popen) -> str:
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        raise RuntimeError(f"{tree}: {err[-1500:]}")
+    return out + err
+
+
+def run(tree: str, script: str, *args, **kw) -> str:
+    return finish(tree, start(tree, script, *args, **kw))
 
 
 def host_cpu() -> str:
@@ -137,11 +147,12 @@ def instructions(tree: str, scenario: str, work: str) -> float:
     actions = os.path.join(work, f"actions-{abs(hash(tree))}-{scenario}.npy")
     run(tree, RECORD, scenario, actions)
     counts, steps = [], []
-    for n in (2, 12):
-        log = run(tree, REPLAY, scenario, actions, str(n),
-                  prefix=("valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null"),
-                  extra_env={"BENCH_HOST_CPU": host_cpu()})
-        line = [x for x in log.splitlines() if "Collected" in x][-1]
+    # the two replays at once, one a core
+    procs = {n: start(tree, REPLAY, scenario, actions, str(n),
+                      prefix=("valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null"),
+                      extra_env={"BENCH_HOST_CPU": host_cpu()}) for n in (2, 12)}
+    for n, proc in procs.items():
+        line = [x for x in finish(tree, proc).splitlines() if "Collected" in x][-1]
         counts.append(int(line.split(":")[-1].replace(",", "").strip()))
         steps.append(sum(len(a) for a in np.load(actions, allow_pickle=True)[:n]))
     return (counts[1] - counts[0]) / (steps[1] - steps[0])

@@ -65,7 +65,7 @@ class StepState(NamedTuple):
     cs_before: np.ndarray
     phi_s: np.ndarray      # this sample's references w_s
     m_s: np.ndarray
-    ep: np.ndarray         # the episode's running criteria (E_* above)
+    ep: np.ndarray         # the task's episode record (task.E_*)
     phase: np.ndarray      # the monitor (petri.GraspPetriNet's arrays)
     reached: np.ndarray
     k_sp: np.ndarray
@@ -94,8 +94,8 @@ class StepTables(NamedTuple):
     plan_m: np.ndarray
     part_fingers: np.ndarray
     mgrasp_p: np.ndarray   # M_grasp of the participating joints
-    w: np.ndarray          # the task table (W_* above)
-    lay: np.ndarray        # indices into x and cs (LAY_* above)
+    w: np.ndarray          # the task table (task.W_*)
+    lay: np.ndarray        # indices into x and cs (task.LAY_*)
     src: np.ndarray        # the observation encoding (encoding.encode)
     scale: np.ndarray
     i_phase: np.ndarray

@@ -276,7 +276,7 @@ class GraspSimulation:
         """Start an episode with `obj` (checked clear by the caller)."""
         self.object = obj
         self.start_state(obj, self._state)
-        self.v0_total = float(self._x[2 * self.N:3 * self.N].sum())
+        self.v0_total = float(STATE.views(self._x, self.N)["volume"].sum())
         self.obj0 = np.array(obj.position)
         self.failure = None
 
