@@ -71,53 +71,9 @@ class StepInfo(dict):
     def __contains__(self, key):
         return dict.__contains__(self, key) or (self._v is not None and key in CRITERIA)
 
-    def __delitem__(self, key):
-        self._fill()
-        dict.__delitem__(self, key)
-
-    def pop(self, key, *default):
-        self._fill()
-        return dict.pop(self, key, *default)
-
-    def popitem(self):
-        self._fill()
-        return dict.popitem(self)
-
-    def setdefault(self, key, default=None):
-        self._fill()
-        return dict.setdefault(self, key, default)
-
     def clear(self):
         self._v = None
         dict.clear(self)
-
-    def copy(self):
-        self._fill()
-        return dict.copy(self)
-
-    def keys(self):
-        self._fill()
-        return dict.keys(self)
-
-    def items(self):
-        self._fill()
-        return dict.items(self)
-
-    def values(self):
-        self._fill()
-        return dict.values(self)
-
-    def __iter__(self):
-        self._fill()
-        return dict.__iter__(self)
-
-    def __reversed__(self):
-        self._fill()
-        return dict.__reversed__(self)
-
-    def __len__(self):
-        self._fill()
-        return dict.__len__(self)
 
     def __eq__(self, other):
         self._fill()
@@ -139,13 +95,27 @@ class StepInfo(dict):
         self._fill()
         return dict.__or__(dict(other), dict.copy(self))
 
-    def __repr__(self):
-        self._fill()
-        return dict.__repr__(self)
-
     def __reduce_ex__(self, protocol):
         self._fill()
         return (dict, (dict.copy(self),))
+
+
+def _seen_whole(name: str):
+    """dict's method `name`, after StepInfo has put every criterion in."""
+    method = getattr(dict, name)
+
+    def whole(self, *args):
+        self._fill()
+        return method(self, *args)
+
+    whole.__name__ = name
+    return whole
+
+
+# what sees (or changes) the info as a whole: every criterion first
+for _name in ("keys", "items", "values", "__iter__", "__reversed__", "__len__", "__repr__",
+              "__delitem__", "pop", "popitem", "setdefault", "copy"):
+    setattr(StepInfo, _name, _seen_whole(_name))
 
 
 def one_step_info(views: tuple, v: list) -> StepInfo:
