@@ -216,7 +216,6 @@ class GraspTask:
         self.weights = weights
         # the planned hold: samples at the full grasp torque, in every joint
         self.hold_samples = int(np.sum(np.all(plan_torque >= (1.0 - 1e-12) * m_grasp, axis=1)))
-        self.move_bound = metric_params.move_bound
         mgrasp_f = [float(m_grasp[finger_of == f].sum()) for f in part_fingers]
         self.table = np.array([weights[t] for t in TERMS]
                               + [metric_params.hold_tolerance, self.hold_samples,

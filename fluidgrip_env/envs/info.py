@@ -131,7 +131,7 @@ def one_step_info(views: tuple, v: list) -> StepInfo:
         "phase": phase.copy(),
         "u_p": v[E_UP],
         "u_v": u_v.copy(),
-        # a literal costs a third of dict(zip(TERMS, ...)); its keys are TERMS, in order
+        # a literal, cheaper than dict(zip(TERMS, ...)); its keys are TERMS, in order
         # (tests/test_episode.py)
         "reward_terms": {"deviation": v[E_TERMS], "valve": v[E_TERMS + 1],
                          "pump": v[E_TERMS + 2], "movement": v[E_TERMS + 3],
