@@ -19,10 +19,60 @@ import time
 import numpy as np
 
 from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.results_store import atomic_write, save_figure
 from fluidgrip_env.baselines.sb3_models import sidecar
 
 BENCH_SEED = 2_000_000
 METRICS = ("success", "failed", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")
+PROPORTIONS = ("success", "failed", "phase2")  # fractions of episodes: Wilson intervals
+TITLES = {"success": "success rate", "failed": "failed (left the physical bounds)",
+          "phase2": "episodes with a phase 2 (waiting)", "q_e": "Q_e (control deviation)",
+          "n_uv": "n_uV (valve switchings)", "n_up": "n_uP (pump reversals)",
+          "movement_cm": "object movement dx + dy, cm", "return": "return"}
+# what a benchmark writes into its --out
+OUTPUTS = ("records.csv", "summary.csv", "summary.md", "benchmark.json", "bars.png",
+           "learning_curves.png")
+
+
+def default_out(root: str = "runs") -> str:
+    """A new folder for a benchmark that names none: runs/benchmark-<UTC time>[-n], never a
+    folder of committed results."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    path = os.path.join(root, f"benchmark-{stamp}")
+    n = 1
+    while os.path.exists(path):
+        n += 1
+        path = os.path.join(root, f"benchmark-{stamp}-{n}")
+    return path
+
+
+def check_out(out: str, overwrite: bool) -> None:
+    """ValueError where `out` holds a benchmark's results and `overwrite` was not asked."""
+    held = [f for f in OUTPUTS if os.path.exists(os.path.join(out, f))]
+    if held and not overwrite:
+        raise ValueError(f"--out {out} holds the results of a benchmark ({', '.join(held)}); "
+                         "pass --overwrite to replace them, or name another --out")
+
+
+def check_runs(run_dirs: list[str]) -> None:
+    """ValueError naming the first run folder that is missing or holds no `fluidgrip train`
+    run."""
+    for d in run_dirs:
+        if not os.path.isdir(d):
+            raise ValueError(f"--runs {d}: no such folder")
+        if sidecar(os.path.join(d, "model.zip")).get("train") is None:
+            raise ValueError(f"--runs {d}: no train.json beside model.zip (not a `fluidgrip "
+                             "train` run)")
+
+
+def wilson(k: float, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95 % Wilson score interval of k successes in n trials (within [0, 1])."""
+    if n == 0:
+        return float("nan"), float("nan")
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def heldout_objects(n: int, start: int = BENCH_SEED):
@@ -95,14 +145,14 @@ def _task(args) -> list[dict]:
 
 
 def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petri-net",
-                  "no-coordination"), workers: int = 1) -> list[dict]:
+                  "no-coordination"), workers: int = 1, overwrite: bool = False) -> list[dict]:
+    check_runs(run_dirs)
+    check_out(out, overwrite)
     os.makedirs(out, exist_ok=True)
     objects = heldout_objects(n_heldout)
     policies = [(name, name, name) for name in scripted]
     for d in run_dirs:
         meta = sidecar(os.path.join(d, "model.zip")).get("train")
-        if meta is None:
-            raise ValueError(f"{d}: no train.json beside model.zip (not a `fluidgrip train` run)")
         group = run_group(meta)
         policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
     tasks = [(name, group, member, subset, scen) for name, group, member in policies
@@ -118,23 +168,26 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
     rows = [r for part in parts for r in part]  # task order: identical for any worker count
     wall = time.perf_counter() - t0
     summary = aggregate(rows)
-    with open(os.path.join(out, "records.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    with open(os.path.join(out, "summary.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(summary[0]))
-        w.writeheader()
-        w.writerows(summary)
-    with open(os.path.join(out, "summary.md"), "w") as fh:
-        fh.write(format_summary(summary) + f"\n\nEvaluation wall time {wall:.0f} s for "
-                 f"{len(rows)} episodes; held-out objects: {n_heldout} (env seeds from "
-                 f"{BENCH_SEED}).\n")
-    write_plots(summary, run_dirs, out)
-    with open(os.path.join(out, "benchmark.json"), "w") as fh:
-        json.dump({"runs": run_dirs, "heldout": n_heldout, "eval_wall_s": wall,
-                   "summary": summary}, fh, indent=2)
+    atomic_write(os.path.join(out, "records.csv"), _csv(rows))
+    atomic_write(os.path.join(out, "summary.csv"), _csv(summary))
+    atomic_write(os.path.join(out, "summary.md"), format_summary(summary) + (
+        f"\n\nEvaluation wall time {wall:.0f} s for {len(rows)} episodes; held-out objects: "
+        f"{n_heldout} (env seeds from {BENCH_SEED}).\n"))
+    write_plots(summary, run_dirs, out, rows)
+    atomic_write(os.path.join(out, "benchmark.json"), json.dumps(
+        {"runs": run_dirs, "heldout": n_heldout, "eval_wall_s": wall, "summary": summary},
+        indent=2))
     return summary
+
+
+def _csv(rows: list[dict]) -> str:
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
 
 
 def format_summary(summary: list[dict]) -> str:
@@ -151,27 +204,43 @@ def format_summary(summary: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_plots(summary, run_dirs, out):
+def write_plots(summary, run_dirs, out, rows) -> list[str]:
+    """bars.png: each metric's mean on the held-out objects with its 95 % interval (Wilson's
+    for the fractions of episodes, so never past 0 or 1); a panel that would be empty (no
+    policy failed) is left out. Then the learning curves. Returns the metrics drawn."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     held = [r for r in summary if r["set"] == "heldout"]
+    shown = [m for m in METRICS if not (m == "failed" and all(r[m] == 0 for r in held))]
     fig = Figure(figsize=(12, 6), dpi=80)
     axes = fig.subplots(2, 5).ravel()
-    for ax, m in zip(axes, METRICS, strict=False):
+    for ax, m in zip(axes, shown, strict=False):
         names = [r["group"] for r in held]
         vals = [r[m] for r in held]
-        err = [0 if math.isnan(r[m + "_ci"]) else r[m + "_ci"] for r in held]
+        if m in PROPORTIONS:
+            err = np.zeros((2, len(held)))
+            for i, r in enumerate(held):
+                sel = [x[m] for x in rows if x["set"] == "heldout" and x["group"] == r["group"]
+                       and math.isfinite(x[m])]
+                lo, hi = wilson(sum(sel), len(sel))
+                err[:, i] = (max(r[m] - lo, 0.0), max(hi - r[m], 0.0)) if sel else (0, 0)
+        else:
+            err = [0 if math.isnan(r[m + "_ci"]) else r[m + "_ci"] for r in held]
         ax.bar(range(len(held)), vals, yerr=err, color=[f"C{i}" for i in range(len(held))])
         ax.set_xticks(range(len(held)), names, rotation=30, fontsize=7)
-        ax.set_title(m, fontsize=9)
-    for ax in axes[len(METRICS):]:
+        ax.set_title(TITLES[m], fontsize=9)
+        if m in PROPORTIONS:
+            ax.set_ylim(0, 1)
+    for ax in axes[len(shown):]:
         ax.set_visible(False)
-    fig.suptitle("held-out objects: mean and 95 % CI", fontsize=10)
+    fig.suptitle("held-out objects: mean and 95 % interval (Wilson's for fractions)",
+                 fontsize=10)
     fig.tight_layout()
     FigureCanvasAgg(fig)
-    fig.savefig(os.path.join(out, "bars.png"))
+    save_figure(fig, os.path.join(out, "bars.png"))
     write_learning_curves(held, run_dirs, out)
+    return shown
 
 
 def run_group(meta: dict) -> str:
@@ -230,4 +299,4 @@ def write_learning_curves(held, run_dirs, out):
                  fontsize=10)
     fig.tight_layout()
     FigureCanvasAgg(fig)
-    fig.savefig(os.path.join(out, "learning_curves.png"))
+    save_figure(fig, os.path.join(out, "learning_curves.png"))

@@ -7,7 +7,9 @@ import errno
 import json
 import os
 import sys
+import textwrap
 import time
+import warnings
 
 import numpy as np
 
@@ -16,6 +18,9 @@ from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
 from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison
 
 CM = 0.01
+CLAIMS_FILE = "fluidgrip_env/data/paper_tables.json"
+MAX_EPISODES = 100_000
+WIDTH = 100  # columns of evaluate's tables
 
 
 def _fmt_phases(ph) -> str:
@@ -31,69 +36,102 @@ def _entry(c, key, fmt, ours) -> str:
     return f"{format(e['ours'], fmt)}/{format(e['paper'], fmt)} {rel}{'' if e['within'] else '*'}"
 
 
+def _phases(ph) -> str:
+    return "".join(str(p) for p in ph) or "-"
+
+
+LEGEND = ("each cell: ours/paper, then xR, our ratio to the paper (counts, Q_e), or +D, our "
+          "difference\n(cm); * marks an entry outside the tolerance: a factor of 2, 0.25 cm, "
+          "equal phases")
+
+
 def format_tables(records) -> str:
-    """Tables III/IV beside the paper's: ours/paper and ratio (counts, Q_e) or difference (cm);
-    '*' marks an entry outside the tolerance."""
-    lines = []
+    """Tables III/IV beside the paper's, within 100 columns: ours/paper and ratio (counts, Q_e)
+    or difference (cm), '*' where outside the tolerance; then our own columns per scenario."""
+    lines = [LEGEND, ""]
     policies = list(dict.fromkeys(r["policy"] for r in records))
     for pol in policies:
         title = {"petri-net": "Table III: with low-level coordination (petri-net)",
                  "no-coordination": "Table IV: without coordination (no-coordination)"}.get(
             pol, f"Policy {pol}")
         lines.append(title)
-        lines.append(f"{'scen':>4} | {'phases ours / paper':<24} | {'n_uP':>15} | {'n_uV':>13} | "
-                     f"{'dx cm':>16} | {'dy cm':>16} | {'Q_e':>19} | {'push mNs':>8} | "
-                     f"{'success':>7} | {'return':>7}")
-        lines.append("-" * 158)
+        lines.append(f"{'scen':>4} {'phases':<13} {'n_uP':>12} {'n_uV':>13} {'dx cm':>16} "
+                     f"{'dy cm':>16} {'Q_e':>18}")
+        lines.append("-" * 98)
+        ours = []
         for r in (r for r in records if r["policy"] == pol):
             if "failure" in r:
-                lines.append(f"{str(r['scenario']):>4} | FAILED at k = {r['k']}: {r['failure']}")
+                lines.append(f"{str(r['scenario']):>4} FAILED at k = {r['k']}: {r['failure']}")
                 continue
             c = paper_comparison(r)
-            ph = _fmt_phases(r["phases"])
+            ph = _phases(r["phases"])
             if c is not None:
-                ph += " / " + _fmt_phases(c["phases"]["paper"]) + (
-                    "" if c["phases"]["within"] else "*")
+                ph += "/" + _phases(c["phases"]["paper"]) + ("" if c["phases"]["within"]
+                                                             else "*")
             lines.append(
-                f"{str(r['scenario']):>4} | {ph:<24} | {_entry(c, 'n_up', 'g', r['n_up']):>15} | "
-                f"{_entry(c, 'n_uv', 'd', r['n_uv']):>13} | "
-                f"{_entry(c, 'dx', '.2f', r['dx_cm']):>16} | "
-                f"{_entry(c, 'dy', '.2f', r['dy_cm']):>16} | "
-                f"{_entry(c, 'Q_e', '.2f', r['q_e']):>19} | {r['push_impulse_ns'] * 1e3:8.1f} | "
-                f"{'yes' if r['is_success'] else 'no':>7} | {r['return']:7.2f}")
+                f"{str(r['scenario'])[:4]:>4} {ph:<13} {_entry(c, 'n_up', 'g', r['n_up']):>12} "
+                f"{_entry(c, 'n_uv', 'd', r['n_uv']):>13} "
+                f"{_entry(c, 'dx', '.2f', r['dx_cm']):>16} "
+                f"{_entry(c, 'dy', '.2f', r['dy_cm']):>16} "
+                f"{_entry(c, 'Q_e', '.2f', r['q_e']):>18}")
+            ours.append(f"{str(r['scenario'])[:6]:>6} {'yes' if r['is_success'] else 'no':>7} "
+                        f"{r['return']:8.2f} {r['push_impulse_ns'] * 1e3:8.1f}")
+        if ours:
+            lines += ["", f"{'scen':>6} {'success':>7} {'return':>8} {'push mNs':>8}", *ours]
         lines.append("")
     within, total = paper_agreement(records)
     if total:
-        lines.append(f"Entries within tolerance of the paper: {within} of {total} (n_uP, n_uV, Q_e "
-                     "within a factor of 2; dx, dy within 0.25 cm; phases equal; * marks a miss)")
+        lines.append(f"Entries within tolerance of the paper: {within} of {total}")
         lines.append("")
     judged = claims(records)
     if judged:
-        lines.append("Claims (tables.json) on this run (* reported, not required):")
+        lines.append(f"Claims ({CLAIMS_FILE}) on this run (* reported, not required):")
         for c in judged:
             mark = "reproduced    " if c.holds else "NOT reproduced"
-            lines.append(f"  [{mark}]{' ' if c.hard else '*'}{c.text}\n      {c.detail}")
+            lines += textwrap.wrap(f"[{mark}]{' ' if c.hard else '*'}{c.text}", WIDTH,
+                                   initial_indent="  ", subsequent_indent=" " * 19)
+            lines += textwrap.wrap(c.detail, WIDTH, initial_indent=" " * 6,
+                                   subsequent_indent=" " * 6)
     return "\n".join(lines)
 
 
 def _scenarios(args):
+    """The objects of `evaluate`: a Table II scenario, all six, a custom object (cm) or
+    --episodes random objects (env seeds from --seed)."""
     from fluidgrip_env.params import ObjectParams
 
+    if args.episodes is not None and args.scenario != "random":
+        raise ValueError("--episodes needs --scenario random")
     if args.radius_cm is not None or args.position_cm is not None:
         if args.radius_cm is None or args.position_cm is None:
             raise ValueError("a custom object needs both --radius-cm and --position-cm")
+        if not 0.0 < args.radius_cm <= 10.0:
+            raise ValueError(f"--radius-cm must be in (0, 10] cm, got {args.radius_cm:g}")
+        for v in args.position_cm:
+            if not -50.0 <= v <= 50.0:
+                raise ValueError(f"--position-cm must be in [-50, 50] cm each, got {v:g}")
         obj = ObjectParams(radius=args.radius_cm * CM,
                            position=(args.position_cm[0] * CM, args.position_cm[1] * CM))
         return [obj]
     if args.scenario == "all":
         return [1, 2, 3, 4, 5, 6]
+    if args.scenario == "random":
+        from fluidgrip_env.baselines.benchmark import heldout_objects
+
+        return heldout_objects(args.episodes or 1, start=args.seed)
     try:
         s = int(args.scenario)
     except ValueError:
-        raise ValueError(f"--scenario must be 1-6 or 'all', got {args.scenario!r}") from None
+        raise ValueError(f"--scenario must be 1-6, 'all' or 'random', got "
+                         f"{args.scenario!r}") from None
     if not 1 <= s <= 6:
-        raise ValueError(f"--scenario must be 1-6 or 'all', got {s}")
+        raise ValueError(f"--scenario must be 1-6, 'all' or 'random', got {s}")
     return [s]
+
+
+def _model_options(args) -> dict:
+    """How saved models load (evaluate's `model`): --action-mode and --vecnormalize."""
+    return {"action_mode": args.action_mode, "vecnormalize": args.vecnormalize}
 
 
 def nonnegative_int(text: str) -> int:
@@ -147,8 +185,12 @@ def cmd_evaluate(args) -> int:
     try:
         if args.plots:
             writable_dir(args.plots, "--plots")
-        records = evaluate(policies, _scenarios(args), seed=args.seed, env_kwargs=env_kwargs,
-                           keep_history=bool(args.plots))
+        scenarios = _scenarios(args)
+        records = evaluate(policies, scenarios, seed=args.seed, env_kwargs=env_kwargs,
+                           keep_history=bool(args.plots), model=_model_options(args))
+        if args.scenario == "random":
+            for r in records:
+                r["scenario"] = "random"
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -177,13 +219,17 @@ def cmd_evaluate(args) -> int:
 def cmd_train(args) -> int:
     from fluidgrip_env.baselines.train import train
 
+    made = not os.path.exists(args.out)
     try:
         writable_dir(args.out, "--out")
         meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
                      action_mode=args.action_mode, progress=not args.no_progress,
                      hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
-                     residual_scale=args.residual_scale, frame_stack=args.frame_stack)
+                     residual_scale=args.residual_scale, frame_stack=args.frame_stack,
+                     overwrite=args.overwrite, verbose=int(args.verbose))
     except (ValueError, FileNotFoundError) as exc:
+        if made and os.path.isdir(args.out) and not os.listdir(args.out):
+            os.rmdir(args.out)  # a failed run leaves no empty folder behind
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"trained {meta['algo']} seed {meta['seed']} for {meta['timesteps']} steps in "
@@ -192,15 +238,26 @@ def cmd_train(args) -> int:
 
 
 def cmd_benchmark(args) -> int:
-    from fluidgrip_env.baselines.benchmark import format_summary, run_benchmark
+    from fluidgrip_env.baselines.benchmark import (
+        check_out,
+        check_runs,
+        default_out,
+        format_summary,
+        run_benchmark,
+    )
 
+    out = args.out or default_out()
     try:
-        writable_dir(args.out, "--out")
-        summary = run_benchmark(args.runs, args.heldout, args.out, workers=args.workers)
+        check_runs(args.runs)
+        check_out(out, args.overwrite)
+        writable_dir(out, "--out")
+        summary = run_benchmark(args.runs, args.heldout, out, workers=args.workers,
+                                overwrite=args.overwrite)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(format_summary(summary))
+    print(f"\nwrote {out}", file=sys.stderr)
     return 0
 
 
@@ -211,7 +268,7 @@ def cmd_train_matrix(args) -> int:
         runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks)
         writable_dir(args.out, "--out")
         done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
-                          address=args.address)
+                          address=args.address, retrain=args.retrain)
     except (ValueError, ConnectionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -228,10 +285,10 @@ def cmd_sweep(args) -> int:
     from fluidgrip_env.baselines.sweep_plots import write_maps
 
     policies = args.policy or list(SCRIPTED)
+    bar = None
     try:
         axes = {a: parse_axis(a, getattr(args, a) or DEFAULT_AXES[a]) for a in AXES}
         writable_dir(args.out, "--out")
-        bar = None
         if not args.no_progress:
             from tqdm import tqdm
 
@@ -244,10 +301,14 @@ def cmd_sweep(args) -> int:
                 bar.refresh()
 
         summary = sweep(policies, axes, args.out, seed=args.seed, backend=args.backend,
-                        workers=args.workers, address=args.address, progress=progress)
+                        workers=args.workers, address=args.address, progress=progress,
+                        model=_model_options(args))
         if bar is not None:
             bar.close()
     except (ValueError, FileNotFoundError, ConnectionError) as exc:  # ConnectionError: Ray
+        if bar is not None:
+            bar.close()
+            print(file=sys.stderr)  # the error on a line of its own, not after the bar
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -299,18 +360,27 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The `fluidgrip` command line (every option with its help text)."""
+    from fluidgrip_env import __version__
+
     parser = _Parser(prog="fluidgrip", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"fluidgrip {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("evaluate", help="run policies on scenarios and print Tables III/IV")
     ev.add_argument("--policy", action="append",
                     help="petri-net | no-coordination | PATH of a saved SB3 model (repeatable; "
                          "default: both scripted baselines)")
-    ev.add_argument("--scenario", default="all", help="1-6 (Table II) or 'all' (default)")
+    ev.add_argument("--scenario", default="all",
+                    help="1-6 (Table II), 'all' (default) or 'random' (see --episodes)")
+    ev.add_argument("--episodes", type=positive_int(MAX_EPISODES), metavar="N",
+                    help="with --scenario random: N random objects, from env seeds --seed, "
+                         "--seed + 1, ... (default 1)")
     ev.add_argument("--radius-cm", type=float, help="custom object radius, cm")
     ev.add_argument("--position-cm", type=float, nargs=2, metavar=("X", "Y"),
                     help="custom object position in the world frame, cm")
     ev.add_argument("--seed", type=nonnegative_int, default=0, help="reset seed (default 0)")
+    _model_flags(ev)
     ev.add_argument("--detection", choices=["model", "ideal"], default="model",
                     help="model-based contact detection (default) or the true contacts")
     ev.add_argument("--noise", action="store_true",
@@ -335,9 +405,17 @@ def main(argv=None) -> int:
                     help="residual mode: the env gets petri + S * action (0 < S <= 2; "
                          "default 0.25)")
     tr.add_argument("--scenario", default="random", help="'random' (default) or 1-6")
-    tr.add_argument("--timesteps", type=positive_int(10**10), required=True)
-    tr.add_argument("--seed", type=nonnegative_int, default=0)
-    tr.add_argument("--out", required=True, help="run directory (model, logs, checkpoints)")
+    tr.add_argument("--timesteps", type=positive_int(10**10), required=True,
+                    help="env-steps to train for (1-1e10)")
+    tr.add_argument("--seed", type=nonnegative_int, default=0,
+                    help="seed of the agent and of the training envs (default 0)")
+    tr.add_argument("--out", required=True,
+                    help="run directory (model, logs, checkpoints); a directory that holds a "
+                         "run is refused, see --overwrite")
+    tr.add_argument("--overwrite", action="store_true",
+                    help="replace the run that --out holds (its model, train.json, "
+                         "statistics, checkpoints, eval and tb)")
+    tr.add_argument("--verbose", action="store_true", help="print SB3's log table")
     tr.add_argument("--hyperparams", help="RL Zoo YAML (default: the packaged one)")
     tr.add_argument("--n-envs", type=positive_int(1024),
                     help="override n_envs of the hyperparameters (1-1024)")
@@ -348,15 +426,24 @@ def main(argv=None) -> int:
     tm = sub.add_parser("train-matrix", help="train algorithms x action modes x seeds, "
                         "resumable, on a process pool or Ray")
     tm.add_argument("--algos", nargs="+", default=["ppo"],
-                    choices=["ppo", "sac", "td3", "rppo"])
+                    choices=["ppo", "sac", "td3", "rppo"],
+                    help="algorithms to train (default ppo)")
     tm.add_argument("--modes", nargs="+", default=["reference"],
-                    choices=["reference", "phase", "residual"])
-    tm.add_argument("--seeds", nargs="+", type=nonnegative_int, default=[0, 1, 2])
+                    choices=["reference", "phase", "residual"],
+                    help="action modes (default reference; phase only with ppo and rppo)")
+    tm.add_argument("--seeds", nargs="+", type=nonnegative_int, default=[0, 1, 2],
+                    help="training seeds (default 0 1 2)")
     tm.add_argument("--frame-stacks", nargs="+", type=positive_int(16), default=[1],
                     metavar="K", help="observation stack depths (default 1: none)")
-    tm.add_argument("--timesteps", type=positive_int(10**10), required=True)
+    tm.add_argument("--timesteps", type=positive_int(10**10), required=True,
+                    help="env-steps of every run (1-1e10)")
     tm.add_argument("--out", required=True, help="directory of the runs")
-    tm.add_argument("--backend", default="local", choices=["local", "ray"])
+    tm.add_argument("--retrain", action="store_true",
+                    help="set aside and train again a finished run trained otherwise (another "
+                         "budget, hyperparameter file or env); without it such a run is "
+                         "refused")
+    tm.add_argument("--backend", default="local", choices=["local", "ray"],
+                    help="local: a process pool (default); ray: tasks on a Ray cluster")
     tm.add_argument("--workers", type=positive_int(1024), default=1,
                     help="runs at a time (default 1)")
     tm.add_argument("--address", help="Ray cluster address (default: a local Ray instance)")
@@ -365,7 +452,11 @@ def main(argv=None) -> int:
     be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
     be.add_argument("--heldout", type=positive_int(100_000), default=200,
                     help="held-out random objects (200)")
-    be.add_argument("--out", default="benchmarks/learned")
+    be.add_argument("--out", help="directory of the results (default: a new folder "
+                                   "runs/benchmark-<UTC time>); one that holds a benchmark is "
+                                   "refused, see --overwrite")
+    be.add_argument("--overwrite", action="store_true",
+                    help="replace the benchmark results that --out holds")
     be.add_argument("--workers", type=positive_int(4096), default=1,
                     help="processes (default 1)")
     be.set_defaults(func=cmd_benchmark)
@@ -380,6 +471,7 @@ def main(argv=None) -> int:
                         help=f"grid values, {unit} (default {DEFAULT_AXES[name]})")
     sw.add_argument("--seed", type=nonnegative_int, default=0,
                     help="reset seed of every cell (default 0)")
+    _model_flags(sw)
     sw.add_argument("--out", required=True,
                     help="directory: results.sqlite (exported as results.csv), sweep.json, PNGs")
     sw.add_argument("--backend", choices=["local", "ray"], default="local",
@@ -389,7 +481,13 @@ def main(argv=None) -> int:
     sw.add_argument("--workers", type=int, help="processes / Ray CPUs (default: all cores)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
+    warnings.showwarning = _one_line_warning
     try:
         code = args.func(args)
         sys.stdout.flush()
@@ -407,6 +505,20 @@ def main(argv=None) -> int:
         print(f"error: cannot write the output ({exc.strerror})", file=sys.stderr)
         return 1
     return code
+
+
+def _model_flags(p) -> None:
+    p.add_argument("--action-mode", choices=["reference", "phase", "residual"],
+                   help="how a saved model acts, where no train.json (in its zip or beside "
+                        "it) says so; must agree with one that does")
+    p.add_argument("--vecnormalize", metavar="PATH",
+                   help="the observation statistics of a saved model (SB3's VecNormalize .pkl "
+                        "or vecnormalize.json), over those found in its zip or beside it")
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line on stderr, as the errors are."""
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
 
 
 def _silence_stdout() -> None:

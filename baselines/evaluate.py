@@ -19,8 +19,9 @@ def make_env(scenario, **kwargs):
     return gym.make("FluidGrip-v4", scenario=scenario, **kwargs)
 
 
-def make_policy(name: str, env):
-    """A policy by name ('petri-net', 'no-coordination') or a path to a saved SB3 model."""
+def make_policy(name: str, env, model: dict | None = None):
+    """A policy by name ('petri-net', 'no-coordination') or a path to a saved SB3 model;
+    `model`: the options of `sb3_models.load_model` (action_mode, vecnormalize)."""
     from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 
     if name == "petri-net":
@@ -29,7 +30,7 @@ def make_policy(name: str, env):
         return NoCoordination(env)
     from fluidgrip_env.baselines.sb3_models import load_model
 
-    return load_model(name, env)
+    return load_model(name, env, **(model or {}))
 
 
 def run_episode(env, policy, seed: int | None = None, options: dict | None = None):
@@ -53,16 +54,17 @@ def run_episode(env, policy, seed: int | None = None, options: dict | None = Non
 
 
 def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
-             keep_history: bool = False):
-    """Run every policy on every scenario (1-6 or ObjectParams); returns a list of records."""
+             keep_history: bool = False, model: dict | None = None):
+    """Run every policy on every scenario (1-6 or ObjectParams); returns a list of records.
+    `model`: how to load the saved models among them (`make_policy`)."""
     env_kwargs = env_kwargs or {}
     records = []
     for sc in scenarios:
         obj = SCENARIOS[sc] if isinstance(sc, int) else sc
         base = make_env(obj, **env_kwargs)
         for name in policies:
-            env = policy_env(name, base)
-            policy = make_policy(name, env)
+            env = policy_env(name, base, model)
+            policy = make_policy(name, env, model)
             rec, hist = run_episode(env, policy, seed=seed)
             rec = {"policy": name, "scenario": sc if isinstance(sc, int) else "custom", **rec}
             if keep_history:
@@ -79,14 +81,15 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
     return records
 
 
-def policy_env(name: str, env):
-    """The env as a policy sees it: a trained model's with the wrappers of its train.json."""
+def policy_env(name: str, env, model: dict | None = None):
+    """The env as a policy sees it: a trained model's with the wrappers of its run record
+    (`sb3_models.run_record`: the train.json in its zip or beside it)."""
     if name in SCRIPTED:
         return env
-    from fluidgrip_env.baselines.sb3_models import sidecar
+    from fluidgrip_env.baselines.sb3_models import run_record
     from fluidgrip_env.baselines.wrapping import agent_env_for
 
-    return agent_env_for(env, sidecar(name).get("train", {}))
+    return agent_env_for(env, run_record(name, (model or {}).get("action_mode")))
 
 
 def key_times(env, hist, policy=None) -> dict:

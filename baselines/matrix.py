@@ -44,6 +44,23 @@ def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]
             for k in frame_stacks for s in seeds]
 
 
+def changed(run_dir: str, run: dict) -> str | None:
+    """What differs between the finished run in `run_dir` and the `run` asked for (budget,
+    frame stack, hyperparameter file, env), or None: a changed run is another run."""
+    from fluidgrip_env.baselines.train import ENV_ID, hyperparams_digest
+
+    with open(os.path.join(run_dir, "train.json")) as fh:
+        meta = json.load(fh)
+    want = {"timesteps": run["timesteps"], "frame_stack": run.get("frame_stack", 1),
+            "env_id": ENV_ID,
+            "hyperparams_sha1": hyperparams_digest(run["algo"], None, run["action_mode"])}
+    for key, value in want.items():
+        have = meta.get(key, 1 if key == "frame_stack" else None)
+        if have != value:
+            return f"{key} {have!r}, asked {value!r}"
+    return None
+
+
 def finished(run_dir: str) -> bool:
     meta = os.path.join(run_dir, "train.json")
     if not (os.path.isfile(meta) and os.path.isfile(os.path.join(run_dir, "model.zip"))):
@@ -102,20 +119,30 @@ def _ray(todo, out, workers, address) -> Iterator[dict]:
 
 
 def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int = 1,
-               address: str | None = None, log=print) -> dict:
+               address: str | None = None, log=print, retrain: bool = False) -> dict:
     """Train the runs not finished in `out`; returns {"finished": [...], "trained": [...],
-    "set_aside": [...]} (run names, and the directories unfinished runs were moved to)."""
+    "set_aside": [...]} (run names, and the directories unfinished runs were moved to). A
+    finished run trained otherwise than asked (`changed`) is refused, before anything is
+    trained, or with `retrain` set aside and trained again."""
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend must be 'local' or 'ray', got {backend!r}")
     os.makedirs(out, exist_ok=True)
     out = os.path.abspath(out)
-    done = [r["name"] for r in runs if finished(os.path.join(out, r["name"]))]
+    stale = {r["name"]: why for r in runs if finished(os.path.join(out, r["name"]))
+             and (why := changed(os.path.join(out, r["name"]), r)) is not None}
+    if stale and not retrain:
+        name, why = next(iter(stale.items()))
+        raise ValueError(f"{out}/{name} was trained otherwise ({why}) and {len(stale)} run(s) "
+                         "in all; pass --retrain to set them aside and train them again, or "
+                         "name another --out")
+    done = [r["name"] for r in runs if r["name"] not in stale
+            and finished(os.path.join(out, r["name"]))]
     todo = [r for r in runs if r["name"] not in done]
     moved = [d for r in todo if (d := set_aside(os.path.join(out, r["name"]))) is not None]
     for name in done:
         log(f"{name}: finished, kept")
     for d in moved:
-        log(f"{os.path.basename(d)}: an unfinished run, set aside")
+        log(f"{os.path.basename(d)}: set aside (unfinished, or trained otherwise)")
     stream = _local(todo, out, workers) if backend == "local" else _ray(todo, out, workers,
                                                                         address)
     trained = []

@@ -25,10 +25,12 @@ EVENTS = {"k_pc": ("K_PC", "planned contact"), "k_pde": ("K_PDE", "planned openi
 
 def save(fig, path_png: str) -> list[str]:
     """The figure as PNG (DPI) and as vector PDF beside it; returns both paths."""
+    from fluidgrip_env.baselines.results_store import save_figure
+
     FigureCanvasAgg(fig)
-    fig.savefig(path_png, dpi=DPI)
+    save_figure(fig, path_png, dpi=DPI)
     pdf = path_png[:-4] + ".pdf"
-    fig.savefig(pdf)
+    save_figure(fig, pdf)
     return [path_png, pdf]
 
 

@@ -51,16 +51,33 @@ class StoreBusyError(ValueError):
 def atomic_write(path: str, text: str) -> None:
     """Write `text` to `path` through a temporary file in the same directory: readers see the
     old file or the new one, never a part."""
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=os.path.basename(path) + ".", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would hide the export from other users
-        with os.fdopen(fd, "w", newline="") as fh:
+    def write(tmp):
+        with open(tmp, "w", newline="") as fh:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+
+    replace_atomically(path, write)
+
+
+def save_figure(fig, path: str, **savefig_kwargs) -> None:
+    """`fig.savefig` as `atomic_write` writes: a full disk leaves the old file or none, never a
+    truncated image (the format is the path's extension)."""
+    fmt = os.path.splitext(path)[1][1:]
+    replace_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, **savefig_kwargs))
+
+
+def replace_atomically(path: str, write) -> None:
+    """`write(tmp)` into a temporary file beside `path`, then the file renamed over `path`;
+    on any error the temporary file goes and `path` is left as it was."""
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=os.path.basename(path) + ".", suffix=".tmp")
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would hide the export from other users
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -68,18 +85,24 @@ def atomic_write(path: str, text: str) -> None:
         raise
 
 
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def check_row(row: dict) -> None:
-    """ValueError where a row could not be stored as it is: an unknown status, an `ok` row
-    without a finite value for every metric."""
+    """ValueError where a row could not be stored as it is: an unknown status, a cell's value
+    that is no finite number, an `ok` row without a finite value for every metric."""
     if row.get("status") not in STATUSES:
         raise ValueError(f"row status must be one of {STATUSES}, got {row.get('status')!r}")
+    if not isinstance(row.get("policy"), str):
+        raise ValueError(f"row policy must be a name, got {row.get('policy')!r}")
     for k in KEY[1:]:
-        if not math.isfinite(row[k]):
-            raise ValueError(f"row {k} must be finite, got {row[k]!r}")
+        if not _finite(row[k]):
+            raise ValueError(f"row {k} must be a finite number, got {row[k]!r}")
     if row["status"] == "ok":
         for k in (*INTS, *FLOATS):
             v = row.get(k)
-            if v is None or not math.isfinite(v):
+            if not _finite(v):
                 raise ValueError(f"an 'ok' row needs a finite {k}, got {v!r}")
 
 
@@ -169,9 +192,24 @@ class ResultsStore:
         return self.db.total_changes - before
 
     def rows(self) -> list[dict]:
+        """Every row, each checked (`check_row`): a ValueError names the file and the first
+        row that is not as a sweep writes it, before anything is exported or drawn."""
+        have = [r[1] for r in self.db.execute("PRAGMA table_info(cells)")]
+        if missing := [c for c in COLUMNS if c not in have]:
+            # SQLite would read a quoted missing column as a string literal
+            raise ValueError(f"{self.path}: the cells table lacks the columns {missing}; not "
+                             "a store that a sweep wrote")
         cols = ", ".join(f'"{c}"' for c in COLUMNS)
-        cur = self.db.execute(f"SELECT {cols} FROM cells ORDER BY {', '.join(KEY)}")
-        return [dict(zip(COLUMNS, r, strict=True)) for r in cur]
+        cur = self.db.execute(f"SELECT rowid, {cols} FROM cells ORDER BY {', '.join(KEY)}")
+        out = []
+        for rowid, *values in cur:
+            row = dict(zip(COLUMNS, values, strict=True))
+            try:
+                check_row(row)
+            except ValueError as exc:
+                raise ValueError(f"{self.path}: row {rowid} ({row['policy']!r}): {exc}") from None
+            out.append(row)
+        return out
 
     # ------------------------------------------------------------------ exports
     def export(self) -> str:

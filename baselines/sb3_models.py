@@ -14,6 +14,8 @@ member that inflates past its declared size or fails its CRC is refused), the de
 from __future__ import annotations
 
 import os
+import re
+import warnings
 import zipfile
 from collections import deque
 
@@ -25,6 +27,13 @@ REQUIRED_MEMBERS = {"data", "policy.pth"}
 MAX_MEMBERS = 32
 MAX_DATA_BYTES = 16 << 20
 MAX_MEMBER_BYTES = 256 << 20      # the weights of MAX_PARAMS float32 with Adam's two moments
+# all members unpacked: MAX_PARAMS float32 weights (80 MB) with their optimiser (160 MB), and room
+MAX_TOTAL_BYTES = 320 << 20
+# what SB3's save_to_zip_file writes (the data, each torch state dict, the versions) and what
+# `fluidgrip train` adds (normalization.EMBEDDED_*)
+KNOWN_MEMBERS = re.compile(r"data|_stable_baselines3_version|system_info\.txt|"
+                           r"pytorch_variables\.pth|(policy|actor|critic)(\.optimizer)?\.pth|"
+                           r"ent_coef_optimizer\.pth|fluidgrip/(train|vecnormalize)\.json")
 MAX_WIDTH = 4096                  # units of one layer
 MAX_DEPTH = 16                    # layers of one network
 MAX_PARAMS = 20_000_000           # ~40x SAC's default 256x256 actor-critic
@@ -41,17 +50,32 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[:200]}"
 
 
-def _check_members(path: str, zf: zipfile.ZipFile) -> None:
-    """Every member within its size, its bytes as declared and its CRC right."""
+def _check_declared(path: str, zf: zipfile.ZipFile) -> None:
+    """The members' names and declared sizes, read from the zip's directory alone."""
     infos = zf.infolist()
     if len(infos) > MAX_MEMBERS:
         raise ValueError(f"--policy {path!r} has {len(infos)} members; a saved SB3 model has "
                          f"at most {MAX_MEMBERS}")
+    unknown = sorted(i.filename for i in infos if not KNOWN_MEMBERS.fullmatch(i.filename))
+    if unknown:
+        raise ValueError(f"--policy {path!r} holds members that no saved SB3 model has: "
+                         f"{str(unknown)[:120]}")
     for info in infos:
         cap = MAX_DATA_BYTES if info.filename == "data" else MAX_MEMBER_BYTES
         if info.file_size > cap:
             raise ValueError(f"--policy {path!r}: member {info.filename!r} is "
                              f"{info.file_size} bytes, more than the {cap} accepted")
+    total = sum(i.file_size for i in infos)
+    if total > MAX_TOTAL_BYTES:
+        raise ValueError(f"--policy {path!r} unpacks to {total} bytes, more than the "
+                         f"{MAX_TOTAL_BYTES} accepted")
+
+
+def _check_members(path: str, zf: zipfile.ZipFile) -> None:
+    """Every member known and within its size, all within the total; then each one's bytes
+    as declared and its CRC right."""
+    _check_declared(path, zf)
+    for info in zf.infolist():
         n = 0
         try:
             with zf.open(info) as fh:
@@ -180,6 +204,78 @@ def sidecar(path: str) -> dict:
     return {}
 
 
+def _peek(path: str) -> tuple[dict | None, dict | None]:
+    """(the train.json inside the model zip, its `data` JSON), each None where the file has
+    none; None, None for what is no readable zip (`load_model` names the fault)."""
+    if not (os.path.isfile(path) and zipfile.is_zipfile(path)):
+        return None, None
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError):
+        return None, None
+    with zf:
+        _check_declared(path, zf)
+        try:
+            meta, _ = normalization.embedded(zf)
+            data = (normalization.parse_json(zf.read("data"), f"--policy {path!r}: its 'data'")
+                    if "data" in zf.namelist() else None)
+        except (zipfile.BadZipFile, OSError, EOFError):
+            return None, None
+        except ValueError as exc:
+            raise ValueError(f"--policy {path!r}: {exc}") from None
+    return meta, data if isinstance(data, dict) else None
+
+
+def run_record(path: str, action_mode: str | None = None) -> dict:
+    """How the model at `path` was trained (its train.json), as the evaluation rebuilds its env:
+    from inside the zip, where `fluidgrip train` puts it, else from beside the model
+    (`sidecar`). `action_mode` (the caller's --action-mode) says the mode where no record does,
+    and must agree with one that does. With neither, the mode is read off the model's action
+    space; a space that fits more than one mode is refused."""
+    from fluidgrip_env.baselines.wrapping import ACTION_MODES
+
+    if not os.path.exists(path) and os.path.exists(path + ".zip"):
+        path = path + ".zip"
+    meta, data = _peek(path)
+    if meta is None:
+        meta = sidecar(path).get("train", {})
+    recorded = meta.get("action_mode")
+    if action_mode is not None:
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"--action-mode must be one of {ACTION_MODES}, got {action_mode!r}")
+        if recorded is not None and recorded != action_mode:
+            raise ValueError(f"--action-mode {action_mode}: --policy {path!r} was trained in "
+                             f"the {recorded} mode (its train.json)")
+        return {**meta, "action_mode": action_mode}
+    if recorded is not None or data is None:
+        return meta
+    space = data.get("action_space")
+    kind = str(space.get(":type:", "")) if isinstance(space, dict) else ""
+    if "MultiDiscrete" in kind:
+        return {**meta, "action_mode": "phase"}  # only the phase mode's actions are discrete
+    if "Box" in kind:
+        raise ValueError(f"--policy {path!r}: its Box actions fit the reference and the "
+                         "residual mode, and no train.json (inside the zip or beside it) says "
+                         "which; pass --action-mode reference or --action-mode residual")
+    return meta
+
+
+def _statistics(path: str, env_id: str | None, inner_norm, vecnormalize: str | None):
+    """(statistics, where they came from): the caller's `vecnormalize` file, else the zip's,
+    else `normalization.find`'s."""
+    if vecnormalize is not None:
+        if not os.path.isfile(vecnormalize):
+            raise FileNotFoundError(f"--vecnormalize {vecnormalize!r}: no such file")
+        norm = (normalization.read_pickle(vecnormalize) if vecnormalize.endswith(".pkl")
+                else normalization.read_json(vecnormalize))
+        if not isinstance(norm, dict):
+            raise ValueError(f"--vecnormalize {vecnormalize!r}: not a JSON object")
+        return (None if norm.get("norm_obs", True) is False else norm), vecnormalize
+    if inner_norm is not None:
+        return inner_norm, f"{path}:{normalization.EMBEDDED_STATS}"
+    return normalization.find(path, env_id)
+
+
 class NormalizedPolicy:
     """An SB3 model behind the observation normalisation it was trained with."""
 
@@ -255,8 +351,11 @@ def _algorithm(data: dict):
     return None
 
 
-def load_model(path: str, env):
-    """Load a saved SB3 model (.zip) that fits `env`'s spaces; never unpickles the file."""
+def load_model(path: str, env, *, action_mode: str | None = None,
+               vecnormalize: str | None = None):
+    """Load a saved SB3 model (.zip) that fits `env`'s spaces; never unpickles the file.
+    `action_mode` and `vecnormalize` are the caller's --action-mode and --vecnormalize (see
+    `run_record` and `_statistics`)."""
     if not os.path.exists(path) and os.path.exists(path + ".zip"):
         path = path + ".zip"
     if not os.path.isfile(path):
@@ -319,28 +418,29 @@ def load_model(path: str, env):
         sizes.add(int(np.prod(env.action_space.shape or (1,))))
         check_weights(path, zf, sizes)
         try:
-            inner_meta, inner_norm = normalization.embedded(zf)
+            _, inner_norm = normalization.embedded(zf)
         except ValueError as exc:
             raise ValueError(f"--policy {path!r}: {exc}") from None
-    meta = inner_meta or sidecar(path).get("train", {})
+    meta = run_record(path, action_mode)
     u = env.unwrapped
     env_id = u.spec.id if u.spec is not None else None
     trained_on = meta.get("env_id")
     if trained_on is not None and env_id is not None and trained_on != env_id:
         raise ValueError(f"--policy {path!r} was trained on {trained_on}, not {env_id} "
                          "(another env version)")
-    if inner_norm is not None:
-        norm, source = inner_norm, f"{path}:{normalization.EMBEDDED_STATS}"
-    else:
-        norm, source = normalization.find(path, env_id)
+    norm, source = _statistics(path, env_id, inner_norm, vecnormalize)
     if norm is not None:
         normalization.check(norm, n_obs, source)
-    elif source is None and (why := normalization.trained_with(path, meta, env_id)):
+    elif source is None:
         d = os.path.dirname(os.path.abspath(path))
         names = ", ".join(os.path.relpath(p, d) for p in normalization.candidates(path, env_id))
-        raise ValueError(f"--policy {path!r} was trained with observation normalisation "
-                         f"({why}) but its statistics are not beside it (looked for {names}); "
-                         "copy them with the model")
+        if why := normalization.trained_with(path, meta, env_id):
+            raise ValueError(f"--policy {path!r} was trained with observation normalisation "
+                             f"({why}) but its statistics are not beside it (looked for "
+                             f"{names}); copy them with the model, or pass --vecnormalize PATH")
+        warnings.warn(f"--policy {path!r}: no observation-normalisation statistics, neither in "
+                      f"the zip nor beside it ({names}): scored on raw observations (pass "
+                      "--vecnormalize PATH if it was trained behind VecNormalize)", stacklevel=2)
     try:
         model = algo.load(path, custom_objects=custom, device="cpu")
     except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the user needs one message

@@ -92,8 +92,10 @@ def grid(axes: dict[str, tuple[float, ...]]) -> list[Cell]:
             for r in axes["radius_cm"] for x in axes["x_cm"]]
 
 
-def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> list[dict]:
-    """Evaluate `policy` on each cell; the unit of work of both backends (a pure function)."""
+def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict,
+             model: dict | None = None) -> list[dict]:
+    """Evaluate `policy` on each cell (`model`: how a saved model loads, evaluate's); the unit
+    of work of both backends (a pure function)."""
     from fluidgrip_env.baselines.evaluate import make_env, make_policy, policy_env, run_episode
     from fluidgrip_env.envs.fluidgrip import ObjectOverlapError
 
@@ -107,8 +109,8 @@ def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict) -> lis
             # in the file so that resuming does not retry it, drawn grey in the maps.
             rows.append({**row, "status": "overlap"})
             continue
-        env = policy_env(policy, base)
-        rec, _ = run_episode(env, make_policy(policy, env), seed=seed)
+        env = policy_env(policy, base, model)
+        rec, _ = run_episode(env, make_policy(policy, env, model), seed=seed)
         base.close()
         if "failure" in rec:
             # the plant left its physical bounds: no figures to average
@@ -146,17 +148,18 @@ def _task_tuple(args) -> list[dict]:
     return run_task(*args)
 
 
-def _local(tasks, seed, env_kwargs, workers) -> Iterator[list[dict]]:
+def _local(tasks, seed, env_kwargs, workers, model) -> Iterator[list[dict]]:
     if workers == 1:
         for policy, cells in tasks:
-            yield run_task(policy, cells, seed, env_kwargs)
+            yield run_task(policy, cells, seed, env_kwargs, model)
         return
     from multiprocessing import get_context
 
     # spawn: no fork of a driver that may hold threads (numba, torch)
     pool = get_context("spawn").Pool(workers)
     try:
-        yield from pool.imap_unordered(_task_tuple, [(p, c, seed, env_kwargs) for p, c in tasks])
+        yield from pool.imap_unordered(_task_tuple, [(p, c, seed, env_kwargs, model)
+                                                     for p, c in tasks])
         pool.close()
     finally:
         # on Ctrl-C or an error the workers are stopped at once; what the running tasks would
@@ -165,18 +168,21 @@ def _local(tasks, seed, env_kwargs, workers) -> Iterator[list[dict]]:
         pool.join()
 
 
-def _ray(tasks, seed, env_kwargs, workers, address) -> Iterator[list[dict]]:
+def _ray(tasks, seed, env_kwargs, workers, address, model) -> Iterator[list[dict]]:
     from fluidgrip_env.baselines.backends import ray_map
 
-    return ray_map(run_task, [(p, c, seed, env_kwargs) for p, c in tasks], workers, address)
+    return ray_map(run_task, [(p, c, seed, env_kwargs, model) for p, c in tasks], workers,
+                   address)
 
 
 def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, seed: int = 0,
           env_kwargs: dict | None = None, backend: str = "local", workers: int | None = None,
           address: str | None = None, chunk: int | None = None,
-          progress: Callable[[int, int], object] | None = None) -> dict:
+          progress: Callable[[int, int], object] | None = None,
+          model: dict | None = None) -> dict:
     """Run every missing (policy, cell); returns counts and the wall time of this run. Every
-    argument is checked before anything is written."""
+    argument is checked before anything is written. `model`: how the saved models load
+    (evaluate's); a store keeps the options it was swept with."""
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     if not policies:
@@ -200,6 +206,7 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
             raise FileNotFoundError(f"--policy {p!r}: neither a scripted policy "
                                     f"({', '.join(SCRIPTED)}) nor a saved model file")
     env_kwargs = env_kwargs or {}
+    model = {k: v for k, v in (model or {}).items() if v is not None}
     if os.path.exists(out) and not os.path.isdir(out):
         raise ValueError(f"--out {out} is a file, not a directory")
     if not os.path.isfile(os.path.join(out, DB)) and any(
@@ -208,8 +215,8 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
                          f"{DB}); use another --out")
     with ResultsStore(out, write=True) as store:
         store.check_spec({"env_id": ENV_ID, "seed": int(seed), "env_kwargs": env_kwargs,
-                          "policies": policies, "axes": {a: list(v) for a, v in axes.items()}},
-                         fixed=("env_id", "seed", "env_kwargs"))
+                          "policies": policies, "axes": {a: list(v) for a, v in axes.items()},
+                          "model": model}, fixed=("env_id", "seed", "env_kwargs", "model"))
         done = store.keys()
         cells = grid(axes)
         per_policy = {p: [c for c in cells if (p, *c.key()) not in done] for p in policies}
@@ -220,8 +227,8 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
         t0 = time.perf_counter()
         finished = 0
         try:
-            stream = (_local(tasks, seed, env_kwargs, workers) if backend == "local"
-                      else _ray(tasks, seed, env_kwargs, workers, address))
+            stream = (_local(tasks, seed, env_kwargs, workers, model) if backend == "local"
+                      else _ray(tasks, seed, env_kwargs, workers, address, model))
             for rows in stream:
                 store.add(rows)
                 finished += len(rows)

@@ -12,8 +12,10 @@ success rate from `info["is_success"]`.
 from __future__ import annotations
 
 import ast
+import hashlib
 import json
 import os
+import shutil
 import time
 from importlib import resources
 
@@ -32,19 +34,48 @@ DISCRETE = ("ppo", "rppo")  # the algorithms that take the phase mode's discrete
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
 
 
-def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None,
-                     action_mode: str = "reference") -> dict:
-    """The RL Zoo hyperparameters of `algo` from `path`, or the packaged ones: `<algo>.yml`,
-    or `<algo>_<action_mode>.yml` where the package has one (ppo_residual.yml)."""
+# what a run writes into its --out (`--overwrite` removes these, and only these)
+RUN_OUTPUTS = ("model.zip", "train.json", "vecnormalize.json", "vecnormalize.pkl",
+               "checkpoints", "eval", "tb")
+
+
+def hyperparams_text(algo: str, path: str | None = None, action_mode: str = "reference") -> str:
+    """The YAML text of `path`, or of the packaged file: `<algo>.yml`, or
+    `<algo>_<action_mode>.yml` where the package has one (ppo_residual.yml)."""
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {ALGOS}, got {algo!r}")
     if path is None:
         hp_dir = resources.files("fluidgrip_env.baselines.hyperparams")
         own = hp_dir.joinpath(f"{algo}_{action_mode}.yml")
-        text = (own if own.is_file() else hp_dir.joinpath(f"{algo}.yml")).read_text()
-    else:
-        with open(path) as fh:
-            text = fh.read()
+        return (own if own.is_file() else hp_dir.joinpath(f"{algo}.yml")).read_text()
+    with open(path) as fh:
+        return fh.read()
+
+
+def hyperparams_digest(algo: str, path: str | None = None,
+                       action_mode: str = "reference") -> str:
+    """SHA-1 of the hyperparameter file a run uses: train.json records it, and the training
+    matrix refuses to call a run trained with another file finished."""
+    return hashlib.sha1(hyperparams_text(algo, path, action_mode).encode()).hexdigest()
+
+
+def check_out(out: str, overwrite: bool, remove: bool = False) -> None:
+    """ValueError where `out` holds a run and `overwrite` was not asked; with it and `remove`,
+    the run's outputs (RUN_OUTPUTS) are removed, nothing else in the folder."""
+    held = [f for f in RUN_OUTPUTS if os.path.exists(os.path.join(out, f))]
+    if held and not overwrite:
+        raise ValueError(f"--out {out} holds a run trained before ({', '.join(held)}); train "
+                         "into another --out (a run is continued there from nothing), or pass "
+                         "--overwrite to replace it")
+    for f in held if remove else ():
+        p = os.path.join(out, f)
+        shutil.rmtree(p) if os.path.isdir(p) else os.unlink(p)
+
+
+def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None,
+                     action_mode: str = "reference") -> dict:
+    """The RL Zoo hyperparameters of `algo` for `env_id` (`hyperparams_text`'s file)."""
+    text = hyperparams_text(algo, path, action_mode)
     try:
         table = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -86,7 +117,9 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
           action_mode: str = "reference", progress: bool = True, eval_freq: int | None = None,
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
           threads: int = 1, residual_scale: float = DEFAULT_SCALE,
-          frame_stack: int = 1) -> dict:
+          frame_stack: int = 1, overwrite: bool = False, verbose: int = 0) -> dict:
+    """Train `algo` into `out`; a folder that holds a run is refused unless `overwrite`.
+    `verbose` 1 prints SB3's log table."""
     import torch
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
@@ -99,6 +132,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
                          f"rppo, not {algo}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    check_out(out, overwrite, remove=False)  # before anything is built
     torch.set_num_threads(threads)
     hp = load_hyperparams(algo, path=hyperparams, action_mode=action_mode)
     hp.pop("n_timesteps", None)
@@ -116,10 +150,10 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     env_kwargs["scenario"] = scenario
     noise_type = hp.pop("noise_type", None)
     noise_std = hp.pop("noise_std", 0.1)
-    os.makedirs(out, exist_ok=True)
-
-    # the scale and the stack depth are checked before anything is built
+    # the scale and the stack depth are checked before anything is built or removed
     make_env({}, action_mode, residual_scale, frame_stack).close()
+    check_out(out, overwrite, remove=True)
+    os.makedirs(out, exist_ok=True)
     venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale, frame_stack),
                         n_envs=n_envs, seed=seed)
     eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode,
@@ -137,7 +171,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
         hp["batch_size"] = min(int(hp.get("batch_size", 64)), hp["n_steps"] * n_envs)
     if "learning_starts" in hp:
         hp["learning_starts"] = min(int(hp["learning_starts"]), max(1, timesteps // 2))
-    model = cls(policy, venv, seed=seed, device="cpu", verbose=0,
+    model = cls(policy, venv, seed=seed, device="cpu", verbose=verbose,
                 tensorboard_log=os.path.join(out, "tb"), **hp)
     eval_freq = eval_freq or max(timesteps // (10 * n_envs), 1)
     meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
@@ -146,6 +180,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
             "frame_stack": frame_stack,
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
             "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()},
+            "hyperparams_sha1": hyperparams_digest(algo, hyperparams, action_mode),
             # the env's arguments beyond the scenario (reward weights, sensor noise, ...)
             "env_kwargs": {k: _json_value(v) for k, v in env_kwargs.items() if k != "scenario"}}
     # written now too, so that a checkpoint of a run still going (or killed) says how it was

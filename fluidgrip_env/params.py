@@ -415,6 +415,11 @@ def default_fingers() -> tuple[FingerParams, ...]:
     return (FingerParams("thumb", (-0.03, 0.0), -1), FingerParams("forefinger", (0.03, 0.0), 1))
 
 
+# the highest stall pressure Q_max / G_P accepted: 10x the default pump's (6 bar), where the
+# fixed-step integration was checked to converge (GripperParams)
+STALL_LIMIT = 6.0e6
+
+
 @dataclass(frozen=True)
 class GripperParams:
     fingers: tuple[FingerParams, ...] = field(default_factory=default_fingers)
@@ -442,6 +447,13 @@ class GripperParams:
             if len(seq) < mmax:
                 raise ValueError(f"{name} needs one value per joint position in a finger "
                                  f"({mmax}), got {len(seq)}")
+        # A pump that stalls far past this one drives a line too stiff for the fixed RK4 step:
+        # at 1e12 Pa the return moved with the substeps, unflagged (-22 / -176 / -22 at 32 /
+        # 128 / 512); at STALL_LIMIT it held to 0.3 % (scenario 1, constant actions)
+        stall = self.hydraulics.pump_flow / self.hydraulics.pump_slip
+        if stall > STALL_LIMIT:
+            raise ValueError(f"HydraulicParams.pump_flow / pump_slip, the pump's stall pressure, "
+                             f"must be at most {STALL_LIMIT:g} Pa, got {stall:.3g} Pa")
 
     @property
     def n_joints(self) -> int:

@@ -6,10 +6,12 @@
 # beside a learned agent. The other agent kinds (PPO in the reference and phase modes, a
 # 4-frame stack) were trained on FluidGrip-v3: benchmarks/learned/v3/README.md has them.
 #   bash scripts/learned_benchmark.sh [RUNS_DIR] [OUT_DIR] [MAP_RUN]
-# The matrix keeps finished runs: after an interruption the same script goes on.
+# The matrix keeps finished runs: after an interruption the same script goes on. OUT_DIR is a
+# folder of runs/ unless named (benchmarks/learned for the committed results); the benchmark
+# in it is replaced on every run of the script.
 set -euo pipefail
 RUNS=${1:-runs/learned-v4}
-OUT=${2:-benchmarks/learned}
+OUT=${2:-runs/learned-v4-benchmark}
 MAP_RUN=${3:-ppo-residual_s0}
 mkdir -p "$RUNS" "$OUT"
 start=$(date +%s)
@@ -18,7 +20,7 @@ fluidgrip train-matrix --algos ppo --modes residual --seeds 0 1 2 --timesteps 20
 fluidgrip train-matrix --algos rppo --modes residual --seeds 0 1 2 --timesteps 100000 \
     --out "$RUNS" --workers 2
 trained=$(date +%s)
-fluidgrip benchmark --runs "$RUNS"/*_s[0-9] --heldout 200 --out "$OUT" --workers 2
+fluidgrip benchmark --runs "$RUNS"/*_s[0-9] --heldout 200 --out "$OUT" --workers 2 --overwrite
 python scripts/eval_checkpoints.py "$RUNS"/ppo-residual_s[0-9] --out "$OUT"
 benched=$(date +%s)
 fluidgrip sweep --policy petri-net --policy "$RUNS/$MAP_RUN/model.zip" --radius-cm 0.8:2.6:20 \

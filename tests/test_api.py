@@ -10,19 +10,19 @@ import fluidgrip_env
 from fluidgrip_env import ENV_IDS, FluidGripEnv
 
 
-def test_gymnasium_check_env_without_warnings():
+def test_gymnasium_check_env_passes_headless_without_a_skip(monkeypatch):
     from gymnasium.utils.env_checker import check_env
-    from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     env = gym.make("FluidGrip-v4", scenario=1)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        # the checker would make the env in every render mode, and "human" needs a display,
-        # which CI has not (its refusal: test_render_and_workers.py); rgb_array is checked here
-        check_env(env.unwrapped, skip_render_check=True)
-        frames = gym.make("FluidGrip-v4", scenario=1, render_mode="rgb_array")
-        frames.reset(seed=0)
-        env_render_passive_checker(frames.unwrapped)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        # the checker makes the env in every render mode: "human" on a machine without a
+        # display says once that it shows nothing, and is checked all the same
+        check_env(env.unwrapped)
+    messages = [str(w.message) for w in seen]
+    assert messages and all("no frame is shown" in m for m in messages), messages
 
 
 def test_sb3_check_env_without_warnings():

@@ -38,7 +38,7 @@ def tiny_models(tmp_path_factory):
 def test_model_loads_and_acts_like_the_original(tiny_models, name):
     d, models = tiny_models
     env = make_env(1)
-    model = load_model(str(d / name), env)
+    model = load_model(str(d / name), env, action_mode="reference")
     orig = models[name]
     obs, _ = env.reset(seed=0)
     a1, _ = model.predict(obs, deterministic=True)
@@ -50,7 +50,8 @@ def test_model_loads_and_acts_like_the_original(tiny_models, name):
 
 def test_cli_scores_a_saved_model(tiny_models, capsys):
     d, *_ = tiny_models
-    assert main(["evaluate", "--policy", str(d / "ppo.zip"), "--scenario", "1", "--json"]) == 0
+    assert main(["evaluate", "--policy", str(d / "ppo.zip"), "--scenario", "1", "--json",
+                 "--action-mode", "reference"]) == 0
     rec = json.loads(capsys.readouterr().out.splitlines()[0])
     assert rec["policy"].endswith("ppo.zip") and "q_e" in rec
 
@@ -59,7 +60,7 @@ def test_models_for_other_spaces_or_with_foreign_pickles_are_refused(tiny_models
     d, *_ = tiny_models
     other = make_env(1, lookahead=5)
     with pytest.raises(ValueError, match=r"observation_space of shape \(63,\); this env has"):
-        load_model(str(d / "ppo.zip"), other)
+        load_model(str(d / "ppo.zip"), other, action_mode="reference")
     # a model file with an extra pickled entry: refused before anything is unpickled
     src = d / "ppo.zip"
     bad = tmp_path / "bad.zip"
@@ -90,9 +91,10 @@ def test_sweep_scores_a_saved_model_in_worker_processes(tiny_models, tmp_path):
     d, *_ = tiny_models
     path = str(d / "ppo.zip")
     axes = {"radius_cm": (1.5,), "x_cm": (-0.25, 0.25), "y_cm": (4.75,), "stiffness": (1000.0,)}
-    sweep([path], axes, str(tmp_path), workers=2, chunk=1)
+    sweep([path], axes, str(tmp_path), workers=2, chunk=1, model={"action_mode": "reference"})
     rows = {r["x_cm"]: r for r in read_results(str(tmp_path / "results.csv"))}
-    recs = evaluate([path], [Cell(1.5, x, 4.75, 1000.0).object() for x in (-0.25, 0.25)])
+    recs = evaluate([path], [Cell(1.5, x, 4.75, 1000.0).object() for x in (-0.25, 0.25)],
+                    model={"action_mode": "reference"})
     for x, rec in zip((-0.25, 0.25), recs, strict=True):
         assert rows[x]["policy"] == path
         assert rows[x]["q_e"] == rec["q_e"] and rows[x]["n_uv"] == rec["n_uv"]
@@ -131,24 +133,25 @@ def test_a_crafted_model_is_bounded_before_anything_is_built(tiny_models, tmp_pa
 
     with pytest.raises(ValueError, match=r"net_arch must list at most 16 layer widths in "
                                          r"1..4096"):
-        load_model(_rewrite(src, tmp_path / "wide.zip", data=huge), env)
+        load_model(_rewrite(src, tmp_path / "wide.zip", data=huge), env, action_mode="reference")
 
     def deep(data):
         data["policy_kwargs"] = {"net_arch": [4000] * 12}
 
     with pytest.raises(ValueError, match=r"declares a network of ~\d+ parameters; at most"):
-        load_model(_rewrite(src, tmp_path / "deep.zip", data=deep), env)
+        load_model(_rewrite(src, tmp_path / "deep.zip", data=deep), env, action_mode="reference")
 
     def other(data):  # declares 32 units, the weights have 64
         data["policy_kwargs"] = {"net_arch": [32, 32]}
 
     with pytest.raises(ValueError, match=r"weight '.*' of shape \(64, 63\) does not fit"):
-        load_model(_rewrite(src, tmp_path / "other.zip", data=other), env)
+        load_model(_rewrite(src, tmp_path / "other.zip", data=other), env, action_mode="reference")
     # a member over its bound (the bound lowered so that the test writes 2 MB, not 300 MB)
     monkeypatch.setattr(m, "MAX_MEMBER_BYTES", 1 << 20)
-    big = _rewrite(src, tmp_path / "big.zip", extra={"pad.bin": bytes(2 << 20)})
-    with pytest.raises(ValueError, match=r"member 'pad.bin' is 2097152 bytes, more than"):
-        load_model(big, env)
+    big = _rewrite(src, tmp_path / "big.zip", extra={"pytorch_variables.pth": bytes(2 << 20)})
+    with pytest.raises(ValueError, match=r"member 'pytorch_variables.pth' is 2097152 bytes, "
+                                         r"more than"):
+        load_model(big, env, action_mode="reference")
 
 
 def test_damaged_or_malformed_model_files_give_one_line_errors(tiny_models, tmp_path):
@@ -177,7 +180,7 @@ def test_damaged_or_malformed_model_files_give_one_line_errors(tiny_models, tmp_
     cases.append((str(crc), "member 'policy.pth' is damaged"))
     for path, match in cases:
         with pytest.raises(ValueError, match=match) as exc:
-            load_model(path, env)
+            load_model(path, env, action_mode="reference")
         text = str(exc.value)
         assert "\n" not in text and "weights_only" not in text, text
 
@@ -201,4 +204,65 @@ def test_malformed_sidecars_are_refused_by_name(tiny_models, tmp_path):
         shutil.copy(d / "ppo.zip", run / "model.zip")
         (run / name).write_text(body)
         with pytest.raises(ValueError, match=match):
-            load_model(str(run / "model.zip"), env)
+            load_model(str(run / "model.zip"), env, action_mode="reference")
+
+
+def test_a_box_model_without_a_record_needs_its_action_mode(tiny_models, capsys):
+    d, *_ = tiny_models
+    with pytest.raises(ValueError, match=r"fit the reference and the residual mode.*"
+                                         r"--action-mode"):
+        load_model(str(d / "ppo.zip"), make_env(1))
+    assert main(["evaluate", "--policy", str(d / "ppo.zip"), "--scenario", "1"]) == 2
+    assert "pass --action-mode" in capsys.readouterr().err
+
+
+def test_unknown_members_and_a_large_total_are_refused_before_reading(tiny_models, tmp_path,
+                                                                      monkeypatch):
+    import fluidgrip_env.baselines.sb3_models as m
+
+    d, *_ = tiny_models
+    env = make_env(1)
+    odd = _rewrite(d / "ppo.zip", tmp_path / "odd.zip", extra={"payload.bin": b"x"})
+    with pytest.raises(ValueError, match=r"holds members that no saved SB3 model has: "
+                                         r"\['payload.bin'\]"):
+        load_model(odd, env, action_mode="reference")
+    # the total bound, lowered so that the test's model passes it by a few bytes; nothing is
+    # read before the refusal
+    total = sum(i.file_size for i in zipfile.ZipFile(d / "ppo.zip").infolist())
+    monkeypatch.setattr(m, "MAX_TOTAL_BYTES", total - 1)
+    monkeypatch.setattr(zipfile.ZipFile, "open", lambda *a, **k: pytest.fail("read"))
+    with pytest.raises(ValueError, match=rf"unpacks to {total} bytes, more than the "
+                                         rf"{total - 1} accepted"):
+        load_model(str(d / "ppo.zip"), env, action_mode="reference")
+
+
+def test_statistics_under_another_name_are_named_or_warned_of(tmp_path, capsys):
+    """A plain-SB3 model trained behind VecNormalize whose statistics lie beside it as
+    sb3_vecnorm.pkl: without --vecnormalize one line warns; with it they are used."""
+    import warnings
+
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = VecNormalize(make_vec_env("FluidGrip-v4", n_envs=1, seed=0), norm_reward=False)
+    model = sb3.PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, device="cpu")
+    model.learn(32)
+    model.save(tmp_path / "agent.zip")
+    venv.save(str(tmp_path / "sb3_vecnorm.pkl"))
+    env = make_env(3)
+    with pytest.warns(UserWarning, match=r"no observation-normalisation statistics.*"
+                                         r"--vecnormalize PATH"):
+        raw = load_model(str(tmp_path / "agent.zip"), env, action_mode="reference")
+    assert not raw._norm
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pol = load_model(str(tmp_path / "agent.zip"), env, action_mode="reference",
+                         vecnormalize=str(tmp_path / "sb3_vecnorm.pkl"))
+    assert pol._norm and np.array_equal(pol._mean, venv.obs_rms.mean)
+    argv = ["evaluate", "--policy", str(tmp_path / "agent.zip"), "--scenario", "3",
+            "--action-mode", "reference", "--json"]
+    assert main(argv) == 0
+    warned = [x for x in capsys.readouterr().err.splitlines() if x.startswith("warning:")]
+    assert len(warned) == 1 and "scored on raw observations" in warned[0]
+    assert main([*argv, "--vecnormalize", str(tmp_path / "sb3_vecnorm.pkl")]) == 0
+    assert "warning:" not in capsys.readouterr().err

@@ -103,7 +103,7 @@ def test_rl_zoo_layout_is_found_and_read_safely(tmp_path):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     env = gym.make("FluidGrip-v4", scenario=3)
-    pol = load_model(str(run / "FluidGrip-v4.zip"), env)
+    pol = load_model(str(run / "FluidGrip-v4.zip"), env, action_mode="reference")
     assert pol._norm and np.array_equal(pol._mean, venv.obs_rms.mean)
     # the same actions as SB3's own path: VecNormalize.load, then the model on its output
     sb3_norm = VecNormalize.load(str(run / "FluidGrip-v4" / "vecnormalize.pkl"),

@@ -50,11 +50,18 @@ def test_a_frame_shows_its_size_the_object_the_phases_and_the_detected_contacts(
                 assert (n == (r1 - r0) * (c1 - c0)) if k == filled else n == 0
 
 
-def test_human_mode_without_a_display_says_so(monkeypatch):
+def test_human_mode_without_a_display_says_so_at_its_first_frame(monkeypatch):
+    import warnings
+
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    with pytest.raises(ValueError, match="render_mode='human' needs a display"):
-        gym.make("FluidGrip-v4", render_mode="human")
+    env = gym.make("FluidGrip-v4", render_mode="human", scenario=1)  # no refusal yet
+    with pytest.warns(UserWarning, match="render_mode='human' needs a display.*no frame"):
+        env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # said once: later frames pass without a word
+        env.step(env.action_space.sample())
+        assert env.render() is None
     with pytest.raises(ValueError, match=r"width must be an integer in \[64, 4096\]"):
         gym.make("FluidGrip-v4", render_mode="rgb_array", width=10)
 

@@ -127,12 +127,13 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     from fluidgrip_env.baselines.evaluate import make_env
     from fluidgrip_env.baselines.sb3_models import load_model
 
-    assert load_model(str(model), make_env(3))._norm
+    # RL Zoo trains on the env itself: the reference mode, which no record of its says
+    assert load_model(str(model), make_env(3), action_mode="reference")._norm
     pkl = model.parent / "FluidGrip-v4" / "vecnormalize.pkl"
     pkl.rename(pkl.with_suffix(".moved"))
     with pytest.raises(ValueError, match=r"trained with observation normalisation "
                                          r"\(FluidGrip-v4/config.yml\)"):
-        load_model(str(model), make_env(3))
+        load_model(str(model), make_env(3), action_mode="reference")
 
 
 def synthetic(group, member, success, q_e):
@@ -231,3 +232,68 @@ def test_a_run_records_the_env_arguments_of_its_hyperparameters(tmp_path):
                  "--hyperparams", str(conf), "--no-progress"]) == 0
     meta = json.loads((out / "train.json").read_text())
     assert meta["env_kwargs"] == {"reward_weights": {"movement": 3.0}}
+
+
+def test_a_model_copied_alone_keeps_its_action_mode(tmp_path, capsys):
+    out = tmp_path / "residual"
+    assert main(["train", "--algo", "ppo", "--action-mode", "residual", "--timesteps", "64",
+                 "--out", str(out), "--no-progress"]) == 0
+    alone = tmp_path / "elsewhere"
+    alone.mkdir()
+    (alone / "model.zip").write_bytes((out / "model.zip").read_bytes())
+    capsys.readouterr()
+    recs = []
+    for path in (out / "model.zip", alone / "model.zip"):
+        assert main(["evaluate", "--policy", str(path), "--scenario", "5", "--json"]) == 0
+        recs.append(json.loads(capsys.readouterr().out.splitlines()[0]))
+    # the run record inside the zip says "residual": the same episode from either place
+    assert recs[0]["q_e"] == recs[1]["q_e"] and recs[0]["n_uv"] == recs[1]["n_uv"]
+    assert main(["evaluate", "--policy", str(alone / "model.zip"), "--scenario", "5",
+                 "--action-mode", "reference"]) == 2
+    assert "was trained in the residual mode" in capsys.readouterr().err
+
+
+def test_a_trained_folder_is_refused_unless_overwritten(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["train", "--algo", "ppo", "--timesteps", "64", "--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    first = (out / "model.zip").read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "holds a run trained before" in err and "--overwrite" in err
+    assert (out / "model.zip").read_bytes() == first
+    (out / "notes.txt").write_text("mine")
+    assert main([*argv, "--seed", "1", "--overwrite"]) == 0
+    assert json.loads((out / "train.json").read_text())["seed"] == 1
+    assert len(list((out / "tb").iterdir())) == 1  # one TensorBoard folder, the new run's
+    assert (out / "notes.txt").read_text() == "mine"  # what the run did not write stays
+
+
+def test_a_failed_train_leaves_no_empty_folder(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["train", "--algo", "sac", "--action-mode", "phase", "--timesteps", "10",
+                 "--out", str(out), "--no-progress"]) == 2
+    assert not out.exists()
+
+
+def test_verbose_training_shows_sb3s_log_table(tmp_path, capsys):
+    assert main(["train", "--algo", "ppo", "--timesteps", "64", "--out", str(tmp_path / "v"),
+                 "--no-progress", "--verbose"]) == 0
+    assert "time/" in capsys.readouterr().out
+
+
+def test_the_matrix_refuses_a_run_trained_for_another_budget(tmp_path, capsys):
+    from fluidgrip_env.baselines.matrix import matrix, run_matrix
+
+    run_matrix(matrix(["ppo"], ["reference"], [0], 64), str(tmp_path), log=lambda m: None)
+    before = (tmp_path / "ppo-reference_s0" / "model.zip").read_bytes()
+    with pytest.raises(ValueError, match=r"trained otherwise \(timesteps 64, asked 128\).*"
+                                         r"--retrain"):
+        run_matrix(matrix(["ppo"], ["reference"], [0], 128), str(tmp_path), log=print)
+    assert (tmp_path / "ppo-reference_s0" / "model.zip").read_bytes() == before
+    done = run_matrix(matrix(["ppo"], ["reference"], [0], 128), str(tmp_path),
+                      log=lambda m: None, retrain=True)
+    assert done["trained"] == ["ppo-reference_s0"] and len(done["set_aside"]) == 1
+    meta = json.loads((tmp_path / "ppo-reference_s0" / "train.json").read_text())
+    assert meta["timesteps"] == 128

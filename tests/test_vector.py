@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fluidgrip_env.envs.vector import FluidGripVectorEnv
-from fluidgrip_env.params import SimParams
+from fluidgrip_env.params import GripperParams, SimParams
 
 
 def _same(a, b, path=""):
@@ -30,7 +30,7 @@ def _same(a, b, path=""):
         assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), path
 
 
-def _run_both(n, steps, seed, **kwargs):
+def _run_both(n, steps, seed, actions=None, **kwargs):
     vec = gym.make_vec("FluidGrip-v4", num_envs=n, vectorization_mode="vector_entry_point",
                        **kwargs)
     ref = gym.make_vec("FluidGrip-v4", num_envs=n, vectorization_mode="sync", **kwargs)
@@ -44,6 +44,8 @@ def _run_both(n, steps, seed, **kwargs):
     for t in range(steps):
         # beyond [-1, 1] too: both clip the same way
         a = rng.uniform(-1.2, 1.2, vec.action_space.shape).astype(np.float32)
+        if actions is not None:
+            a = actions
         r1, r2 = vec.step(a), ref.step(a)
         for x, y in zip(r1[:4], r2[:4], strict=True):
             assert x.dtype == y.dtype and np.array_equal(x, y), t
@@ -67,6 +69,18 @@ def test_vector_env_equals_sync_vector_env_through_failures(three_joint_hand):
     metrics every other step, autoreset in between."""
     p = replace(three_joint_hand, sim=SimParams(substeps=50))
     assert _run_both(2, 6, seed=0, scenario="random", params=p) == 6
+
+
+def test_rows_that_end_apart_give_the_infos_of_sync_vector_env():
+    """Row 0 diverges at every sample (chambers of 1e-15 m^3/Pa filled at full flow), row 1
+    closes slowly and lives on: row 0 autoresets while row 1 steps, and the entries that row 0
+    lacks then (its `phases` among them) are None, as SyncVectorEnv has them, not 0."""
+    p = GripperParams()
+    stiff = tuple(replace(f, joints=tuple(replace(j, compliance=1e-15) for j in f.joints))
+                  for f in p.fingers)
+    actions = np.stack([np.ones(8, np.float32), -np.ones(8, np.float32)])
+    assert _run_both(2, 12, seed=0, actions=actions, scenario=3,
+                     params=replace(p, fingers=stiff)) == 6
 
 
 def test_rows_on_one_thread_equal_rows_on_all():

@@ -168,11 +168,13 @@ class GraspPetriNet:
                              f"{self.phase.shape[0]} phases in 1..5")
         reached = s["reached"]
         if (not isinstance(reached, (list, tuple, set))
-                or not all(isinstance(p, (int, np.integer)) and 1 <= p <= 5 for p in reached)):
+                or not all(isinstance(p, (int, np.integer)) and not isinstance(p, bool)
+                           and 1 <= p <= 5 for p in reached)):
             raise ValueError("state['monitor']['reached'] must be a list of phases in 1..5")
         for key in ("k_sp3", "k_sp5"):
             v = s[key]
-            if v is not None and not (isinstance(v, (int, np.integer)) and 0 <= v <= k_max):
+            if v is not None and not (isinstance(v, (int, np.integer))
+                                      and not isinstance(v, bool) and 0 <= v <= k_max):
                 raise ValueError(f"state['monitor'][{key!r}] must be None or a sample in "
                                  f"0..{k_max}, got {v!r}")
 

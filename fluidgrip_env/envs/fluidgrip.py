@@ -209,8 +209,6 @@ class FluidGripEnv(gym.Env):
                  reward_weights: dict | None = None, integrator: str = "rk4",
                  detection_delay: int = 0, detector_model_error: float = 0.0,
                  random_ranges: dict | None = None, width: int = 480, height: int = 480):
-        if render_mode == "human" and (why := _display_reason()) is not None:
-            raise ValueError(why)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -229,7 +227,7 @@ class FluidGripEnv(gym.Env):
         self.action_space, self.observation_space = spaces_of(self.sim)
         self.obs_slices: dict[str, slice] = self.obs_layout.slices
         self._renderer = None  # the FrameRenderer, made at the first render()
-        self._window = None  # render_mode="human": (figure, image)
+        self._window = None  # render_mode="human": (figure, image), or False with no display
         self._started = False
         self._bind_info()
 
@@ -327,11 +325,7 @@ class FluidGripEnv(gym.Env):
         the env as it was. This is the unwrapped env's method: on a `gym.make` env use
         `fluidgrip_env.set_state(env, s)`, which also restores the TimeLimit's step count."""
         self.sim.check_state(s, extra=("rng",))
-        probe = type(self.np_random.bit_generator)()
-        try:
-            probe.state = s["rng"]
-        except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f"state['rng'] is no {type(probe).__name__} state: {exc}") from None
+        check_rng_state(s["rng"], type(self.np_random.bit_generator))
         self.sim.set_state(s, checked=True)
         self.np_random.bit_generator.state = s["rng"]
         self._started = True
@@ -344,6 +338,14 @@ class FluidGripEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
                             "gym.make('FluidGrip-v4', render_mode='rgb_array')")
+            return None
+        if self.render_mode == "human" and self._window is None and (
+                why := _display_reason()) is not None:
+            # refused where the first frame would be shown, not at construction, so that
+            # gymnasium's check_env (which makes the env in every render mode) passes headless
+            gym.logger.warn(f"{why}; no frame is shown")
+            self._window = False
+        if self._window is False:
             return None
         from fluidgrip_env.viz.frame import FrameRenderer
 
@@ -369,7 +371,7 @@ class FluidGripEnv(gym.Env):
         return None
 
     def close(self):
-        if self._window is not None:
+        if self._window:
             import matplotlib.pyplot as plt
 
             plt.close(self._window[0])
@@ -387,6 +389,31 @@ class FluidGripEnv(gym.Env):
         self._bind_info()
 
 
+def check_rng_state(state, kind) -> None:
+    """ValueError naming the first bad key of a bit generator's `state` (state['rng'])."""
+    probe = kind()
+    ref = probe.state
+
+    def walk(value, like, where):
+        if isinstance(like, dict):
+            if not isinstance(value, dict) or set(value) != set(like):
+                raise ValueError(f"{where} must be a dict of the keys {sorted(like)}, got "
+                                 f"{value!r:.80}")
+            for key in like:
+                walk(value[key], like[key], f"{where}[{key!r}]")
+        elif isinstance(like, str):
+            if value != like:
+                raise ValueError(f"{where} must be {like!r}, got {value!r:.80}")
+        elif isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{where} must be an integer >= 0, got {value!r:.80}")
+
+    walk(state, ref, "state['rng']")
+    try:
+        probe.state = state
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"state['rng'] is no {kind.__name__} state: {exc}") from None
+
+
 def spaces_of(sim: GraspSimulation) -> tuple[spaces.Box, spaces.Box]:
     """The action and observation spaces of one env over `sim`."""
     lo, hi = sim.obs_layout.lo, sim.obs_layout.hi
@@ -398,7 +425,7 @@ def set_state(env: gym.Env, state: dict) -> None:
     """Restore `state` (from `env.unwrapped.get_state()`) into a `gym.make` env: the unwrapped
     env's state, the TimeLimit's step count (the snapshot's sample count) and OrderEnforcing's
     reset flag. Other wrappers keep their own state (a frame stack, running statistics)."""
-    from gymnasium.wrappers import OrderEnforcing, TimeLimit
+    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
     u = env.unwrapped
     if not isinstance(u, FluidGripEnv):
@@ -410,6 +437,10 @@ def set_state(env: gym.Env, state: dict) -> None:
             w._elapsed_steps = u.k
         elif isinstance(w, OrderEnforcing):
             w._has_reset = True
+        elif isinstance(w, PassiveEnvChecker) and getattr(w, "_previous_data", 0) is None:
+            # its first-step check compares against the reset's data: the restored
+            # observation stands in for a reset that never ran
+            w._previous_data = (u.sim.observation.copy(), {})
         w = w.env
 
 

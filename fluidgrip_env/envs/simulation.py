@@ -45,7 +45,6 @@ from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, che
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.bundles import Held, Plant, Scratch
-from fluidgrip_env.plant.dynamics import SC_PA
 from fluidgrip_env.plant.kinematics import finger_clearance
 from fluidgrip_env.plant.packing import object_array, pack
 from fluidgrip_env.plant.state import initial_state
@@ -93,7 +92,7 @@ class GraspSimulation:
 
     # the entries of a snapshot (get_state)
     STATE_KEYS = ("x", "cs", "v0", "object", "monitor", "episode", "obj0", "prev_action",
-                  "phi_s", "m_s", "history", "flag_queue")
+                  "phi_s", "m_s", "history", "flag_queue", "params")
 
     def __init__(self, params: GripperParams | None = None, *,
                  planned_object: ObjectParams | None = None, detection: str = "model",
@@ -417,8 +416,18 @@ class GraspSimulation:
         return {"angles": x["phi"].copy(), "object_position": (float(x["ox"][0]),
                                                               float(x["oy"][0])),
                 "contacts": self._cs[cf:cf + self.n] > 0.5, "phases": phases,
-                "chamber_pressures": self._ws.sc[SC_PA, :self.N].copy(),
+                "chamber_pressures": self.chamber_pressures(),
                 "line_pressure": float(x["p_line"][0]), "pump_command": float(self._ep[T.E_UP])}
+
+    def chamber_pressures(self, x: np.ndarray | None = None) -> np.ndarray:
+        """Each chamber's pressure (Pa, eq. 14) in the state `x` (default: now), from its fluid
+        volume and joint angle; from the state, not the kernel's scratch, so that it holds
+        after a failed sample was rolled back."""
+        v = STATE.views(self._x if x is None else x, self.N)
+        J, phi = self.packed.joint, v["phi"]
+        geometric = J[:, L.J_V0] + J[:, L.J_A0] * (phi - 0.5 * J[:, L.J_TAPER_RATE] * phi * phi)
+        return np.maximum((v["volume"] - geometric) * J[:, L.J_CA_INV],
+                          self.packed.scalar[L.S_PMIN])
 
     def _history_columns(self) -> dict:
         """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""
@@ -489,14 +498,26 @@ class GraspSimulation:
             "object": self.object, "monitor": self.monitor.state(), "episode": self._ep.copy(),
             "obj0": self.obj0.copy(), "prev_action": self._prev_action.copy(),
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
-            "flag_queue": self._queue.copy(),
+            "flag_queue": self._queue.copy(), "params": self.params,
         }
 
     def set_state(self, s: dict, checked: bool = False) -> None:
         """Restore a snapshot of `get_state()`; unless the caller has `checked` it,
-        `check_state` first, so that a bad snapshot changes nothing."""
+        `check_state` first, so that a bad snapshot changes nothing. The restore happens whole
+        or not at all: should any part of it fail, the state before it is put back."""
         if not checked:
             self.check_state(s)
+        before = self.get_state() if self.object is not None else None
+        try:
+            self._restore(s)
+        except Exception:
+            if before is None:
+                self.object = None  # as it was: never started
+            else:
+                self._restore(before)
+            raise
+
+    def _restore(self, s: dict) -> None:
         self.object = s["object"]
         self._O[:] = self.object_row(self.object)
         self._x[:] = s["x"]
@@ -534,7 +555,22 @@ class GraspSimulation:
                                  f"{ref.shape}, got {got}")
             if not np.isfinite(a).all():
                 raise ValueError(f"state[{name!r}] must be finite (no NaN or inf)")
-        check_range("state['v0']", s["v0"], 0.0, math.inf, hi_open=True)
+        if s["params"] != self.params:
+            raise ValueError("state['params']: the snapshot is of an env with other "
+                             "GripperParams than this one's")
+        v0 = s["v0"]
+        if isinstance(v0, bool) or not isinstance(v0, (int, float, np.integer, np.floating)):
+            raise TypeError(f"state['v0'] must be a real number, got {v0!r}")
+        check_range("state['v0']", v0, 0.0, math.inf, hi_open=True)
+        self.check_physical(s["x"], "state['x']")
+        for name, lo, hi in (("prev_action", -1.0, 1.0), ("phi_s", 0.0, self.stroke),
+                             ("m_s", -self.m_range, self.m_range)):
+            lo, hi = np.broadcast_to(lo, s[name].shape), np.broadcast_to(hi, s[name].shape)
+            bad = np.flatnonzero((s[name] < lo) | (s[name] > hi))
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(f"state[{name!r}][{i}] must be in [{lo[i]:g}, {hi[i]:g}], "
+                                 f"got {s[name][i]!r}")
         obj = s["object"]
         if not isinstance(obj, ObjectParams):
             raise TypeError(f"state['object'] must be ObjectParams, got {type(obj).__name__}")
@@ -545,6 +581,25 @@ class GraspSimulation:
         if not (k == int(k) and 0 <= k <= self.k_max):
             raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
                              f"0..{self.k_max}")
+
+    def check_physical(self, x: np.ndarray, name: str) -> None:
+        """ValueError unless the plant state `x` lies within the bounds a step applies
+        (SimParams: chamber and line pressure, joint and object speed), with every angle in
+        [-pi, pi], where the kernels' series cosine holds."""
+        sim, v = self.params.sim, STATE.views(x, self.N)
+        checks = (  # in this order: the pressures are computed from angles already checked
+            ("angle", lambda: np.abs(v["phi"]), math.pi, "rad"),
+            ("joint speed", lambda: np.abs(v["omega"]), sim.joint_speed_bound, "rad/s"),
+            ("chamber pressure", lambda: np.abs(self.chamber_pressures(x)), sim.pressure_bound,
+             "Pa"),
+            ("line pressure", lambda: np.abs(v["p_line"]), sim.pressure_bound, "Pa"),
+            ("object speed", lambda: np.hypot(v["ovx"], v["ovy"]), sim.object_speed_bound,
+             "m/s"))
+        for what, value_of, bound, unit in checks:
+            value = value_of()
+            if not (value <= bound).all():
+                raise ValueError(f"{name}: {what} {float(value.max()):.3g} {unit} passes its "
+                                 f"bound {bound:g} {unit}")
 
     def __getstate__(self):
         d = self.__dict__.copy()

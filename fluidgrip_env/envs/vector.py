@@ -237,8 +237,9 @@ class FluidGripVectorEnv(VectorEnv):
 
     def _put(self, infos, key, rows, values, shape, dtype):
         arr = infos.get(key)
-        if arr is None:
-            arr = np.zeros((self.num_envs, *shape), dtype)
+        if arr is None:  # the rows without the entry: None in an object array, as Gymnasium's
+            arr = (np.full((self.num_envs, *shape), None, object) if dtype is object
+                   else np.zeros((self.num_envs, *shape), dtype))
         arr[rows] = values
         infos[key] = arr
         infos["_" + key] = self._mask(infos, "_" + key, rows)
