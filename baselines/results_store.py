@@ -89,6 +89,18 @@ def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def out_or_temporary(out: str | None, name: str) -> str:
+    """`out`, or where a script names none a new temporary folder (said on stderr), so that no
+    run writes over the committed results by default."""
+    if out is not None:
+        return out
+    import sys
+
+    out = tempfile.mkdtemp(prefix=f"fluidgrip-{name}-")
+    print(f"results go to {out} (--out names the folder, e.g. benchmarks)", file=sys.stderr)
+    return out
+
+
 def check_row(row: dict) -> None:
     """ValueError where a row could not be stored as it is: an unknown status, a cell's value
     that is no finite number, an `ok` row without a finite value for every metric."""

@@ -4,7 +4,7 @@
 
 Times the first frame (it draws the static background with matplotlib), the median of the
 others, and a whole episode's frames (reset to the last step, 71 frames) as RecordVideo would
-take them. Writes benchmarks/render.{json,md} with the command.
+take them. Writes render.{json,md} with the command into --out (default: a temporary folder).
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ import statistics
 import sys
 import time
 
+from fluidgrip_env.baselines.results_store import out_or_temporary
+
 
 def main() -> int:
     import gymnasium as gym
@@ -26,8 +28,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--width", type=int, default=480)
     ap.add_argument("--height", type=int, default=480)
-    ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args()
+    args.out = out_or_temporary(args.out, "bench_render")
     env = gym.make("FluidGrip-v4", scenario=5, render_mode="rgb_array", width=args.width,
                    height=args.height)
     pol = PetriNetCoordination(env.unwrapped)

@@ -30,6 +30,7 @@ import numba
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
+from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.compiled import aot
 
 
@@ -143,13 +144,16 @@ def memory_growth_mb(steps: int) -> float:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rounds", type=int, default=7)
-    ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     ap.add_argument("--skip-ppo", action="store_true", help="no PPO throughput (needs SB3)")
     ap.add_argument("--ppo-steps", type=int, default=16384)
     ap.add_argument("--ppo-rounds", type=int, default=3)
     ap.add_argument("--memory-steps", type=int, default=100000)
     ap.add_argument("--vector-envs", type=int, default=64)
     args = ap.parse_args(argv)
+    args.out = out_or_temporary(args.out, "bench_speed")
     peers = ["CartPole-v1"]
     try:
         gym.make("InvertedPendulum-v5").close()

@@ -4,7 +4,7 @@
 
 Runs `fluidgrip sweep` as a user would (a fresh process each, wall time from the shell's view:
 interpreter start, imports, pool or Ray start-up, all cells, the maps), checks that both backends
-give the same rows cell for cell, and writes benchmarks/sweep.{json,md}; the maps of the local run
+give the same rows cell for cell, and writes sweep.{json,md} into --out; the maps of the local run
 are copied to docs/ for the README.
 """
 
@@ -35,9 +35,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=32, help="grid points per axis (32)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args()
     sys.path.insert(0, ROOT)
+    from fluidgrip_env.baselines.results_store import out_or_temporary
     from fluidgrip_env.baselines.sweep import read_results
+
+    args.out = out_or_temporary(args.out, "bench_sweep")
 
     tmp = tempfile.mkdtemp()
     wall = {}
@@ -59,10 +65,10 @@ def main() -> int:
               "wall_local_s": wall["local"], "wall_ray_s": wall["ray"],
               "ray_equals_local_cell_for_cell": same, "success_cells": success,
               "cells": cells}
-    os.makedirs(os.path.join(ROOT, "benchmarks"), exist_ok=True)
-    with open(os.path.join(ROOT, "benchmarks", "sweep.json"), "w") as fh:
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "sweep.json"), "w") as fh:
         json.dump(result, fh, indent=2)
-    with open(os.path.join(ROOT, "benchmarks", "sweep.md"), "w") as fh:
+    with open(os.path.join(args.out, "sweep.md"), "w") as fh:
         fh.write(f"# Sweep benchmark\n\nCommand: `{result['command']}` (each backend runs "
                  f"`fluidgrip sweep --radius-cm 0.8:2.6:{args.n} --x-cm -1.0:1.0:{args.n} "
                  f"--workers {args.workers}` in a fresh process; wall time includes start-up "

@@ -7,7 +7,7 @@ single envs; the native FluidGripVectorEnv with num_threads=1 and with num_threa
 random objects and precomputed uniform actions, first on the idle host, then with one busy
 process per core but one, then with one per core (the loads of a shared machine or of parallel
 training runs). Modes alternate inside a round; medians are reported, as ratios to the
-SyncVectorEnv of the same load. Writes benchmarks/vector_threads.{json,md} with the command.
+SyncVectorEnv of the same load. Writes vector_threads.{json,md} into --out.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_speed import vector_step_us  # noqa: E402  (the same timing as the speed benchmark)
 
+from fluidgrip_env.baselines.results_store import out_or_temporary
+
 
 def _spin(stop):
     while not stop.is_set():
@@ -32,8 +34,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args()
+    args.out = out_or_temporary(args.out, "bench_vector_threads")
     cores = os.cpu_count() or 1
     modes = ("sync", "vector_entry_point/1", "vector_entry_point")
     result = {"command": "python scripts/bench_vector_threads.py " + " ".join(sys.argv[1:]),

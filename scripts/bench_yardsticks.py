@@ -7,7 +7,7 @@ Petri net, the uncoordinated plan, and trivial policies (uniform random actions,
 all +1, bang-bang alternating -1/+1 every step). Per policy: success (`is_success`), phases
 1, 3, 5 reached, mean Q_e, n_uV, n_uP, object movement and return. Also the fraction of objects
 on which coordination (the Petri net) lowers Q_e and the object's movement against the plan.
-Results go to benchmarks/yardsticks.json and yardsticks.md with the command.
+yardsticks.json and yardsticks.md, with the command, go into --out (default: a temporary folder).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 
 import fluidgrip_env  # noqa: F401  (registers the ids)
 from fluidgrip_env.baselines.evaluate import make_policy
+from fluidgrip_env.baselines.results_store import out_or_temporary
 
 
 class Constant:
@@ -82,8 +83,11 @@ def episode(env, policy, seed):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, default=400)
-    ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args(argv)
+    args.out = out_or_temporary(args.out, "bench_yardsticks")
     if args.objects < 1:
         print(f"error: --objects must be >= 1, got {args.objects}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ import numpy as np
 
 from fluidgrip_env.baselines.benchmark import flatten, heldout_objects
 from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.results_store import out_or_temporary
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 METRICS = ("success", "q_e", "movement_cm", "n_uv", "n_up", "return")
@@ -61,8 +62,11 @@ def main() -> None:
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--heldout", type=int, default=200)
     ap.add_argument("--final-only", action="store_true", help="score the final models only")
-    ap.add_argument("--out", default=os.path.join(ROOT, "benchmarks", "learned"))
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks/learned holds the committed ones)")
     args = ap.parse_args()
+    args.out = out_or_temporary(args.out, "eval_checkpoints")
     for run in args.runs:
         if not os.path.isfile(os.path.join(run, "train.json")):
             sys.exit(f"error: {run} is no finished run of `fluidgrip train` (no train.json)")

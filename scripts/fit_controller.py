@@ -41,6 +41,7 @@ from pathlib import Path
 
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
+from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.params import DEG, GripperParams
 
 POLICIES = ("petri-net", "no-coordination")
@@ -214,9 +215,11 @@ def main() -> None:
     ap.add_argument("--success-min", type=float, default=0.85,
                     help="the success that constraint asks for")
     ap.add_argument("--storage", default="runs/fit/journal.log")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "benchmarks"
-                                         / "fit"))
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks/fit holds the committed ones)")
     args = ap.parse_args()
+    args.out = out_or_temporary(args.out, "fit_controller")
     for name, lo, hi in (("trials", 0, 100000), ("workers", 1, 64), ("seeds", 1, 100),
                          ("objects", 1, 100000), ("success_objects", 0, 100000),
                          ("success_min", 0.0, 1.0), ("sample_time", 0.01, 0.2)):

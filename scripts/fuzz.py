@@ -8,7 +8,7 @@ pattern
 (uniform random, bang-bang per joint, constant +-1, alternation every step, the plan with random
 spikes) and options (sensor noise, detection delay, detector model error), all from one seed per
 episode. After every step it measures `fluidgrip_env.diagnostics.measure`; results go to
-benchmarks/fuzz.json and fuzz.md with the command.
+fuzz.json and fuzz.md in --out, with the command.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ import time
 from multiprocessing import get_context
 
 import numpy as np
+
+from fluidgrip_env.baselines.results_store import out_or_temporary
 
 PATTERNS = ("uniform", "bang_bang", "constant", "alternate", "plan_spikes")
 MAXIMA = ("p_max", "penetration_rel", "fluid_error", "angle_max", "omega_max", "object_speed")
@@ -114,8 +116,11 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args(argv)
+    args.out = out_or_temporary(args.out, "fuzz")
     seeds = range(args.seed, args.seed + args.episodes)
     t0 = time.perf_counter()
     with get_context("spawn").Pool(args.workers) as pool:

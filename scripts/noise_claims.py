@@ -22,6 +22,7 @@ import numpy as np
 
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.params import DEG
 
 POLICIES = ("petri-net", "no-coordination")
@@ -41,8 +42,11 @@ def first_valve_departure(r, base) -> int | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args()
+    args.out = out_or_temporary(args.out, "noise_claims")
     if not 1 <= args.seeds <= 1000:
         sys.exit(f"error: --seeds must be in 1..1000, got {args.seeds}")
     t0 = time.perf_counter()

@@ -18,14 +18,18 @@ import gymnasium as gym
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
+from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=1_000_000)
-    ap.add_argument("--out", default="benchmarks")
+    ap.add_argument("--out",
+                    help="folder of the results (default: a new temporary one; "
+                         "benchmarks holds the committed ones)")
     args = ap.parse_args(argv)
+    args.out = out_or_temporary(args.out, "soak")
     env = gym.make("FluidGrip-v4", scenario="random", sensor_noise=True)
     env.reset(seed=0)
     rng = np.random.default_rng(0)

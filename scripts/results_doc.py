@@ -1,0 +1,218 @@
+"""docs/results.md, generated from the committed benchmark JSON: one set of current figures.
+
+    python scripts/results_doc.py            # print the page
+    python scripts/results_doc.py --write    # write docs/results.md (and README's headline)
+
+Every figure on the page comes from a file under benchmarks/, named in its section with the
+command that made it; tests/test_results_doc.py fails when the committed page, or the headline
+block of the README, differs from what the JSON gives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAD, TAIL = "<!-- headline: scripts/results_doc.py -->", "<!-- /headline -->"
+
+
+def _load(name: str) -> dict:
+    return json.loads((ROOT / "benchmarks" / name).read_text())
+
+
+def _ph(phases) -> str:
+    return "[" + " ".join(map(str, phases)) + "]"
+
+
+def _source(name: str, d: dict) -> str:
+    return f"From [`benchmarks/{name}`](../benchmarks/{name}), made by `{d['command']}`."
+
+
+def paper() -> list[str]:
+    d = _load("paper.json")
+    by = {(r["policy"], r["scenario"]): r for r in d["records"]}
+    out = ["## The paper's comparison (Tables III/IV)", "", _source("paper.json", d),
+           "Seed 0, model-based detection, no sensor noise; ours / the paper's.", "",
+           "| scen. | LC phases | LC n_uV | LC Q_e | no-LC phases | no-LC n_uV | no-LC Q_e |",
+           "|---|---|---|---|---|---|---|"]
+    for s in range(1, 7):
+        cells = []
+        for pol in ("petri-net", "no-coordination"):
+            c = by[(pol, s)]["paper_comparison"]
+            cells += [f"{_ph(c['phases']['ours'])} / {_ph(c['phases']['paper'])}",
+                      f"{c['n_uv']['ours']:g} / {c['n_uv']['paper']:g}",
+                      f"{c['Q_e']['ours']:.2f} / {c['Q_e']['paper']:.2f}"]
+        out.append(f"| {s} | " + " | ".join(cells) + " |")
+    out += ["", f"{d['within']} of the {d['total']} Table III/IV entries agree within the "
+            "tolerance that `fluidgrip evaluate` prints (n_uP, n_uV and Q_e within a factor of "
+            "2; Δx, Δy within 0.25 cm; phases equal). The paper's claims on these runs:", ""]
+    for c in d["claims"]:
+        mark = "reproduced" if c["holds"] else "not reproduced"
+        out.append(f"- {mark}{'' if c['hard'] else ' (reported, not required)'}: {c['text']} "
+                   f"({c['detail']})")
+    push = [f"S{s} {by[('petri-net', s)]['push_impulse_ns'] * 1e3:.1f} against "
+            f"{by[('no-coordination', s)]['push_impulse_ns'] * 1e3:.1f} mN s" for s in (5, 6)]
+    out += ["", "Push impulse before every finger touches, with coordination against without: "
+            + "; ".join(push) + ". Why the figures differ where they do: "
+            "[`model.md`](model.md) §2 and §4.", ""]
+    return out
+
+
+def yardsticks() -> list[str]:
+    d = _load("yardsticks.json")
+    out = ["## Success, and what trivial policies get", "", _source("yardsticks.json", d),
+           f"{d['objects']} random objects (reset seeds 0-{d['objects'] - 1}), the same for "
+           "every policy; means over the objects.", "",
+           "| policy | success | phases 1, 3, 5 | Q_e | n_uV | n_uP | moved cm | return |",
+           "|---|---|---|---|---|---|---|---|"]
+    for name, p in d["policies"].items():
+        out.append(f"| {name} | {p['is_success']:.3f} | {p['phases_complete']:.3f} | "
+                   f"{p['q_e']:.2f} | {p['n_uv']:.1f} | {p['n_up']:.1f} | {p['moved_cm']:.2f} | "
+                   f"{p['return']:.2f} |")
+    out += ["", f"The Petri net lowers Q_e and the object's movement against the plan on "
+            f"{d['coordination_lowers_q_e_and_movement']:.3f} of the objects (Q_e alone "
+            f"{d['coordination_lowers_q_e']:.3f}, movement alone "
+            f"{d['coordination_lowers_movement']:.3f}).", ""]
+    return out
+
+
+def noise() -> list[str]:
+    d = _load("noise_claims.json")
+    out = ["## Under sensor noise", "", _source("noise_claims.json", d),
+           "Table II runs of both baselines over reset seeds; the hard claims' seeds.", "",
+           "| angle σ ° | pressure σ Pa | seeds where the hard claims hold | failing claims |",
+           "|---|---|---|---|"]
+    for r in d["rows"]:
+        failing = "; ".join(f"{k} ({n})" for k, n in r["failing"].items()) or "-"
+        out.append(f"| {r['angle_deg']:g} | {r['pressure_pa']:g} | {r['held']}/{r['seeds']} | "
+                   f"{failing} |")
+    return [*out, ""]
+
+
+def learned() -> list[str]:
+    d = _load("learned/benchmark.json")
+    rows = [r for r in d["summary"] if r["set"] == "heldout"]
+    out = ["## Learned agents", "",
+           "From [`benchmarks/learned/benchmark.json`](../benchmarks/learned/benchmark.json) "
+           "(commands, budgets and pilots: [`benchmarks/learned/`]"
+           "(../benchmarks/learned/README.md)).",
+           f"{d['heldout']} held-out random objects; mean ± 95 % CI across training seeds "
+           "(across objects for a policy of one member).", "",
+           "| policy | members | success | Q_e | n_uV | n_uP | movement cm | return |",
+           "|---|---|---|---|---|---|---|---|"]
+    def cell(r, m, fmt):
+        ci = r[m + "_ci"]
+        return f"{r[m]:{fmt}}" + ("" if ci != ci else f" ± {ci:{fmt}}")  # NaN: no interval
+
+    for r in rows:
+        out.append(f"| {r['group']} | {r['members']} | {cell(r, 'success', '.3f')} | "
+                   f"{cell(r, 'q_e', '.1f')} | {cell(r, 'n_uv', '.0f')} | "
+                   f"{cell(r, 'n_up', '.1f')} | {cell(r, 'movement_cm', '.3f')} | "
+                   f"{cell(r, 'return', '.1f')} |")
+    return [*out, ""]
+
+
+def sweep() -> list[str]:
+    d = _load("sweep.json")
+    cells = ", ".join(f"{k} {v} of {d['cells']}" for k, v in d["success_cells"].items())
+    return ["## Success maps", "", _source("sweep.json", d),
+            f"A {d['grid']} grid of object radius and sideways offset, {d['episodes']} "
+            f"episodes: {d['wall_local_s']:.1f} s on {d['workers']} local workers, "
+            f"{d['wall_ray_s']:.1f} s on a local Ray instance, the rows "
+            f"{'equal' if d['ray_equals_local_cell_for_cell'] else 'not equal'} cell for cell. "
+            f"Successful cells: {cells}.", ""]
+
+
+def robustness() -> list[str]:
+    f, s = _load("fuzz.json"), _load("soak.json")
+    w = f["worst"]
+    return ["## Robustness", "", _source("fuzz.json", f),
+            f"{f['episodes']} episodes of extreme actions ({f['refused_overlap']} objects "
+            f"refused: they touch a finger at rest), {f['episodes_with_findings']} with "
+            f"findings ({'; '.join(f'{k}: {n}' for k, n in f['findings'].items())}). Worst "
+            f"chamber pressure {w['p_max'] / 1e5:.2f} bar, joint speed {w['omega_max']:.1f} "
+            f"rad/s, object speed {w['object_speed']:.2f} m/s, fluid balance "
+            f"{w['fluid_error']:.1e} m³.", "", _source("soak.json", s),
+            f"{s['steps']} steps ({s['episodes']} episodes) in {s['wall_s']:.0f} s in one "
+            f"process; resident memory growth after the warm-up "
+            f"{s['growth_mb_after_warmup']:.2f} MB.", ""]
+
+
+def speed() -> list[str]:
+    sp, ab = _load("speed.json"), _load("step_ab.json")
+    r, v = _load("render.json"), _load("vector_threads.json")
+    out = ["## Speed", "", "Timings are ratios against a peer in the same run.", "",
+           _source("step_ab.json", ab),
+           f"A step against the fixed reference release {ab['reference']}, new / reference "
+           "(instructions: callgrind's counts, which no load changes):", "",
+           "| episodes | instructions | time (median of pairs) |", "|---|---|---|"]
+    for name, s in ab["scenarios"].items():
+        label = f"scenario {name}" if name.isdigit() else f"{name} objects"
+        out.append(f"| {label} | {s['instruction_ratio']:.3f} | {s['ratio_median']:.3f} |")
+    out += ["", _source("speed.json", sp),
+            f"{sp['machine']}: a step {sp['median_step_us']['FluidGrip-v4']:.1f} µs, "
+            f"{sp['ratio_to']['CartPole-v1']:.2f}× CartPole-v1's in the same run; SB3 PPO at "
+            f"{sp['ppo_ratio_fluidgrip_to_cartpole']:.2f}× its CartPole env-steps/s.", "",
+            _source("vector_threads.json", v)]
+    for load, x in v["loads"].items():
+        out.append(f"- {v['envs']} envs, {load.replace('busy', 'cores busy')}: the native "
+                   "vector env "
+                   f"{x['speedup_one_thread']:.2f}× SyncVectorEnv on one thread, "
+                   f"{x['speedup_all_cores']:.2f}× on all cores.")
+    out += ["", _source("render.json", r),
+            f"A {r['size'][0]} × {r['size'][1]} frame {r['median_frame_ms']:.2f} ms (the first "
+            f"{r['first_frame_s']:.2f} s), an episode with its frames "
+            f"{r['episode_with_frames_s']:.2f} s.", ""]
+    return out
+
+
+def headline() -> str:
+    """The README's few figures, between its headline markers."""
+    y, p = _load("yardsticks.json"), _load("paper.json")
+    pol = y["policies"]
+    trivial = max(v["is_success"] for k, v in pol.items()
+                  if k not in ("petri-net", "no-coordination"))
+    return (f"{HEAD}\nOn {y['objects']} random objects the Petri net grasps "
+            f"{pol['petri-net']['is_success']:.3f} of them and the uncoordinated plan "
+            f"{pol['no-coordination']['is_success']:.3f}; no trivial policy more than "
+            f"{trivial:.3f}. Of the paper's {p['total']} Table III/IV entries, {p['within']} "
+            f"agree within tolerance.\n{TAIL}")
+
+
+def generate() -> str:
+    head = ["# Results", "",
+            "Generated by `python scripts/results_doc.py --write` from the benchmark JSON under "
+            "`benchmarks/`; do not edit by hand. The model behind the figures: "
+            "[`model.md`](model.md); how each release changed them: "
+            "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
+    parts = [head, paper(), yardsticks(), noise(), learned(), sweep(), robustness(), speed()]
+    return "\n".join(line for part in parts for line in part).rstrip() + "\n"
+
+
+def readme_with_headline(text: str) -> str:
+    before, rest = text.split(HEAD, 1)
+    return before + headline() + rest.split(TAIL, 1)[1]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--write", action="store_true",
+                   help="write docs/results.md and the README's headline (default: print)")
+    args = p.parse_args(argv)
+    page = generate()
+    if not args.write:
+        sys.stdout.write(page)
+        return 0
+    from fluidgrip_env.baselines.results_store import atomic_write
+
+    atomic_write(str(ROOT / "docs" / "results.md"), page)
+    readme = ROOT / "README.md"
+    atomic_write(str(readme), readme_with_headline(readme.read_text()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
