@@ -22,7 +22,7 @@ def make_env(scenario, **kwargs):
 def make_policy(name: str, env, model: dict | None = None):
     """A policy by name ('petri-net', 'no-coordination') or a path to a saved SB3 model;
     `model`: the options of `sb3_models.load_model` (action_mode, vecnormalize)."""
-    from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
+    from fluidgrip_env.policies import NoCoordination, PetriNetCoordination
 
     if name == "petri-net":
         return PetriNetCoordination(env)

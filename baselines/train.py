@@ -25,8 +25,8 @@ import yaml
 
 import fluidgrip_env
 from fluidgrip_env.baselines.normalization import embed, statistics
-from fluidgrip_env.baselines.residual import DEFAULT_SCALE
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
+from fluidgrip_env.policies.residual import DEFAULT_SCALE
 
 ENV_ID = "FluidGrip-v4"
 ALGOS = ("ppo", "sac", "td3", "rppo")  # rppo: sb3-contrib's RecurrentPPO (an LSTM policy)

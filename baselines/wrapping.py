@@ -23,11 +23,11 @@ def agent_env(env, action_mode: str = "reference", residual_scale: float | None 
         raise ValueError(f"--action-mode must be one of {ACTION_MODES}, got {action_mode!r}")
     k = check_integer("--frame-stack", frame_stack, 1, MAX_FRAME_STACK)
     if action_mode == "phase":
-        from fluidgrip_env.envs.wrappers import PhaseActionWrapper
+        from fluidgrip_env.policies.phase import PhaseActionWrapper
 
         env = PhaseActionWrapper(env)
     elif action_mode == "residual":
-        from fluidgrip_env.baselines.residual import DEFAULT_SCALE, ResidualActionWrapper
+        from fluidgrip_env.policies.residual import DEFAULT_SCALE, ResidualActionWrapper
 
         env = ResidualActionWrapper(env, DEFAULT_SCALE if residual_scale is None
                                     else residual_scale)

@@ -23,7 +23,7 @@ def main() -> int:
     import gymnasium as gym
 
     import fluidgrip_env  # noqa: F401
-    from fluidgrip_env.baselines.policies import PetriNetCoordination
+    from fluidgrip_env.policies import PetriNetCoordination
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--width", type=int, default=480)

@@ -60,7 +60,7 @@ env = FluidGripEnv(scenario=scenario if scenario == "random" else int(scenario))
 POLICY = r"""
 import importlib
 try:
-    import fluidgrip_env.baselines.policies as P
+    import fluidgrip_env.policies as P
     assert os.path.dirname(os.path.dirname(P.__file__)) == os.environ["PYTHONPATH"]
 except (ImportError, AssertionError):  # 0.8.0: the tree's top-level package of that name
     P = importlib.import_module("baselines.policies")

@@ -82,7 +82,7 @@ def test_the_petri_net_policy_runs_the_same_with_the_compiled_monitor(scenario, 
                                                                     bitwise_equal):
     """GraspPetriNet.step fires through the compiled `advance`; the scripted policy's episodes
     (scenarios 5 and 6 pass through phase 2) must be the JIT's exactly."""
-    from fluidgrip_env.baselines.policies import PetriNetCoordination
+    from fluidgrip_env.policies import PetriNetCoordination
 
     mod = _module()
 

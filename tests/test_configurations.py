@@ -6,10 +6,10 @@ import numpy as np
 
 from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.baselines.policies import PetriNetCoordination
 from fluidgrip_env.params import (
     SimParams,
 )
+from fluidgrip_env.policies import PetriNetCoordination
 
 
 def test_a_three_joint_finger_runs_and_grasps(three_joint_hand):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.params import GripperParams, SimParams
+from fluidgrip_env.policies import NoCoordination, PetriNetCoordination
 
 pytestmark = pytest.mark.slow  # Radau references of the 12 paper runs
 

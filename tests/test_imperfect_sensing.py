@@ -5,8 +5,8 @@ import pytest
 
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.envs.fluidgrip import DEFAULT_NOISE
+from fluidgrip_env.policies import NoCoordination, PetriNetCoordination
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])

@@ -23,7 +23,7 @@ def _colour_count(frame, hex_colour):
 
 
 def test_a_frame_shows_its_size_the_object_the_phases_and_the_detected_contacts():
-    from fluidgrip_env.baselines.policies import PetriNetCoordination
+    from fluidgrip_env.policies import PetriNetCoordination
     from fluidgrip_env.viz.frame import CONTACT_COLOR, FINGER_COLORS, OBJECT_COLOR
 
     env = gym.make("FluidGrip-v4", scenario=1, render_mode="rgb_array", width=320, height=240)

@@ -6,8 +6,7 @@ import pytest
 
 import fluidgrip_env  # noqa: F401
 from fluidgrip_env.baselines.evaluate import run_episode
-from fluidgrip_env.baselines.policies import PetriNetCoordination
-from fluidgrip_env.baselines.residual import ResidualActionWrapper
+from fluidgrip_env.policies import PetriNetCoordination, ResidualActionWrapper
 from fluidgrip_env.scenarios import SCENARIOS
 
 

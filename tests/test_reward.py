@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.baselines.policies import PetriNetCoordination
+from fluidgrip_env.policies import PetriNetCoordination
 
 
 class CopyMeasured:

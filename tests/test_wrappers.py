@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.baselines.policies import PetriNetCoordination, PetriNetPhases
-from fluidgrip_env.envs.wrappers import PhaseActionWrapper
+from fluidgrip_env.policies import PetriNetCoordination, PetriNetPhases, PhaseActionWrapper
 
 
 @pytest.mark.parametrize("s", [1, 5, 6])

@@ -11,9 +11,9 @@ import pytest
 
 import fluidgrip_env  # noqa: F401
 from fluidgrip_env.baselines.evaluate import evaluate, run_episode
-from fluidgrip_env.baselines.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.metrics import paper_agreement
 from fluidgrip_env.params import ControllerParams, GripperParams
+from fluidgrip_env.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.scenarios import SCENARIOS
 
 OBJECTS = range(20)  # reset seeds of the random objects

@@ -54,7 +54,7 @@ class FluidGripEnv(gym.Env):
     agent is the *coordination layer* above them: at every sample it chooses the modified reference
     w_s = (phi_s, M_s) of the participating joints. Passing the plan through unchanged (w_s = w_r)
     is the uncoordinated grasp; the paper's Petri net with Table I is one scripted policy
-    (`fluidgrip_env.baselines.policies.PetriNetCoordination`). A step is one sample t_a = 50 ms;
+    (`fluidgrip_env.policies.PetriNetCoordination`). A step is one sample t_a = 50 ms;
     an episode is the plan's k_max = 70 samples (3.5 s).
 
     ## Action Space
