@@ -17,7 +17,7 @@ from numba import njit
 from fluidgrip_env.control.controller import NCW as NCW_CONTROL
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.detection import detect
-from fluidgrip_env.control.layout import C_PHIM, C_PLM, C_UP, C_VALVE, c_sc, control_state_size
+from fluidgrip_env.control.layout import CONTROL, CS_PLM, CS_UP, CS_VALVE
 from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.layout import X_OMEGA, X_OVX, X_OVY, X_PLINE, at
 from fluidgrip_env.plant.bundles import Held
@@ -114,8 +114,8 @@ class Workspace:
 
 
 def new_control_state(n_joints: int, n_fingers: int, phi0: np.ndarray) -> np.ndarray:
-    cs = np.zeros(control_state_size(n_joints, n_fingers))
-    cs[C_PHIM * n_joints:(C_PHIM + 1) * n_joints] = phi0
+    cs = np.zeros(CONTROL.size(n_joints, n_fingers))
+    CONTROL.views(cs, n_joints, n_fingers)["phim"][:] = phi0
     return cs
 
 
@@ -136,15 +136,14 @@ def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
     sc, aux = work.sc, work.aux
     N = phi_s.shape[0]
     nf = first.shape[0] - 1
-    nsc = c_sc(N)
-    uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
+    uv_prev = cs[at(CS_VALVE, N, 0):at(CS_VALVE, N, 0) + N]
     nv = 0.0
     for q in range(N):
         uv_prev[q] = uv_new[q]
         nv += uv_new[q]
-    up_prev = cs[nsc + C_UP]
-    cs[nsc + C_UP] = up
-    cs[nsc + C_PLM] = aux[A_PL]
+    up_prev = cs[at(CS_UP, N, 0)]
+    cs[at(CS_UP, N, 0)] = up
+    cs[at(CS_PLM, N, 0)] = aux[A_PL]
     # sensors: angles and chamber pressures, plus the caller's noise draws
     phim = cw[CW_PHIM]
     pam = cw[CW_PAM]
@@ -236,7 +235,7 @@ def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
     phi_s, m_s = ref
     N = phi_s.shape[0]
     up = control(cs, J, S, det.finger_of, phi_s, m_s, uv_new, cw)
-    uv_prev = cs[C_VALVE * N:(C_VALVE + 1) * N]
+    uv_prev = cs[at(CS_VALVE, N, 0):at(CS_VALVE, N, 0) + N]
     u = Held(up, uv_prev, uv_new)
     stages = work.stages
     f = int(O[O_SUBSTEPS])  # substep_factor, computed once per object

@@ -6,15 +6,7 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
-from fluidgrip_env.control.layout import (
-    C_MHAT,
-    C_OMM,
-    C_PAM,
-    C_PHIM,
-    C_PLM,
-    finger_contacts_at,
-    scalars_at,
-)
+from fluidgrip_env.control.layout import CONTROL
 from fluidgrip_env.envs.observation import P_SCALE
 from fluidgrip_env.task import E_UP
 
@@ -23,12 +15,13 @@ def _expected_obs(env: FluidGripEnv) -> np.ndarray:
     N, n, La, sl = env.N, env.n, env.lookahead, env.obs_slices
     cs, kk = env.get_state()["cs"], min(env.k, env.k_max)
     b = np.zeros(env.observation_space.shape, np.float32)
-    b[sl["angle"]] = cs[C_PHIM * N:(C_PHIM + 1) * N]
-    b[sl["velocity"]] = cs[C_OMM * N:(C_OMM + 1) * N]
-    b[sl["pressure"]] = cs[C_PAM * N:(C_PAM + 1) * N] * (1.0 / P_SCALE)
-    b[sl["line_pressure"]] = cs[scalars_at(N) + C_PLM] * (1.0 / P_SCALE)
-    b[sl["torque_estimate"]] = cs[C_MHAT * N:(C_MHAT + 1) * N] * (1.0 / env.m_grasp)
-    b[sl["contact"]] = cs[finger_contacts_at(N):finger_contacts_at(N) + n]
+    c = CONTROL.views(cs, N, n)
+    b[sl["angle"]] = c["phim"]
+    b[sl["velocity"]] = c["omm"]
+    b[sl["pressure"]] = c["pam"] * (1.0 / P_SCALE)
+    b[sl["line_pressure"]] = c["plm"] * (1.0 / P_SCALE)
+    b[sl["torque_estimate"]] = c["mhat"] * (1.0 / env.m_grasp)
+    b[sl["contact"]] = c["contact"]
     phase = np.zeros(n)
     phase[env.part_fingers] = (env.monitor.phase - 1) / 4.0
     b[sl["phase"]] = phase

@@ -26,16 +26,16 @@ from __future__ import annotations
 from numba import njit
 
 from fluidgrip_env.control.layout import (
-    C_INTEG,
-    C_MHAT,
-    C_PAM,
-    C_PHIM,
-    C_SIG,
-    C_TMODE,
-    C_VALVE,
-    c_cf,
-    c_sc,
+    CS_CONTACT,
+    CS_INTEG,
+    CS_MHAT,
+    CS_PAM,
+    CS_PHIM,
+    CS_SIG,
+    CS_TMODE,
+    CS_VALVE,
 )
+from fluidgrip_env.layout import at
 from fluidgrip_env.plant.bundles import Orifices
 from fluidgrip_env.plant.dynamics import KERNEL, displacement, solve_flow
 from fluidgrip_env.plant.layout import (
@@ -75,19 +75,18 @@ NCW = 7
 def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     """Compute the valve commands (into uv_new) and return the pump command u_P in [-1, 1]."""
     N = phi_s.shape[0]
-    ncf = c_cf(N)
-    nsc = c_sc(N)
+    ncf = at(CS_CONTACT, N, 0)
     etol = S[S_ETOL_PHI]
     wp = 0.0
     wn = 0.0
     for q in range(N):
         f = finger_of[q]
         if cs[ncf + f] < 0.5:
-            cs[C_TMODE * N + q] = 0.0
+            cs[at(CS_TMODE, N, 0) + q] = 0.0
         elif m_s[q] != 0.0:
-            cs[C_TMODE * N + q] = 1.0
-        phim = cs[C_PHIM * N + q]
-        if cs[C_TMODE * N + q] > 0.5:
+            cs[at(CS_TMODE, N, 0) + q] = 1.0
+        phim = cs[at(CS_PHIM, N, 0) + q]
+        if cs[at(CS_TMODE, N, 0) + q] > 0.5:
             target = m_s[q]
             if target > 0.0:
                 over = phim - phi_s[q]
@@ -98,7 +97,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                     target = min(target - J[q, J_KPOS] * (over + S[S_TDEAD]),
                                  target * (1.0 + S[S_SYMM]))
                 target = max(target, 0.0)
-            e = target - cs[C_MHAT * N + q]
+            e = target - cs[at(CS_MHAT, N, 0) + q]
             d = e / max(J[q, J_ETOL_M], S[S_ETOL_REL] * abs(target))
             dv = e * J[q, J_VOL_M] * S[S_FLOWGAIN]
             w = S[S_WTORQUE]
@@ -114,7 +113,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             if cs[ncf + f] > 0.5 and S[S_PLIMIT] > 0.0:
                 # force limit of hybrid control: in contact, press with at most the bound
                 bound = S[S_PLIMIT] * J[q, J_MGRASP]
-                em = bound - cs[C_MHAT * N + q]
+                em = bound - cs[at(CS_MHAT, N, 0) + q]
                 dm = em / max(J[q, J_ETOL_M], S[S_ETOL_REL] * bound)
                 if dm < d:
                     d = dm
@@ -124,14 +123,14 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         cw[CW_D, q] = d
         cw[CW_DV, q] = dv
         ad = abs(d)
-        cand = ad >= 1.0 or (cs[C_VALVE * N + q] > 0.5 and ad >= keep)
+        cand = ad >= 1.0 or (cs[at(CS_VALVE, N, 0) + q] > 0.5 and ad >= keep)
         cw[CW_CAND, q] = 1.0 if cand else 0.0
         if cand:
             if d > 0.0:
                 wp += w * d
             else:
                 wn -= w * d
-    sig_prev = cs[nsc + C_SIG]
+    sig_prev = cs[at(CS_SIG, N, 0)]
     if wp == 0.0 and wn == 0.0:
         sig = 0.0
     elif sig_prev > 0.0:
@@ -144,7 +143,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     vol = 0.0
     dmax = 0.0
     for q in range(N):
-        cw[CW_PA, q] = cs[C_PAM * N + q]
+        cw[CW_PA, q] = cs[at(CS_PAM, N, 0) + q]
         op = cw[CW_CAND, q] > 0.5 and cw[CW_D, q] * sig > 0.0
         uv_new[q] = 1.0 if op else 0.0
         cw[CW_OPEN, q] = uv_new[q]
@@ -152,9 +151,9 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             nopen += 1
             vol += abs(cw[CW_DV, q])
             dmax = max(dmax, abs(cw[CW_D, q]))
-    integ = cs[nsc + C_INTEG]
+    integ = cs[at(CS_INTEG, N, 0)]
     if nopen == 0:
-        cs[nsc + C_INTEG] = 0.0
+        cs[at(CS_INTEG, N, 0)] = 0.0
         return 0.0
     if sig != sig_prev:
         integ = 0.0
@@ -180,6 +179,6 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     if up * sig < 0.0:
         up = 0.0
     up = min(max(up, -1.0), 1.0)
-    cs[nsc + C_INTEG] = integ
-    cs[nsc + C_SIG] = sig
+    cs[at(CS_INTEG, N, 0)] = integ
+    cs[at(CS_SIG, N, 0)] = sig
     return up

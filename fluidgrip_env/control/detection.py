@@ -13,8 +13,9 @@ from __future__ import annotations
 
 from numba import njit
 
-from fluidgrip_env.control.layout import C_CJ, C_MHAT, C_OFF, C_OMM, C_PAM, C_PHIM, c_cf
+from fluidgrip_env.control.layout import CS_CJ, CS_CONTACT, CS_MHAT, CS_OFF, CS_OMM, CS_PAM, CS_PHIM
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.layout import at
 from fluidgrip_env.plant.dynamics import displacement, return_torque
 from fluidgrip_env.plant.layout import J_D, J_M_OFF, J_M_ON, S_OFFN, S_TA
 
@@ -28,29 +29,29 @@ def torque_estimate(J, q, phim, pam, omm):
 def detect(cs, J, S, finger_of, phi_meas, pa_meas, ideal, true_touch):
     """Update measured outputs, estimates and contact flags in cs from one new measurement."""
     N = phi_meas.shape[0]
-    ncf = c_cf(N)
+    ncf = at(CS_CONTACT, N, 0)
     nf = true_touch.shape[0]
     for f in range(nf):
         cs[ncf + f] = 0.0
     for q in range(N):
-        om = (phi_meas[q] - cs[C_PHIM * N + q]) / S[S_TA]
-        cs[C_PHIM * N + q] = phi_meas[q]
-        cs[C_OMM * N + q] = om
-        cs[C_PAM * N + q] = pa_meas[q]
+        om = (phi_meas[q] - cs[at(CS_PHIM, N, 0) + q]) / S[S_TA]
+        cs[at(CS_PHIM, N, 0) + q] = phi_meas[q]
+        cs[at(CS_OMM, N, 0) + q] = om
+        cs[at(CS_PAM, N, 0) + q] = pa_meas[q]
         mh = torque_estimate(J, q, phi_meas[q], pa_meas[q], om)
-        cs[C_MHAT * N + q] = mh
-        if cs[C_CJ * N + q] < 0.5:
+        cs[at(CS_MHAT, N, 0) + q] = mh
+        if cs[at(CS_CJ, N, 0) + q] < 0.5:
             if mh > J[q, J_M_ON]:
-                cs[C_CJ * N + q] = 1.0
-                cs[C_OFF * N + q] = 0.0
+                cs[at(CS_CJ, N, 0) + q] = 1.0
+                cs[at(CS_OFF, N, 0) + q] = 0.0
         elif mh < J[q, J_M_OFF]:
-            cs[C_OFF * N + q] += 1.0
-            if cs[C_OFF * N + q] >= S[S_OFFN]:
-                cs[C_CJ * N + q] = 0.0
-                cs[C_OFF * N + q] = 0.0
+            cs[at(CS_OFF, N, 0) + q] += 1.0
+            if cs[at(CS_OFF, N, 0) + q] >= S[S_OFFN]:
+                cs[at(CS_CJ, N, 0) + q] = 0.0
+                cs[at(CS_OFF, N, 0) + q] = 0.0
         else:
-            cs[C_OFF * N + q] = 0.0
-        if cs[C_CJ * N + q] > 0.5:
+            cs[at(CS_OFF, N, 0) + q] = 0.0
+        if cs[at(CS_CJ, N, 0) + q] > 0.5:
             cs[ncf + finger_of[q]] = 1.0
     if ideal:
         for f in range(nf):

@@ -1,34 +1,16 @@
-"""Layout of the controller/detection state vector `cs` (float64) for N joints and n fingers.
-
-Blocks of N entries, at block * N: the last valve commands, torque-mode flags, joint contact flags,
-off-counters of the detection, torque estimates M_hat, measured angles, measured chamber pressures,
-velocity estimates. Then scalars at 8N: last non-zero pump direction, integral of the pump PI,
-last pump command, measured line pressure. Then one contact flag per finger at 8N + NSCAL.
+"""The controller/detection state vector `cs` (float64) for N joints and n fingers, declared
+once (`layout.Layout`): blocks of N entries (the last valve commands, torque-mode flags, joint
+contact flags, off-counters of the detection, torque estimates M_hat, measured angles, measured
+chamber pressures, velocity estimates), then the scalars (last non-zero pump direction, integral
+of the pump PI, last pump command, measured line pressure), then one contact flag per finger.
 """
 
-from numba import njit
+from fluidgrip_env.layout import Layout
 
-C_VALVE, C_TMODE, C_CJ, C_OFF, C_MHAT, C_PHIM, C_PAM, C_OMM = range(8)
-NBLOCK = C_OMM + 1  # the counts: the last index + 1
-C_SIG, C_INTEG, C_UP, C_PLM = range(4)
-NSCAL = C_PLM + 1
-
-
-def scalars_at(n_joints: int) -> int:
-    """Index of the first scalar (C_SIG) in `cs`."""
-    return NBLOCK * n_joints
-
-
-def finger_contacts_at(n_joints: int) -> int:
-    """Index of the first finger contact flag in `cs`."""
-    return NBLOCK * n_joints + NSCAL
-
-
-# the kernels' copies; Python calls the plain functions, since calling a jitted one from Python
-# would start numba's compiler (about half a second) where the kernels were compiled ahead of time
-c_sc = njit(cache=True)(scalars_at)
-c_cf = njit(cache=True)(finger_contacts_at)
-
-
-def control_state_size(n_joints: int, n_fingers: int) -> int:
-    return NBLOCK * n_joints + NSCAL + n_fingers
+CONTROL = Layout("cs", (("valve", "N"), ("tmode", "N"), ("cj", "N"), ("off", "N"),
+                        ("mhat", "N"), ("phim", "N"), ("pam", "N"), ("omm", "N"), ("sig", 1),
+                        ("integ", 1), ("up", 1), ("plm", 1), ("contact", "n")))
+# the kernels' offsets: cs[at(CS_VALVE, N, 0) + q] (every block up to the fingers' is sized in
+# N or fixed, so n is 0 at every use)
+(CS_VALVE, CS_TMODE, CS_CJ, CS_OFF, CS_MHAT, CS_PHIM, CS_PAM, CS_OMM, CS_SIG, CS_INTEG, CS_UP,
+ CS_PLM, CS_CONTACT) = (CONTROL.coef(b) for b, _ in CONTROL.blocks)

@@ -13,15 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fluidgrip_env.control.layout import (
-    C_MHAT,
-    C_OMM,
-    C_PAM,
-    C_PHIM,
-    C_PLM,
-    finger_contacts_at,
-    scalars_at,
-)
+from fluidgrip_env.control.layout import CONTROL
 from fluidgrip_env.envs import encoding as enc
 
 P_SCALE = 5.0e5          # Pa per observation unit of pressure
@@ -64,11 +56,9 @@ class ObservationLayout:
         self.hi = np.concatenate(hi).astype(np.float32)
         sl = self.slices
         # the measured blocks: one gather from the controller state, scaled
-        self.src = np.concatenate([np.arange(C_PHIM * N, (C_PHIM + 1) * N),
-                                   np.arange(C_OMM * N, (C_OMM + 1) * N),
-                                   np.arange(C_PAM * N, (C_PAM + 1) * N), [scalars_at(N) + C_PLM],
-                                   np.arange(C_MHAT * N, (C_MHAT + 1) * N),
-                                   np.arange(finger_contacts_at(N), finger_contacts_at(N) + n)])
+        o, w = CONTROL.offsets(N, n), CONTROL.widths(N, n)
+        self.src = np.concatenate([np.arange(o[b], o[b] + w[b])
+                                   for b in ("phim", "omm", "pam", "plm", "mhat", "contact")])
         self.scale = np.concatenate([np.ones(2 * N), np.full(N + 1, 1.0 / P_SCALE),
                                      1.0 / m_grasp, np.ones(n)])
         assert sl["contact"].stop == self.src.size == sl["phase"].start

@@ -29,12 +29,7 @@ from fluidgrip_env.closed_loop import (
 )
 from fluidgrip_env.compiled import aot
 from fluidgrip_env.control.controller import control
-from fluidgrip_env.control.layout import (
-    C_MHAT,
-    C_VALVE,
-    control_state_size,
-    finger_contacts_at,
-)
+from fluidgrip_env.control.layout import CONTROL
 from fluidgrip_env.coordination.petri import GraspPetriNet, start_net
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
@@ -159,7 +154,8 @@ class GraspSimulation:
         o = STATE.offsets(N)
         lay = np.zeros(T.NLAY, np.int64)
         lay[T.LAY_OX], lay[T.LAY_OY], lay[T.LAY_PUSH] = o["ox"], o["oy"], o["push"]
-        lay[T.LAY_CF], lay[T.LAY_MHAT] = finger_contacts_at(N), C_MHAT * N
+        oc = CONTROL.offsets(N, n)
+        lay[T.LAY_CF], lay[T.LAY_MHAT] = oc["contact"], oc["mhat"]
         q = self.part_joints
         self._stroke_p, self._mrange_p = self.stroke[q], self.m_range[q]
         self._iota_p = np.arange(self.Np, dtype=np.int64)
@@ -188,14 +184,14 @@ class GraspSimulation:
         # step's bundles are bound once here: scratch of the compiled sample (every entry is
         # written before it is read), then the episode's arrays
         self._ws = Workspace(N, n, P.first, STATE.size(N))
-        self._x, self._cs = np.zeros(STATE.size(N)), np.zeros(control_state_size(N, n))
+        self._x, self._cs = np.zeros(STATE.size(N)), np.zeros(CONTROL.size(N, n))
         self._O = np.zeros(L.NO)
         self._ep = np.zeros(T.episode_size(N, n))
         self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
         self._queue = np.zeros((self.detection_delay, n))
         self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
         self._x_before = np.zeros(STATE.size(N))
-        self._cs_before = np.zeros(control_state_size(N, n))
+        self._cs_before = np.zeros(CONTROL.size(N, n))
         self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
         self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
         self._prev_action = np.zeros(self.n_action, np.float32)
@@ -372,7 +368,7 @@ class GraspSimulation:
         st.x_before[:] = st.x
         st.cs_before[:] = st.cs
         up = control(st.cs, t.J, t.S, t.finger_of, st.phi_s, st.m_s, st.uv_new, st.cw)
-        uv_prev = st.cs[C_VALVE * self.N:(C_VALVE + 1) * self.N].copy()
+        uv_prev = CONTROL.views(st.cs, self.N, self.n)["valve"].copy()
         plant = Plant(t.J, t.F, t.S, st.O, t.first)
         integrate_sample_radau(st.x, plant, Held(up, uv_prev, st.uv_new), st.sc, st.aux)
         measure_step(st.x, st.cs, plant, Detector(t.Jd, t.finger_of, t.ideal),
@@ -410,12 +406,12 @@ class GraspSimulation:
         (0 for a finger that does not participate), the chamber pressures and the line pressure
         (Pa, true), the last pump command."""
         x = STATE.views(self._x, self.N)
-        cf = finger_contacts_at(self.N)
         phases = np.zeros(self.n, np.int64)
         phases[self.part_fingers] = self.monitor.phase
         return {"angles": x["phi"].copy(), "object_position": (float(x["ox"][0]),
                                                               float(x["oy"][0])),
-                "contacts": self._cs[cf:cf + self.n] > 0.5, "phases": phases,
+                "contacts": CONTROL.views(self._cs, self.N, self.n)["contact"] > 0.5,
+                "phases": phases,
                 "chamber_pressures": self.chamber_pressures(),
                 "line_pressure": float(x["p_line"][0]), "pump_command": float(self._ep[T.E_UP])}
 
