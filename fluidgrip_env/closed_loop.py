@@ -19,7 +19,7 @@ from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.detection import detect
 from fluidgrip_env.control.layout import CONTROL, CS_PLM, CS_UP, CS_VALVE
 from fluidgrip_env.jit import NO_RUNTIME
-from fluidgrip_env.layout import X_OMEGA, X_OVX, X_OVY, X_PLINE, at
+from fluidgrip_env.layout import X_OMEGA, X_OVX, X_OVY, X_PLINE, Layout, at
 from fluidgrip_env.plant.bundles import Held
 from fluidgrip_env.plant.dynamics import A_DMAX, A_PL, SC_FN, SC_PA, SC_TAUC
 from fluidgrip_env.plant.integrator import (
@@ -52,10 +52,13 @@ from fluidgrip_env.plant.layout import (
     S_WBOUND,
 )
 
-# layout of `out`: scalars, then the true joint torques M[N], then per finger: true contact
-# flag[n] and total normal force[n]
-(OUT_UP, OUT_NVALVE, OUT_DIRCHG, OUT_QE_PHI, OUT_QE_M, OUT_PL, OUT_OK) = range(7)
-NOUT_SCALARS = 7
+# the sample's outputs `out`: its scalars (indices OUT_*), then the true joint torques M (N),
+# then per finger the true contact flag and the total normal force (n each)
+OUTPUTS = Layout("out", (("up", 1), ("nvalve", 1), ("dirchg", 1), ("qe_phi", 1), ("qe_m", 1),
+                         ("pl", 1), ("ok", 1), ("m", "N"), ("touch", "n"), ("fn", "n")))
+(OUT_UP, OUT_NVALVE, OUT_DIRCHG, OUT_QE_PHI, OUT_QE_M, OUT_PL, OUT_OK) = (
+    OUTPUTS.coef(b)[2] for b, _ in OUTPUTS.blocks[:7])
+OUT_M, OUT_TOUCH, OUT_FN = (OUTPUTS.coef(b) for b in ("m", "touch", "fn"))
 # out[OUT_OK]: 1.0, or the code of the first check the sample failed
 FAIL_NONFINITE, FAIL_PRESSURE, FAIL_JOINT_SPEED, FAIL_OBJECT_SPEED, FAIL_PENETRATION = (
     -1.0, -2.0, -3.0, -4.0, -5.0)
@@ -100,7 +103,7 @@ class Noise(NamedTuple):
 
 
 def out_size(n_joints: int, n_fingers: int) -> int:
-    return NOUT_SCALARS + n_joints + 2 * n_fingers
+    return OUTPUTS.size(n_joints, n_fingers)
 
 
 class Workspace:
@@ -161,7 +164,7 @@ def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
     ok = 1.0
     for q in range(N):
         mq = -sc[SC_TAUC, q]  # torque the joint exerts on the object
-        out[NOUT_SCALARS + q] = mq
+        out[at(OUT_M, N, 0) + q] = mq
         dphi = (phi_s[q] - x[q]) / max(abs(phi_s[q]), guard)
         dm = (m_s[q] - mq) * J[q, J_KR]
         qphi += dphi * dphi
@@ -185,8 +188,8 @@ def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
         if not math.isfinite(x[i]):
             ok = FAIL_NONFINITE
     for f in range(nf):
-        out[NOUT_SCALARS + N + f] = touch[f]
-        out[NOUT_SCALARS + N + nf + f] = sc[SC_FN, f]
+        out[at(OUT_TOUCH, N, 0) + f] = touch[f]
+        out[at(OUT_FN, N, nf) + f] = sc[SC_FN, f]
     out[OUT_UP] = up
     out[OUT_NVALVE] = nv
     out[OUT_DIRCHG] = 0.5 * abs(sign(up) - sign(up_prev))

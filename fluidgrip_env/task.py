@@ -22,32 +22,43 @@ import numpy as np
 from numba import njit
 
 from fluidgrip_env.closed_loop import (
-    NOUT_SCALARS,
     OUT_DIRCHG,
+    OUT_M,
     OUT_NVALVE,
     OUT_QE_M,
     OUT_QE_PHI,
+    OUT_TOUCH,
     OUT_UP,
 )
 from fluidgrip_env.coordination.petri import GRASP, PRESHAPE, REMOVAL
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.layout import Layout, at
 from fluidgrip_env.params import check_range
 from fluidgrip_env.plant.layout import O_X, O_Y
 
 CM = 0.01  # m: the movement term and the criteria's movements are in cm (the paper's unit)
 
-# scalars of the episode record `ep`
-# E_IN3: samples with every participating finger in phase 3; E_HELD: those of them in which each
-# participating finger's true torque sum is within the hold tolerance of its planned one
-(E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
- E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD, E_IN3, E_HELD) = range(20)
-# the criteria `judge` writes: a good grasp, phases 1, 3, 5 reached, released (after the grasp,
-# no participating finger touching), the object's displacement (m) and distance moved (m),
-# the reached phases as a bit mask (bit p: phase p)
-(E_SUCCESS, E_COMPLETE, E_LET_GO, E_DX, E_DY, E_MOVED, E_PHASES) = range(20, 27)
-E_TERMS = 27  # then the reward terms, in TERMS order
 TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
-NE_SCALARS = E_TERMS + len(TERMS)
+# the episode record `ep`: its scalars, then the last valve commands and true joint torques
+# (N each) and the true contact per finger (n). Of the scalars: in3, samples with every
+# participating finger in phase 3; held, those of them in which each participating finger's
+# true torque sum is within the hold tolerance of its planned one; then the criteria `judge`
+# writes: a good grasp, phases 1, 3, 5 reached, released (after the grasp, no participating
+# finger touching), the object's displacement (m) and distance moved (m), the reached phases
+# as a bit mask (bit p: phase p); then the reward terms, in TERMS order
+EPISODE = Layout("ep", (
+    *((name, 1) for name in (
+        "k", "ok", "up", "push", "detected", "push_undet", "all_touched", "grasped", "released",
+        "qe", "qe_phi", "qe_m", "nuv", "nup", "return", "obj_x", "obj_y", "reward", "in3",
+        "held", "success", "complete", "let_go", "dx", "dy", "moved", "phases")),
+    ("terms", len(TERMS)), ("uv", "N"), ("m", "N"), ("touch", "n")))
+# the scalars' indices (their offsets hold no N or n), and the kernels' offsets of the rest
+(E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
+ E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD, E_IN3, E_HELD,
+ E_SUCCESS, E_COMPLETE, E_LET_GO, E_DX, E_DY, E_MOVED, E_PHASES, E_TERMS) = (
+    EPISODE.coef(b)[2] for b, _ in EPISODE.blocks[:28])
+EP_UV, EP_M, EP_TOUCH = (EPISODE.coef(b) for b in ("uv", "m", "touch"))
+NE_SCALARS = EP_UV[2]
 # the task table `w`: the reward weights in TERMS order, then the hold tolerance (relative), the
 # planned hold (samples: the hold reward is paid for at most these), the movement bound of a
 # good grasp (m), and the planned grasp torque sum of each participating finger (N m)
@@ -70,7 +81,7 @@ PHASE_LISTS = tuple(tuple(p for p in range(PRESHAPE, REMOVAL + 1) if m >> p & 1)
 
 
 def episode_size(n_joints: int, n_fingers: int) -> int:
-    return NE_SCALARS + 2 * n_joints + n_fingers
+    return EPISODE.size(n_joints, n_fingers)
 
 
 def reward_weights_of(reward_weights: dict | None) -> dict:
@@ -107,15 +118,15 @@ def record(s, t, ok, all3, all5, any_contact):
     N = s.phi_s.shape[0]
     n = s.flags.shape[1]
     nf = part_fingers.shape[0]
-    e_uv, e_m, e_touch = NE_SCALARS, NE_SCALARS + N, NE_SCALARS + 2 * N
+    e_uv, e_m, e_touch = at(EP_UV, N, 0), at(EP_M, N, 0), at(EP_TOUCH, N, 0)
     q_phi = q_m = nv = dch = 0.0
     if ok:
         ep[E_UP] = out[OUT_UP]
         for q in range(N):
             ep[e_uv + q] = s.uv_new[q]
-            ep[e_m + q] = out[NOUT_SCALARS + q]
+            ep[e_m + q] = out[at(OUT_M, N, 0) + q]
         for f in range(n):
-            ep[e_touch + f] = out[NOUT_SCALARS + N + f]
+            ep[e_touch + f] = out[at(OUT_TOUCH, N, 0) + f]
         # push impulse of the approach: until every finger has touched at the same time
         if ep[E_ALL_TOUCHED] < 0.5:
             ip = lay[LAY_PUSH]
@@ -183,7 +194,7 @@ def judge(s, t):
     reached after the grasp and no participating finger touching the object now; the object
     moved by at most t.w[W_MOVE] from where it started (s.O)."""
     ep, reached = s.ep, s.reached
-    e_touch = NE_SCALARS + 2 * s.phi_s.shape[0]
+    e_touch = at(EP_TOUCH, s.phi_s.shape[0], 0)
     mask = 0
     for p in range(reached.shape[0]):
         if reached[p]:
