@@ -158,8 +158,9 @@ def speed() -> list[str]:
             f"{sp['ppo_ratio_fluidgrip_to_cartpole']:.2f}× its CartPole env-steps/s.", "",
             _source("vector_threads.json", v)]
     for load, x in v["loads"].items():
-        out.append(f"- {v['envs']} envs, {load.replace('busy', 'cores busy')}: the native "
-                   "vector env "
+        busy = int(load.split()[0])
+        out.append(f"- {v['envs']} envs, {busy} core{'' if busy == 1 else 's'} busy with "
+                   "other work: the native vector env "
                    f"{x['speedup_one_thread']:.2f}× SyncVectorEnv on one thread, "
                    f"{x['speedup_all_cores']:.2f}× on all cores.")
     out += ["", _source("render.json", r),
