@@ -65,8 +65,8 @@ def check_out(out: str, overwrite: bool, remove: bool = False) -> None:
     held = [f for f in RUN_OUTPUTS if os.path.exists(os.path.join(out, f))]
     if held and not overwrite:
         raise ValueError(f"--out {out} holds a run trained before ({', '.join(held)}); train "
-                         "into another --out (a run is continued there from nothing), or pass "
-                         "--overwrite to replace it")
+                         "into another --out, or pass --overwrite to replace it (a single run "
+                         "is not resumed; `fluidgrip train-matrix` resumes a matrix's runs)")
     for f in held if remove else ():
         p = os.path.join(out, f)
         shutil.rmtree(p) if os.path.isdir(p) else os.unlink(p)

@@ -15,7 +15,7 @@ Two measures, each in fresh processes, the reference's and this checkout's alter
   actions, then replays them under callgrind for 2 and for 12 episodes (the two at once); the
   difference over the 10 extra episodes' steps is a step's count (its reset's share included,
   1/70 of a reset). OpenBLAS runs on one thread in every process (its idle threads' spinning
-  would count).
+  would count), and every process has the same hash seed.
 
 Writes nothing unless `--out DIR` (then DIR/step_ab.json and DIR/step_ab.md, with the command).
 """
@@ -119,7 +119,10 @@ for i, acts in enumerate(episodes[:int(sys.argv[3])]):
 
 
 def start(tree: str, script: str, *args, prefix=(), extra_env=None) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": tree, "OPENBLAS_NUM_THREADS": "1", **(extra_env or {})}
+    # one hash seed for every process: with random ones the same tree's instruction count moved
+    # by 2.7 % between two runs (dict layouts), more than the changes it is to resolve
+    env = {**os.environ, "PYTHONPATH": tree, "OPENBLAS_NUM_THREADS": "1", "PYTHONHASHSEED": "0",
+           **(extra_env or {})}
     env.pop("FLUIDGRIP_JIT", None)
     return subprocess.Popen([*prefix, sys.executable, "-c", script, *args], env=env, cwd=tree,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
