@@ -189,8 +189,10 @@ def cmd_evaluate(args) -> int:
         records = evaluate(policies, scenarios, seed=args.seed, env_kwargs=env_kwargs,
                            keep_history=bool(args.plots), model=_model_options(args))
         if args.scenario == "random":
-            for r in records:
-                r["scenario"] = "random"
+            # records come object by object, a record per policy: each object named by its
+            # env seed, so that two objects' records (and their --plots) never share a name
+            for j, r in enumerate(records):
+                r["scenario"] = f"random-{args.seed + j // len(policies)}"
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -34,7 +34,7 @@ def test_random_objects_from_evaluate(capsys):
     assert main(["evaluate", "--scenario", "random", "--episodes", "2", "--seed", "7",
                  "--policy", "petri-net", "--json"]) == 0
     recs = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
-    assert [r["scenario"] for r in recs] == ["random", "random"]
+    assert [r["scenario"] for r in recs] == ["random-7", "random-8"]
     assert recs[0]["object"] != recs[1]["object"]
     assert main(["evaluate", "--scenario", "3", "--episodes", "2"]) == 2
     assert "--episodes needs --scenario random" in capsys.readouterr().err
