@@ -415,8 +415,8 @@ def default_fingers() -> tuple[FingerParams, ...]:
     return (FingerParams("thumb", (-0.03, 0.0), -1), FingerParams("forefinger", (0.03, 0.0), 1))
 
 
-# the highest stall pressure Q_max / G_P accepted: 10x the default pump's (6 bar), where the
-# fixed-step integration was checked to converge (GripperParams)
+# the highest stall pressure Q_max / G_P accepted (GripperParams): 10x the default pump's
+# 6e5 Pa, the range where the fixed RK4 step was checked to converge
 STALL_LIMIT = 6.0e6
 
 
@@ -447,9 +447,8 @@ class GripperParams:
             if len(seq) < mmax:
                 raise ValueError(f"{name} needs one value per joint position in a finger "
                                  f"({mmax}), got {len(seq)}")
-        # A pump that stalls far past this one drives a line too stiff for the fixed RK4 step:
-        # at 1e12 Pa the return moved with the substeps, unflagged (-22 / -176 / -22 at 32 /
-        # 128 / 512); at STALL_LIMIT it held to 0.3 % (scenario 1, constant actions)
+        # a pump that stalls far past STALL_LIMIT makes the line too stiff for the fixed RK4
+        # step, and its results move with the substeps unflagged (CHANGELOG 0.17.0)
         stall = self.hydraulics.pump_flow / self.hydraulics.pump_slip
         if stall > STALL_LIMIT:
             raise ValueError(f"HydraulicParams.pump_flow / pump_slip, the pump's stall pressure, "

@@ -119,8 +119,8 @@ for i, acts in enumerate(episodes[:int(sys.argv[3])]):
 
 
 def start(tree: str, script: str, *args, prefix=(), extra_env=None) -> subprocess.Popen:
-    # one hash seed for every process: with random ones the same tree's instruction count moved
-    # by 2.7 % between two runs (dict layouts), more than the changes it is to resolve
+    # one hash seed for every process: dict layouts follow it, and with them the instruction
+    # count of the same tree (CHANGELOG 0.17.0)
     env = {**os.environ, "PYTHONPATH": tree, "OPENBLAS_NUM_THREADS": "1", "PYTHONHASHSEED": "0",
            **(extra_env or {})}
     env.pop("FLUIDGRIP_JIT", None)

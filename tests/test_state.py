@@ -51,7 +51,7 @@ def _bad_snapshots(s):
     yield "episode", edit(episode=ep)
     yield "keys", {k: v for k, v in s.items() if k != "cs"}
     yield "keys", edit(extra=1)
-    # accepted until 0.16.0: the checks a step applies, types that float() or int() took
+    # the checks a step applies, and types that float() or int() would take
     yield "reached", edit(monitor={**s["monitor"], "reached": [True]})
     yield "k_sp3", edit(monitor={**s["monitor"], "k_sp3": True})
     yield "x", edit(x=np.full_like(s["x"], 1e300))
