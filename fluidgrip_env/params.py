@@ -288,6 +288,9 @@ class DetectionParams:
         check_integer("DetectionParams.off_samples", self.off_samples, 1, 100)
 
 
+HOLDS = ("torque", "posture")  # PlanParams.hold
+
+
 @dataclass(frozen=True)
 class PlanParams:
     """The superior level's planned ramps (same shape for every finger)."""
@@ -305,9 +308,22 @@ class PlanParams:
     torque_rise: float = 0.30           # s from planned contact to the grasp torque
     t_torque_off: float = 2.25          # torque ramp down starts
     torque_fall: float = 0.20           # s
+    # per joint position in finger, what the joint holds in contact (phases 2-4, and the plan's
+    # grasp): "torque" switches it to torque control, "posture" keeps it in position control
+    # under the force limit of hybrid control (ControllerParams.position_torque_limit);
+    # None: every joint holds a torque
+    hold: tuple[str, ...] | None = None
 
     def __post_init__(self):
         freeze_sequences(self)
+        if self.hold is not None and (
+                isinstance(self.hold, (str, bytes)) or not isinstance(self.hold, (tuple, list))
+                or not self.hold or any(h not in HOLDS for h in self.hold)):
+            raise ValueError(f"PlanParams.hold must be a non-empty tuple of {' or '.join(HOLDS)}"
+                             f" per joint position in finger, got {self.hold!r}")
+        if self.hold is not None and "torque" not in self.hold:
+            raise ValueError(f"PlanParams.hold needs a 'torque' joint to grasp with, got "
+                             f"{self.hold!r}")
         check_range("PlanParams.duration", self.duration, 0.0, 60.0, lo_open=True)
         for name in ("t_close", "t_fast_end", "t_closed", "t_open", "t_opened", "t_torque_off"):
             check_range(f"PlanParams.{name}", getattr(self, name), 0.0, self.duration)
@@ -443,7 +459,8 @@ class GripperParams:
                           ("ControllerParams.torque_volume", self.controller.torque_volume),
                           ("DetectionParams.on_torque", self.detection.on_torque),
                           ("DetectionParams.off_torque", self.detection.off_torque),
-                          ("PlanParams.coupling", self.plan.coupling)):
+                          ("PlanParams.coupling", self.plan.coupling),
+                          ("PlanParams.hold", self.plan.hold or ("torque",) * mmax)):
             if len(seq) < mmax:
                 raise ValueError(f"{name} needs one value per joint position in a finger "
                                  f"({mmax}), got {len(seq)}")

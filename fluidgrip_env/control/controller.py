@@ -4,6 +4,8 @@ Per sample (ZOH, eq. 17), from the measured outputs, the contact information of 
 the modified references w_s = (phi_s, M_s):
 1. mode per joint: torque control once its finger is in contact and M_s != 0, kept while the
    contact lasts (a torque reference of zero then relaxes the finger); position control otherwise.
+   A joint that the plan has hold a posture (PlanParams.hold) stays in position control while
+   its finger presses (M_s > 0), bounded by its own M_s, and switches to torque to release.
    In torque mode the reference torque is relaxed by K_c * (phi - phi_s - dead band) where the
    joint has closed beyond its angle reference by more than the dead band (hybrid force-position
    control with a compliance). In position mode with the finger's contact detected, the joint
@@ -41,6 +43,7 @@ from fluidgrip_env.plant.dynamics import KERNEL, displacement, solve_flow
 from fluidgrip_env.plant.layout import (
     J_CA,
     J_ETOL_M,
+    J_HOLDS_TORQUE,
     J_KE,
     J_KPOS,
     J_MGRASP,
@@ -81,9 +84,11 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     wn = 0.0
     for q in range(N):
         f = finger_of[q]
+        posture = J[q, J_HOLDS_TORQUE] < 0.5
         if cs[ncf + f] < 0.5:
             cs[at(CS_TMODE, N, 0) + q] = 0.0
-        elif m_s[q] != 0.0:
+        elif m_s[q] < 0.0 or (m_s[q] > 0.0 and not posture):
+            # a posture joint holds its angle while the finger presses; it releases by torque
             cs[at(CS_TMODE, N, 0) + q] = 1.0
         phim = cs[at(CS_PHIM, N, 0) + q]
         if cs[at(CS_TMODE, N, 0) + q] > 0.5:
@@ -111,8 +116,10 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             w = 1.0
             keep = S[S_KEEP_POS]
             if cs[ncf + f] > 0.5 and S[S_PLIMIT] > 0.0:
-                # force limit of hybrid control: in contact, press with at most the bound
-                bound = S[S_PLIMIT] * J[q, J_MGRASP]
+                # force limit of hybrid control: in contact, press with at most the bound; a
+                # posture joint's follows its torque reference (M_hold waiting, M_r grasping)
+                ref = m_s[q] if posture and m_s[q] > 0.0 else J[q, J_MGRASP]
+                bound = S[S_PLIMIT] * ref
                 em = bound - cs[at(CS_MHAT, N, 0) + q]
                 dm = em / max(J[q, J_ETOL_M], S[S_ETOL_REL] * bound)
                 if dm < d:

@@ -6,7 +6,10 @@
 J_LEN, J_MASS, J_INERTIA, J_A0, J_TAPER_RATE, J_SPAN, J_V0, J_CA, J_TAU0, J_KE, J_D = range(11)
 # J_KR: the weight K_R of the torque deviation in Q_e (eq. 19), 1/(N m)
 J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS, J_CA_INV, J_KR = range(11, 19)
-NJ = J_KR + 1  # each table's width: its last column + 1
+# J_HOLDS_TORQUE: 1 where the joint switches to torque control in contact, 0 where it holds its
+# posture (PlanParams.hold)
+J_HOLDS_TORQUE = 19
+NJ = J_HOLDS_TORQUE + 1  # each table's width: its last column + 1
 
 # per-finger columns
 F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)

@@ -54,6 +54,8 @@ JOINT_SOURCES = {
     L.J_MGRASP: lambda p, jp, j, q, mg, k_r: mg[q],
     L.J_KPOS: lambda p, jp, j, q, mg, k_r: mg[q] / p.controller.torque_overshoot,
     L.J_KR: lambda p, jp, j, q, mg, k_r: k_r,
+    L.J_HOLDS_TORQUE: lambda p, jp, j, q, mg, k_r: float(p.plan.hold is None
+                                                         or p.plan.hold[j] == "torque"),
 }
 FINGER_SOURCES = {  # functions of the FingerParams
     L.F_BX: lambda f: f.base[0], L.F_BY: lambda f: f.base[1],
