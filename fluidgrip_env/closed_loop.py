@@ -156,7 +156,7 @@ def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
         pam[q] = sc[SC_PA, q] + noise.p[q]
     for f in range(nf):
         touch[f] = 1.0 if sc[SC_FN, f] > 0.0 else 0.0
-    detect(cs, det.Jd, S, det.finger_of, phim, pam, det.ideal, touch[:nf])
+    detect(cs, det.Jd, S, det.finger_of, phim, pam, m_s, det.ideal, touch[:nf])
     # per-sample metric terms (eqs. 18-22) against the true plant outputs
     qphi = 0.0
     qm = 0.0

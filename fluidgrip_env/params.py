@@ -242,6 +242,10 @@ class ControllerParams:
     # presses with at most this multiple of its M_grasp (0: no limit)
     position_torque_limit: float = 1.0
     integral_gain: float = 0.3          # K_I on the normalised demand, 1/s
+    # position mode: the demand grows by this gain times the integral of the normalised angle
+    # error since the joint's valve last opened (1/s), so an error inside the tolerance is
+    # closed in the end (0: a pure dead band)
+    position_integral_gain: float = 0.0
     p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
 
     def __post_init__(self):
@@ -256,6 +260,8 @@ class ControllerParams:
         check_range("ControllerParams.position_torque_limit", self.position_torque_limit,
                     0.0, 100.0)
         check_range("ControllerParams.integral_gain", self.integral_gain, 0.0, 100.0)
+        check_range("ControllerParams.position_integral_gain", self.position_integral_gain, 0.0,
+                    100.0)
         for name in ("torque_tolerance", "torque_volume"):
             check_sequence(f"ControllerParams.{name}", getattr(self, name), 0.0, 1.0,
                            lo_open=True)
@@ -272,9 +278,16 @@ class DetectionParams:
     on_torque: tuple[float, ...] = (0.003, 0.001)    # M_on per joint position in finger, N m
     off_torque: tuple[float, ...] = (0.0015, 0.0005)  # M_off, N m
     off_samples: int = 2                # consecutive samples below M_off before contact is off
+    # the detection knows u and w: while a joint's valve is open the chamber pressure follows
+    # the pump line, not the contact, so a sample with the valve open while the joint's torque
+    # reference presses (M_s > 0) does not count towards losing contact
+    blank_open_valve: bool = False
 
     def __post_init__(self):
         freeze_sequences(self)
+        if not isinstance(self.blank_open_valve, (bool, np.bool_)):
+            raise ValueError(f"DetectionParams.blank_open_valve must be True or False, got "
+                             f"{self.blank_open_valve!r}")
         check_sequence("DetectionParams.on_torque", self.on_torque, 0.0, 1.0, lo_open=True)
         check_sequence("DetectionParams.off_torque", self.off_torque, 0.0, 1.0, lo_open=True)
         if len(self.on_torque) != len(self.off_torque):

@@ -17,6 +17,8 @@ the modified references w_s = (phi_s, M_s):
 4. pump direction by a weighted vote (torque joints first), reversed only when the opposite demand
    is `reverse_ratio` times larger: this is what keeps n_uP small;
 5. valves open for the group members whose demand has the pump's direction;
+   In position mode with ControllerParams.position_integral_gain, the demand also grows with the
+   integral of the normalised error since the joint's valve last opened;
 6. nonlinear PI pulse width: the model (square-root orifice law and pump slip) is inverted for the
    pulse width whose line pressure delivers the group's gained volume error within one sample
    (proportional part); the integral of the largest normalised demand of the open valves
@@ -33,6 +35,7 @@ from fluidgrip_env.control.layout import (
     CS_MHAT,
     CS_PAM,
     CS_PHIM,
+    CS_PINT,
     CS_SIG,
     CS_TMODE,
     CS_VALVE,
@@ -56,6 +59,7 @@ from fluidgrip_env.plant.layout import (
     S_KEEP,
     S_KEEP_POS,
     S_KI,
+    S_KI_POS,
     S_KV,
     S_PCR,
     S_PGUARD,
@@ -110,6 +114,11 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         else:
             e = phi_s[q] - phim
             d = e / etol
+            if S[S_KI_POS] > 0.0:
+                # integral of the normalised error since the valve last opened (reset below)
+                ipos = cs[at(CS_PINT, N, 0) + q] + S[S_TA] * d
+                cs[at(CS_PINT, N, 0) + q] = ipos
+                d += S[S_KI_POS] * ipos
             a = displacement(J, q, phim)
             # stroke volume plus the chamber compression for the changed elastic return torque
             dv = (a * e + J[q, J_CA] * J[q, J_KE] * e / a) * S[S_FLOWGAIN_POS]
@@ -153,6 +162,8 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         cw[CW_PA, q] = cs[at(CS_PAM, N, 0) + q]
         op = cw[CW_CAND, q] > 0.5 and cw[CW_D, q] * sig > 0.0
         uv_new[q] = 1.0 if op else 0.0
+        if op or cs[at(CS_TMODE, N, 0) + q] > 0.5:
+            cs[at(CS_PINT, N, 0) + q] = 0.0
         cw[CW_OPEN, q] = uv_new[q]
         if op:
             nopen += 1

@@ -5,19 +5,31 @@ pressure and angle with the actuator model: M_hat = p_A a(phi) - tau_E(phi) - D 
 (inertia is negligible at these link masses; omega_hat is the backward difference of the
 measured angle).
 A joint is in contact once M_hat exceeds M_on and out of contact after `off_samples` consecutive
-samples below M_off (hysteresis); a finger is in contact when any of its joints is. With `ideal`,
-the finger flags are the simulation's true contacts instead, for comparison.
+samples below M_off (hysteresis); a finger is in contact when any of its joints is. With
+`DetectionParams.blank_open_valve`, a sample in which the joint's valve was open while its
+torque reference pressed (M_s > 0) does not count towards the off samples: with the valve open
+the chamber pressure follows the pump line, which the detection knows from u, not the contact.
+With `ideal`, the finger flags are the simulation's true contacts instead, for comparison.
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-from fluidgrip_env.control.layout import CS_CJ, CS_CONTACT, CS_MHAT, CS_OFF, CS_OMM, CS_PAM, CS_PHIM
+from fluidgrip_env.control.layout import (
+    CS_CJ,
+    CS_CONTACT,
+    CS_MHAT,
+    CS_OFF,
+    CS_OMM,
+    CS_PAM,
+    CS_PHIM,
+    CS_VALVE,
+)
 from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.layout import at
 from fluidgrip_env.plant.dynamics import displacement, return_torque
-from fluidgrip_env.plant.layout import J_D, J_M_OFF, J_M_ON, S_OFFN, S_TA
+from fluidgrip_env.plant.layout import J_D, J_M_OFF, J_M_ON, S_BLANK_OPEN, S_OFFN, S_TA
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
@@ -26,9 +38,11 @@ def torque_estimate(J, q, phim, pam, omm):
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
-def detect(cs, J, S, finger_of, phi_meas, pa_meas, ideal, true_touch):
-    """Update measured outputs, estimates and contact flags in cs from one new measurement."""
+def detect(cs, J, S, finger_of, phi_meas, pa_meas, m_s, ideal, true_touch):
+    """Update measured outputs, estimates and contact flags in cs from one new measurement
+    (cs holds the sample's valve commands; m_s are its torque references)."""
     N = phi_meas.shape[0]
+    blank = S[S_BLANK_OPEN] > 0.0
     ncf = at(CS_CONTACT, N, 0)
     nf = true_touch.shape[0]
     for f in range(nf):
@@ -45,7 +59,8 @@ def detect(cs, J, S, finger_of, phi_meas, pa_meas, ideal, true_touch):
                 cs[at(CS_CJ, N, 0) + q] = 1.0
                 cs[at(CS_OFF, N, 0) + q] = 0.0
         elif mh < J[q, J_M_OFF]:
-            cs[at(CS_OFF, N, 0) + q] += 1.0
+            if not (blank and cs[at(CS_VALVE, N, 0) + q] > 0.5 and m_s[q] > 0.0):
+                cs[at(CS_OFF, N, 0) + q] += 1.0
             if cs[at(CS_OFF, N, 0) + q] >= S[S_OFFN]:
                 cs[at(CS_CJ, N, 0) + q] = 0.0
                 cs[at(CS_OFF, N, 0) + q] = 0.0
