@@ -15,7 +15,7 @@ import numpy as np
 
 from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
 from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
-from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison
+from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison, yardsticks
 
 CM = 0.01
 CLAIMS_FILE = "fluidgrip_env/data/paper_tables.json"
@@ -82,6 +82,14 @@ def format_tables(records) -> str:
     within, total = paper_agreement(records)
     if total:
         lines.append(f"Entries within tolerance of the paper: {within} of {total}")
+        y = yardsticks(records)
+        if y is not None:
+            kinds = ", ".join(f"{k} {w}/{n}" for k, (w, n) in y.kinds.items())
+            lines += textwrap.wrap(
+                f"Per kind: {kinds}; S2 {y.s2[0]}/{y.s2[1]}; dy mean offset "
+                f"{y.dy_offset_cm:+.2f} cm; n_uV with/without LC, ours/paper: "
+                + ", ".join(f"S{s} {a:.2f}/{b:.2f}" for s, (a, b) in y.n_uv_ratios.items()),
+                WIDTH, subsequent_indent="  ")
         lines.append("")
     judged = claims(records)
     if judged:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.17.0"
+__version__ = "0.18.0"
 # FluidGrip-v0 (package <= 0.8.0), v1 (0.9.0), v2 (0.10.0) and v3 (0.11.0) are retired: their
 # results differ (CHANGELOG.md). Left unregistered, gym.make of any raises Gymnasium's
 # DeprecatedEnv naming FluidGrip-v4.

@@ -75,6 +75,52 @@ def paper_agreement(records) -> tuple[int, int]:
     return within, total
 
 
+class Yardsticks(NamedTuple):
+    """Tables III/IV per kind, as the controller issue counts them: (within, of) per kind, the
+    phases outside no-LC S5/S6 (a policy-independent monitor cannot give the paper's [1 3]
+    there), Δy over the ten contact runs (S2 never touches), the six S2 figures (n_uV, n_uP,
+    Q_e of both policies), the mean Δy offset against the paper's (cm) and each scenario's n_uV
+    ratio with coordination to without it, ours and the paper's."""
+
+    kinds: dict
+    s2: tuple[int, int]
+    dy_offset_cm: float
+    n_uv_ratios: dict
+
+
+def yardsticks(records) -> Yardsticks | None:
+    """The per-kind counts over both baselines' records of the six Table II scenarios (None
+    if any of those twelve runs is missing)."""
+    by = {(r["policy"], r["scenario"]): r for r in records}
+    if not all((pol, s) in by for pol in (LC, NC) for s in range(1, 7)):
+        return None
+    kinds = {k: [0, 0] for k in ("phases", "Q_e", "n_uV", "n_uP", "dx", "dy")}
+    s2 = [0, 0]
+    dy = []
+    for pol in (LC, NC):
+        for s in range(1, 7):
+            c = paper_comparison(by[(pol, s)])
+            for kind, key in (("Q_e", "Q_e"), ("n_uV", "n_uv"), ("n_uP", "n_up"), ("dx", "dx")):
+                kinds[kind][0] += c[key]["within"]
+                kinds[kind][1] += 1
+                if s == 2 and kind != "dx":
+                    s2[0] += c[key]["within"]
+                    s2[1] += 1
+            if not (pol == NC and s in (5, 6)):
+                kinds["phases"][0] += c["phases"]["within"]
+                kinds["phases"][1] += 1
+            if s != 2:
+                kinds["dy"][0] += c["dy"]["within"]
+                kinds["dy"][1] += 1
+                dy.append(c["dy"]["difference"])
+    t = paper_tables()
+    ratios = {s: (by[(LC, s)]["n_uv"] / by[(NC, s)]["n_uv"],
+                  t["table_III_with_coordination"][str(s)]["n_uv"]
+                  / t["table_IV_without_coordination"][str(s)]["n_uv"]) for s in range(1, 7)}
+    return Yardsticks({k: tuple(v) for k, v in kinds.items()}, tuple(s2),
+                      sum(dy) / len(dy), ratios)
+
+
 # ------------------------------------------------------------------ the paper's claims
 
 

@@ -203,3 +203,46 @@ def test_the_fit_search_space_holds_the_defaults():
 def test_retired_versions_name_the_current_one(old):
     with pytest.raises(gym.error.DeprecatedEnv, match="FluidGrip-v4"):
         gym.make(old)
+
+
+def _paper_records():
+    """Records that are the paper's Tables III/IV themselves."""
+    from fluidgrip_env.metrics import LC, NC, paper_row
+
+    out = []
+    for pol in (LC, NC):
+        for s in range(1, 7):
+            p = paper_row(pol, s)
+            out.append({"policy": pol, "scenario": s, "phases": list(p["phases"]),
+                        "n_up": p["n_up"], "n_uv": p["n_uv"], "dx_cm": p["dx"],
+                        "dy_cm": p["dy"], "q_e": p["Q_e"]})
+    return out
+
+
+def test_the_paper_meets_every_yardstick_and_one_miss_counts_once():
+    from fluidgrip_env.metrics import yardsticks
+
+    y = yardsticks(_paper_records())
+    assert y.kinds == {"phases": (10, 10), "Q_e": (12, 12), "n_uV": (12, 12),
+                       "n_uP": (12, 12), "dx": (12, 12), "dy": (10, 10)}
+    assert y.s2 == (6, 6) and y.dy_offset_cm == 0.0
+    assert all(a == b for a, b in y.n_uv_ratios.values())
+    recs = _paper_records()
+    recs[1]["n_uv"] *= 3  # S2 with coordination: 120 against 40, outside the factor of 2
+    recs[7]["dy_cm"] += 0.5  # S2 without: never touches, so Δy is not counted
+    y = yardsticks(recs)
+    assert y.kinds["n_uV"] == (11, 12) and y.s2 == (5, 6) and y.kinds["dy"] == (10, 10)
+    assert yardsticks(recs[:-1]) is None  # S6 without coordination missing
+
+
+def test_the_kinds_add_up_to_the_entries(paper_runs):
+    from fluidgrip_env.metrics import paper_comparison, yardsticks
+
+    recs = list(paper_runs.values())
+    y = yardsticks(recs)
+    # the kinds leave out the phases of no-LC S5/S6 and the Δy of S2, both policies
+    left_out = sum(paper_comparison(paper_runs[(p, s)])[k]["within"]
+                   for p, s, k in (("no-coordination", 5, "phases"),
+                                   ("no-coordination", 6, "phases"),
+                                   ("petri-net", 2, "dy"), ("no-coordination", 2, "dy")))
+    assert sum(w for w, _ in y.kinds.values()) + left_out == paper_agreement(recs)[0]

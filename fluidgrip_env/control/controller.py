@@ -4,21 +4,21 @@ Per sample (ZOH, eq. 17), from the measured outputs, the contact information of 
 the modified references w_s = (phi_s, M_s):
 1. mode per joint: torque control once its finger is in contact and M_s != 0, kept while the
    contact lasts (a torque reference of zero then relaxes the finger); position control otherwise.
-   A joint that the plan has hold a posture (PlanParams.hold) stays in position control while
-   its finger presses (M_s > 0), bounded by its own M_s, and switches to torque to release.
+   A joint whose plan holds a posture (PlanParams.hold) stays in position control while its
+   finger presses (M_s > 0), bounded by its own M_s, and switches to torque to release.
    In torque mode the reference torque is relaxed by K_c * (phi - phi_s - dead band) where the
    joint has closed beyond its angle reference by more than the dead band (hybrid force-position
    control with a compliance). In position mode with the finger's contact detected, the joint
    presses with at most `position_torque_limit` * M_grasp (the force limit of hybrid control);
 2. demand per joint, normalised by its tolerance, and the fluid volume that would remove it,
-   times the flow gain of the joint's mode;
+   times the flow gain of the joint's mode; in position mode with
+   ControllerParams.position_integral_gain, the demand also grows with the integral of the
+   normalised error since the joint's valve last opened;
 3. group: joints with |demand| >= 1, and open valves down to the keep-open level of their mode
    (hysteresis);
 4. pump direction by a weighted vote (torque joints first), reversed only when the opposite demand
    is `reverse_ratio` times larger: this is what keeps n_uP small;
 5. valves open for the group members whose demand has the pump's direction;
-   In position mode with ControllerParams.position_integral_gain, the demand also grows with the
-   integral of the normalised error since the joint's valve last opened;
 6. nonlinear PI pulse width: the model (square-root orifice law and pump slip) is inverted for the
    pulse width whose line pressure delivers the group's gained volume error within one sample
    (proportional part); the integral of the largest normalised demand of the open valves

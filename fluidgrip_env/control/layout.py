@@ -10,8 +10,7 @@ from fluidgrip_env.layout import Layout
 
 CONTROL = Layout("cs", (("valve", "N"), ("tmode", "N"), ("cj", "N"), ("off", "N"),
                         ("mhat", "N"), ("phim", "N"), ("pam", "N"), ("omm", "N"), ("pint", "N"),
-                        ("sig", 1),
-                        ("integ", 1), ("up", 1), ("plm", 1), ("contact", "n")))
+                        ("sig", 1), ("integ", 1), ("up", 1), ("plm", 1), ("contact", "n")))
 # the kernels' offsets: cs[at(CS_VALVE, N, 0) + q] (every block up to the fingers' is sized in
 # N or fixed, so n is 0 at every use)
 (CS_VALVE, CS_TMODE, CS_CJ, CS_OFF, CS_MHAT, CS_PHIM, CS_PAM, CS_OMM, CS_PINT, CS_SIG, CS_INTEG,

@@ -1,0 +1,187 @@
+"""Controller candidates against the controller issue's yardsticks (issue 31).
+
+    python scripts/bench_candidates.py [--candidates benchmarks/candidates/changes.json] \
+        [--seeds 20] [--seed0 6] [--objects 400] [--object0 100] [--workers 2] [--out DIR]
+
+A candidate is a set of GripperParams changes, "group.field": value in SI units (a list for a
+tuple), on top of the defaults (FluidGrip-v4's parameters); "v4" changes nothing. Per candidate:
+- the Table III/IV entries per kind (`metrics.yardsticks`) and whether every hard claim holds,
+  noise-free and with ideal detection (seed 0);
+- under the documented sensor noise, over the reset seeds seed0 .. seed0 + seeds - 1: the seeds
+  on which every hard claim holds, and on which the phase claims hold; per scenario the mean
+  and the paired 95 % CI of Q_e with coordination minus without it, the seeds on which it is
+  negative, and the mean difference of n_uV;
+- the success of both baselines on the random objects object0 .. object0 + objects - 1.
+The defaults of --seed0 and --object0 leave out the noise seeds 0-5 and the objects 0-149 that a
+search may have fitted on. candidates.json and candidates.md, with the command, go to --out
+(default: a new temporary folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fluidgrip_env import metrics
+from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
+from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.params import GripperParams
+
+POLICIES = ("petri-net", "no-coordination")
+DEFAULT_FILE = Path(__file__).resolve().parent.parent / "benchmarks" / "candidates" / \
+    "changes.json"
+
+
+def params_of(changes: dict) -> GripperParams:
+    """The defaults with `changes` ("group.field": value) applied; lists become tuples."""
+    base = GripperParams()
+    groups: dict[str, dict] = {}
+    for key, value in changes.items():
+        group, name = key.split(".")
+        groups.setdefault(group, {})[name] = tuple(value) if isinstance(value, list) else value
+    return dataclasses.replace(base, **{g: dataclasses.replace(getattr(base, g), **kv)
+                                        for g, kv in groups.items()})
+
+
+def _hard(records) -> bool:
+    return all(c.holds for c in metrics.claims(records) if c.hard)
+
+
+def _noisy(job):
+    changes, seed = job
+    recs = evaluate(POLICIES, range(1, 7), seed=seed,
+                    env_kwargs={"params": params_of(changes), "sensor_noise": True})
+    by = {(r["policy"], r["scenario"]): r for r in recs}
+    judged = metrics.claims(recs)
+    return {"hard": _hard(recs),
+            "phases": all(c.holds for c in judged if c.hard and "phase" in c.text.lower()),
+            "dq": [by[(POLICIES[0], s)]["q_e"] - by[(POLICIES[1], s)]["q_e"] for s in range(1, 7)],
+            "duv": [by[(POLICIES[0], s)]["n_uv"] - by[(POLICIES[1], s)]["n_uv"]
+                    for s in range(1, 7)]}
+
+
+def _success(job):
+    changes, policy, seeds = job
+    env = make_env("random", params=params_of(changes))
+    pol = make_policy(policy, env)
+    out = [bool(run_episode(env, pol, seed=s)[0]["is_success"]) for s in seeds]
+    env.close()
+    return out
+
+
+def figures(changes: dict, args, pool) -> dict:
+    p = params_of(changes)
+    clean = evaluate(POLICIES, range(1, 7), env_kwargs={"params": p})
+    ideal = evaluate(POLICIES, range(1, 7), env_kwargs={"params": p, "detection": "ideal"})
+    y = metrics.yardsticks(clean)
+    out = {"entries": metrics.paper_agreement(clean)[0],
+           "kinds": {k: list(v) for k, v in y.kinds.items()}, "s2": list(y.s2),
+           "dy_offset_cm": y.dy_offset_cm,
+           "n_uv_ratios": {str(s): list(v) for s, v in y.n_uv_ratios.items()},
+           "claims": _hard(clean), "claims_ideal": _hard(ideal)}
+    noisy = pool.map(_noisy, [(changes, s) for s in range(args.seed0, args.seed0 + args.seeds)])
+    dq = np.array([n["dq"] for n in noisy])
+    duv = np.array([n["duv"] for n in noisy])
+    half = 1.96 * dq.std(axis=0, ddof=1) / np.sqrt(len(dq)) if len(dq) > 1 else np.zeros(6)
+    out["noise"] = {"claims": sum(n["hard"] for n in noisy),
+                    "phase_claims": sum(n["phases"] for n in noisy),
+                    "dq_mean": dq.mean(axis=0).tolist(),
+                    "dq_ci": [[float(m - h), float(m + h)] for m, h in zip(dq.mean(axis=0), half,
+                                                                           strict=True)],
+                    "dq_negative": (dq < 0).sum(axis=0).tolist(),
+                    "duv_mean": duv.mean(axis=0).tolist()}
+    seeds = list(range(args.object0, args.object0 + args.objects))
+    chunks = [seeds[i::args.workers] for i in range(args.workers)]
+    out["success"] = {}
+    for policy in POLICIES:
+        wins = [w for part in pool.map(_success, [(changes, policy, c) for c in chunks])
+                for w in part]
+        out["success"][policy] = float(np.mean(wins))
+    return out
+
+
+def markdown(result: dict) -> str:
+    a = result["args"]
+    lines = [f"Command: `{result['command']}` (package {result['version']}, "
+             f"{result['wall_s']:.0f} s)", "",
+             f"Noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1}; random objects "
+             f"{a['object0']}-{a['object0'] + a['objects'] - 1}. Entries per kind as the "
+             "controller issue counts them (`metrics.yardsticks`).", "",
+             "| candidate | entries | phases | Q_e | n_uV | n_uP | Δy | S2 | Δy offset cm | "
+             "claims / ideal | noise: claims, phase claims | Petri net success | plan "
+             "success |", "|---" * 13 + "|"]
+    for name, f in result["candidates"].items():
+        k = f["kinds"]
+        lines.append(
+            f"| {name} | {f['entries']} | " + " | ".join(f"{k[x][0]}/{k[x][1]}" for x in (
+                "phases", "Q_e", "n_uV", "n_uP", "dy")) + f" | {f['s2'][0]}/{f['s2'][1]} | "
+            f"{f['dy_offset_cm']:+.2f} | {'yes' if f['claims'] else 'no'} / "
+            f"{'yes' if f['claims_ideal'] else 'no'} | {f['noise']['claims']}, "
+            f"{f['noise']['phase_claims']} of {a['seeds']} | "
+            f"{f['success']['petri-net']:.3f} | {f['success']['no-coordination']:.3f} |")
+    lines += ["", "Under noise, per scenario S1-S6: Q_e with coordination minus without, mean "
+              "[paired 95 % CI] (seeds with it negative); n_uV with minus without, mean.", ""]
+    for name, f in result["candidates"].items():
+        n = f["noise"]
+        cells = "; ".join(f"S{s + 1} {m:+.2f} [{lo:+.2f}, {hi:+.2f}] ({neg}), n_uV {u:+.1f}"
+                          for s, (m, (lo, hi), neg, u) in enumerate(zip(
+                              n["dq_mean"], n["dq_ci"], n["dq_negative"], n["duv_mean"],
+                              strict=True)))
+        lines.append(f"- {name}: {cells}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--candidates", default=str(DEFAULT_FILE),
+                    help="JSON file: {name: {\"group.field\": value}}")
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--seed0", type=int, default=6)
+    ap.add_argument("--objects", type=int, default=400)
+    ap.add_argument("--object0", type=int, default=100)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", help="folder of the results (default: a new temporary one; "
+                                  "benchmarks/candidates holds the committed ones)")
+    args = ap.parse_args(argv)
+    for name, lo, hi in (("seeds", 2, 1000), ("seed0", 0, 10**6), ("objects", 1, 10**5),
+                         ("object0", 0, 10**6), ("workers", 1, 64)):
+        if not lo <= getattr(args, name) <= hi:
+            print(f"error: --{name} must be in {lo}..{hi}, got {getattr(args, name)}",
+                  file=sys.stderr)
+            return 2
+    try:
+        candidates = json.loads(Path(args.candidates).read_text())
+        for changes in candidates.values():
+            params_of(changes)
+    except (OSError, ValueError, TypeError, AttributeError) as e:
+        print(f"error: --candidates {args.candidates}: {e}", file=sys.stderr)
+        return 2
+    args.out = out_or_temporary(args.out, "bench_candidates")
+    t0 = time.perf_counter()
+    with mp.get_context("fork").Pool(args.workers) as pool:
+        results = {name: figures(changes, args, pool) for name, changes in candidates.items()}
+    import fluidgrip_env
+
+    cmd = "python scripts/bench_candidates.py " + " ".join(sys.argv[1:] if argv is None
+                                                            else argv)
+    result = {"command": cmd.strip(), "version": fluidgrip_env.__version__,
+              "wall_s": time.perf_counter() - t0,
+              "args": {k: getattr(args, k) for k in ("seeds", "seed0", "objects", "object0")},
+              "changes": candidates, "candidates": results}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "candidates.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "candidates.md").write_text(markdown(result))
+    print(markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
