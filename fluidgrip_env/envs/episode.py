@@ -207,28 +207,44 @@ def obs_tables(t):
     return ObsTables(t.src, t.scale, t.i_phase, t.obs_plan, t.ix, t.lo, t.hi)
 
 
-@njit(cache=True, **NO_RUNTIME)
-def step_sample(a, s, t):
-    """One env step with the compiled integrator: `encoding.clip_action`, `prepare`,
-    `closed_loop_sample`, `finish`, `observe`. Arguments: the float64 action (clipped in place),
-    the env's StepState `s` (updated in place) and StepTables `t`. Returns STEP_OK, STEP_FAILED
-    (the sample failed) or STEP_BAD_ACTION (a NaN or inf in the action: nothing else is
-    touched)."""
+# inlined into step_sample, so that the split adds no call to the compiled step; the Radau
+# step calls them from Python
+@njit(cache=True, inline="always", **NO_RUNTIME)
+def begin_sample(a, s, t):
+    """A step's part before the closed loop: `encoding.clip_action` (False for a NaN or inf in
+    the action, and nothing else touched), `prepare`, and the state kept for a rollback."""
     if not clip_action(a):
-        return STEP_BAD_ACTION
+        return False
     prepare(a, int(s.ep[E_K]), t.stroke_p, t.mrange_p, t.part_joints, t.plan_phi, t.plan_m,
             s.phi_s, s.m_s)
     for i in range(s.x.shape[0]):
         s.x_before[i] = s.x[i]
     for i in range(s.cs.shape[0]):
         s.cs_before[i] = s.cs[i]
+    return True
+
+
+@njit(cache=True, inline="always", **NO_RUNTIME)
+def end_sample(a, s, t):
+    """A step's part after the closed loop: `finish` and `observe`; True where it failed."""
+    failed = finish(a, s, t)
+    observe(s.ep, s.cs, s.phase, s.prev, obs_tables(t), s.obs)
+    return failed
+
+
+@njit(cache=True, **NO_RUNTIME)
+def step_sample(a, s, t):
+    """One env step with the compiled integrator: `begin_sample`, `closed_loop_sample`,
+    `end_sample`. Arguments: the float64 action (clipped in place), the env's StepState `s`
+    (updated in place) and StepTables `t`. Returns STEP_OK, STEP_FAILED (the sample failed) or
+    STEP_BAD_ACTION (a NaN or inf in the action: nothing else is touched)."""
+    if not begin_sample(a, s, t):
+        return STEP_BAD_ACTION
     closed_loop_sample(s.x, s.cs, Plant(t.J, t.F, t.S, s.O, t.first),
                        Detector(t.Jd, t.finger_of, t.ideal), Reference(s.phi_s, s.m_s),
                        Noise(s.noise_phi, s.noise_p), s.uv_new, s.cw,
                        Scratch(s.sc, s.aux, s.stages), s.out)
-    failed = finish(a, s, t)
-    observe(s.ep, s.cs, s.phase, s.prev, obs_tables(t), s.obs)
-    return STEP_FAILED if failed else STEP_OK
+    return STEP_FAILED if end_sample(a, s, t) else STEP_OK
 
 
 @njit(cache=True, **NO_RUNTIME)

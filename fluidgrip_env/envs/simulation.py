@@ -359,14 +359,12 @@ class GraspSimulation:
         return failed
 
     def _step_radau(self, a) -> bool:
-        """step_sample with scipy's Radau for the plant (the fidelity reference)."""
+        """step_sample with scipy's Radau for the plant (the fidelity reference): `a` is
+        checked and clipped already."""
         from fluidgrip_env.plant.reference import integrate_sample_radau
 
         st, t = self._state, self.tables
-        E.prepare(a, self.k, t.stroke_p, t.mrange_p, t.part_joints, t.plan_phi, t.plan_m,
-                  st.phi_s, st.m_s)
-        st.x_before[:] = st.x
-        st.cs_before[:] = st.cs
+        E.begin_sample(a, st, t)
         up = control(st.cs, t.J, t.S, t.finger_of, st.phi_s, st.m_s, st.uv_new, st.cw)
         uv_prev = CONTROL.views(st.cs, self.N, self.n)["valve"].copy()
         plant = Plant(t.J, t.F, t.S, st.O, t.first)
@@ -374,9 +372,7 @@ class GraspSimulation:
         measure_step(st.x, st.cs, plant, Detector(t.Jd, t.finger_of, t.ideal),
                      Reference(st.phi_s, st.m_s), Noise(st.noise_phi, st.noise_p), up,
                      st.uv_new, st.cw, Scratch(st.sc, st.aux, st.stages), st.out)
-        failed = E.finish(a, st, t)
-        E.observe(st.ep, st.cs, st.phase, st.prev, self._obs_tables, st.obs)
-        return failed
+        return E.end_sample(a, st, t)
 
     # ----------------------------------------------------------------- reading
     @property
