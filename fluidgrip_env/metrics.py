@@ -129,6 +129,13 @@ class Claim(NamedTuple):
     hard: bool      # must hold (tests, check-paper-claims); else reported only
     holds: bool
     detail: str
+    phases: bool = False  # a claim on the phases reached (the controller issue counts them apart)
+
+
+def hard_claims_hold(records, phases_only: bool = False) -> bool:
+    """Whether every hard claim judged on `records` holds (only those on the phases, if
+    asked)."""
+    return all(c.holds for c in claims(records) if c.hard and (c.phases or not phases_only))
 
 
 def _complete(r) -> bool:
@@ -151,11 +158,13 @@ def claims(records) -> list[Claim]:
             2 in by[(LC, s)]["phases"] for s in (5, 6))
         out.append(Claim("With LC, scenarios 1, 3-6 reach phases 1, 3, 5; 5 and 6 pass through "
                          "phase 2", True, ok,
-                         ", ".join(f"S{s} {by[(LC, s)]['phases']}" for s in (1, 3, 4, 5, 6))))
+                         ", ".join(f"S{s} {by[(LC, s)]['phases']}" for s in (1, 3, 4, 5, 6)),
+                         phases=True))
     if have(*[(NC, s) for s in (1, 3, 4)]):
         out.append(Claim("Without LC, scenarios 1, 3, 4 reach phases 1, 3, 5", True,
                          all(_complete(by[(NC, s)]) for s in (1, 3, 4)),
-                         ", ".join(f"S{s} {by[(NC, s)]['phases']}" for s in (1, 3, 4))))
+                         ", ".join(f"S{s} {by[(NC, s)]['phases']}" for s in (1, 3, 4)),
+                         phases=True))
     if have((NC, 5), (NC, 6)):
         inc = all(not _complete(by[(NC, s)]) for s in (5, 6))
         detail = ", ".join(f"S{s} {by[(NC, s)]['phases']}" for s in (5, 6))
@@ -163,12 +172,14 @@ def claims(records) -> list[Claim]:
             detail += (" -- with one policy-independent monitor the early finger pushes the "
                        "object into the other one and the plan's common release reaches "
                        "phase 5 (docs/model.md)")
-        out.append(Claim("Without LC, scenarios 5 and 6 stay incomplete", False, inc, detail))
+        out.append(Claim("Without LC, scenarios 5 and 6 stay incomplete", False, inc, detail,
+                         phases=True))
     if have((LC, 2), (NC, 2)):
         ok = all(sorted(set(by[(p, 2)]["phases"])) == [1] and by[(p, 2)]["phase3_not_reached"]
                  for p in (LC, NC))
         out.append(Claim("Scenario 2 reaches phase 1 only, reported as 'phase 3 not reached'",
-                         True, ok, f"LC {by[(LC, 2)]['phases']}, no LC {by[(NC, 2)]['phases']}"))
+                         True, ok, f"LC {by[(LC, 2)]['phases']}, no LC {by[(NC, 2)]['phases']}",
+                         phases=True))
     pairs = [s for s in range(1, 7) if have((LC, s), (NC, s))]
     if pairs:
         q = all(by[(LC, s)]["q_e"] < by[(NC, s)]["q_e"] for s in pairs)

@@ -11,7 +11,8 @@ tuple), on top of the defaults (FluidGrip-v4's parameters); "v4" changes nothing
   on which every hard claim holds, and on which the phase claims hold; per scenario the mean
   and the paired 95 % CI of Q_e with coordination minus without it, the seeds on which it is
   negative, and the mean difference of n_uV;
-- the success of both baselines on the random objects object0 .. object0 + objects - 1.
+- the success of both baselines on the random objects object0 .. object0 + objects - 1, and
+  the Petri net's against the first candidate's on the same objects (exact McNemar).
 The defaults of --seed0 and --object0 leave out the noise seeds 0-5 and the objects 0-149 that a
 search may have fitted on. candidates.json and candidates.md, with the command, go to --out
 (default: a new temporary folder).
@@ -50,18 +51,13 @@ def params_of(changes: dict) -> GripperParams:
                                         for g, kv in groups.items()})
 
 
-def _hard(records) -> bool:
-    return all(c.holds for c in metrics.claims(records) if c.hard)
-
-
 def _noisy(job):
     changes, seed = job
     recs = evaluate(POLICIES, range(1, 7), seed=seed,
                     env_kwargs={"params": params_of(changes), "sensor_noise": True})
     by = {(r["policy"], r["scenario"]): r for r in recs}
-    judged = metrics.claims(recs)
-    return {"hard": _hard(recs),
-            "phases": all(c.holds for c in judged if c.hard and "phase" in c.text.lower()),
+    return {"hard": metrics.hard_claims_hold(recs),
+            "phases": metrics.hard_claims_hold(recs, phases_only=True),
             "dq": [by[(POLICIES[0], s)]["q_e"] - by[(POLICIES[1], s)]["q_e"] for s in range(1, 7)],
             "duv": [by[(POLICIES[0], s)]["n_uv"] - by[(POLICIES[1], s)]["n_uv"]
                     for s in range(1, 7)]}
@@ -85,7 +81,8 @@ def figures(changes: dict, args, pool) -> dict:
            "kinds": {k: list(v) for k, v in y.kinds.items()}, "s2": list(y.s2),
            "dy_offset_cm": y.dy_offset_cm,
            "n_uv_ratios": {str(s): list(v) for s, v in y.n_uv_ratios.items()},
-           "claims": _hard(clean), "claims_ideal": _hard(ideal)}
+           "claims": metrics.hard_claims_hold(clean),
+           "claims_ideal": metrics.hard_claims_hold(ideal)}
     noisy = pool.map(_noisy, [(changes, s) for s in range(args.seed0, args.seed0 + args.seeds)])
     dq = np.array([n["dq"] for n in noisy])
     duv = np.array([n["duv"] for n in noisy])
@@ -99,11 +96,32 @@ def figures(changes: dict, args, pool) -> dict:
                     "duv_mean": duv.mean(axis=0).tolist()}
     seeds = list(range(args.object0, args.object0 + args.objects))
     chunks = [seeds[i::args.workers] for i in range(args.workers)]
-    out["success"] = {}
+    out["success"], out["wins"] = {}, {}
     for policy in POLICIES:
-        wins = [w for part in pool.map(_success, [(changes, policy, c) for c in chunks])
-                for w in part]
-        out["success"][policy] = float(np.mean(wins))
+        parts = pool.map(_success, [(changes, policy, c) for c in chunks])
+        wins = dict(zip((s for c in chunks for s in c), (w for p in parts for w in p),
+                        strict=True))
+        out["wins"][policy] = [wins[s] for s in seeds]  # in object order
+        out["success"][policy] = float(np.mean(out["wins"][policy]))
+    return out
+
+
+def paired(results: dict) -> dict:
+    """Each candidate's Petri net against the first candidate's on the same objects: the
+    objects only it grasps, those only the first grasps, and the exact McNemar p (two-sided
+    binomial test on those discordant objects)."""
+    from scipy.stats import binomtest
+
+    names = list(results)
+    ref = results[names[0]]["wins"][POLICIES[0]]
+    out = {}
+    for name in names[1:]:
+        own = results[name]["wins"][POLICIES[0]]
+        only = sum(a and not b for a, b in zip(own, ref, strict=True))
+        only_ref = sum(b and not a for a, b in zip(own, ref, strict=True))
+        n = only + only_ref
+        out[name] = {"only": only, "only_reference": only_ref,
+                     "p": float(binomtest(min(only, only_ref), n, 0.5).pvalue) if n else 1.0}
     return out
 
 
@@ -135,6 +153,13 @@ def markdown(result: dict) -> str:
                               n["dq_mean"], n["dq_ci"], n["dq_negative"], n["duv_mean"],
                               strict=True)))
         lines.append(f"- {name}: {cells}")
+    names = list(result["candidates"])
+    if len(names) > 1:
+        lines += ["", f"The Petri net's success against {names[0]}'s on the same objects: the "
+                  f"objects only the candidate grasps / only {names[0]} grasps, exact McNemar p.",
+                  ""]
+        lines += [f"- {n}: {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
+                  for n, v in result["paired"].items()]
     return "\n".join(lines) + "\n"
 
 
@@ -174,7 +199,7 @@ def main(argv=None) -> int:
     result = {"command": cmd.strip(), "version": fluidgrip_env.__version__,
               "wall_s": time.perf_counter() - t0,
               "args": {k: getattr(args, k) for k in ("seeds", "seed0", "objects", "object0")},
-              "changes": candidates, "candidates": results}
+              "changes": candidates, "candidates": results, "paired": paired(results)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "candidates.json").write_text(json.dumps(result, indent=1) + "\n")

@@ -104,22 +104,19 @@ def params_of(values: dict, sample_time: float | None = None) -> GripperParams:
 
 def figures(params: GripperParams, seeds: int) -> dict:
     """Agreement and claims of one configuration (the trial's objectives and constraints)."""
-    def hard_hold(recs):
-        return all(c.holds for c in metrics.claims(recs) if c.hard)
-
     clean = evaluate(POLICIES, range(1, 7), seed=0, env_kwargs={"params": params})
-    out = {"within": metrics.paper_agreement(clean)[0], "claims": hard_hold(clean),
+    out = {"within": metrics.paper_agreement(clean)[0], "claims": metrics.hard_claims_hold(clean),
            "claims_ideal": False, "held": 0, "within_noise_mean": 0.0}
     if not out["claims"] or seeds == 0:
         return out  # infeasible (the noisy runs would not change that), or not asked
     ideal = evaluate(POLICIES, range(1, 7), seed=0,
                      env_kwargs={"params": params, "detection": "ideal"})
-    out["claims_ideal"] = hard_hold(ideal)
+    out["claims_ideal"] = metrics.hard_claims_hold(ideal)
     held, within = 0, 0
     for s in range(seeds):
         recs = evaluate(POLICIES, range(1, 7), seed=s,
                         env_kwargs={"params": params, "sensor_noise": True})
-        held += hard_hold(recs)
+        held += metrics.hard_claims_hold(recs)
         within += metrics.paper_agreement(recs)[0]
     out["held"], out["within_noise_mean"] = held, within / seeds
     return out

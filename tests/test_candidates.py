@@ -56,3 +56,12 @@ def test_the_defaults_score_as_evaluate_counts_them(tmp_path, paper_runs):
     assert r["entries"] == paper_agreement(list(paper_runs.values()))[0]
     assert r["claims"] and len(r["noise"]["dq_mean"]) == 6
     assert (out / "candidates.md").read_text().startswith("Command: `")
+
+
+def test_candidates_are_compared_with_mcnemar_on_the_same_objects():
+    bc = _script()
+    wins = {"a": {"wins": {"petri-net": [True, True, False, False, True]}},
+            "b": {"wins": {"petri-net": [True, False, True, True, True]}}}
+    r = bc.paired(wins)["b"]
+    # discordant objects: 2 only b grasps, 1 only a grasps; exact two-sided p of 1 in 3
+    assert (r["only"], r["only_reference"]) == (2, 1) and r["p"] == pytest.approx(1.0)
