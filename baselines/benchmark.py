@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.results_store import atomic_write, save_figure
 from fluidgrip_env.baselines.sb3_models import sidecar
@@ -140,22 +141,32 @@ def _mean(values) -> float:
 
 
 def _task(args) -> list[dict]:
-    name, group, member, subset, scen = args
-    return [flatten(rec, group, member, subset) for rec in evaluate([name], scen, seed=0)]
+    name, group, member, subset, scen, env_id = args
+    return [flatten(rec, group, member, subset)
+            for rec in evaluate([name], scen, seed=0, env_id=env_id)]
 
 
 def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petri-net",
-                  "no-coordination"), workers: int = 1, overwrite: bool = False) -> list[dict]:
+                  "no-coordination"), workers: int = 1, overwrite: bool = False,
+                  env_id: str = LATEST) -> list[dict]:
+    """Every policy on the paper's scenarios and on held-out objects of `env_id`, which every
+    run must have been trained on (checked before anything is run or written)."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
     check_runs(run_dirs)
+    metas = {d: sidecar(os.path.join(d, "model.zip")).get("train") for d in run_dirs}
+    for d, meta in metas.items():
+        if meta.get("env_id", env_id) != env_id:
+            raise ValueError(f"--runs {d} was trained on {meta['env_id']}, not {env_id}; "
+                             f"benchmark it with --env {meta['env_id']}")
     check_out(out, overwrite)
     os.makedirs(out, exist_ok=True)
     objects = heldout_objects(n_heldout)
     policies = [(name, name, name) for name in scripted]
-    for d in run_dirs:
-        meta = sidecar(os.path.join(d, "model.zip")).get("train")
+    for d, meta in metas.items():
         group = run_group(meta)
         policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
-    tasks = [(name, group, member, subset, scen) for name, group, member in policies
+    tasks = [(name, group, member, subset, scen, env_id) for name, group, member in policies
              for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]
     t0 = time.perf_counter()
     if workers > 1:
@@ -175,7 +186,8 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
         f"{n_heldout} (env seeds from {BENCH_SEED}).\n"))
     write_plots(summary, run_dirs, out, rows)
     atomic_write(os.path.join(out, "benchmark.json"), json.dumps(
-        {"runs": run_dirs, "heldout": n_heldout, "eval_wall_s": wall, "summary": summary},
+        {"runs": run_dirs, "env_id": env_id, "heldout": n_heldout, "eval_wall_s": wall,
+         "summary": summary},
         indent=2))
     return summary
 

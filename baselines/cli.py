@@ -6,6 +6,7 @@ import argparse
 import errno
 import json
 import os
+import re
 import sys
 import textwrap
 import time
@@ -13,6 +14,7 @@ import warnings
 
 import numpy as np
 
+from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
 from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
 from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison, yardsticks
@@ -195,7 +197,8 @@ def cmd_evaluate(args) -> int:
             writable_dir(args.plots, "--plots")
         scenarios = _scenarios(args)
         records = evaluate(policies, scenarios, seed=args.seed, env_kwargs=env_kwargs,
-                           keep_history=bool(args.plots), model=_model_options(args))
+                           keep_history=bool(args.plots), model=_model_options(args),
+                           env_id=args.env)
         if args.scenario == "random":
             # records come object by object, a record per policy: each object named by its
             # env seed, so that two objects' records (and their --plots) never share a name
@@ -236,7 +239,7 @@ def cmd_train(args) -> int:
                      action_mode=args.action_mode, progress=not args.no_progress,
                      hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
                      residual_scale=args.residual_scale, frame_stack=args.frame_stack,
-                     overwrite=args.overwrite, verbose=int(args.verbose))
+                     overwrite=args.overwrite, verbose=int(args.verbose), env_id=args.env)
     except (ValueError, FileNotFoundError) as exc:
         if made and os.path.isdir(args.out) and not os.listdir(args.out):
             os.rmdir(args.out)  # a failed run leaves no empty folder behind
@@ -262,7 +265,7 @@ def cmd_benchmark(args) -> int:
         check_out(out, args.overwrite)
         writable_dir(out, "--out")
         summary = run_benchmark(args.runs, args.heldout, out, workers=args.workers,
-                                overwrite=args.overwrite)
+                                overwrite=args.overwrite, env_id=args.env)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -275,7 +278,8 @@ def cmd_train_matrix(args) -> int:
     from fluidgrip_env.baselines.matrix import matrix, run_matrix
 
     try:
-        runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks)
+        runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks,
+                      args.env)
         writable_dir(args.out, "--out")
         done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
                           address=args.address, retrain=args.retrain)
@@ -312,7 +316,7 @@ def cmd_sweep(args) -> int:
 
         summary = sweep(policies, axes, args.out, seed=args.seed, backend=args.backend,
                         workers=args.workers, address=args.address, progress=progress,
-                        model=_model_options(args))
+                        model=_model_options(args), env_id=args.env)
         if bar is not None:
             bar.close()
     except (ValueError, FileNotFoundError, ConnectionError) as exc:  # ConnectionError: Ray
@@ -401,8 +405,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="relative error of the detector's elastic-return model (-0.5..0.5)")
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
     ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
+    _env_flag(ev)
     ev.set_defaults(func=cmd_evaluate)
-    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on FluidGrip-v4")
+    tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3, RecurrentPPO)")
     tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "rppo"],
                     help="rppo: sb3-contrib's RecurrentPPO (LSTM)")
     tr.add_argument("--action-mode", default="reference",
@@ -432,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--threads", type=positive_int(256), default=1,
                     help="torch threads (default 1)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _env_flag(tr)
     tr.set_defaults(func=cmd_train)
     tm = sub.add_parser("train-matrix", help="train algorithms x action modes x seeds, "
                         "resumable, on a process pool or Ray")
@@ -457,6 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     tm.add_argument("--workers", type=positive_int(1024), default=1,
                     help="runs at a time (default 1)")
     tm.add_argument("--address", help="Ray cluster address (default: a local Ray instance)")
+    _env_flag(tm)
     tm.set_defaults(func=cmd_train_matrix)
     be = sub.add_parser("benchmark", help="scripted baselines vs trained agents, with CIs")
     be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
@@ -469,6 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="replace the benchmark results that --out holds")
     be.add_argument("--workers", type=positive_int(4096), default=1,
                     help="processes (default 1)")
+    _env_flag(be)
     be.set_defaults(func=cmd_benchmark)
 
     sw = sub.add_parser("sweep", help="success maps over object radius x position (x stiffness)")
@@ -490,6 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "local Ray instance with --workers CPUs)")
     sw.add_argument("--workers", type=int, help="processes / Ray CPUs (default: all cores)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _env_flag(sw)
     sw.set_defaults(func=cmd_sweep)
     return parser
 
@@ -517,6 +526,11 @@ def main(argv=None) -> int:
     return code
 
 
+def _env_flag(p) -> None:
+    p.add_argument("--env", choices=ENV_IDS, default=LATEST,
+                   help=f"the env id ({', '.join(ENV_IDS)}; default {LATEST})")
+
+
 def _model_flags(p) -> None:
     p.add_argument("--action-mode", choices=["reference", "phase", "residual"],
                    help="how a saved model acts, where no train.json (in its zip or beside "
@@ -527,8 +541,10 @@ def _model_flags(p) -> None:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A warning as one line on stderr, as the errors are."""
-    print(f"warning: {message}", file=sys.stderr if file is None else file)
+    """A warning as one line on stderr, as the errors are (without the terminal colours that
+    Gymnasium's logger adds: "WARN: FluidGrip-v4 is out of date")."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(message)).removeprefix("WARN: ")
+    print(f"warning: {text}", file=sys.stderr if file is None else file)
 
 
 def _silence_stdout() -> None:

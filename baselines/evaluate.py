@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-import fluidgrip_env  # noqa: F401  (registers the ids)
+from fluidgrip_env import LATEST  # importing the package registers the ids
 from fluidgrip_env.envs.info import object_info
 from fluidgrip_env.scenarios import SCENARIOS
 
@@ -15,8 +15,8 @@ RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "
 SCRIPTED = ("petri-net", "no-coordination")
 
 
-def make_env(scenario, **kwargs):
-    return gym.make("FluidGrip-v4", scenario=scenario, **kwargs)
+def make_env(scenario, env_id: str = LATEST, **kwargs):
+    return gym.make(env_id, scenario=scenario, **kwargs)
 
 
 def make_policy(name: str, env, model: dict | None = None):
@@ -54,14 +54,14 @@ def run_episode(env, policy, seed: int | None = None, options: dict | None = Non
 
 
 def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
-             keep_history: bool = False, model: dict | None = None):
-    """Run every policy on every scenario (1-6 or ObjectParams); returns a list of records.
-    `model`: how to load the saved models among them (`make_policy`)."""
+             keep_history: bool = False, model: dict | None = None, env_id: str = LATEST):
+    """Run every policy on every scenario (1-6 or ObjectParams) of `env_id`; returns a list of
+    records. `model`: how to load the saved models among them (`make_policy`)."""
     env_kwargs = env_kwargs or {}
     records = []
     for sc in scenarios:
         obj = SCENARIOS[sc] if isinstance(sc, int) else sc
-        base = make_env(obj, **env_kwargs)
+        base = make_env(obj, env_id, **env_kwargs)
         for name in policies:
             env = policy_env(name, base, model)
             policy = make_policy(name, env, model)

@@ -15,6 +15,7 @@ import json
 import os
 from collections.abc import Iterator
 
+from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.wrapping import ACTION_MODES
 
 
@@ -22,11 +23,14 @@ def run_name(algo: str, mode: str, seed: int, frame_stack: int = 1) -> str:
     return f"{algo}-{mode}" + (f"-fs{frame_stack}" if frame_stack > 1 else "") + f"_s{seed}"
 
 
-def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]:
-    """The runs of the matrix, in a fixed order; the phase mode needs a discrete-action
-    algorithm (PPO, RecurrentPPO), so it is left out for the others."""
+def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,),
+           env_id: str = LATEST) -> list[dict]:
+    """The runs of the matrix on `env_id`, in a fixed order; the phase mode needs a
+    discrete-action algorithm (PPO, RecurrentPPO), so it is left out for the others."""
     from fluidgrip_env.baselines.train import ALGOS, DISCRETE
 
+    if env_id not in ENV_IDS:
+        raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
     for a in algos:
         if a not in ALGOS:
             raise ValueError(f"--algos: each must be one of {ALGOS}, got {a!r}")
@@ -39,7 +43,7 @@ def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]
         if not 1 <= int(k) <= 16:
             raise ValueError(f"--frame-stacks: each must be in 1..16, got {k}")
     return [{"name": run_name(a, m, s, int(k)), "algo": a, "action_mode": m, "seed": int(s),
-             "timesteps": int(timesteps), "frame_stack": int(k)}
+             "timesteps": int(timesteps), "frame_stack": int(k), "env_id": env_id}
             for a in algos for m in modes if not (m == "phase" and a not in DISCRETE)
             for k in frame_stacks for s in seeds]
 
@@ -47,12 +51,12 @@ def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,)) -> list[dict]
 def changed(run_dir: str, run: dict) -> str | None:
     """What differs between the finished run in `run_dir` and the `run` asked for (budget,
     frame stack, hyperparameter file, env), or None: a changed run is another run."""
-    from fluidgrip_env.baselines.train import ENV_ID, hyperparams_digest
+    from fluidgrip_env.baselines.train import hyperparams_digest
 
     with open(os.path.join(run_dir, "train.json")) as fh:
         meta = json.load(fh)
     want = {"timesteps": run["timesteps"], "frame_stack": run.get("frame_stack", 1),
-            "env_id": ENV_ID,
+            "env_id": run.get("env_id", LATEST),
             "hyperparams_sha1": hyperparams_digest(run["algo"], None, run["action_mode"])}
     for key, value in want.items():
         have = meta.get(key, 1 if key == "frame_stack" else None)
@@ -93,7 +97,7 @@ def train_one(run: dict, out: str) -> dict:
     set_aside(os.path.join(out, run["name"]))
     return train(run["algo"], run["timesteps"], run["seed"], os.path.join(out, run["name"]),
                  action_mode=run["action_mode"], progress=False, threads=1,
-                 frame_stack=run.get("frame_stack", 1))
+                 frame_stack=run.get("frame_stack", 1), env_id=run.get("env_id", LATEST))
 
 
 def _train_tuple(args) -> dict:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.evaluate import SCRIPTED
 from fluidgrip_env.baselines.results_store import CSV, DB, SPEC, ResultsStore, read_csv
 
@@ -36,7 +37,6 @@ AXIS_RANGES = {"radius_cm": (0.0, 10.0), "x_cm": (-50.0, 50.0), "y_cm": (-50.0, 
 MAX_POINTS = 10_000
 # episodes of one sweep (policies x cells): ~1 day on 2 cores at ~0.1 s an episode
 MAX_EPISODES = 1_000_000
-ENV_ID = "FluidGrip-v4"
 
 
 def parse_axis(name: str, text: str) -> tuple[float, ...]:
@@ -93,7 +93,7 @@ def grid(axes: dict[str, tuple[float, ...]]) -> list[Cell]:
 
 
 def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict,
-             model: dict | None = None) -> list[dict]:
+             model: dict | None = None, env_id: str = LATEST) -> list[dict]:
     """Evaluate `policy` on each cell (`model`: how a saved model loads, evaluate's); the unit
     of work of both backends (a pure function)."""
     from fluidgrip_env.baselines.evaluate import make_env, make_policy, policy_env, run_episode
@@ -103,7 +103,7 @@ def run_task(policy: str, cells: list[Cell], seed: int, env_kwargs: dict,
     for cell in cells:
         row = {"policy": policy, **{a: getattr(cell, a) for a in AXES}}
         try:
-            base = make_env(cell.object(), **env_kwargs)
+            base = make_env(cell.object(), env_id, **env_kwargs)
         except ObjectOverlapError:
             # An object that a finger already touches at rest is no grasping task: marked, kept
             # in the file so that resuming does not retry it, drawn grey in the maps.
@@ -148,17 +148,17 @@ def _task_tuple(args) -> list[dict]:
     return run_task(*args)
 
 
-def _local(tasks, seed, env_kwargs, workers, model) -> Iterator[list[dict]]:
+def _local(tasks, seed, env_kwargs, workers, model, env_id) -> Iterator[list[dict]]:
     if workers == 1:
         for policy, cells in tasks:
-            yield run_task(policy, cells, seed, env_kwargs, model)
+            yield run_task(policy, cells, seed, env_kwargs, model, env_id)
         return
     from multiprocessing import get_context
 
     # spawn: no fork of a driver that may hold threads (numba, torch)
     pool = get_context("spawn").Pool(workers)
     try:
-        yield from pool.imap_unordered(_task_tuple, [(p, c, seed, env_kwargs, model)
+        yield from pool.imap_unordered(_task_tuple, [(p, c, seed, env_kwargs, model, env_id)
                                                      for p, c in tasks])
         pool.close()
     finally:
@@ -168,23 +168,25 @@ def _local(tasks, seed, env_kwargs, workers, model) -> Iterator[list[dict]]:
         pool.join()
 
 
-def _ray(tasks, seed, env_kwargs, workers, address, model) -> Iterator[list[dict]]:
+def _ray(tasks, seed, env_kwargs, workers, address, model, env_id) -> Iterator[list[dict]]:
     from fluidgrip_env.baselines.backends import ray_map
 
-    return ray_map(run_task, [(p, c, seed, env_kwargs, model) for p, c in tasks], workers,
-                   address)
+    return ray_map(run_task, [(p, c, seed, env_kwargs, model, env_id) for p, c in tasks],
+                   workers, address)
 
 
 def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, seed: int = 0,
           env_kwargs: dict | None = None, backend: str = "local", workers: int | None = None,
           address: str | None = None, chunk: int | None = None,
           progress: Callable[[int, int], object] | None = None,
-          model: dict | None = None) -> dict:
-    """Run every missing (policy, cell); returns counts and the wall time of this run. Every
-    argument is checked before anything is written. `model`: how the saved models load
-    (evaluate's); a store keeps the options it was swept with."""
+          model: dict | None = None, env_id: str = LATEST) -> dict:
+    """Run every missing (policy, cell) of `env_id`; returns counts and the wall time of this
+    run. Every argument is checked before anything is written. `model`: how the saved models
+    load (evaluate's); a store keeps the options and the env id it was swept with."""
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if env_id not in ENV_IDS:
+        raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
     if not policies:
         raise ValueError("at least one --policy is needed")
     if len(set(policies)) != len(policies):
@@ -214,7 +216,7 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
         raise ValueError(f"--out {out} holds a sweep of an earlier release ({CSV} without "
                          f"{DB}); use another --out")
     with ResultsStore(out, write=True) as store:
-        store.check_spec({"env_id": ENV_ID, "seed": int(seed), "env_kwargs": env_kwargs,
+        store.check_spec({"env_id": env_id, "seed": int(seed), "env_kwargs": env_kwargs,
                           "policies": policies, "axes": {a: list(v) for a, v in axes.items()},
                           "model": model}, fixed=("env_id", "seed", "env_kwargs", "model"))
         done = store.keys()
@@ -227,8 +229,9 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
         t0 = time.perf_counter()
         finished = 0
         try:
-            stream = (_local(tasks, seed, env_kwargs, workers, model) if backend == "local"
-                      else _ray(tasks, seed, env_kwargs, workers, address, model))
+            stream = (_local(tasks, seed, env_kwargs, workers, model, env_id)
+                      if backend == "local"
+                      else _ray(tasks, seed, env_kwargs, workers, address, model, env_id))
             for rows in stream:
                 store.add(rows)
                 finished += len(rows)

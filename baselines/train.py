@@ -24,11 +24,11 @@ import numpy as np
 import yaml
 
 import fluidgrip_env
+from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.normalization import embed, statistics
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
 from fluidgrip_env.policies.residual import DEFAULT_SCALE
 
-ENV_ID = "FluidGrip-v4"
 ALGOS = ("ppo", "sac", "td3", "rppo")  # rppo: sb3-contrib's RecurrentPPO (an LSTM policy)
 DISCRETE = ("ppo", "rppo")  # the algorithms that take the phase mode's discrete actions
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
@@ -72,7 +72,7 @@ def check_out(out: str, overwrite: bool, remove: bool = False) -> None:
         shutil.rmtree(p) if os.path.isdir(p) else os.unlink(p)
 
 
-def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None,
+def load_hyperparams(algo: str, env_id: str = LATEST, path: str | None = None,
                      action_mode: str = "reference") -> dict:
     """The RL Zoo hyperparameters of `algo` for `env_id` (`hyperparams_text`'s file)."""
     text = hyperparams_text(algo, path, action_mode)
@@ -86,8 +86,8 @@ def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | None = None,
 
 
 def make_env(env_kwargs: dict, action_mode: str, residual_scale: float = DEFAULT_SCALE,
-             frame_stack: int = 1):
-    return agent_env(gym.make(ENV_ID, **env_kwargs), action_mode, residual_scale, frame_stack)
+             frame_stack: int = 1, env_id: str = LATEST):
+    return agent_env(gym.make(env_id, **env_kwargs), action_mode, residual_scale, frame_stack)
 
 
 def algorithm_class(algo: str):
@@ -117,9 +117,10 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
           action_mode: str = "reference", progress: bool = True, eval_freq: int | None = None,
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
           threads: int = 1, residual_scale: float = DEFAULT_SCALE,
-          frame_stack: int = 1, overwrite: bool = False, verbose: int = 0) -> dict:
-    """Train `algo` into `out`; a folder that holds a run is refused unless `overwrite`.
-    `verbose` 1 prints SB3's log table."""
+          frame_stack: int = 1, overwrite: bool = False, verbose: int = 0,
+          env_id: str = LATEST) -> dict:
+    """Train `algo` on `env_id` into `out`; a folder that holds a run is refused unless
+    `overwrite`. `verbose` 1 prints SB3's log table."""
     import torch
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
@@ -132,9 +133,11 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
                          f"rppo, not {algo}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    if env_id not in ENV_IDS:
+        raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
     check_out(out, overwrite, remove=False)  # before anything is built
     torch.set_num_threads(threads)
-    hp = load_hyperparams(algo, path=hyperparams, action_mode=action_mode)
+    hp = load_hyperparams(algo, env_id, path=hyperparams, action_mode=action_mode)
     hp.pop("n_timesteps", None)
     n_envs = int(n_envs or hp.pop("n_envs", 1))
     hp.pop("n_envs", None)
@@ -151,13 +154,13 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     noise_type = hp.pop("noise_type", None)
     noise_std = hp.pop("noise_std", 0.1)
     # the scale and the stack depth are checked before anything is built or removed
-    make_env({}, action_mode, residual_scale, frame_stack).close()
+    make_env({}, action_mode, residual_scale, frame_stack, env_id).close()
     check_out(out, overwrite, remove=True)
     os.makedirs(out, exist_ok=True)
-    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale, frame_stack),
-                        n_envs=n_envs, seed=seed)
+    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale, frame_stack,
+                                         env_id), n_envs=n_envs, seed=seed)
     eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode,
-                                             residual_scale, frame_stack),
+                                             residual_scale, frame_stack, env_id),
                             n_envs=1, seed=HELDOUT_SEED + seed)
     if norm:
         venv = VecNormalize(venv, **norm)
@@ -175,7 +178,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
                 tensorboard_log=os.path.join(out, "tb"), **hp)
     eval_freq = eval_freq or max(timesteps // (10 * n_envs), 1)
     meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
-            "action_mode": action_mode, "scenario": scenario, "env_id": ENV_ID,
+            "action_mode": action_mode, "scenario": scenario, "env_id": env_id,
             "residual_scale": residual_scale if action_mode == "residual" else None,
             "frame_stack": frame_stack,
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,

@@ -2,27 +2,33 @@
 flexible fluidic actuators (the paper's elastic two-finger grasp, Section III).
 
 Importing the package registers the env ids in `ENV_IDS`; registration is idempotent, and
-`gym.make("fluidgrip_env:FluidGrip-v4")` imports it first (for spawned workers).
+`gym.make("fluidgrip_env:FluidGrip-v5")` imports it first (for spawned workers).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.18.0"
+__version__ = "0.19.0"
+
+from fluidgrip_env.versions import ENV_IDS, LATEST, PARAMS  # noqa: E402
+
 # FluidGrip-v0 (package <= 0.8.0), v1 (0.9.0), v2 (0.10.0) and v3 (0.11.0) are retired: their
 # results differ (CHANGELOG.md). Left unregistered, gym.make of any raises Gymnasium's
-# DeprecatedEnv naming FluidGrip-v4.
-ENV_IDS = ("FluidGrip-v4",)
+# DeprecatedEnv naming the latest id.
 
 
 def register_envs() -> None:
-    """Register the env ids with Gymnasium (a no-op where they are registered already)."""
+    """Register the env ids with Gymnasium (a no-op where they are registered already); each id
+    passes its parameters (`versions.PARAMS`) unless they are the defaults (FluidGrip-v4)."""
+    from fluidgrip_env.params import GripperParams
+
     for env_id in ENV_IDS:
         if env_id not in gym.registry:
+            kwargs = {} if PARAMS[env_id] == GripperParams() else {"params": PARAMS[env_id]}
             gym.register(id=env_id, entry_point="fluidgrip_env.envs.fluidgrip:FluidGripEnv",
                          vector_entry_point="fluidgrip_env.envs.vector:FluidGripVectorEnv",
-                         max_episode_steps=70)
+                         max_episode_steps=70, kwargs=kwargs)
 
 
 register_envs()
@@ -35,5 +41,5 @@ from fluidgrip_env.envs import FluidGripEnv, FluidGripVectorEnv  # noqa: E402
 from fluidgrip_env.envs.fluidgrip import set_state  # noqa: E402
 from fluidgrip_env.params import GripperParams, ObjectParams  # noqa: E402
 
-__all__ = ["ENV_IDS", "FluidGripEnv", "FluidGripVectorEnv", "GripperParams", "ObjectParams",
-           "register_envs", "set_state", "__version__"]
+__all__ = ["ENV_IDS", "LATEST", "PARAMS", "FluidGripEnv", "FluidGripVectorEnv", "GripperParams",
+           "ObjectParams", "register_envs", "set_state", "__version__"]

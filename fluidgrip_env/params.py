@@ -243,8 +243,8 @@ class ControllerParams:
     position_torque_limit: float = 1.0
     integral_gain: float = 0.3          # K_I on the normalised demand, 1/s
     # position mode: the demand grows by this gain times the integral of the normalised angle
-    # error since the joint's valve last opened (1/s), so an error inside the tolerance is
-    # closed in the end (0: a pure dead band)
+    # error inside the tolerance since the joint's valve last opened (1/s), so what the dead band
+    # leaves is closed in the end (0: a pure dead band)
     position_integral_gain: float = 0.0
     p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
 

@@ -4,7 +4,8 @@
         [--seeds 20] [--seed0 6] [--objects 400] [--object0 100] [--workers 2] [--out DIR]
 
 A candidate is a set of GripperParams changes, "group.field": value in SI units (a list for a
-tuple), on top of the defaults (FluidGrip-v4's parameters); "v4" changes nothing. Per candidate:
+tuple), on top of the defaults (FluidGrip-v4's parameters). The registered ids come first: "v4"
+changes nothing, "v5" is `versions.V5_CHANGES`; the file's candidates follow. Per candidate:
 - the Table III/IV entries per kind (`metrics.yardsticks`) and whether every hard claim holds,
   noise-free and with ideal detection (seed 0);
 - under the documented sensor noise, over the reset seeds seed0 .. seed0 + seeds - 1: the seeds
@@ -21,7 +22,6 @@ search may have fitted on. candidates.json and candidates.md, with the command, 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import multiprocessing as mp
 import sys
@@ -33,28 +33,17 @@ import numpy as np
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.results_store import out_or_temporary
-from fluidgrip_env.params import GripperParams
+from fluidgrip_env.versions import V5_CHANGES, with_changes
 
 POLICIES = ("petri-net", "no-coordination")
 DEFAULT_FILE = Path(__file__).resolve().parent.parent / "benchmarks" / "candidates" / \
     "changes.json"
 
 
-def params_of(changes: dict) -> GripperParams:
-    """The defaults with `changes` ("group.field": value) applied; lists become tuples."""
-    base = GripperParams()
-    groups: dict[str, dict] = {}
-    for key, value in changes.items():
-        group, name = key.split(".")
-        groups.setdefault(group, {})[name] = tuple(value) if isinstance(value, list) else value
-    return dataclasses.replace(base, **{g: dataclasses.replace(getattr(base, g), **kv)
-                                        for g, kv in groups.items()})
-
-
 def _noisy(job):
     changes, seed = job
     recs = evaluate(POLICIES, range(1, 7), seed=seed,
-                    env_kwargs={"params": params_of(changes), "sensor_noise": True})
+                    env_kwargs={"params": with_changes(changes), "sensor_noise": True})
     by = {(r["policy"], r["scenario"]): r for r in recs}
     return {"hard": metrics.hard_claims_hold(recs),
             "phases": metrics.hard_claims_hold(recs, phases_only=True),
@@ -65,7 +54,7 @@ def _noisy(job):
 
 def _success(job):
     changes, policy, seeds = job
-    env = make_env("random", params=params_of(changes))
+    env = make_env("random", params=with_changes(changes))
     pol = make_policy(policy, env)
     out = [bool(run_episode(env, pol, seed=s)[0]["is_success"]) for s in seeds]
     env.close()
@@ -73,7 +62,7 @@ def _success(job):
 
 
 def figures(changes: dict, args, pool) -> dict:
-    p = params_of(changes)
+    p = with_changes(changes)
     clean = evaluate(POLICIES, range(1, 7), env_kwargs={"params": p})
     ideal = evaluate(POLICIES, range(1, 7), env_kwargs={"params": p, "detection": "ideal"})
     y = metrics.yardsticks(clean)
@@ -182,9 +171,9 @@ def main(argv=None) -> int:
                   file=sys.stderr)
             return 2
     try:
-        candidates = json.loads(Path(args.candidates).read_text())
+        candidates = {"v4": {}, "v5": V5_CHANGES} | json.loads(Path(args.candidates).read_text())
         for changes in candidates.values():
-            params_of(changes)
+            with_changes(changes)
     except (OSError, ValueError, TypeError, AttributeError) as e:
         print(f"error: --candidates {args.candidates}: {e}", file=sys.stderr)
         return 2

@@ -22,7 +22,7 @@ from fluidgrip_env.baselines.results_store import out_or_temporary
 def main() -> int:
     import gymnasium as gym
 
-    import fluidgrip_env  # noqa: F401
+    import fluidgrip_env
     from fluidgrip_env.policies import PetriNetCoordination
 
     ap = argparse.ArgumentParser(description=__doc__)
@@ -33,7 +33,7 @@ def main() -> int:
                          "benchmarks holds the committed ones)")
     args = ap.parse_args()
     args.out = out_or_temporary(args.out, "bench_render")
-    env = gym.make("FluidGrip-v4", scenario=5, render_mode="rgb_array", width=args.width,
+    env = gym.make(fluidgrip_env.LATEST, scenario=5, render_mode="rgb_array", width=args.width,
                    height=args.height)
     pol = PetriNetCoordination(env.unwrapped)
     t_episode = time.perf_counter()

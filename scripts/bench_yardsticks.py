@@ -21,7 +21,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import fluidgrip_env  # noqa: F401  (registers the ids)
+import fluidgrip_env
 from fluidgrip_env.baselines.evaluate import make_policy
 from fluidgrip_env.baselines.results_store import out_or_temporary
 
@@ -83,6 +83,7 @@ def episode(env, policy, seed):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, default=400)
+    ap.add_argument("--env", choices=fluidgrip_env.ENV_IDS, default=fluidgrip_env.LATEST)
     ap.add_argument("--out",
                     help="folder of the results (default: a new temporary one; "
                          "benchmarks holds the committed ones)")
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     runs = {}
     for name, make in POLICIES.items():
-        env = gym.make("FluidGrip-v4", scenario="random")
+        env = gym.make(args.env, scenario="random")
         policy = make(env)
         runs[name] = [episode(env, policy, s) for s in range(args.objects)]
         env.close()
@@ -108,13 +109,14 @@ def main(argv=None) -> int:
                             for a, b in zip(lc, nc, strict=True)]))
     lowers_q = float(np.mean([a["q_e"] < b["q_e"] for a, b in zip(lc, nc, strict=True)]))
     lowers_m = float(np.mean([a["moved_cm"] < b["moved_cm"] for a, b in zip(lc, nc, strict=True)]))
-    cmd = f"python scripts/bench_yardsticks.py --objects {args.objects}"
-    result = {"command": cmd, "objects": args.objects, "wall_s": wall,
+    cmd = f"python scripts/bench_yardsticks.py --objects {args.objects} --env {args.env}"
+    result = {"command": cmd, "env_id": args.env, "objects": args.objects, "wall_s": wall,
               "version": fluidgrip_env.__version__, "policies": summary,
               "coordination_lowers_q_e_and_movement": lowers,
               "coordination_lowers_q_e": lowers_q, "coordination_lowers_movement": lowers_m}
     (out / "yardsticks.json").write_text(json.dumps(result, indent=1) + "\n")
     lines = [f"Command: `{cmd}` (package {fluidgrip_env.__version__}, {wall:.0f} s)", "",
+             f"{args.env}.", "",
              f"{args.objects} random objects (reset seeds 0-{args.objects - 1}), the same for "
              "every policy. Means over the objects.", "",
              "| policy | success | phases 1, 3, 5 | Q_e | n_uV | n_uP | moved cm | return |",

@@ -1,4 +1,4 @@
-"""Fuzz FluidGrip-v4 with extreme action patterns on random objects; record what breaks.
+"""Fuzz the latest FluidGrip with extreme action patterns on random objects; record what breaks.
 
     python scripts/fuzz.py --episodes 10000 --workers 2 [--out benchmarks]
 
@@ -64,7 +64,7 @@ def accepted_object(rng):
 def episode(seed: int) -> dict:
     import gymnasium as gym
 
-    import fluidgrip_env  # noqa: F401
+    import fluidgrip_env
     from fluidgrip_env.diagnostics import measure
     from fluidgrip_env.envs.fluidgrip import ObjectOverlapError
 
@@ -76,7 +76,7 @@ def episode(seed: int) -> dict:
               "detection_delay": int(rng.integers(0, 3)),
               "detector_model_error": float(rng.uniform(-0.2, 0.2))}
     try:
-        env = gym.make("FluidGrip-v4", **kwargs)
+        env = gym.make(fluidgrip_env.LATEST, **kwargs)
     except ObjectOverlapError:
         # a finger touches the object at rest: no episode (the env refuses it by design)
         return {"seed": seed, "overlap": True}

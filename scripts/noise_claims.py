@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fluidgrip_env import metrics
+from fluidgrip_env import LATEST, metrics
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.params import DEG
@@ -79,7 +79,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "noise_claims.json").write_text(json.dumps(
-        {"command": cmd, "wall_s": wall, "rows": rows}, indent=2) + "\n")
+        {"command": cmd, "env_id": LATEST, "wall_s": wall, "rows": rows}, indent=2) + "\n")
     lines = [f"Command: `{cmd.strip()}` ({wall:.0f} s)", "",
              f"Table II runs of both baselines, reset seeds 0-{args.seeds - 1}. Q_e: min / "
              "median / max over the seeds. Departure: the first sample at which the Petri "

@@ -28,7 +28,9 @@ def _ph(phases) -> str:
 
 
 def _source(name: str, d: dict) -> str:
-    return f"From [`benchmarks/{name}`](../benchmarks/{name}), made by `{d['command']}`."
+    # the files made before FluidGrip-v5 was registered carry no env id: they are v4's
+    return (f"From [`benchmarks/{name}`](../benchmarks/{name}), made by `{d['command']}` on "
+            f"{d.get('env_id', 'FluidGrip-v4')}.")
 
 
 def paper() -> list[str]:
@@ -79,6 +81,32 @@ def yardsticks() -> list[str]:
     return out
 
 
+def candidates() -> list[str]:
+    d = _load("candidates/candidates.json")
+    a = d["args"]
+    out = ["## FluidGrip-v5 against v4, and the candidates", "",
+           f"From [`benchmarks/candidates/candidates.json`](../benchmarks/candidates/"
+           f"candidates.json), made by `{d['command']}`. Entries per kind as issue 31 counts "
+           f"them; noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1} (the documented "
+           f"sensor noise); the Petri net's and the plan's success on random objects "
+           f"{a['object0']}-{a['object0'] + a['objects'] - 1}.", "",
+           "| candidate | entries | phases | Q_e | n_uV | n_uP | Δy | S2 | noise: every hard "
+           "claim / the phase claims (seeds) | Petri net | plan |", "|---" * 11 + "|"]
+    for name, f in d["candidates"].items():
+        k = f["kinds"]
+        out.append(f"| {name} | {f['entries']} | " + " | ".join(
+            f"{k[x][0]}/{k[x][1]}" for x in ("phases", "Q_e", "n_uV", "n_uP", "dy")) +
+            f" | {f['s2'][0]}/{f['s2'][1]} | {f['noise']['claims']} / "
+            f"{f['noise']['phase_claims']} | {f['success']['petri-net']:.3f} | "
+            f"{f['success']['no-coordination']:.3f} |")
+    first = next(iter(d["candidates"]))
+    out += ["", f"The Petri net against {first}'s on the same objects (objects only it grasps / "
+            f"only {first}'s grasps, exact McNemar p): " + "; ".join(
+                f"{n} {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
+                for n, v in d["paired"].items()) + ".", ""]
+    return out
+
+
 def noise() -> list[str]:
     d = _load("noise_claims.json")
     out = ["## Under sensor noise", "", _source("noise_claims.json", d),
@@ -98,7 +126,7 @@ def learned() -> list[str]:
     out = ["## Learned agents", "",
            "From [`benchmarks/learned/benchmark.json`](../benchmarks/learned/benchmark.json) "
            "(commands, budgets and pilots: [`benchmarks/learned/`]"
-           "(../benchmarks/learned/README.md)).",
+           f"(../benchmarks/learned/README.md)), on {d.get('env_id', 'FluidGrip-v4')}.",
            f"{d['heldout']} held-out random objects; mean ± 95 % CI across training seeds "
            "(across objects for a policy of one member).", "",
            "| policy | members | success | Q_e | n_uV | n_uP | movement cm | return |",
@@ -176,7 +204,7 @@ def headline() -> str:
     pol = y["policies"]
     trivial = max(v["is_success"] for k, v in pol.items()
                   if k not in ("petri-net", "no-coordination"))
-    return (f"{HEAD}\nOn {y['objects']} random objects the Petri net grasps "
+    return (f"{HEAD}\nOn {y['env_id']}'s {y['objects']} random objects the Petri net grasps "
             f"{pol['petri-net']['is_success']:.3f} of them and the uncoordinated plan "
             f"{pol['no-coordination']['is_success']:.3f}; no trivial policy more than "
             f"{trivial:.3f}. Of the paper's {p['total']} Table III/IV entries, {p['within']} "
@@ -189,7 +217,8 @@ def generate() -> str:
             "`benchmarks/`; do not edit by hand. The model behind the figures: "
             "[`model.md`](model.md); how each release changed them: "
             "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
-    parts = [head, paper(), yardsticks(), noise(), learned(), sweep(), robustness(), speed()]
+    parts = [head, paper(), yardsticks(), candidates(), noise(), learned(), sweep(),
+             robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
 

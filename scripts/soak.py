@@ -17,7 +17,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import fluidgrip_env  # noqa: F401
+import fluidgrip_env
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
 
@@ -30,7 +30,7 @@ def main(argv=None):
                          "benchmarks holds the committed ones)")
     args = ap.parse_args(argv)
     args.out = out_or_temporary(args.out, "soak")
-    env = gym.make("FluidGrip-v4", scenario="random", sensor_noise=True)
+    env = gym.make(fluidgrip_env.LATEST, scenario="random", sensor_noise=True)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (4096, 8)).astype(np.float32)

@@ -37,7 +37,7 @@ def test_sb3_check_env_without_warnings():
 def test_make_raises_no_passive_checker_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env = gym.make("FluidGrip-v4", scenario="random")
+        env = gym.make(fluidgrip_env.LATEST, scenario="random")
         obs, _ = env.reset(seed=3)
         env.step(env.action_space.sample())
         env.close()
@@ -48,7 +48,7 @@ def test_registration_is_idempotent_and_module_prefix_works():
     fluidgrip_env.register_envs()
     fluidgrip_env.register_envs()
     assert {k: gym.registry[k].entry_point for k in ENV_IDS} == before
-    env = gym.make("fluidgrip_env:FluidGrip-v4")
+    env = gym.make("fluidgrip_env:FluidGrip-v5")
     assert env.spec.max_episode_steps == env.unwrapped.k_max == 70
 
 

@@ -21,15 +21,12 @@ def _script():
     return mod
 
 
-def test_a_candidate_is_the_defaults_with_its_changes():
-    bc = _script()
-    p = bc.params_of({"plan.hold": ["torque", "posture"], "controller.angle_tolerance": 0.05})
-    assert p.plan.hold == ("torque", "posture") and p.controller.angle_tolerance == 0.05
-    assert p.controller.flow_gain == bc.GripperParams().controller.flow_gain
-    # the committed candidates all build
+def test_the_committed_candidates_build():
+    from fluidgrip_env.versions import with_changes
+
     for changes in json.loads((ROOT / "benchmarks" / "candidates" / "changes.json")
                               .read_text()).values():
-        bc.params_of(changes)
+        with_changes(changes)
 
 
 @pytest.mark.parametrize("changes,arg", [({"v4": {"controller.nothing": 1.0}}, None),
@@ -44,16 +41,22 @@ def test_bad_candidates_or_arguments_are_one_line_errors(tmp_path, capsys, chang
     assert not (tmp_path / "out").exists()
 
 
-def test_the_defaults_score_as_evaluate_counts_them(tmp_path, paper_runs):
-    from fluidgrip_env.metrics import paper_agreement
+def test_the_ids_score_as_evaluate_counts_them(tmp_path, paper_runs):
+    from fluidgrip_env.baselines.evaluate import evaluate
+    from fluidgrip_env.metrics import paper_agreement, yardsticks
 
     f = tmp_path / "c.json"
-    f.write_text(json.dumps({"v4": {}}))
+    f.write_text(json.dumps({"hold": {"plan.hold": ["torque", "posture"]}}))
     out = tmp_path / "out"
     assert _script().main(["--candidates", str(f), "--seeds", "2", "--objects", "2",
                            "--workers", "1", "--out", str(out)]) == 0
-    r = json.loads((out / "candidates.json").read_text())["candidates"]["v4"]
-    assert r["entries"] == paper_agreement(list(paper_runs.values()))[0]
+    got = json.loads((out / "candidates.json").read_text())["candidates"]
+    assert list(got) == ["v4", "v5", "hold"]  # the registered ids first
+    v4 = evaluate(["petri-net", "no-coordination"], range(1, 7), env_id="FluidGrip-v4")
+    for r, recs in ((got["v4"], v4), (got["v5"], list(paper_runs.values()))):
+        assert r["entries"] == paper_agreement(recs)[0]
+        assert r["kinds"] == {k: list(v) for k, v in yardsticks(recs).kinds.items()}
+    r = got["v4"]
     assert r["claims"] and len(r["noise"]["dq_mean"]) == 6
     assert (out / "candidates.md").read_text().startswith("Command: `")
 

@@ -114,8 +114,10 @@ def test_a_sweep_records_failures_as_failed_and_leaves_them_out_of_its_means(tmp
     from fluidgrip_env.baselines.sweep import read_results
 
     out = tmp_path / "sw"
-    assert main(["sweep", "--radius-cm", "1.5", "--x-cm", "0", "--stiffness", "10,1000",
-                 "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    # FluidGrip-v4's fingers crush a 10 N/m object: the failure this test needs
+    assert main(["sweep", "--env", "FluidGrip-v4", "--radius-cm", "1.5", "--x-cm", "0",
+                 "--stiffness", "10,1000", "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
     text = capsys.readouterr().out
     rows = {(r["policy"], r["stiffness"]): r for r in read_results(str(out))}
     for pol in ("petri-net", "no-coordination"):

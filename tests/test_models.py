@@ -8,6 +8,7 @@ import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
 
+import fluidgrip_env  # noqa: E402
 from fluidgrip_env.baselines.cli import main  # noqa: E402
 from fluidgrip_env.baselines.evaluate import make_env, run_episode  # noqa: E402
 from fluidgrip_env.baselines.sb3_models import load_model  # noqa: E402
@@ -244,7 +245,7 @@ def test_statistics_under_another_name_are_named_or_warned_of(tmp_path, capsys):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    venv = VecNormalize(make_vec_env("FluidGrip-v4", n_envs=1, seed=0), norm_reward=False)
+    venv = VecNormalize(make_vec_env(fluidgrip_env.LATEST, n_envs=1, seed=0), norm_reward=False)
     model = sb3.PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, device="cpu")
     model.learn(32)
     model.save(tmp_path / "agent.zip")

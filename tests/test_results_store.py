@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+import fluidgrip_env
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.results_store import COLUMNS, ResultsStore, StoreBusyError, read_csv
 from fluidgrip_env.baselines.sweep import read_results, sweep
@@ -116,7 +117,7 @@ def test_the_export_matches_the_store_and_the_spec_is_kept(done):
     assert tuple((done / "results.csv").read_text().splitlines()[0].split(",")) == COLUMNS
     assert read_csv(str(done / "results.csv")) == read_results(str(done))
     spec = json.loads((done / "sweep.json").read_text())
-    assert spec["env_id"] == "FluidGrip-v4" and spec["seed"] == 0
+    assert spec["env_id"] == fluidgrip_env.LATEST and spec["seed"] == 0
 
 
 def test_a_refused_grid_writes_nothing(done, capsys):

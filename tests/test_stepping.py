@@ -100,9 +100,11 @@ def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
 
 
 def test_keeping_rests_changes_a_run_by_rounding_only():
+    import fluidgrip_env
     from fluidgrip_env.baselines.evaluate import evaluate
 
-    off = GripperParams(sim=SimParams(rest_fraction=0.0))
+    base = fluidgrip_env.PARAMS[fluidgrip_env.LATEST]
+    off = replace(base, sim=replace(base.sim, rest_fraction=0.0))
     runs = [evaluate(["petri-net", "no-coordination"], [5], env_kwargs=kw, keep_history=True)
             for kw in ({}, {"params": off})]
     for a, b in zip(*runs, strict=True):

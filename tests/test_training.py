@@ -11,6 +11,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+import fluidgrip_env
 from fluidgrip_env.baselines.benchmark import aggregate, flatten  # noqa: E402
 from fluidgrip_env.baselines.cli import main  # noqa: E402
 
@@ -95,7 +96,7 @@ def test_a_recurrent_policy_trains_and_carries_its_state_through_an_episode(tmp_
     assert main(["train", "--algo", "rppo", "--timesteps", "256", "--out", str(out),
                  "--no-progress"]) == 0
     name = str(out / "model.zip")
-    env = policy_env(name, gym.make("FluidGrip-v4", scenario=1))
+    env = policy_env(name, gym.make(fluidgrip_env.LATEST, scenario=1))
     policy = make_policy(name, env)
     assert policy.recurrent
     rec, _ = run_episode(env, policy, seed=0)

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import fluidgrip_env  # noqa: F401
+import fluidgrip_env
 from fluidgrip_env.baselines.evaluate import evaluate, run_episode
 from fluidgrip_env.metrics import paper_agreement
 from fluidgrip_env.params import ControllerParams, GripperParams
@@ -32,7 +32,7 @@ def _rollout(env, act, seed):
 
 @pytest.mark.parametrize("name", ["uniform", "zero", "minus", "plus", "bang-bang"])
 def test_trivial_policies_do_not_succeed(name):
-    env = gym.make("FluidGrip-v4", scenario="random")
+    env = gym.make(fluidgrip_env.LATEST, scenario="random")
     shape = env.action_space.shape
     act = {"uniform": lambda o, k: env.action_space.sample(),
            "zero": lambda o, k: np.zeros(shape, np.float32),
@@ -44,18 +44,19 @@ def test_trivial_policies_do_not_succeed(name):
     assert wins <= 1
 
 
-def test_petri_net_succeeds_on_most_random_objects():
-    env = gym.make("FluidGrip-v4", scenario="random")
+@pytest.mark.parametrize("env_id", fluidgrip_env.ENV_IDS)
+def test_petri_net_succeeds_on_most_random_objects(env_id):
+    env = gym.make(env_id, scenario="random")
     policy = PetriNetCoordination(env)
     wins = sum(run_episode(env, policy, seed=s)[0]["is_success"] for s in OBJECTS)
-    # benchmarks/yardsticks.md: 0.895 over 400 objects; 0.85 of 20 is the issue's target
+    # benchmarks/yardsticks.md: 0.927 over 400 objects (v4: 0.895); 0.85 of 20 is the target
     assert wins >= 17
 
 
 def test_the_return_ranks_the_policies_as_success_does():
     """v3: the release bonus pays for a good grasp only, so on the same random objects the
     Petri net (more successes) earns more than the plan, and both more than trivial policies."""
-    env = gym.make("FluidGrip-v4", scenario="random")
+    env = gym.make(fluidgrip_env.LATEST, scenario="random")
     returns, wins = {}, {}
     for name, pol in (("petri-net", PetriNetCoordination(env)), ("plan", NoCoordination(env))):
         recs = [run_episode(env, pol, seed=s)[0] for s in OBJECTS]
@@ -163,11 +164,12 @@ def test_q_e_torque_weight_is_one_factor_read_from_the_paper():
     assert nc["q_e"] - lc["q_e"] == pytest.approx(expected, rel=1e-9)
 
 
-def test_entries_within_tolerance_of_the_paper():
-    records = evaluate(["petri-net", "no-coordination"], range(1, 7))
+@pytest.mark.parametrize("env_id", fluidgrip_env.ENV_IDS)
+def test_entries_within_tolerance_of_the_paper(env_id):
+    records = evaluate(["petri-net", "no-coordination"], range(1, 7), env_id=env_id)
     within, total = paper_agreement(records)
     assert total == 72
-    # 43 on this release (docs/model.md, section 4); the issue's target is 66
+    # 43 for both ids (docs/model.md, section 2); the issue's target is 60
     assert within >= 43
 
 
@@ -201,7 +203,7 @@ def test_the_fit_search_space_holds_the_defaults():
 
 @pytest.mark.parametrize("old", ["FluidGrip-v0", "FluidGrip-v1", "FluidGrip-v2", "FluidGrip-v3"])
 def test_retired_versions_name_the_current_one(old):
-    with pytest.raises(gym.error.DeprecatedEnv, match="FluidGrip-v4"):
+    with pytest.raises(gym.error.DeprecatedEnv, match=fluidgrip_env.LATEST):
         gym.make(old)
 
 

@@ -1,7 +1,7 @@
-# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v4
+# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v5
 # --gym-packages fluidgrip_env --conf-file baselines/hyperparams/ppo.yml` reads it, and so does
 # `fluidgrip train --algo ppo`.
-FluidGrip-v4:
+FluidGrip-v4: &hyperparams
   n_envs: 4
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
@@ -16,3 +16,5 @@ FluidGrip-v4:
   ent_coef: 0.0
   env_kwargs:
     scenario: random
+# the same for FluidGrip-v5 (the spaces and the reward are v4's)
+FluidGrip-v5: *hyperparams

@@ -4,7 +4,7 @@
 # Each update averages over 8192 env-steps (~117 episodes, one random object each), taken in 5
 # epochs with lr 1e-4, clip 0.1 and a KL stop, so that noisy updates do not carry the policy
 # below the Petri net's return it starts at (the pilots: benchmarks/learned/README.md).
-FluidGrip-v4:
+FluidGrip-v4: &hyperparams
   n_envs: 8
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -21,3 +21,5 @@ FluidGrip-v4:
   ent_coef: 0.0
   env_kwargs:
     scenario: random
+# the same for FluidGrip-v5 (the spaces and the reward are v4's)
+FluidGrip-v5: *hyperparams

@@ -1,7 +1,7 @@
 # sb3-contrib's RecurrentPPO for `fluidgrip train --algo rppo`: PPO's settings (ppo.yml) with an
 # LSTM of 64 units before the actor's and the critic's MLPs; the object's pose is never
 # observed, so the LSTM can carry what the contacts told it across samples.
-FluidGrip-v4:
+FluidGrip-v4: &hyperparams
   n_envs: 4
   n_timesteps: !!float 5e5
   policy: 'MlpLstmPolicy'
@@ -17,3 +17,5 @@ FluidGrip-v4:
   ent_coef: 0.0
   env_kwargs:
     scenario: random
+# the same for FluidGrip-v5 (the spaces and the reward are v4's)
+FluidGrip-v5: *hyperparams

@@ -1,6 +1,6 @@
 # RecurrentPPO in the residual mode: rppo.yml, starting close to a zero residual (as
 # ppo_residual.yml).
-FluidGrip-v4:
+FluidGrip-v4: &hyperparams
   n_envs: 4
   n_timesteps: !!float 5e5
   policy: 'MlpLstmPolicy'
@@ -16,3 +16,5 @@ FluidGrip-v4:
   ent_coef: 0.0
   env_kwargs:
     scenario: random
+# the same for FluidGrip-v5 (the spaces and the reward are v4's)
+FluidGrip-v5: *hyperparams

@@ -1,5 +1,5 @@
 # RL Zoo format, keyed by env id (see ppo.yml).
-FluidGrip-v4:
+FluidGrip-v4: &hyperparams
   n_envs: 1
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
@@ -15,3 +15,5 @@ FluidGrip-v4:
   noise_std: 0.1
   env_kwargs:
     scenario: random
+# the same for FluidGrip-v5 (the spaces and the reward are v4's)
+FluidGrip-v5: *hyperparams

@@ -91,9 +91,11 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         posture = J[q, J_HOLDS_TORQUE] < 0.5
         if cs[ncf + f] < 0.5:
             cs[at(CS_TMODE, N, 0) + q] = 0.0
-        elif m_s[q] < 0.0 or (m_s[q] > 0.0 and not posture):
-            # a posture joint holds its angle while the finger presses; it releases by torque
+        elif m_s[q] < 0.0:
             cs[at(CS_TMODE, N, 0) + q] = 1.0
+        elif m_s[q] > 0.0:
+            # a posture joint holds its angle while the finger presses; it releases by torque
+            cs[at(CS_TMODE, N, 0) + q] = 0.0 if posture else 1.0
         phim = cs[at(CS_PHIM, N, 0) + q]
         if cs[at(CS_TMODE, N, 0) + q] > 0.5:
             target = m_s[q]
@@ -115,8 +117,12 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             e = phi_s[q] - phim
             d = e / etol
             if S[S_KI_POS] > 0.0:
-                # integral of the normalised error since the valve last opened (reset below)
-                ipos = cs[at(CS_PINT, N, 0) + q] + S[S_TA] * d
+                # integral of the normalised error inside the tolerance since the valve last
+                # opened (reset below): it closes the dead band's rest, and outside the band the
+                # proportional pulse acts alone (conditional integration, no wind-up on ramps)
+                ipos = cs[at(CS_PINT, N, 0) + q]
+                if abs(d) < 1.0:
+                    ipos += S[S_TA] * d
                 cs[at(CS_PINT, N, 0) + q] = ipos
                 d += S[S_KI_POS] * ipos
             a = displacement(J, q, phim)

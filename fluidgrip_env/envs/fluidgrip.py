@@ -1,4 +1,4 @@
-"""FluidGrip-v4: coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
+"""FluidGrip-v5 (and v4): coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
 
 The Gymnasium glue over the simulation (`simulation.GraspSimulation`: plant, controller, monitor,
 task and observation, stepped by one compiled call): spaces, the RNG, which object each reset
@@ -152,7 +152,9 @@ class FluidGripEnv(gym.Env):
     | `scenario`       | int, str, ObjectParams, dict | "random" | "random" (`random_ranges`), |
     |                  |                          |          | 1-6 (Table II), an object           |
     | `render_mode`    | str or None              | None     | "rgb_array" or "human"              |
-    | `params`         | GripperParams            | defaults | hand, hydraulics, controller, plan  |
+    | `params`         | GripperParams            | the id's | hand, hydraulics, controller, plan; |
+    |                  |                          |          | `fluidgrip_env.PARAMS[id]` (v4: the |
+    |                  |                          |          | defaults, `GripperParams()`)        |
     | `planned_object` | ObjectParams             | Table II planned | object the plan was made for|
     | `detection`      | "model" or "ideal"       | "model"  | model-based or true contacts        |
     | `participating`  | tuple of finger names    | all      | fingers whose references are actions|
@@ -177,7 +179,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v4", scenario=5)
+    >>> env = gym.make("FluidGrip-v5", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -185,6 +187,10 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v5: the distal joints hold their posture while a finger presses (`PlanParams.hold`), a
+      pressing joint's open valve is not read as contact loss, the position loop integrates
+      inside its tolerance, with the gains and pads calibrated on them
+      (`versions.V5_CHANGES`; docs/model.md): the paper's claims hold under sensor noise.
     - v4: the movement costs 10 per cm (was 1), so that a policy is not paid to shove the
       object for fewer valve openings; the dynamics are v2's.
     - v3: the release bonus is paid only for a good grasp, so that the return ranks
@@ -337,7 +343,7 @@ class FluidGripEnv(gym.Env):
         the same frame in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v4', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v5', render_mode='rgb_array')")
             return None
         if self.render_mode == "human" and self._window is None and (
                 why := _display_reason()) is not None:

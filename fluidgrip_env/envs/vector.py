@@ -1,4 +1,4 @@
-"""FluidGripVectorEnv: many FluidGrip-v4 envs stepped as one batch.
+"""FluidGripVectorEnv: many FluidGrip envs (v5, v4) stepped as one batch.
 
 The vector env batches the simulation: one `GraspSimulation` (configuration, plan, tables,
 the start of an episode) and one `StepState` with a row per env. The steps of all rows run in
@@ -7,7 +7,7 @@ function the single env's step calls once (`episode.step_sample`: references, cl
 sample, monitor, criteria, reward terms, observation); the infos are the single env's entries
 (`info.step_fields`, `task.batch_criteria`) as numpy over the batch. Each row has an RNG of its
 own, seeded as the single env's. Each row gives exactly what
-`gym.make_vec("FluidGrip-v4", n, vectorization_mode="sync")` gives: observations, rewards,
+`gym.make_vec("FluidGrip-v5", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
 
@@ -52,14 +52,14 @@ os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 class FluidGripVectorEnv(VectorEnv):
-    """`num_envs` FluidGrip-v4 envs in one batch (Gymnasium's vector API, next-step autoreset).
+    """`num_envs` FluidGrip envs in one batch (Gymnasium's vector API, next-step autoreset).
 
     ## Spaces
-    `single_observation_space` and `single_action_space` are FluidGrip-v4's; the batched spaces
+    `single_observation_space` and `single_action_space` are the single env's; the batched spaces
     add a leading `num_envs` axis.
 
     ## Rewards, episode end, info
-    As FluidGrip-v4 (see its docstring), per row; each episode is truncated after
+    As the single env (FluidGripEnv's docstring), per row; each episode is truncated after
     `max_episode_steps` samples (the registration's TimeLimit, 70) or at the plan's end,
     whichever comes first. Infos follow Gymnasium's
     vector convention: every key holds an array over the envs and `_key` marks the rows that
@@ -79,7 +79,7 @@ class FluidGripVectorEnv(VectorEnv):
     |                     |      |         | Results do not depend on it. A child process      |
     |                     |      |         | forked after its parent stepped on threads steps  |
     |                     |      |         | on one (numba's OpenMP layer cannot run there)    |
-    | every FluidGrip-v4 argument | |     | the same for all rows; not `render_mode`, and     |
+    | every FluidGripEnv argument | |   | the same for all rows; not `render_mode`, and     |
     |                     |      |         | `integrator` only "rk4"                           |
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
@@ -99,7 +99,7 @@ class FluidGripVectorEnv(VectorEnv):
         kw = dict(env_kwargs)
         if kw.pop("render_mode", None) is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
-                             "envs: gym.make('FluidGrip-v4', render_mode='rgb_array'))")
+                             "envs: gym.make('FluidGrip-v5', render_mode='rgb_array'))")
         if kw.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{kw['integrator']!r}")

@@ -1,0 +1,64 @@
+"""The registered env ids and the parameters each one runs with.
+
+An id's results never change (Gymnasium's rule): a change of results is a new id, and the old
+ids stay registered for reproducing old results. An id is the defaults (`GripperParams()`, which
+are FluidGrip-v4's) with its changes applied; docs/model.md gives the reasons and figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from fluidgrip_env.params import DEG, GripperParams
+
+# FluidGrip-v5 (0.19.0, issue 31): the distal joints hold their posture while a finger presses,
+# a pressing joint's open valve is not read as contact loss, the position loop integrates inside
+# its tolerance, and the gains and pads calibrated with them (benchmarks/candidates/)
+V5_CHANGES = {
+    "plan.hold": ("torque", "posture"),
+    "detection.blank_open_valve": True,
+    "detection.on_torque": (0.0059, 0.00197),
+    "controller.position_integral_gain": 2.46,
+    "controller.angle_tolerance": 3.37 * DEG,
+    "controller.position_flow_gain": 0.616,
+    "controller.position_keep_open": 0.512,
+    "controller.flow_gain": 1.18,
+    "controller.keep_open": 0.991,
+    "controller.integral_gain": 0.936,
+    "controller.reverse_ratio": 1.2,
+    "controller.torque_weight": 1.74,
+    "controller.torque_tolerance_rel": 0.299,
+    "controller.position_torque_limit": 1.86,
+    "controller.torque_overshoot": 25.8 * DEG,
+    "contact.pad_stiffness": 554.0,
+    "contact.pad_friction": 0.922,
+}
+
+
+def with_changes(changes: dict, base: GripperParams | None = None) -> GripperParams:
+    """`base` (default: the defaults) with `changes` applied: {"group.field": value}, a list
+    standing for a tuple; an unknown group or field is refused in one line."""
+    base = base or GripperParams()
+    groups: dict[str, dict] = {}
+    for key, value in changes.items():
+        group, _, name = str(key).partition(".")
+        sub = getattr(base, group, None) if name else None
+        if not dataclasses.is_dataclass(sub) or name not in {f.name for f in
+                                                              dataclasses.fields(sub)}:
+            raise ValueError(f"a parameter change must name 'group.field' of GripperParams, "
+                             f"got {key!r}")
+        groups.setdefault(group, {})[name] = tuple(value) if isinstance(value, list) else value
+    return dataclasses.replace(base, **{g: dataclasses.replace(getattr(base, g), **kv)
+                                        for g, kv in groups.items()})
+
+
+PARAMS = {"FluidGrip-v4": GripperParams(), "FluidGrip-v5": with_changes(V5_CHANGES)}
+ENV_IDS = tuple(PARAMS)
+LATEST = ENV_IDS[-1]
+
+
+def params_of(env_id: str) -> GripperParams:
+    """The parameters `env_id` runs with; an unknown id is refused in one line."""
+    if env_id not in PARAMS:
+        raise ValueError(f"env id must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
+    return PARAMS[env_id]
