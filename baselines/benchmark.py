@@ -5,7 +5,8 @@ Table II scenarios and (b) a held-out set of random objects drawn from env seeds
 never uses (training draws from seeds near its own seed; its evaluation callback from 1e6 + seed;
 the benchmark from 2e6 on). Results are aggregated per policy group with 95 % confidence
 intervals across training seeds (Student t); a group with one member (the scripted policies) gets
-its interval across objects instead.
+its interval across objects instead. Beside them, the paired verdicts against the Petri net on the
+same held-out objects (`paired.py`: McNemar for success, paired CIs for Q_e, movement, n_uV).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 
 from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.paired import compare, format_paired
 from fluidgrip_env.baselines.results_store import atomic_write, save_figure
 from fluidgrip_env.baselines.sb3_models import sidecar
 
@@ -31,7 +33,7 @@ TITLES = {"success": "success rate", "failed": "failed (left the physical bounds
           "n_uv": "n_uV (valve switchings)", "n_up": "n_uP (pump reversals)",
           "movement_cm": "object movement dx + dy, cm", "return": "return"}
 # what a benchmark writes into its --out
-OUTPUTS = ("records.csv", "summary.csv", "summary.md", "benchmark.json", "bars.png",
+OUTPUTS = ("records.csv", "summary.csv", "summary.md", "paired.csv", "benchmark.json", "bars.png",
            "learning_curves.png")
 
 
@@ -87,10 +89,12 @@ def heldout_objects(n: int, start: int = BENCH_SEED):
     return objs
 
 
-def flatten(rec: dict, group: str, member: str, subset: str) -> dict:
-    """One benchmark row. An episode whose plant left its physical bounds (`failure`) counts
-    as no success and `failed`; its other figures are NaN, outside every mean."""
-    row = {"group": group, "member": member, "set": subset, "scenario": rec["scenario"],
+def flatten(rec: dict, group: str, member: str, subset: str, index: int = 0) -> dict:
+    """One benchmark row; `index`: the object's place in its set, which pairs the policies'
+    episodes. An episode whose plant left its physical bounds (`failure`) counts as no success
+    and `failed`; its other figures are NaN, outside every mean."""
+    row = {"group": group, "member": member, "set": subset, "object": index,
+           "scenario": rec["scenario"],
            "success": float(rec["is_success"]), "failed": float("failure" in rec),
            "phase2": float(2 in rec["phases"]), "q_e": rec["q_e"], "n_uv": rec["n_uv"],
            "n_up": rec["n_up"], "movement_cm": rec["dx_cm"] + rec["dy_cm"],
@@ -142,13 +146,13 @@ def _mean(values) -> float:
 
 def _task(args) -> list[dict]:
     name, group, member, subset, scen, env_id = args
-    return [flatten(rec, group, member, subset)
-            for rec in evaluate([name], scen, seed=0, env_id=env_id)]
+    return [flatten(rec, group, member, subset, i)
+            for i, rec in enumerate(evaluate([name], scen, seed=0, env_id=env_id))]
 
 
 def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petri-net",
                   "no-coordination"), workers: int = 1, overwrite: bool = False,
-                  env_id: str = LATEST) -> list[dict]:
+                  env_id: str = LATEST, heldout_seed: int = BENCH_SEED) -> list[dict]:
     """Every policy on the paper's scenarios and on held-out objects of `env_id`, which every
     run must have been trained on (checked before anything is run or written)."""
     if env_id not in ENV_IDS:
@@ -161,7 +165,7 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
                              f"benchmark it with --env {meta['env_id']}")
     check_out(out, overwrite)
     os.makedirs(out, exist_ok=True)
-    objects = heldout_objects(n_heldout)
+    objects = heldout_objects(n_heldout, heldout_seed)
     policies = [(name, name, name) for name in scripted]
     for d, meta in metas.items():
         group = run_group(meta)
@@ -179,15 +183,21 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
     rows = [r for part in parts for r in part]  # task order: identical for any worker count
     wall = time.perf_counter() - t0
     summary = aggregate(rows)
+    paired = compare(rows) if "petri-net" in scripted else []
     atomic_write(os.path.join(out, "records.csv"), _csv(rows))
     atomic_write(os.path.join(out, "summary.csv"), _csv(summary))
+    if paired:
+        atomic_write(os.path.join(out, "paired.csv"), _csv(paired))
     atomic_write(os.path.join(out, "summary.md"), format_summary(summary) + (
-        f"\n\nEvaluation wall time {wall:.0f} s for {len(rows)} episodes; held-out objects: "
-        f"{n_heldout} (env seeds from {BENCH_SEED}).\n"))
+        "\n\nOn the held-out objects, each policy against the Petri net on the same objects:\n\n"
+        + format_paired(paired) if paired else "") + (
+        f"\n\nEvaluation wall time {wall:.0f} s for {len(rows)} episodes on {env_id}; held-out "
+        f"objects: {n_heldout} (env seeds from {heldout_seed}).\n"))
     write_plots(summary, run_dirs, out, rows)
     atomic_write(os.path.join(out, "benchmark.json"), json.dumps(
-        {"runs": run_dirs, "env_id": env_id, "heldout": n_heldout, "eval_wall_s": wall,
-         "summary": summary},
+        {"runs": run_dirs, "env_id": env_id, "heldout": n_heldout,
+         "heldout_seed": heldout_seed, "eval_wall_s": wall,
+         "summary": summary, "paired": paired},
         indent=2))
     return summary
 

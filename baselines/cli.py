@@ -258,6 +258,7 @@ def cmd_benchmark(args) -> int:
         format_summary,
         run_benchmark,
     )
+    from fluidgrip_env.baselines.paired import format_paired
 
     out = args.out or default_out()
     try:
@@ -265,11 +266,17 @@ def cmd_benchmark(args) -> int:
         check_out(out, args.overwrite)
         writable_dir(out, "--out")
         summary = run_benchmark(args.runs, args.heldout, out, workers=args.workers,
-                                overwrite=args.overwrite, env_id=args.env)
+                                overwrite=args.overwrite, env_id=args.env,
+                                heldout_seed=args.heldout_seed)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(format_summary(summary))
+    with open(os.path.join(out, "benchmark.json")) as fh:
+        paired = json.load(fh)["paired"]
+    if paired:
+        print("\nOn the held-out objects, against the Petri net on the same objects:\n")
+        print(format_paired(paired))
     print(f"\nwrote {out}", file=sys.stderr)
     return 0
 
@@ -469,6 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
     be.add_argument("--heldout", type=positive_int(100_000), default=200,
                     help="held-out random objects (200)")
+    be.add_argument("--heldout-seed", type=nonnegative_int, default=2_000_000, metavar="S",
+                    help="env seed of the first held-out object (default 2000000, where "
+                         "training never draws)")
     be.add_argument("--out", help="directory of the results (default: a new folder "
                                    "runs/benchmark-<UTC time>); one that holds a benchmark is "
                                    "refused, see --overwrite")

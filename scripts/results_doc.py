@@ -107,6 +107,22 @@ def candidates() -> list[str]:
     return out
 
 
+def ceiling() -> list[str]:
+    d = _load("ceiling.json")
+    runs = "; ".join(f"{n} {x['success']:.3f} ({x['gap_closed']:.2f} of the gap)"
+                     for n, x in d["runs"].items())
+    vs = "; ".join(f"{n}: {v['only']} / {v['only_other']}, p = {v['p']:.2g}"
+                   for n, v in d["petri_net_against"].items())
+    return ["## How much success there is: the privileged ceiling", "", _source("ceiling.json", d),
+            f"{d['objects']} random objects (seeds {d['object0']}-"
+            f"{d['object0'] + d['objects'] - 1}). A privileged run is given the true object: "
+            f"its plan w_r is made for it. The ceiling, the objects that some run grasps: "
+            f"{d['ceiling']:.3f} ({d['only_privileged']} only by a privileged run; "
+            f"{len(d['nothing_grasps'])} by none). Success, and the fraction of the plan's gap "
+            f"to the ceiling it closes: {runs}. The Petri net against the privileged runs "
+            f"(objects only it grasps / only the other, exact McNemar): {vs}.", ""]
+
+
 def noise() -> list[str]:
     d = _load("noise_claims.json")
     out = ["## Under sensor noise", "", _source("noise_claims.json", d),
@@ -217,7 +233,7 @@ def generate() -> str:
             "`benchmarks/`; do not edit by hand. The model behind the figures: "
             "[`model.md`](model.md); how each release changed them: "
             "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
-    parts = [head, paper(), yardsticks(), candidates(), noise(), learned(), sweep(),
+    parts = [head, paper(), yardsticks(), candidates(), ceiling(), noise(), learned(), sweep(),
              robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 

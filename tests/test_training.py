@@ -173,12 +173,19 @@ def test_benchmark_end_to_end_on_a_tiny_run(tmp_path):
     assert main(["train", "--algo", "ppo", "--timesteps", "128", "--out", str(run),
                  "--no-progress"]) == 0
     out = tmp_path / "bench"
-    summary = run_benchmark([str(run)], 2, str(out), workers=2)
+    summary = run_benchmark([str(run)], 2, str(out), workers=2, heldout_seed=5)
     groups = {(r["group"], r["set"]) for r in summary}
     assert groups == {(g, s) for g in ("petri-net", "no-coordination", "ppo")
                       for s in ("paper", "heldout")}
-    for f in ("records.csv", "summary.csv", "summary.md", "bars.png", "learning_curves.png"):
+    for f in ("records.csv", "summary.csv", "summary.md", "paired.csv", "bars.png",
+              "learning_curves.png"):
         assert (out / f).is_file()
+    bench = json.loads((out / "benchmark.json").read_text())
+    assert bench["heldout_seed"] == 5 and bench["env_id"] == fluidgrip_env.LATEST
+    # every other policy against the Petri net on the same two held-out objects
+    assert [(r["group"], r["objects"]) for r in bench["paired"]] == [("no-coordination", 2),
+                                                                     ("ppo", 2)]
+    assert "against the Petri net" in (out / "summary.md").read_text()
     pn = next(r for r in summary if r["group"] == "petri-net" and r["set"] == "paper")
     assert pn["episodes"] == 6 and pn["success"] == pytest.approx(5 / 6)  # all but scenario 2
 

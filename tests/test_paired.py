@@ -1,0 +1,130 @@
+"""Paired verdicts (baselines/paired.py) and the privileged ceiling (baselines/ceiling.py)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from fluidgrip_env.baselines.ceiling import RUNS, object_runs, summarise
+from fluidgrip_env.baselines.paired import compare, mcnemar, paired_ci, verdict
+from fluidgrip_env.scenarios import SCENARIOS
+
+
+def test_mcnemar_counts_the_discordant_objects_and_tests_them_exactly():
+    own = [1.0] * 10 + [0.0] * 5 + [1.0] * 5
+    ref = [0.0] * 10 + [0.0] * 5 + [1.0] * 5
+    t = mcnemar(own, ref)
+    assert (t["only"], t["only_reference"]) == (10, 0)
+    assert t["p"] == pytest.approx(2 * 0.5 ** 10)  # two-sided binomial, 10 of 10 discordant
+    assert verdict(t) == "beats"
+    assert verdict(mcnemar(ref, own)) == "loses to"
+    # 6 against 4 discordant objects: p = 0.75, no verdict
+    t = mcnemar([1.0] * 6 + [0.0] * 4, [0.0] * 6 + [1.0] * 4)
+    assert t["p"] == pytest.approx(0.75390625) and verdict(t).startswith("no significant")
+    assert mcnemar([1.0, 0.0], [1.0, 0.0])["p"] == 1.0  # nothing discordant
+
+
+def test_the_paired_interval_is_over_the_differences_where_both_ran():
+    from scipy.stats import t
+
+    mean, lo, hi, n = paired_ci([2.0, 4.0, 6.0, float("nan")], [1.0, 2.0, 3.0, 1.0])
+    assert n == 3 and mean == pytest.approx(2.0)
+    half = t.ppf(0.975, 2) * 1.0 / math.sqrt(3)  # differences 1, 2, 3: sd 1
+    assert (lo, hi) == pytest.approx((2.0 - half, 2.0 + half))
+
+
+def _row(group, member, obj, success, q_e=1.0):
+    return {"group": group, "member": member, "set": "heldout", "object": obj,
+            "success": float(success), "q_e": q_e, "movement_cm": 0.1, "n_uv": 10.0}
+
+
+def test_compare_pairs_each_member_and_the_pool_with_the_reference_on_the_same_objects():
+    rows = [_row("petri-net", "petri-net", i, i < 5, q_e=2.0) for i in range(10)]
+    rows += [_row("ppo", "seed0", i, True, q_e=1.0) for i in range(10)]
+    rows += [_row("ppo", "seed1", i, i < 4, q_e=float("nan") if i == 9 else 3.0)
+             for i in range(10)]
+    rows += [_row("ppo", "seed1", 0, True) | {"set": "paper"}]  # another set: not paired
+    got = {r["member"]: r for r in compare(rows)}
+    assert list(got) == ["seed0", "seed1", "pooled"]
+    assert (got["seed0"]["only"], got["seed0"]["only_reference"]) == (5, 0)
+    assert (got["seed1"]["only"], got["seed1"]["only_reference"]) == (0, 1)
+    assert (got["pooled"]["only"], got["pooled"]["only_reference"]) == (5, 1)
+    assert got["pooled"]["objects"] == 20
+    assert got["seed0"]["d_q_e"] == pytest.approx(-1.0)
+    # the failed episode (NaN) leaves its pair out of the difference
+    assert got["seed1"]["d_q_e"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="an object that petri-net did not run"):
+        compare([r for r in rows if not (r["group"] == "petri-net" and r["object"] == 3)])
+    with pytest.raises(ValueError, match="no 'petri-net' episodes"):
+        compare([r for r in rows if r["group"] != "petri-net"])
+
+
+def test_the_ceiling_is_any_run_and_the_gap_is_the_plans():
+    wins = {"petri-net": [1, 1, 0, 0], "no-coordination": [1, 0, 0, 0],
+            "petri-net, true plan": [1, 1, 1, 0], "no-coordination, true plan": [0, 0, 0, 0]}
+    s = summarise({k: [bool(x) for x in v] for k, v in wins.items()}, [SCENARIOS[1]] * 4,
+                  [7, 8, 9, 10])
+    assert s["ceiling"] == 0.75 and s["only_privileged"] == 1
+    # the plan 0.25, the ceiling 0.75: the Petri net's 0.5 closes half of the gap
+    assert s["runs"]["petri-net"]["gap_closed"] == pytest.approx(0.5)
+    assert s["runs"]["no-coordination"]["gap_closed"] == 0.0
+    assert [o["seed"] for o in s["nothing_grasps"]] == [10]
+
+
+def test_on_the_planned_object_the_true_plan_is_the_plan():
+    # scenario 1 is the planned object itself: the privileged runs repeat the others
+    runs = object_runs(SCENARIOS[1], 0)
+    assert set(runs) == {name for name, _, _ in RUNS}
+    assert runs["petri-net"] == runs["petri-net, true plan"]
+    assert runs["no-coordination"] == runs["no-coordination, true plan"]
+
+
+def test_the_benchmark_refuses_runs_of_another_env_before_it_runs(tmp_path):
+    import json
+    import zipfile
+
+    from fluidgrip_env.baselines.benchmark import run_benchmark
+
+    run = tmp_path / "old"
+    run.mkdir()
+    with zipfile.ZipFile(run / "model.zip", "w") as z:
+        z.writestr("data", "{}")
+    (run / "train.json").write_text(json.dumps({"algo": "ppo", "seed": 0,
+                                                "action_mode": "residual",
+                                                "env_id": "FluidGrip-v4"}))
+    out = tmp_path / "bench"
+    with pytest.raises(ValueError, match=r"trained on FluidGrip-v4, not FluidGrip-v5; "
+                                         r"benchmark it with --env FluidGrip-v4"):
+        run_benchmark([str(run)], 2, str(out))
+    assert not out.exists()
+
+
+def _ceiling_script():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "bench_ceiling.py"
+    spec = importlib.util.spec_from_file_location("bench_ceiling", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["bench_ceiling"] = mod  # the pool's workers find its functions by name
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_ceiling_script_writes_its_results_and_refuses_bad_counts(tmp_path, capsys):
+    import json
+
+    script = _ceiling_script()
+    assert script.main(["--objects", "0", "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: --objects must be in 1..100000, got 0"
+    assert not (tmp_path / "no").exists()
+    out = tmp_path / "yes"
+    assert script.main(["--objects", "2", "--workers", "1", "--out", str(out)]) == 0
+    r = json.loads((out / "ceiling.json").read_text())
+    assert r["objects"] == 2 and set(r["wins"]) == {name for name, _, _ in RUNS}
+    ceiling = [any(w[i] for w in r["wins"].values()) for i in range(2)]
+    assert r["ceiling"] == sum(ceiling) / 2
+    assert (out / "ceiling.md").read_text().startswith("Command: `")
