@@ -24,6 +24,7 @@ from pathlib import Path
 import fluidgrip_env
 from fluidgrip_env.baselines.benchmark import BENCH_SEED
 from fluidgrip_env.baselines.ceiling import RUNS, object_runs, random_objects, summarise
+from fluidgrip_env.baselines.paired import mcnemar
 from fluidgrip_env.baselines.results_store import atomic_write, out_or_temporary
 
 
@@ -31,17 +32,6 @@ def _chunk(job):
     seeds, env_id = job
     return [object_runs(o, s, env_id) for s, o in zip(seeds, random_objects(seeds, env_id),
                                                        strict=True)]
-
-
-def mcnemar(a: list[bool], b: list[bool]) -> dict:
-    """Objects only `a` grasps, only `b` grasps, and the exact two-sided McNemar p."""
-    from scipy.stats import binomtest
-
-    only_a = sum(x and not y for x, y in zip(a, b, strict=True))
-    only_b = sum(y and not x for x, y in zip(a, b, strict=True))
-    n = only_a + only_b
-    return {"only": only_a, "only_other": only_b,
-            "p": float(binomtest(min(only_a, only_b), n, 0.5).pvalue) if n else 1.0}
 
 
 def markdown(r: dict) -> str:
@@ -56,7 +46,7 @@ def markdown(r: dict) -> str:
         lines.append(f"| {name} | {x['success']:.3f} | {x['gap_closed']:.2f} |")
     lines += ["", "The Petri net against each privileged run on the same objects (only the "
               "Petri net grasps / only the other, exact McNemar p): " + "; ".join(
-                  f"{n} {v['only']} / {v['only_other']}, p = {v['p']:.2g}"
+                  f"{n} {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
                   for n, v in r["petri_net_against"].items()) + ".", "",
               f"Objects that no run grasps ({len(r['nothing_grasps'])}):", "",
               "| seed | radius cm | x, y cm | mass g | k_r N/m | mu_s |", "|---" * 6 + "|"]
@@ -94,7 +84,8 @@ def main(argv=None) -> int:
                                                                                  strict=True)}
     wins = {name: [by_seed[s][name] for s in seeds] for name, _, _ in RUNS}
     result = summarise(wins, random_objects(seeds, args.env), seeds)
-    result["petri_net_against"] = {n: mcnemar(wins["petri-net"], wins[n])
+    result["petri_net_against"] = {n: mcnemar([float(w) for w in wins["petri-net"]],
+                                              [float(w) for w in wins[n]])
                                    for n, _, privileged in RUNS if privileged}
     cmd = "python scripts/bench_ceiling.py " + " ".join(sys.argv[1:] if argv is None else argv)
     result = {"command": cmd.strip(), "version": fluidgrip_env.__version__, "env_id": args.env,

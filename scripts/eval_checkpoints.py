@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from fluidgrip_env import LATEST
 from fluidgrip_env.baselines.benchmark import flatten, heldout_objects
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.results_store import out_or_temporary
@@ -37,6 +38,12 @@ def models_of(run: str) -> list[tuple[int, str]]:
     with open(os.path.join(run, "train.json")) as fh:
         found[int(json.load(fh)["timesteps"])] = os.path.join(run, "model.zip")
     return sorted(found.items())
+
+
+def env_of(run: str) -> str:
+    """The env id the run was trained on (its train.json), which its models are scored on."""
+    with open(os.path.join(run, "train.json")) as fh:
+        return json.load(fh).get("env_id", LATEST)
 
 
 def trained_with(run: str) -> str:
@@ -76,7 +83,8 @@ def main() -> None:
     for run in args.runs:
         models = models_of(run)
         for steps, path in models[-1:] if args.final_only else models:
-            recs = [flatten(r, "", "", "heldout") for r in evaluate([path], objs)]
+            recs = [flatten(r, "", "", "heldout")
+                    for r in evaluate([path], objs, env_id=env_of(run))]
             row = {"run": os.path.basename(os.path.normpath(run)), "steps": steps,
                    "trained_with": trained_with(run)}
             row.update({m: float(np.nanmean([r[m] for r in recs])) for m in METRICS})

@@ -111,7 +111,7 @@ def ceiling() -> list[str]:
     d = _load("ceiling.json")
     runs = "; ".join(f"{n} {x['success']:.3f} ({x['gap_closed']:.2f} of the gap)"
                      for n, x in d["runs"].items())
-    vs = "; ".join(f"{n}: {v['only']} / {v['only_other']}, p = {v['p']:.2g}"
+    vs = "; ".join(f"{n}: {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
                    for n, v in d["petri_net_against"].items())
     return ["## How much success there is: the privileged ceiling", "", _source("ceiling.json", d),
             f"{d['objects']} random objects (seeds {d['object0']}-"
@@ -139,7 +139,7 @@ def noise() -> list[str]:
 def learned() -> list[str]:
     d = _load("learned/benchmark.json")
     rows = [r for r in d["summary"] if r["set"] == "heldout"]
-    out = ["## Learned agents", "",
+    out = ["## Learned agents on FluidGrip-v4 (0.13.0)", "",
            "From [`benchmarks/learned/benchmark.json`](../benchmarks/learned/benchmark.json) "
            "(commands, budgets and pilots: [`benchmarks/learned/`]"
            f"(../benchmarks/learned/README.md)), on {d.get('env_id', 'FluidGrip-v4')}.",
@@ -157,6 +157,34 @@ def learned() -> list[str]:
                    f"{cell(r, 'n_up', '.1f')} | {cell(r, 'movement_cm', '.3f')} | "
                    f"{cell(r, 'return', '.1f')} |")
     return [*out, ""]
+
+
+def learned_v5() -> list[str]:
+    """The learned agents of the current env, each paired with the Petri net (issue 34)."""
+    name = "learned/v5/benchmark.json"
+    if not (ROOT / "benchmarks" / name).is_file():
+        return []
+    d = _load(name)
+    # a group's verdict: its pooled row, or its only member's
+    multi = {r["group"] for r in d["paired"] if r["member"] == "pooled"}
+    pooled = [r for r in d["paired"] if r["member"] == "pooled" or r["group"] not in multi]
+    out = ["## Learned agents on " + d["env_id"], "",
+           f"From [`benchmarks/{name}`](../benchmarks/{name}) (commands and models: "
+           "[`benchmarks/learned/v5/`](../benchmarks/learned/v5/README.md)). "
+           f"{d['heldout']} held-out random objects (env seeds from {d['heldout_seed']}); each "
+           "policy against the Petri net on the same objects: exact McNemar for success, "
+           "paired 95 % CIs of the differences.", "",
+           "| policy | member | success (Petri net) | only it / only the Petri net | p | "
+           "verdict | ΔQ_e | Δmovement cm | Δn_uV |", "|---" * 9 + "|"]
+    for r in d["paired"]:
+        diffs = " | ".join(f"{r[f'd_{m}']:+.2f} [{r[f'd_{m}_lo']:+.2f}, {r[f'd_{m}_hi']:+.2f}]"
+                           for m in ("q_e", "movement_cm", "n_uv"))
+        out.append(f"| {r['group']} | {r['member']} | {r['success']:.3f} "
+                   f"({r['reference_success']:.3f}) | {r['only']} / {r['only_reference']} | "
+                   f"{r['p']:.2g} | {r['verdict']} the Petri net | {diffs} |")
+    return [*out, "", "In words: " + "; ".join(
+        f"{r['group']} ({r['member']}) {r['verdict']} the Petri net in success "
+        f"(p = {r['p']:.2g})" for r in pooled) + ".", ""]
 
 
 def sweep() -> list[str]:
@@ -220,11 +248,19 @@ def headline() -> str:
     pol = y["policies"]
     trivial = max(v["is_success"] for k, v in pol.items()
                   if k not in ("petri-net", "no-coordination"))
-    return (f"{HEAD}\nOn {y['env_id']}'s {y['objects']} random objects the Petri net grasps "
+    text = (f"On {y['env_id']}'s {y['objects']} random objects the Petri net grasps "
             f"{pol['petri-net']['is_success']:.3f} of them and the uncoordinated plan "
             f"{pol['no-coordination']['is_success']:.3f}; no trivial policy more than "
             f"{trivial:.3f}. Of the paper's {p['total']} Table III/IV entries, {p['within']} "
-            f"agree within tolerance.\n{TAIL}")
+            "agree within tolerance.")
+    if (ROOT / "benchmarks" / "learned" / "v5" / "benchmark.json").is_file():
+        d = _load("learned/v5/benchmark.json")
+        for r in (r for r in d["paired"] if r["member"] == "pooled"):
+            text += (f" On {d['heldout']} held-out objects the {r['group']} agent "
+                     f"({r['objects'] // d['heldout']} seeds) {r['verdict']} the Petri net in "
+                     f"success ({r['success']:.3f} against {r['reference_success']:.3f}, "
+                     f"McNemar p = {r['p']:.1g}), at Q_e {r['d_q_e']:+.2f}.")
+    return f"{HEAD}\n{text}\n{TAIL}"
 
 
 def generate() -> str:
@@ -233,8 +269,8 @@ def generate() -> str:
             "`benchmarks/`; do not edit by hand. The model behind the figures: "
             "[`model.md`](model.md); how each release changed them: "
             "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
-    parts = [head, paper(), yardsticks(), candidates(), ceiling(), noise(), learned(), sweep(),
-             robustness(), speed()]
+    parts = [head, paper(), yardsticks(), candidates(), ceiling(), noise(), learned_v5(),
+             learned(), sweep(), robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
 

@@ -128,3 +128,17 @@ def test_the_ceiling_script_writes_its_results_and_refuses_bad_counts(tmp_path, 
     ceiling = [any(w[i] for w in r["wins"].values()) for i in range(2)]
     assert r["ceiling"] == sum(ceiling) / 2
     assert (out / "ceiling.md").read_text().startswith("Command: `")
+
+
+def test_the_pareto_front_keeps_what_nothing_beats_in_both():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "pareto.py"
+    spec = importlib.util.spec_from_file_location("pareto", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    pts = [{"name": n, "success": s, "q_e": q} for n, s, q in
+           (("a", 0.90, 6.0), ("b", 0.95, 8.0), ("c", 0.90, 7.0), ("d", 0.95, 9.0),
+            ("e", 0.99, 9.0))]
+    assert [p["name"] for p in mod.front(pts)] == ["a", "b", "e"]
