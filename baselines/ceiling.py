@@ -17,7 +17,6 @@ from fluidgrip_env import LATEST
 from fluidgrip_env.baselines.evaluate import make_env, make_policy, run_episode
 from fluidgrip_env.envs.info import object_info
 
-SCRIPTED = ("petri-net", "no-coordination")
 # the runs per object: (name, policy, privileged: the plan made for the true object)
 RUNS = (("petri-net", "petri-net", False), ("no-coordination", "no-coordination", False),
         ("petri-net, true plan", "petri-net", True),
@@ -36,17 +35,12 @@ def random_objects(seeds, env_id: str = LATEST) -> list:
     return objects
 
 
-def object_runs(obj, seed: int, env_id: str = LATEST, policies=(), model=None) -> dict:
-    """Success of every run of RUNS on `obj` (reset seed `seed`), and of each saved model in
-    `policies` (not privileged); {name: bool}."""
+def object_runs(obj, seed: int, env_id: str = LATEST) -> dict:
+    """Success of every run of RUNS on `obj` (reset seed `seed`); {name: bool}."""
     out = {}
-    for name, policy, privileged in RUNS + tuple((p, p, False) for p in policies):
+    for name, policy, privileged in RUNS:
         env = make_env(obj, env_id, **({"planned_object": obj} if privileged else {}))
-        if policy not in SCRIPTED:
-            from fluidgrip_env.baselines.evaluate import policy_env
-
-            env = policy_env(policy, env, model)
-        rec, _ = run_episode(env, make_policy(policy, env, model), seed=seed)
+        rec, _ = run_episode(env, make_policy(policy, env), seed=seed)
         out[name] = bool(rec["is_success"])
         env.close()
     return out
@@ -66,8 +60,7 @@ def summarise(wins: dict[str, list[bool]], objects: list, seeds: list[int]) -> d
             for n in names}
     nothing = [{"seed": int(s), **object_info(o)}
                for s, o, hit in zip(seeds, objects, ceiling, strict=True) if not hit]
+    privileged = {name for name, _, p in RUNS if p}
+    plain = table[[i for i, n in enumerate(names) if n not in privileged]].any(axis=0)
     return {"objects": len(objects), "ceiling": top, "runs": runs,
-            "only_privileged": int((ceiling & ~table[[names.index(n) for n in names
-                                                        if "true plan" not in n]].any(axis=0))
-                                   .sum()),
-            "nothing_grasps": nothing}
+            "only_privileged": int((ceiling & ~plain).sum()), "nothing_grasps": nothing}

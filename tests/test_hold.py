@@ -72,3 +72,23 @@ def test_a_bad_hold_is_refused_naming_the_parameter(hold, match):
 def test_every_joint_position_needs_a_hold():
     with pytest.raises(ValueError, match=r"PlanParams.hold needs one value per joint position"):
         replace(GripperParams(), plan=replace(PlanParams(), hold=("torque",)))
+
+
+def test_a_posture_joint_that_released_holds_its_posture_when_its_finger_presses_again():
+    """After a release (M_s < 0, torque control) the finger presses again (M_s > 0): the
+    posture joint returns to position control, the torque joint stays in torque control."""
+    from fluidgrip_env.control.controller import NCW, control
+    from fluidgrip_env.control.layout import CONTROL
+
+    p = replace(GripperParams(), plan=replace(PlanParams(), hold=("torque", "posture")))
+    packed = pack(p, np.full(p.n_joints, 0.05))
+    N, n = p.n_joints, len(p.fingers)
+    cs = np.zeros(CONTROL.size(N, n))
+    view = CONTROL.views(cs, N, n)
+    view["contact"][:] = 1.0  # both fingers touch
+    phi_s = np.full(N, 0.3)
+    uv, cw = np.zeros(N), np.zeros((NCW, N))
+    for m_s, torque_mode in ((-0.01, [1, 1, 1, 1]), (0.01, [1, 0, 1, 0])):
+        control(cs, packed.joint, packed.scalar, packed.finger_of, phi_s, np.full(N, m_s), uv,
+                cw)
+        assert view["tmode"].tolist() == torque_mode
