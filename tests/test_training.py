@@ -305,3 +305,27 @@ def test_the_matrix_refuses_a_run_trained_for_another_budget(tmp_path, capsys):
     assert done["trained"] == ["ppo-reference_s0"] and len(done["set_aside"]) == 1
     meta = json.loads((tmp_path / "ppo-reference_s0" / "train.json").read_text())
     assert meta["timesteps"] == 128
+
+
+def test_the_training_matrix_runs_on_a_local_ray_and_matches_the_pool(tmp_path):
+    """The 5-seed matrix's backend on Ray (issue 34), on a tiny budget: every run trains on its
+    env id, and a run trained on Ray has the weights of the same run on the process pool."""
+    import zipfile
+
+    from fluidgrip_env.baselines.matrix import matrix, run_matrix
+
+    runs = matrix(["ppo"], ["residual"], [0, 1], 64)
+    on_ray = run_matrix(runs, str(tmp_path / "ray"), backend="ray", workers=2,
+                        log=lambda _: None)
+    assert sorted(on_ray["trained"]) == ["ppo-residual_s0", "ppo-residual_s1"]
+    local = run_matrix(runs[:1], str(tmp_path / "local"), log=lambda _: None)
+    assert local["trained"] == ["ppo-residual_s0"]
+    for r in ("ray", "local"):
+        meta = json.loads((tmp_path / r / "ppo-residual_s0" / "train.json").read_text())
+        assert meta["env_id"] == fluidgrip_env.LATEST and meta["wall_s"] is not None
+
+    def weights(r):
+        with zipfile.ZipFile(tmp_path / r / "ppo-residual_s0" / "model.zip") as z:
+            return z.read("policy.pth")
+
+    assert weights("ray") == weights("local")  # same seed, same run, wherever it trains
