@@ -11,7 +11,7 @@ import dataclasses
 
 from fluidgrip_env.params import DEG, GripperParams
 
-# FluidGrip-v5 (0.19.0, issue 31): the distal joints hold their posture while a finger presses,
+# FluidGrip-v5: the distal joints hold their posture while a finger presses,
 # a pressing joint's open valve is not read as contact loss, the position loop integrates inside
 # its tolerance, and the gains and pads calibrated with them (benchmarks/candidates/)
 V5_CHANGES = {

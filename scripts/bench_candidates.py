@@ -32,6 +32,7 @@ import numpy as np
 
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
+from fluidgrip_env.baselines.paired import mcnemar
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.versions import V5_CHANGES, with_changes
 
@@ -96,22 +97,12 @@ def figures(changes: dict, args, pool) -> dict:
 
 
 def paired(results: dict) -> dict:
-    """Each candidate's Petri net against the first candidate's on the same objects: the
-    objects only it grasps, those only the first grasps, and the exact McNemar p (two-sided
-    binomial test on those discordant objects)."""
-    from scipy.stats import binomtest
-
+    """Each candidate's Petri net against the first candidate's on the same objects
+    (`paired.mcnemar`: the objects only it grasps, only the first grasps, exact McNemar p)."""
     names = list(results)
-    ref = results[names[0]]["wins"][POLICIES[0]]
-    out = {}
-    for name in names[1:]:
-        own = results[name]["wins"][POLICIES[0]]
-        only = sum(a and not b for a, b in zip(own, ref, strict=True))
-        only_ref = sum(b and not a for a, b in zip(own, ref, strict=True))
-        n = only + only_ref
-        out[name] = {"only": only, "only_reference": only_ref,
-                     "p": float(binomtest(min(only, only_ref), n, 0.5).pvalue) if n else 1.0}
-    return out
+    ref = [float(w) for w in results[names[0]]["wins"][POLICIES[0]]]
+    return {name: mcnemar([float(w) for w in results[name]["wins"][POLICIES[0]]], ref)
+            for name in names[1:]}
 
 
 def markdown(result: dict) -> str:
