@@ -43,6 +43,12 @@ def _display_reason() -> str | None:
     return None
 
 
+def _sim(name: str) -> property:
+    """A read-only property of the env that reads the simulation's `name`."""
+    return property(lambda self: getattr(self.sim, name),
+                    doc=f"The simulation's `{name}` (`GraspSimulation.{name}`).")
+
+
 class FluidGripEnv(gym.Env):
     r"""
     ## Description
@@ -203,11 +209,17 @@ class FluidGripEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
-    # the simulation's configuration, read through the env (fixed for the env's life)
-    CONFIGURATION = ("params", "planned_object", "plan", "k_max", "packed", "N", "n",
-                     "participating", "part_fingers", "part_joints", "Np", "stroke", "m_grasp",
-                     "m_range", "monitor", "task", "obs_layout", "detection", "integrator",
-                     "detection_delay", "detector_model_error", "lookahead", "noise", "weights")
+    # the simulation's configuration, read through the env: the simulation owns it, and it is
+    # fixed for the env's life (read-only properties, no copies)
+    params, planned_object, plan = _sim("params"), _sim("planned_object"), _sim("plan")
+    k_max, packed, N, n = _sim("k_max"), _sim("packed"), _sim("N"), _sim("n")
+    participating, part_fingers = _sim("participating"), _sim("part_fingers")
+    part_joints, Np, stroke = _sim("part_joints"), _sim("Np"), _sim("stroke")
+    m_grasp, m_range, monitor = _sim("m_grasp"), _sim("m_range"), _sim("monitor")
+    task, obs_layout, detection = _sim("task"), _sim("obs_layout"), _sim("detection")
+    integrator, detection_delay = _sim("integrator"), _sim("detection_delay")
+    detector_model_error, lookahead = _sim("detector_model_error"), _sim("lookahead")
+    noise, weights = _sim("noise"), _sim("weights")
 
     def __init__(self, scenario="random", *, render_mode: str | None = None,
                  params=None, planned_object=None, detection: str = "model",
@@ -227,8 +239,6 @@ class FluidGripEnv(gym.Env):
             participating=participating, lookahead=lookahead, sensor_noise=sensor_noise,
             reward_weights=reward_weights, integrator=integrator,
             detection_delay=detection_delay, detector_model_error=detector_model_error)
-        for name in self.CONFIGURATION:
-            setattr(self, name, getattr(self.sim, name))
         self.object_source = ObjectSource(scenario, self.random_ranges, self.sim)
         self.action_space, self.observation_space = spaces_of(self.sim)
         self.obs_slices: dict[str, slice] = self.obs_layout.slices
@@ -243,6 +253,7 @@ class FluidGripEnv(gym.Env):
         self._info_views = step_views(step_fields(st.ep, st.flags, st.phase, self.N))
         self._ep = st.ep
         self._ep_head = st.ep[:NE_SCALARS]  # what the info reads as floats
+        self._k_max = self.sim.k_max  # the step's truncation test, without a property call
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -274,7 +285,7 @@ class FluidGripEnv(gym.Env):
             self.render()
         # the plan is over at k_max: the episode is truncated there whatever the TimeLimit
         return (sim.observation.copy(), v[E_REWARD], failed,
-                not failed and v[E_K] >= self.k_max, info)
+                not failed and v[E_K] >= self._k_max, info)
 
     @property
     def object(self):
