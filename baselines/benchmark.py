@@ -266,11 +266,14 @@ def write_plots(summary, run_dirs, out, rows) -> list[str]:
 
 
 def run_group(meta: dict) -> str:
-    """A trained run's policy group: its algorithm, and its action mode unless 'reference'."""
+    """A trained run's policy group: its algorithm, its action mode unless 'reference', its
+    frame stack, and whether it started as a DAgger clone (as `matrix.run_name`)."""
     mode = meta.get("action_mode", "reference")
     k = meta.get("frame_stack") or 1
+    if meta.get("dagger") and meta.get("timesteps") == 0:  # no RL step: the clone alone
+        return f"dagger-{mode}" + (f"-fs{k}" if k > 1 else "")
     return (meta["algo"] + ("" if mode == "reference" else f"-{mode}")
-            + (f"-fs{k}" if k > 1 else ""))
+            + (f"-fs{k}" if k > 1 else "") + ("-dagger" if meta.get("dagger") else ""))
 
 
 def write_learning_curves(held, run_dirs, out):

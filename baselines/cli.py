@@ -239,14 +239,20 @@ def cmd_train(args) -> int:
                      action_mode=args.action_mode, progress=not args.no_progress,
                      hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
                      residual_scale=args.residual_scale, frame_stack=args.frame_stack,
-                     overwrite=args.overwrite, verbose=int(args.verbose), env_id=args.env)
+                     overwrite=args.overwrite, verbose=int(args.verbose), env_id=args.env,
+                     dagger_rounds=args.dagger, dagger_episodes=args.dagger_episodes,
+                     vec=args.vec)
     except (ValueError, FileNotFoundError) as exc:
         if made and os.path.isdir(args.out) and not os.listdir(args.out):
             os.rmdir(args.out)  # a failed run leaves no empty folder behind
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"trained {meta['algo']} seed {meta['seed']} for {meta['timesteps']} steps in "
-          f"{meta['wall_s']:.1f} s -> {args.out}/model.zip")
+    d = meta.get("dagger")
+    clone = (f"cloned the Petri net by DAgger ({d['rounds']} rounds, {d['env_steps']} env-steps, "
+             f"{d['wall_s']:.1f} s)" if d else "")
+    rl = (f"trained {meta['algo']} seed {meta['seed']} for {meta['timesteps']} steps in "
+          f"{meta['wall_s']:.1f} s" if meta["timesteps"] else "")
+    print(", then ".join(x for x in (clone, rl) if x) + f" -> {args.out}/model.zip")
     return 0
 
 
@@ -286,7 +292,7 @@ def cmd_train_matrix(args) -> int:
 
     try:
         runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks,
-                      args.env)
+                      args.env, args.dagger)
         writable_dir(args.out, "--out")
         done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
                           address=args.address, retrain=args.retrain)
@@ -427,8 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="residual mode: the env gets petri + S * action (0 < S <= 2; "
                          "default 0.25)")
     tr.add_argument("--scenario", default="random", help="'random' (default) or 1-6")
-    tr.add_argument("--timesteps", type=positive_int(10**10), required=True,
-                    help="env-steps to train for (1-1e10)")
+    tr.add_argument("--timesteps", type=nonnegative_int, required=True,
+                    help="env-steps to train for (1-1e10; 0 with --dagger: the clone alone)")
     tr.add_argument("--seed", type=nonnegative_int, default=0,
                     help="seed of the agent and of the training envs (default 0)")
     tr.add_argument("--out", required=True,
@@ -437,6 +443,15 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--overwrite", action="store_true",
                     help="replace the run that --out holds (its model, train.json, "
                          "statistics, checkpoints, eval and tb)")
+    tr.add_argument("--dagger", type=nonnegative_int, default=0, metavar="R",
+                    help="first fit the policy to the Petri net by DAgger, R rounds after "
+                         "cloning (0-20; phase and reference modes; default 0: none)")
+    tr.add_argument("--dagger-episodes", type=positive_int(10_000), default=50, metavar="E",
+                    help="episodes a DAgger round (1-10000; default 50)")
+    tr.add_argument("--vec", default="auto", choices=["auto", "native", "dummy"],
+                    help="training envs: the native vector env (one compiled step for all "
+                         "rows) or SB3's DummyVecEnv; the same trajectories either way; auto "
+                         "(default): native unless --frame-stack > 1")
     tr.add_argument("--verbose", action="store_true", help="print SB3's log table")
     tr.add_argument("--hyperparams", help="RL Zoo YAML (default: the packaged one)")
     tr.add_argument("--n-envs", type=positive_int(1024),
@@ -458,8 +473,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="training seeds (default 0 1 2)")
     tm.add_argument("--frame-stacks", nargs="+", type=positive_int(16), default=[1],
                     metavar="K", help="observation stack depths (default 1: none)")
-    tm.add_argument("--timesteps", type=positive_int(10**10), required=True,
-                    help="env-steps of every run (1-1e10)")
+    tm.add_argument("--timesteps", type=nonnegative_int, required=True,
+                    help="env-steps of every run (1-1e10; 0 with --dagger: the clones alone)")
+    tm.add_argument("--dagger", type=nonnegative_int, default=0, metavar="R",
+                    help="every run starts as a DAgger clone of the Petri net, R rounds after "
+                         "cloning (0-20; phase and reference modes; default 0: none)")
     tm.add_argument("--out", required=True, help="directory of the runs")
     tm.add_argument("--retrain", action="store_true",
                     help="set aside and train again a finished run trained otherwise (another "

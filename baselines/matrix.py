@@ -19,15 +19,26 @@ from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.wrapping import ACTION_MODES
 
 
-def run_name(algo: str, mode: str, seed: int, frame_stack: int = 1) -> str:
-    return f"{algo}-{mode}" + (f"-fs{frame_stack}" if frame_stack > 1 else "") + f"_s{seed}"
+def run_name(algo: str, mode: str, seed: int, frame_stack: int = 1, dagger: int = 0,
+             timesteps: int = 1) -> str:
+    """The run's folder; a DAgger clone without RL steps is named for its mode alone."""
+    stack = f"-fs{frame_stack}" if frame_stack > 1 else ""
+    if dagger and timesteps == 0:
+        return f"dagger-{mode}{stack}_s{seed}"
+    return f"{algo}-{mode}{stack}" + ("-dagger" if dagger else "") + f"_s{seed}"
 
 
 def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,),
-           env_id: str = LATEST) -> list[dict]:
+           env_id: str = LATEST, dagger: int = 0) -> list[dict]:
     """The runs of the matrix on `env_id`, in a fixed order; the phase mode needs a
-    discrete-action algorithm (PPO, RecurrentPPO), so it is left out for the others."""
-    from fluidgrip_env.baselines.train import ALGOS, DISCRETE
+    discrete-action algorithm (PPO, RecurrentPPO), so it is left out for the others. With
+    `dagger` rounds every run starts as a DAgger clone of the Petri net (`baselines.dagger`)."""
+    from fluidgrip_env.baselines.dagger import check_dagger
+    from fluidgrip_env.baselines.train import ALGOS, DISCRETE, MAX_DAGGER_ROUNDS
+    from fluidgrip_env.params import check_integer
+
+    check_integer("--dagger", dagger, 0, MAX_DAGGER_ROUNDS)
+    check_integer("--timesteps", timesteps, 0 if dagger else 1, 10**10)
 
     if env_id not in ENV_IDS:
         raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
@@ -42,22 +53,29 @@ def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,),
     for k in frame_stacks:
         if not 1 <= int(k) <= 16:
             raise ValueError(f"--frame-stacks: each must be in 1..16, got {k}")
-    return [{"name": run_name(a, m, s, int(k)), "algo": a, "action_mode": m, "seed": int(s),
-             "timesteps": int(timesteps), "frame_stack": int(k), "env_id": env_id}
+    for m in modes if dagger else ():
+        for k in frame_stacks:
+            check_dagger(m, int(k))
+    return [{"name": run_name(a, m, s, int(k), dagger, timesteps), "algo": a, "action_mode": m,
+             "seed": int(s), "timesteps": int(timesteps), "frame_stack": int(k),
+             "env_id": env_id, "dagger": int(dagger)}
             for a in algos for m in modes if not (m == "phase" and a not in DISCRETE)
             for k in frame_stacks for s in seeds]
 
 
 def changed(run_dir: str, run: dict) -> str | None:
     """What differs between the finished run in `run_dir` and the `run` asked for (budget,
-    frame stack, hyperparameter file, env), or None: a changed run is another run."""
+    frame stack, hyperparameter file, env, DAgger rounds), or None: a changed run is another
+    run."""
     from fluidgrip_env.baselines.train import hyperparams_digest
 
     with open(os.path.join(run_dir, "train.json")) as fh:
         meta = json.load(fh)
     want = {"timesteps": run["timesteps"], "frame_stack": run.get("frame_stack", 1),
             "env_id": run.get("env_id", LATEST),
-            "hyperparams_sha1": hyperparams_digest(run["algo"], None, run["action_mode"])}
+            "hyperparams_sha1": hyperparams_digest(run["algo"], None, run["action_mode"]),
+            "dagger": run.get("dagger", 0)}
+    meta["dagger"] = (meta.get("dagger") or {}).get("rounds", 0)
     for key, value in want.items():
         have = meta.get(key, 1 if key == "frame_stack" else None)
         if have != value:
@@ -97,7 +115,8 @@ def train_one(run: dict, out: str) -> dict:
     set_aside(os.path.join(out, run["name"]))
     return train(run["algo"], run["timesteps"], run["seed"], os.path.join(out, run["name"]),
                  action_mode=run["action_mode"], progress=False, threads=1,
-                 frame_stack=run.get("frame_stack", 1), env_id=run.get("env_id", LATEST))
+                 frame_stack=run.get("frame_stack", 1), env_id=run.get("env_id", LATEST),
+                 dagger_rounds=run.get("dagger", 0))
 
 
 def _train_tuple(args) -> dict:
@@ -152,7 +171,10 @@ def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int 
     trained = []
     for meta in stream:
         name = run_name(meta["algo"], meta["action_mode"], meta["seed"],
-                        meta.get("frame_stack") or 1)
+                        meta.get("frame_stack") or 1, (meta.get("dagger") or {}).get("rounds", 0),
+                        meta["timesteps"])
         trained.append(name)
-        log(f"{name}: trained {meta['timesteps']} steps in {meta['wall_s']:.0f} s")
+        d = meta.get("dagger")
+        log(f"{name}: " + (f"cloned by DAgger in {d['wall_s']:.0f} s, " if d else "")
+            + f"trained {meta['timesteps']} steps in {meta['wall_s']:.0f} s")
     return {"finished": done, "trained": trained, "set_aside": moved}

@@ -1,4 +1,9 @@
-"""Training stable-baselines3 agents on FluidGrip-v4 (`fluidgrip train`).
+"""Training stable-baselines3 agents on a FluidGrip id (`fluidgrip train`).
+
+The training envs are the native vector env behind SB3's VecEnv (`native_vec`), or with
+`--vec dummy` (and for frame-stacked observations) SB3's DummyVecEnv of single envs: the same
+trajectories, bit for bit. With `--dagger R` the policy is first cloned from the Petri net
+(`dagger`), and `--timesteps 0` keeps the clone alone.
 
 Hyperparameters come from `baselines/hyperparams/<algo>.yml` (RL Zoo's format, keyed by env id,
 read with a safe YAML loader). Observations are normalised with VecNormalize; its statistics are
@@ -25,12 +30,16 @@ import yaml
 
 import fluidgrip_env
 from fluidgrip_env import ENV_IDS, LATEST
+from fluidgrip_env.baselines.dagger import check_dagger, dagger, expert_for
 from fluidgrip_env.baselines.normalization import embed, statistics
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
+from fluidgrip_env.params import check_integer
 from fluidgrip_env.policies.residual import DEFAULT_SCALE
 
 ALGOS = ("ppo", "sac", "td3", "rppo")  # rppo: sb3-contrib's RecurrentPPO (an LSTM policy)
 DISCRETE = ("ppo", "rppo")  # the algorithms that take the phase mode's discrete actions
+MAX_DAGGER_ROUNDS, MAX_DAGGER_EPISODES = 20, 10_000
+VECS = ("auto", "native", "dummy")  # the training envs: see train()
 HELDOUT_SEED = 1_000_000  # evaluation/benchmark objects are drawn from env seeds from here on
 
 
@@ -118,9 +127,16 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
           eval_episodes: int = 5, hyperparams: str | None = None, n_envs: int | None = None,
           threads: int = 1, residual_scale: float = DEFAULT_SCALE,
           frame_stack: int = 1, overwrite: bool = False, verbose: int = 0,
-          env_id: str = LATEST) -> dict:
+          env_id: str = LATEST, dagger_rounds: int = 0, dagger_episodes: int = 50,
+          vec: str = "auto") -> dict:
     """Train `algo` on `env_id` into `out`; a folder that holds a run is refused unless
-    `overwrite`. `verbose` 1 prints SB3's log table."""
+    `overwrite`. `verbose` 1 prints SB3's log table. With `dagger_rounds` > 0 the policy is
+    first fitted to the Petri net by DAgger (`baselines.dagger`: `dagger_episodes` a round on
+    the training envs), then trained by `algo` for `timesteps` more env-steps (0: the clone
+    alone, which `algo`'s policy class holds). `vec`: the
+    training envs as the native vector env (`native_vec`; the same trajectories, bit for bit,
+    at one compiled step for all rows) or SB3's DummyVecEnv of single envs ("dummy"); "auto"
+    takes the native one unless the observations are frame-stacked."""
     import torch
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
@@ -131,10 +147,20 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     if action_mode == "phase" and algo not in DISCRETE:
         raise ValueError(f"--action-mode phase needs discrete actions: use --algo ppo or "
                          f"rppo, not {algo}")
-    if timesteps < 1:
-        raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    # 0 only with --dagger: the clone alone
+    check_integer("--timesteps", timesteps, 0 if dagger_rounds else 1, 10**10)
     if env_id not in ENV_IDS:
         raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
+    if vec not in VECS:
+        raise ValueError(f"--vec must be one of {VECS}, got {vec!r}")
+    if vec == "native" and frame_stack > 1:
+        raise ValueError(f"--vec native needs --frame-stack 1 (the stack is Gymnasium's "
+                         f"wrapper of single envs), got {frame_stack}; use --vec dummy")
+    vec = vec if vec != "auto" else ("native" if frame_stack == 1 else "dummy")
+    check_integer("--dagger", dagger_rounds, 0, MAX_DAGGER_ROUNDS)
+    check_integer("--dagger-episodes", dagger_episodes, 1, MAX_DAGGER_EPISODES)
+    if dagger_rounds:
+        check_dagger(action_mode, frame_stack)
     check_out(out, overwrite, remove=False)  # before anything is built
     torch.set_num_threads(threads)
     hp = load_hyperparams(algo, env_id, path=hyperparams, action_mode=action_mode)
@@ -157,11 +183,22 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     make_env({}, action_mode, residual_scale, frame_stack, env_id).close()
     check_out(out, overwrite, remove=True)
     os.makedirs(out, exist_ok=True)
-    venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale, frame_stack,
-                                         env_id), n_envs=n_envs, seed=seed)
-    eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"}, action_mode,
-                                             residual_scale, frame_stack, env_id),
-                            n_envs=1, seed=HELDOUT_SEED + seed)
+    if vec == "native":
+        from fluidgrip_env.baselines.native_vec import native_vec_env
+
+        venv = native_vec_env(env_id, n_envs, seed, action_mode, residual_scale, **env_kwargs)
+    else:
+        venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale,
+                                             frame_stack, env_id), n_envs=n_envs, seed=seed)
+    # the evaluation env is wrapped as the training env (SB3 syncs their normalisation along
+    # the two wrapper chains)
+    if vec == "native":
+        eval_env = native_vec_env(env_id, 1, HELDOUT_SEED + seed, action_mode, residual_scale,
+                                  **{**env_kwargs, "scenario": "random"})
+    else:
+        eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"},
+                                                 action_mode, residual_scale, frame_stack,
+                                                 env_id), n_envs=1, seed=HELDOUT_SEED + seed)
     if norm:
         venv = VecNormalize(venv, **norm)
         eval_env = VecNormalize(eval_env, training=False, **norm)
@@ -180,7 +217,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
             "action_mode": action_mode, "scenario": scenario, "env_id": env_id,
             "residual_scale": residual_scale if action_mode == "residual" else None,
-            "frame_stack": frame_stack,
+            "frame_stack": frame_stack, "dagger": None, "vec": vec,
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
             "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()},
             "hyperparams_sha1": hyperparams_digest(algo, hyperparams, action_mode),
@@ -196,8 +233,16 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
         timed_eval_callback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq,
                             log_path=os.path.join(out, "eval"), deterministic=True, verbose=0),
     ]
+    if dagger_rounds:
+        expert = expert_for(make_env({**env_kwargs}, "reference", env_id=env_id).unwrapped,
+                            action_mode)
+        meta["dagger"] = dagger(model, venv, expert, dagger_rounds, dagger_episodes, seed)
+        _write_json(os.path.join(out, "train.json"), meta)
+        # the clone before any RL step, as the checkpoint of step 0 (eval_checkpoints scores it)
+        save_checkpoint(model, venv if norm else None, meta, os.path.join(out, "checkpoints"), 0)
     t0 = time.perf_counter()
-    model.learn(timesteps, callback=callbacks, progress_bar=progress)
+    if timesteps:
+        model.learn(timesteps, callback=callbacks, progress_bar=progress)
     wall = time.perf_counter() - t0
     meta["wall_s"] = wall
     model.save(os.path.join(out, "model.zip"))
@@ -248,6 +293,18 @@ def timed_eval_callback(eval_env, **kwargs):
             return go_on
 
     return TimedEval(eval_env, **kwargs)
+
+
+def save_checkpoint(model, vecnormalize, meta: dict, folder: str, steps: int) -> None:
+    """A checkpoint as `checkpoint_callback` writes it (model_<steps>_steps.zip with train.json
+    and the statistics inside, the statistics beside it as JSON), outside SB3's callbacks."""
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, f"model_{steps}_steps.zip")
+    model.save(path)
+    stats = statistics(vecnormalize) if vecnormalize is not None else None
+    embed(path, meta, stats)
+    if stats is not None:
+        _write_json(os.path.join(folder, f"model_vecnormalize_{steps}_steps.json"), stats)
 
 
 def checkpoint_callback(meta: dict, **kwargs):

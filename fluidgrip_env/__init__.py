@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.19.0"
+__version__ = "0.20.0"
 
 from fluidgrip_env.versions import ENV_IDS, LATEST, PARAMS  # noqa: E402
 

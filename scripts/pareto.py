@@ -3,10 +3,11 @@
     python scripts/pareto.py [--benchmark benchmarks/learned/v5] [--out DIR]
 
 Reads <benchmark>/records.csv (`fluidgrip benchmark`: every policy and training seed on the same
-held-out objects) and, where it is there, <benchmark>/checkpoints.json (`eval_checkpoints.py`:
-every checkpoint on the benchmark's first objects). Draws each policy, seed and checkpoint at
-its held-out success and mean Q_e, and joins the points that no other beats in both (more
-success, less Q_e). pareto.png and pareto.json go to --out (default: a new temporary folder).
+held-out objects) and, where they are there, <benchmark>/checkpoints.json and
+<benchmark>/*/checkpoints.json (`eval_checkpoints.py`: every checkpoint on the benchmark's first
+objects). Draws each policy, seed and checkpoint at its held-out success and mean Q_e, and
+joins the points that no other beats in both (more success, less Q_e). pareto.png and
+pareto.json go to --out (default: a new temporary folder).
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ def points(folder: Path) -> list[dict]:
         out.append({"policy": key[0], "member": key[1], "kind": "final",
                     "success": float(np.mean([float(r["success"]) for r in sel])),
                     "q_e": float(np.nanmean(q)), "objects": len(sel)})
-    ck = folder / "checkpoints.json"
-    if ck.is_file():
+    # the checkpoints beside the benchmark, and those of its subfolders (one kind of run each)
+    for ck in [folder / "checkpoints.json", *sorted(folder.glob("*/checkpoints.json"))]:
+        if not ck.is_file():
+            continue
         d = json.loads(ck.read_text())
         out += [{"policy": r["run"], "member": f"{r['steps']} steps", "kind": "checkpoint",
                  "success": r["success"], "q_e": r["q_e"], "objects": d["heldout"]}

@@ -235,6 +235,13 @@ def speed() -> list[str]:
                    "other work: the native vector env "
                    f"{x['speedup_one_thread']:.2f}× SyncVectorEnv on one thread, "
                    f"{x['speedup_all_cores']:.2f}× on all cores.")
+    if (ROOT / "benchmarks" / "train_vec.json").is_file():
+        tv = _load("train_vec.json")
+        out += ["", _source("train_vec.json", tv),
+                f"PPO's training wall time on the native vector env ({tv['n_envs']} rows, "
+                f"{tv['timesteps']} env-steps, the same weights) against SB3's DummyVecEnv, "
+                "the median of alternating pairs: " + ", ".join(
+                    f"{m} mode {x['ratio_median']:.2f}×" for m, x in tv["modes"].items()) + "."]
     out += ["", _source("render.json", r),
             f"A {r['size'][0]} × {r['size'][1]} frame {r['median_frame_ms']:.2f} ms (the first "
             f"{r['first_frame_s']:.2f} s), an episode with its frames "
@@ -255,11 +262,13 @@ def headline() -> str:
             "agree within tolerance.")
     if (ROOT / "benchmarks" / "learned" / "v5" / "benchmark.json").is_file():
         d = _load("learned/v5/benchmark.json")
-        for r in (r for r in d["paired"] if r["member"] == "pooled"):
-            text += (f" On {d['heldout']} held-out objects the {r['group']} agent "
-                     f"({r['objects'] // d['heldout']} seeds) {r['verdict']} the Petri net in "
-                     f"success ({r['success']:.3f} against {r['reference_success']:.3f}, "
-                     f"McNemar p = {r['p']:.1g}), at Q_e {r['d_q_e']:+.2f}.")
+        rows = [r for r in d["paired"] if r["member"] == "pooled"]
+        if rows:
+            text += (f" Learned agents against the Petri net's {rows[0]['reference_success']:.3f}"
+                     f" on {d['heldout']} held-out objects ({rows[0]['objects'] // d['heldout']}"
+                     " seeds, McNemar): " + "; ".join(
+                         f"{r['group']} {r['success']:.3f}, {r['verdict']} it (p = "
+                         f"{r['p']:.1g}, Q_e {r['d_q_e']:+.2f})" for r in rows) + ".")
     return f"{HEAD}\n{text}\n{TAIL}"
 
 

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -221,9 +222,11 @@ def test_the_training_matrix_refuses_what_it_cannot_train(capsys):
                  (["ppo"], ["reference"], [0, 0])):
         with pytest.raises(ValueError, match="--algos|--modes|--seeds"):
             matrix(*args, 10)
-    with pytest.raises(SystemExit) as exit_:
-        main(["train-matrix", "--algos", "ppo", "--timesteps", "0", "--out", "x"])
-    assert exit_.value.code == 2 and "--timesteps" in capsys.readouterr().err
+    # 0 steps only with --dagger (the clones alone): one line naming the range, nothing made
+    assert main(["train-matrix", "--algos", "ppo", "--timesteps", "0", "--out", "x"]) == 2
+    err = capsys.readouterr().err
+    assert "--timesteps must be an integer in [1," in err and len(err.strip().splitlines()) == 1
+    assert not os.path.exists("x")
 
 
 def test_a_run_records_the_env_arguments_of_its_hyperparameters(tmp_path):

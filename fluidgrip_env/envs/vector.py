@@ -83,9 +83,10 @@ class FluidGripVectorEnv(VectorEnv):
     |                     |      |         | `integrator` only "rk4"                           |
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
-    SyncVectorEnv does; `options` go to every row. `sim` is the rows' `GraspSimulation` (its
-    configuration and tables; the rows' state is the batch's), `row_objects[i]` the object of
-    row i's episode.
+    SyncVectorEnv does; `options` go to every row, except Gymnasium's `reset_mask` (a bool
+    array over the rows: only those are reset, the others keep their episodes). `sim` is the
+    rows' `GraspSimulation` (its configuration and tables; the rows' state is the batch's),
+    `row_objects[i]` the object of row i's episode.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -162,10 +163,23 @@ class FluidGripVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be None, an int or a list of {self.num_envs} seeds, "
                                  f"got {len(seeds)} seeds")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is not None:  # Gymnasium's partial reset: only the rows where the mask is set
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape "
+                                 f"({self.num_envs},) with a True entry, got {mask!r}")
+            if not self._started:
+                raise RuntimeError("call reset() before a reset with a reset_mask")
         self.object_source.apply(options)
-        self._obs[:] = 0.0
-        infos = self._reset_rows(range(self.num_envs), seeds, {})
-        self._autoreset = np.zeros(self.num_envs, bool)
+        rows = range(self.num_envs) if mask is None else np.flatnonzero(mask)
+        self._obs[rows] = 0.0
+        infos = self._reset_rows(rows, seeds, {})
+        if mask is None:
+            self._autoreset = np.zeros(self.num_envs, bool)
+        else:
+            self._autoreset[mask] = False
         self._started = True
         return self._obs.copy(), infos
 
