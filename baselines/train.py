@@ -133,10 +133,10 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     `overwrite`. `verbose` 1 prints SB3's log table. With `dagger_rounds` > 0 the policy is
     first fitted to the Petri net by DAgger (`baselines.dagger`: `dagger_episodes` a round on
     the training envs), then trained by `algo` for `timesteps` more env-steps (0: the clone
-    alone, which `algo`'s policy class holds). `vec`: the
-    training envs as the native vector env (`native_vec`; the same trajectories, bit for bit,
-    at one compiled step for all rows) or SB3's DummyVecEnv of single envs ("dummy"); "auto"
-    takes the native one unless the observations are frame-stacked."""
+    alone, which `algo`'s policy class holds). `vec`: the training envs as the native vector
+    env (`native_vec`; the same trajectories, bit for bit, at one compiled step for all rows)
+    or SB3's DummyVecEnv of single envs ("dummy"); "auto" takes the native one unless the
+    observations are frame-stacked."""
     import torch
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
@@ -183,22 +183,21 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     make_env({}, action_mode, residual_scale, frame_stack, env_id).close()
     check_out(out, overwrite, remove=True)
     os.makedirs(out, exist_ok=True)
+    # the evaluation env is built as the training env (SB3 syncs their normalisation along
+    # the two wrapper chains)
+    eval_kwargs = {**env_kwargs, "scenario": "random"}
     if vec == "native":
         from fluidgrip_env.baselines.native_vec import native_vec_env
 
         venv = native_vec_env(env_id, n_envs, seed, action_mode, residual_scale, **env_kwargs)
+        eval_env = native_vec_env(env_id, 1, HELDOUT_SEED + seed, action_mode, residual_scale,
+                                  **eval_kwargs)
     else:
         venv = make_vec_env(lambda: make_env(env_kwargs, action_mode, residual_scale,
                                              frame_stack, env_id), n_envs=n_envs, seed=seed)
-    # the evaluation env is wrapped as the training env (SB3 syncs their normalisation along
-    # the two wrapper chains)
-    if vec == "native":
-        eval_env = native_vec_env(env_id, 1, HELDOUT_SEED + seed, action_mode, residual_scale,
-                                  **{**env_kwargs, "scenario": "random"})
-    else:
-        eval_env = make_vec_env(lambda: make_env({**env_kwargs, "scenario": "random"},
-                                                 action_mode, residual_scale, frame_stack,
-                                                 env_id), n_envs=1, seed=HELDOUT_SEED + seed)
+        eval_env = make_vec_env(lambda: make_env(eval_kwargs, action_mode, residual_scale,
+                                                 frame_stack, env_id),
+                                n_envs=1, seed=HELDOUT_SEED + seed)
     if norm:
         venv = VecNormalize(venv, **norm)
         eval_env = VecNormalize(eval_env, training=False, **norm)
