@@ -6,8 +6,8 @@ Reads <benchmark>/records.csv (`fluidgrip benchmark`: every policy and training 
 held-out objects) and, where they are there, <benchmark>/checkpoints.json and
 <benchmark>/*/checkpoints.json (`eval_checkpoints.py`: every checkpoint on the benchmark's first
 objects). Draws each policy, seed and checkpoint at its held-out success and mean Q_e, and
-joins the points that no other beats in both (more success, less Q_e). pareto.png and
-pareto.json go to --out (default: a new temporary folder).
+joins the points that no other beats in both (more success, less Q_e); a checkpoint has its
+policy's colour. pareto.png and pareto.json go to --out (default: a new temporary folder).
 """
 
 from __future__ import annotations
@@ -73,11 +73,16 @@ def main(argv=None) -> int:
     fig = Figure(figsize=(7, 5), dpi=100)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
+    # one colour a policy: a checkpoint (policy "<group>_s<seed>") takes its group's
+    groups = list(dict.fromkeys(p["policy"] for p in pts if p["kind"] == "final"))
+    colour = {g: f"C{i}" for i, g in enumerate(groups)}
     for kind, marker in (("checkpoint", "."), ("final", "o")):
         for pol in dict.fromkeys(p["policy"] for p in pts if p["kind"] == kind):
             sel = [p for p in pts if p["kind"] == kind and p["policy"] == pol]
+            group = pol if kind == "final" else pol.rsplit("_s", 1)[0]
             ax.plot([p["q_e"] for p in sel], [p["success"] for p in sel], marker,
-                    label=pol if kind == "final" else None, alpha=0.5 if kind != "final" else 1)
+                    color=colour.get(group, "grey"), label=pol if kind == "final" else None,
+                    alpha=0.5 if kind != "final" else 1)
     ax.plot([p["q_e"] for p in best], [p["success"] for p in best], "k--", lw=1,
             label="Pareto front")
     ax.set_xlabel("mean Q_e on the held-out objects (lower is better)")

@@ -86,10 +86,12 @@ def test_criteria_are_the_records_at_start_after_a_step_and_after_a_restore():
 
 
 def test_step_info_reads_the_criteria_when_asked_and_is_a_plain_dict_when_seen_whole():
-    """info.StepInfo: one criterion read reads one; whatever sees the whole dict sees every
-    criterion; what the caller set or deleted stays so."""
+    """info.StepInfo: one entry read reads one; whatever sees the whole dict sees every
+    entry; what the caller set or deleted stays so."""
     import copy
     import pickle
+
+    from fluidgrip_env.envs.info import STEP_ENTRIES
 
     env = FluidGripEnv(scenario=1)
     env.reset(seed=0)
@@ -97,18 +99,45 @@ def test_step_info_reads_the_criteria_when_asked_and_is_a_plain_dict_when_seen_w
     for _ in range(5):
         info = env.step(a)[4]
     want = env.episode_metrics()
-    stored = dict.__len__(info)  # the step's entries only: nothing read yet
-    assert "is_success" in info and dict.__len__(info) == stored
+    assert dict.__len__(info) == 0  # nothing built: no entry read yet
+    assert "is_success" in info and "phase" in info and dict.__len__(info) == 0
     assert info["q_e"] == want["q_e"] and info.get("n_uv") == want["n_uv"]
-    assert dict.__len__(info) == stored + 2 and info.get("nothing", 7) == 7
+    assert dict.__len__(info) == 2 and info.get("nothing", 7) == 7
     with pytest.raises(KeyError):
         info["nothing"]
     info["q_e"] = -1.0  # the caller's value wins over the record's
     whole = dict(info)
-    assert len(info) == len(whole) == stored + len(want)
+    assert len(info) == len(whole) == len(STEP_ENTRIES) + len(want)
     assert {k: whole[k] for k in want} == want | {"q_e": -1.0}
     for seen in ({**info}, info.copy(), copy.deepcopy(info), pickle.loads(pickle.dumps(info))):
         assert type(seen) is dict and seen.keys() == whole.keys()
     fresh = env.step(a)[4]
     del fresh["is_success"]
     assert "is_success" not in fresh and "q_e" in dict(fresh) and fresh == dict(fresh)
+
+
+def test_an_info_read_later_holds_its_own_step():
+    """The entries a StepInfo builds when read are those of its step, however many steps
+    came after: two envs on the same actions, one info read at once, one two steps later."""
+    from fluidgrip_env.policies import PetriNetCoordination
+
+    now, later = FluidGripEnv(scenario=5), FluidGripEnv(scenario=5)
+    obs, _ = now.reset(seed=2)
+    later.reset(seed=2)
+    policy = PetriNetCoordination(now)
+    held = []
+    for k in range(now.k_max):
+        a, _ = policy.predict(obs)
+        obs, _, _, _, info = now.step(a)
+        held.append((dict(info), later.step(a)[4]))
+        if k >= 2:
+            want, got = held[k - 2][0], dict(held[k - 2][1])
+            assert got.keys() == want.keys()
+            for key, value in want.items():
+                if isinstance(value, np.ndarray):
+                    np.testing.assert_array_equal(got[key], value)
+                else:
+                    assert got[key] == value, key
+    # the entries did change along the episode (scenario 5: one finger touches first)
+    assert len({tuple(w["contact"]) for w, _ in held}) > 1
+    assert len({tuple(w["phase"]) for w, _ in held}) > 1

@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from fluidgrip_env.envs.info import one_step_info, reset_info, step_fields, step_views
+from fluidgrip_env.envs.info import one_step_info, reset_info
 from fluidgrip_env.envs.objects import ObjectSource
 from fluidgrip_env.envs.simulation import (
     DEFAULT_NOISE,
@@ -250,9 +250,10 @@ class FluidGripEnv(gym.Env):
     def _bind_info(self) -> None:
         # views into the arrays the step writes, which `step` copies into the info dict
         st = self.sim.state
-        self._info_views = step_views(step_fields(st.ep, st.flags, st.phase, self.N))
+        self._flags, self._phase = st.flags, st.phase
         self._ep = st.ep
-        self._ep_head = st.ep[:NE_SCALARS]  # what the info reads as floats
+        # what the info reads as floats: the record's scalars and the valve commands
+        self._ep_head = st.ep[:NE_SCALARS + self.N]
         self._k_max = self.sim.k_max  # the step's truncation test, without a property call
 
     # ----------------------------------------------------------------- API
@@ -278,7 +279,7 @@ class FluidGripEnv(gym.Env):
         # the criteria of the episode so far are in every step's info (a TimeLimit shorter than
         # the plan ends an episode the env cannot see end, and its last info must carry them
         # too); the compiled step wrote them (`task.judge`), the info reads them when asked
-        info = one_step_info(self._info_views, v)
+        info = one_step_info(self._flags, self._phase, v)
         if failed:
             info["failure"] = sim.failure
         if self.render_mode == "human":
@@ -398,7 +399,7 @@ class FluidGripEnv(gym.Env):
         d = self.__dict__.copy()
         d["_renderer"] = d["_window"] = None
         # views into the simulation's arrays: rebound
-        d["_info_views"] = d["_ep"] = d["_ep_head"] = None
+        d["_flags"] = d["_phase"] = d["_ep"] = d["_ep_head"] = None
         return d
 
     def __setstate__(self, d):

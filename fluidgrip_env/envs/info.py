@@ -1,10 +1,11 @@
 """The info dicts of FluidGripEnv and FluidGripVectorEnv, each entry declared once here.
 
 `step_fields` names the entries of a step's info as views of the arrays the compiled step
-writes, for one env or for rows of a batch alike; `one_step_info` copies one env's out as the
-env returns them (arrays, Python floats). The vector env batches the same views, and a row of
-its infos is the single env's info bit for bit (tests/test_vector.py). The episode's criteria
-are `task.criteria` / `batch_criteria`, read from the record the step wrote.
+writes, for one env or for rows of a batch alike; `one_step_info` gives one env's as the env
+returns them (arrays, Python floats), each built when it is read (`StepInfo`). The vector
+env batches the same views, and a row of its infos is the single env's info bit for bit
+(tests/test_vector.py). The episode's criteria are `task.criteria` / `batch_criteria`, read
+from the record the step wrote.
 """
 
 from __future__ import annotations
@@ -36,40 +37,64 @@ def step_fields(ep, flags, phase, N: int) -> dict:
     }
 
 
-class StepInfo(dict):
-    """A step's info: a dict of the step's entries that holds the episode's criteria so far too
-    (`task.CRITERIA`, after the step's entries), each read from the episode record `v` only
-    when asked. Reading one criterion (`info["is_success"]`, `info.get(...)`, `in`) reads that
-    one; anything that sees the whole dict (iterating, keys, items, values, len, ==, repr,
-    copy, pickle, `dict(info)`, `{**info}`, json) first puts all of them in, and is then a
-    plain dict's. An entry the caller set or deleted stays as the caller left it. So a step
-    that nobody reads the criteria of does not build them (tests/test_episode.py)."""
+# one env's step entries, in `step_fields`' order, each read from what the step left (the
+# record `v`, `ep[:NE_SCALARS + N].tolist()`, and private copies of its contact flags and
+# phases) only when asked; then the criteria (`task.CRITERIA`, from `v`)
+STEP_ENTRIES = {
+    "object_position": lambda s: np.array(s._v[E_OBJ_X:E_OBJ_Y + 1]),
+    "true_contact": lambda s: s._flags[1].copy(),
+    "contact": lambda s: s._flags[0].copy(),
+    "phase": lambda s: s._phase,
+    "u_p": lambda s: s._v[E_UP],
+    "u_v": lambda s: np.array(s._v[NE_SCALARS:]),
+    # a literal, cheaper than dict(zip(TERMS, ...)); its keys are TERMS, in order
+    # (tests/test_episode.py)
+    "reward_terms": lambda s: {"deviation": s._v[E_TERMS], "valve": s._v[E_TERMS + 1],
+                               "pump": s._v[E_TERMS + 2], "movement": s._v[E_TERMS + 3],
+                               "grasp": s._v[E_TERMS + 4], "hold": s._v[E_TERMS + 5],
+                               "release": s._v[E_TERMS + 6]},
+}
 
-    __slots__ = ("_v",)
+
+def _criterion(get):
+    return lambda s: get(s._v)
+
+
+ENTRIES = {**STEP_ENTRIES, **{name: _criterion(get) for name, get in CRITERIA.items()}}
+
+
+class StepInfo(dict):
+    """A step's info: a dict of the step's entries (`STEP_ENTRIES`) and the episode's criteria
+    so far (`task.CRITERIA`, after them), each read from what the step left only when asked.
+    Reading one entry (`info["is_success"]`, `info.get(...)`, `in`) reads that one; anything
+    that sees the whole dict (iterating, keys, items, values, len, ==, repr, copy, pickle,
+    `dict(info)`, `{**info}`, json) first puts all of them in, and is then a plain dict's. An
+    entry the caller set or deleted stays as the caller left it. So a step whose info nobody
+    reads builds none of it (tests/test_episode.py)."""
+
+    __slots__ = ("_v", "_flags", "_phase")
 
     def _fill(self):
-        v = self._v
-        if v is not None:
-            self._v = None
-            for name, get in CRITERIA.items():
+        if self._v is not None:
+            for name, get in ENTRIES.items():
                 if not dict.__contains__(self, name):
-                    dict.__setitem__(self, name, get(v))
+                    dict.__setitem__(self, name, get(self))
+            self._v = None
 
     def __missing__(self, key):
-        v = self._v
-        if v is None or key not in CRITERIA:
+        if self._v is None or key not in ENTRIES:
             raise KeyError(key)
-        value = CRITERIA[key](v)
+        value = ENTRIES[key](self)
         dict.__setitem__(self, key, value)
         return value
 
     def get(self, key, default=None):
-        if dict.__contains__(self, key) or self._v is None or key not in CRITERIA:
+        if dict.__contains__(self, key) or self._v is None or key not in ENTRIES:
             return dict.get(self, key, default)
         return self[key]
 
     def __contains__(self, key):
-        return dict.__contains__(self, key) or (self._v is not None and key in CRITERIA)
+        return dict.__contains__(self, key) or (self._v is not None and key in ENTRIES)
 
     def clear(self):
         self._v = None
@@ -118,34 +143,12 @@ for _name in ("keys", "items", "values", "__iter__", "__reversed__", "__len__", 
     setattr(StepInfo, _name, _seen_whole(_name))
 
 
-def one_step_info(views: tuple, v: list) -> StepInfo:
-    """One env's info from its arrays (`step_views`, bound once) and its record `v`
-    (`ep[:NE_SCALARS].tolist()`): the entries of `step_fields` in its order
-    (tests/test_episode.py), the arrays copied, the scalars as floats, the criteria read when
-    asked."""
-    obj, true_contact, contact, phase, u_v = views
-    info = StepInfo({
-        "object_position": obj.copy(),
-        "true_contact": true_contact.copy(),
-        "contact": contact.copy(),
-        "phase": phase.copy(),
-        "u_p": v[E_UP],
-        "u_v": u_v.copy(),
-        # a literal, cheaper than dict(zip(TERMS, ...)); its keys are TERMS, in order
-        # (tests/test_episode.py)
-        "reward_terms": {"deviation": v[E_TERMS], "valve": v[E_TERMS + 1],
-                         "pump": v[E_TERMS + 2], "movement": v[E_TERMS + 3],
-                         "grasp": v[E_TERMS + 4], "hold": v[E_TERMS + 5],
-                         "release": v[E_TERMS + 6]},
-    })
-    info._v = v
+def one_step_info(flags: np.ndarray, phase: np.ndarray, v: list) -> StepInfo:
+    """One env's info from what its step left: the contact flags and phases (copied now) and
+    the record `v` (`ep[:NE_SCALARS + N].tolist()`); each entry is built when read."""
+    info = StepInfo()
+    info._v, info._flags, info._phase = v, flags.copy(), phase.copy()
     return info
-
-
-def step_views(fields: dict) -> tuple:
-    """The array entries of `step_fields`, in the order `one_step_info` unpacks them."""
-    return tuple(fields[k] for k in ("object_position", "true_contact", "contact", "phase",
-                                     "u_v"))
 
 
 def reset_info(plan, part_joints, obj) -> dict:
