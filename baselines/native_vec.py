@@ -138,6 +138,10 @@ class VecResidualActions(_RowActions):
 
     def env_actions(self, actions) -> np.ndarray:
         r = np.asarray(actions, dtype=np.float64)
+        shape = (self.num_envs, *self.action_space.shape)
+        if r.shape != shape or not np.isfinite(r).all():
+            raise ValueError(f"residual actions must be {shape} finite numbers (range [-1, 1]), "
+                             f"got shape {r.shape}")
         base, _ = self.base.predict(self._obs, episode_start=self._start)
         return base + self.scale * r
 
@@ -162,8 +166,9 @@ class VecPhaseActions(_RowActions):
         a = np.asarray(actions)
         if a.shape != (self.num_envs, *self.action_space.shape) \
                 or not np.issubdtype(a.dtype, np.integer) or np.any(a < 0) or np.any(a > 4):
-            raise ValueError(f"phase actions must be {self.num_envs} x "
-                             f"{self.action_space.shape} integers in 0..4, got {actions!r}")
+            span = f" in [{a.min()}, {a.max()}]" if a.size and a.dtype.kind in "iuf" else ""
+            raise ValueError(f"phase actions must be {(self.num_envs, *self.action_space.shape)}"
+                             f" integers in 0..4, got {a.dtype} of shape {a.shape}{span}")
         env_a = np.empty((self.num_envs, *self.venv.action_space.shape), np.float32)
         for i in range(self.num_envs):
             phi_s, m_s = self.modifiers[i].reference(int(self._k[i]), a[i] + 1)

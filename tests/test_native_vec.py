@@ -84,3 +84,14 @@ def test_reset_options_go_to_every_row_and_per_row_ones_are_refused():
     venv.set_options([{"scenario": 3}, {"scenario": 4}])
     with pytest.raises(ValueError, match="one set of reset options"):
         venv.reset()
+
+
+@pytest.mark.parametrize("mode,bad", [("residual", np.full((2, 8), np.nan)),
+                                      ("residual", np.zeros((2, 7))),
+                                      ("phase", np.full((2, 2), 5))])
+def test_the_row_wrappers_refuse_bad_actions_in_one_line(mode, bad):
+    venv = native_vec_env("FluidGrip-v5", 2, seed=0, action_mode=mode)
+    venv.reset()
+    with pytest.raises(ValueError, match=f"{mode} actions must be") as err:
+        venv.step(bad)
+    assert "\n" not in str(err.value)
