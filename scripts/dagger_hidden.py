@@ -90,6 +90,8 @@ def main() -> int:
     args = ap.parse_args()
     if not 1 <= args.objects <= 10000:
         ap.error(f"--objects must be in 1..10000, got {args.objects}")
+    if any(not 0 <= s < 2**31 for s in args.seeds) or len(set(args.seeds)) != len(args.seeds):
+        ap.error(f"--seeds must be distinct integers in [0, 2**31), got {args.seeds}")
     from fluidgrip_env.baselines.train import make_env
     from fluidgrip_env.policies import PetriNetPhases
 
