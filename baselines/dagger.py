@@ -35,11 +35,11 @@ def check_dagger(action_mode: str, frame_stack: int) -> None:
                          f"observation), got {frame_stack}")
 
 
-def expert_for(env, action_mode: str, frame_stack: int = 1):
+def expert_for(env, action_mode: str):
     """The Petri net that speaks `action_mode`'s actions, for the unwrapped FluidGrip `env`."""
     from fluidgrip_env.policies import PetriNetCoordination, PetriNetPhases
 
-    check_dagger(action_mode, frame_stack)
+    check_dagger(action_mode, 1)
     return (PetriNetPhases if action_mode == "phase" else PetriNetCoordination)(env)
 
 
@@ -126,14 +126,15 @@ def dagger(model, venv, expert, rounds: int, episodes: int, seed: int = 0) -> di
     critic to the last round's returns (gamma: the model's). Returns what it did: env-steps,
     episodes, wall seconds, and per round the learner's agreement with the expert on the
     states it visited (round 0: on the expert's)."""
-    import torch
-
     rng = np.random.default_rng(seed)
     policy = model.policy
     norm = venv.normalize_obs if hasattr(venv, "normalize_obs") else (lambda o: o)
     t0 = time.perf_counter()
     data_obs, data_label, agreement, steps = [], [], [], 0
     last = None
+    # the actor's parameters (SB3: mlp_extractor.policy_net, action_net, log_std), the critic's
+    pi_params = [p for n, p in policy.named_parameters() if "value_net" not in n]
+    vf_params = [p for n, p in policy.named_parameters() if "value_net" in n]
     for r in range(rounds + 1):
         if r == 0:
             def act(obs, raw, label):
@@ -145,18 +146,13 @@ def dagger(model, venv, expert, rounds: int, episodes: int, seed: int = 0) -> di
         steps += last["obs"].shape[0] * venv.num_envs
         obs = last["obs"].reshape(-1, last["obs"].shape[-1])
         label = last["label"].reshape(-1, *last["label"].shape[2:])
-        with torch.no_grad():
-            mine = model.predict(norm(obs), deterministic=True)[0]
-        agreement.append(agreement_of(mine, label))
+        agreement.append(agreement_of(model.predict(norm(obs), deterministic=True)[0], label))
         data_obs.append(obs)
         data_label.append(label)
         all_obs = norm(np.concatenate(data_obs))
         all_label = np.concatenate(data_label)
-        # the actor's parameters (SB3: mlp_extractor.policy_net, action_net, log_std)
-        pi_params = [p for n, p in policy.named_parameters() if "value_net" not in n]
         _fit(policy, all_obs, all_label, _bc_loss, rng, pi_params)
     returns = returns_to_go(last["reward"], last["done"], model.gamma)
-    vf_params = [p for n, p in policy.named_parameters() if "value_net" in n]
     vloss = _fit(policy, norm(last["obs"].reshape(-1, last["obs"].shape[-1])),
                  returns.reshape(-1), _value_loss, rng, vf_params)
     return {"rounds": rounds, "episodes_per_round": episodes, "env_steps": int(steps),

@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from fluidgrip_env.policies.phase import make_modifier, phase_action
 from fluidgrip_env.task import CRITERIA
 
 
@@ -150,8 +151,6 @@ class VecPhaseActions(_RowActions):
     """`PhaseActionWrapper` over the rows: phase v + 1 per participating finger, Table I."""
 
     def __init__(self, venv: NativeVecEnv):
-        from fluidgrip_env.policies.phase import make_modifier
-
         n = len(venv.proto.part_fingers)
         super().__init__(venv, spaces.MultiDiscrete([5] * n))
         self.modifiers = [make_modifier(venv.proto) for _ in range(venv.num_envs)]
@@ -171,8 +170,7 @@ class VecPhaseActions(_RowActions):
                              f" integers in 0..4, got {a.dtype} of shape {a.shape}{span}")
         env_a = np.empty((self.num_envs, *self.venv.action_space.shape), np.float32)
         for i in range(self.num_envs):
-            phi_s, m_s = self.modifiers[i].reference(int(self._k[i]), a[i] + 1)
-            env_a[i] = self.proto.reference_to_action(phi_s, m_s)
+            env_a[i] = phase_action(self.proto, self.modifiers[i], int(self._k[i]), a[i])
         self._k += 1
         return env_a
 

@@ -47,5 +47,11 @@ class PhaseActionWrapper(gym.ActionWrapper):
             raise ValueError(f"phase action must be {self.action_space.shape} integers in 0..4 "
                              f"(phase 1..5), got {action!r}")
         u = self.env.unwrapped
-        phi_s, m_s = self.modifier.reference(u.k, a + 1)
-        return u.reference_to_action(phi_s, m_s)
+        return phase_action(u, self.modifier, u.k, a)
+
+
+def phase_action(env, modifier: TrajectoryModifier, k: int, phases) -> np.ndarray:
+    """The env action for phases v + 1 (`phases`: values 0..4, one per participating finger)
+    at sample k: Table I's w_s from `modifier`, mapped by the unwrapped FluidGrip `env`."""
+    phi_s, m_s = modifier.reference(k, np.asarray(phases) + 1)
+    return env.reference_to_action(phi_s, m_s)
