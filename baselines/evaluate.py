@@ -8,6 +8,7 @@ import numpy as np
 from fluidgrip_env import LATEST  # importing the package registers the ids
 from fluidgrip_env.envs.info import object_info
 from fluidgrip_env.scenarios import SCENARIOS
+from fluidgrip_env.versions import with_time_limit
 
 RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "q_e_torque",
                "push_impulse_ns", "push_undetected_ns", "is_success", "phases_complete",
@@ -16,7 +17,7 @@ SCRIPTED = ("petri-net", "no-coordination")
 
 
 def make_env(scenario, env_id: str = LATEST, **kwargs):
-    return gym.make(env_id, scenario=scenario, **kwargs)
+    return gym.make(env_id, scenario=scenario, **with_time_limit(kwargs))
 
 
 def make_policy(name: str, env, model: dict | None = None):

@@ -19,6 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from fluidgrip_env.policies.phase import make_modifier, phase_action
 from fluidgrip_env.task import CRITERIA
+from fluidgrip_env.versions import with_time_limit
 
 
 class NativeVecEnv(VecEnv):
@@ -26,9 +27,8 @@ class NativeVecEnv(VecEnv):
 
     def __init__(self, env_id: str, num_envs: int, **env_kwargs):
         self.proto = gym.make(env_id, **env_kwargs).unwrapped  # plan and spaces for the wrappers
-        spec = gym.spec(env_id)
-        self.venv = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
-                                 max_episode_steps=spec.max_episode_steps, **env_kwargs)
+        kw = {"max_episode_steps": gym.spec(env_id).max_episode_steps} | with_time_limit(env_kwargs)
+        self.venv = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kw)
         super().__init__(num_envs, self.venv.single_observation_space,
                          self.venv.single_action_space)
         self._actions = None

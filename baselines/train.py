@@ -35,6 +35,7 @@ from fluidgrip_env.baselines.normalization import embed, statistics
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.policies.residual import DEFAULT_SCALE
+from fluidgrip_env.versions import with_time_limit
 
 ALGOS = ("ppo", "sac", "td3", "rppo")  # rppo: sb3-contrib's RecurrentPPO (an LSTM policy)
 DISCRETE = ("ppo", "rppo")  # the algorithms that take the phase mode's discrete actions
@@ -96,7 +97,8 @@ def load_hyperparams(algo: str, env_id: str = LATEST, path: str | None = None,
 
 def make_env(env_kwargs: dict, action_mode: str, residual_scale: float = DEFAULT_SCALE,
              frame_stack: int = 1, env_id: str = LATEST):
-    return agent_env(gym.make(env_id, **env_kwargs), action_mode, residual_scale, frame_stack)
+    return agent_env(gym.make(env_id, **with_time_limit(env_kwargs)), action_mode, residual_scale,
+                     frame_stack)
 
 
 def algorithm_class(algo: str):

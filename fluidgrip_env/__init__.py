@@ -2,16 +2,16 @@
 flexible fluidic actuators (the paper's elastic two-finger grasp, Section III).
 
 Importing the package registers the env ids in `ENV_IDS`; registration is idempotent, and
-`gym.make("fluidgrip_env:FluidGrip-v5")` imports it first (for spawned workers).
+`gym.make("fluidgrip_env:FluidGrip-v6")` imports it first (for spawned workers).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.20.0"
+__version__ = "0.21.0"
 
-from fluidgrip_env.versions import ENV_IDS, LATEST, PARAMS  # noqa: E402
+from fluidgrip_env.versions import ENV_IDS, LATEST, PARAMS, episode_steps  # noqa: E402
 
 # FluidGrip-v0 (package <= 0.8.0), v1 (0.9.0), v2 (0.10.0) and v3 (0.11.0) are retired: their
 # results differ (CHANGELOG.md). Left unregistered, gym.make of any raises Gymnasium's
@@ -25,10 +25,12 @@ def register_envs() -> None:
 
     for env_id in ENV_IDS:
         if env_id not in gym.registry:
-            kwargs = {} if PARAMS[env_id] == GripperParams() else {"params": PARAMS[env_id]}
+            p = PARAMS[env_id]
+            kwargs = {} if p == GripperParams() else {"params": p}
             gym.register(id=env_id, entry_point="fluidgrip_env.envs.fluidgrip:FluidGripEnv",
                          vector_entry_point="fluidgrip_env.envs.vector:FluidGripVectorEnv",
-                         max_episode_steps=70, kwargs=kwargs)
+                         max_episode_steps=episode_steps(p),
+                         kwargs=kwargs)
 
 
 register_envs()

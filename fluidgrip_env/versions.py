@@ -35,6 +35,33 @@ V5_CHANGES = {
 }
 
 
+# FluidGrip-v6: v5's structure at a sample time of 0.1 s (the paper leaves t_a open; the RK4 step
+# stays v5's), with the global gains and pads refitted there to the per-kind yardsticks and the
+# grasp (scripts/fit_yardsticks.py trial 2758, scored on held-out objects and noise seeds by
+# scripts/bench_candidates.py; docs/model.md, section 2)
+V6_CHANGES = {
+    "plan.hold": ("torque", "posture"),
+    "detection.blank_open_valve": True,
+    "detection.on_torque": (0.00435, 0.00145),
+    "controller.position_integral_gain": 0.142,
+    "controller.angle_tolerance": 0.0576,  # rad (3.3 deg)
+    "controller.position_flow_gain": 1.76,
+    "controller.position_keep_open": 0.724,
+    "controller.flow_gain": 1.31,
+    "controller.keep_open": 0.903,
+    "controller.integral_gain": 0.0878,
+    "controller.reverse_ratio": 1.36,
+    "controller.torque_weight": 1.08,
+    "controller.torque_tolerance_rel": 0.188,
+    "controller.position_torque_limit": 1.42,
+    "controller.torque_overshoot": 0.578,  # rad (33.1 deg)
+    "contact.pad_stiffness": 190.0,
+    "contact.pad_friction": 0.903,
+    "sim.sample_time": 0.1,
+    "sim.substeps": 64,
+}
+
+
 def with_changes(changes: dict, base: GripperParams | None = None) -> GripperParams:
     """`base` (default: the defaults) with `changes` applied: {"group.field": value}, a list
     standing for a tuple; an unknown group or field is refused in one line."""
@@ -52,9 +79,25 @@ def with_changes(changes: dict, base: GripperParams | None = None) -> GripperPar
                                         for g, kv in groups.items()})
 
 
-PARAMS = {"FluidGrip-v4": GripperParams(), "FluidGrip-v5": with_changes(V5_CHANGES)}
+# each id's changes on the defaults, oldest first
+CHANGES = {"FluidGrip-v4": {}, "FluidGrip-v5": V5_CHANGES, "FluidGrip-v6": V6_CHANGES}
+PARAMS = {env_id: with_changes(changes) for env_id, changes in CHANGES.items()}
 ENV_IDS = tuple(PARAMS)
 LATEST = ENV_IDS[-1]
+
+
+def episode_steps(params: GripperParams) -> int:
+    """The plan's samples: an id's TimeLimit, and the one to pass to `gym.make` with `params`
+    of another sample time (70 at 50 ms, 35 at 0.1 s)."""
+    return round(params.plan.duration / params.sim.sample_time)
+
+
+def with_time_limit(env_kwargs: dict) -> dict:
+    """`gym.make` kwargs whose TimeLimit is their own `params`' plan (the id's TimeLimit is its
+    own params'), unless they name `max_episode_steps` themselves."""
+    if env_kwargs.get("params") is None:
+        return dict(env_kwargs)
+    return {"max_episode_steps": episode_steps(env_kwargs["params"])} | env_kwargs
 
 
 def params_of(env_id: str) -> GripperParams:

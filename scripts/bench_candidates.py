@@ -4,8 +4,9 @@
         [--seeds 20] [--seed0 6] [--objects 400] [--object0 100] [--workers 2] [--out DIR]
 
 A candidate is a set of GripperParams changes, "group.field": value in SI units (a list for a
-tuple), on top of the defaults (FluidGrip-v4's parameters). The registered ids come first: "v4"
-changes nothing, "v5" is `versions.V5_CHANGES`; the file's candidates follow. Per candidate:
+tuple), on top of the defaults (FluidGrip-v4's parameters). The registered ids come first
+(`versions.CHANGES`: "v4" changes nothing, then "v5", "v6"); the file's candidates follow.
+Per candidate:
 - the Table III/IV entries per kind (`metrics.yardsticks`) and whether every hard claim holds,
   noise-free and with ideal detection (seed 0);
 - under the documented sensor noise, over the reset seeds seed0 .. seed0 + seeds - 1: the seeds
@@ -34,7 +35,7 @@ from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.paired import mcnemar
 from fluidgrip_env.baselines.results_store import out_or_temporary
-from fluidgrip_env.versions import V5_CHANGES, with_changes
+from fluidgrip_env.versions import CHANGES, with_changes
 
 POLICIES = ("petri-net", "no-coordination")
 DEFAULT_FILE = Path(__file__).resolve().parent.parent / "benchmarks" / "candidates" / \
@@ -162,7 +163,8 @@ def main(argv=None) -> int:
                   file=sys.stderr)
             return 2
     try:
-        candidates = {"v4": {}, "v5": V5_CHANGES} | json.loads(Path(args.candidates).read_text())
+        candidates = ({env_id.split("-")[-1]: c for env_id, c in CHANGES.items()}
+                      | json.loads(Path(args.candidates).read_text()))
         for changes in candidates.values():
             with_changes(changes)
     except (OSError, ValueError, TypeError, AttributeError) as e:

@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import multiprocessing as mp
 import sys
 import time
 import warnings
@@ -42,6 +41,7 @@ from pathlib import Path
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.trials import run_remaining
 from fluidgrip_env.params import DEG, GripperParams
 
 POLICIES = ("petri-net", "no-coordination")
@@ -237,18 +237,7 @@ def main() -> None:
     if not study.trials:  # the search starts from the defaults and 0.9.0's pulsed loop
         study.enqueue_trial(defaults())
         study.enqueue_trial(pulsed())
-    # the waiting (enqueued) trials are run by the workers as part of their share
-    done = sum(t.state != optuna.trial.TrialState.WAITING for t in study.trials)
-    todo = max(0, args.trials - done)
-    if todo:
-        per = [todo // args.workers + (i < todo % args.workers) for i in range(args.workers)]
-        ctx = mp.get_context("spawn")
-        procs = [ctx.Process(target=_worker, args=(args.storage, cfg, i, n))
-                 for i, n in enumerate(per) if n]
-        for p in procs:
-            p.start()
-        for p in procs:
-            p.join()
+    run_remaining(study, args.trials, args.workers, _worker, lambda i, n: (args.storage, cfg, i, n))
     report(_study(args.storage, cfg, 0), args, cfg, time.perf_counter() - t0)
 
 

@@ -23,6 +23,7 @@ from multiprocessing import get_context
 import numpy as np
 
 from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.versions import LATEST
 
 PATTERNS = ("uniform", "bang_bang", "constant", "alternate", "plan_spikes")
 MAXIMA = ("p_max", "penetration_rel", "fluid_error", "angle_max", "omega_max", "object_speed")
@@ -131,7 +132,7 @@ def main(argv=None):
     findings = [r for r in results if r["findings"]]
     summary = {
         "command": "python scripts/fuzz.py " + " ".join(sys.argv[1:] if argv is None else argv),
-        "episodes": len(results), "refused_overlap": overlap,
+        "env_id": LATEST, "episodes": len(results), "refused_overlap": overlap,
         "steps": int(sum(r["steps"] for r in results)),
         "wall_s": wall, "episodes_with_findings": len(findings),
         "findings": {f: sum(f in r["findings"] for r in findings)

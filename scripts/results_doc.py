@@ -264,7 +264,8 @@ def headline() -> str:
         d = _load("learned/v5/benchmark.json")
         rows = [r for r in d["paired"] if r["member"] == "pooled"]
         if rows:
-            text += (f" Learned agents against the Petri net's {rows[0]['reference_success']:.3f}"
+            text += (f" Learned agents on {d['env_id']} against the Petri net's "
+                     f"{rows[0]['reference_success']:.3f}"
                      f" on {d['heldout']} held-out objects ({rows[0]['objects'] // d['heldout']}"
                      " seeds, McNemar): " + "; ".join(
                          f"{r['group']} {r['success']:.3f}, {r['verdict']} it (p = "

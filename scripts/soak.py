@@ -50,7 +50,8 @@ def main(argv=None):
     growth_mb = (samples[-1][1] - base) / 1024
     out = {"command": "python scripts/soak.py " + " ".join(sys.argv[1:] if argv is None
                                                             else argv),
-           "steps": args.steps, "episodes": episodes, "wall_s": wall,
+           "env_id": fluidgrip_env.LATEST, "steps": args.steps, "episodes": episodes,
+           "wall_s": wall,
            "rss_kib": samples, "growth_mb_after_warmup": growth_mb}
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "soak.json"), "w") as fh:

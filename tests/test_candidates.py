@@ -51,9 +51,9 @@ def test_the_ids_score_as_evaluate_counts_them(tmp_path, paper_runs):
     assert _script().main(["--candidates", str(f), "--seeds", "2", "--objects", "2",
                            "--workers", "1", "--out", str(out)]) == 0
     got = json.loads((out / "candidates.json").read_text())["candidates"]
-    assert list(got) == ["v4", "v5", "hold"]  # the registered ids first
+    assert list(got) == ["v4", "v5", "v6", "hold"]  # the registered ids first
     v4 = evaluate(["petri-net", "no-coordination"], range(1, 7), env_id="FluidGrip-v4")
-    for r, recs in ((got["v4"], v4), (got["v5"], list(paper_runs.values()))):
+    for r, recs in ((got["v4"], v4), (got["v6"], list(paper_runs.values()))):
         assert r["entries"] == paper_agreement(recs)[0]
         assert r["kinds"] == {k: list(v) for k, v in yardsticks(recs).kinds.items()}
     r = got["v4"]
@@ -68,3 +68,66 @@ def test_candidates_are_compared_with_mcnemar_on_the_same_objects():
     r = bc.paired(wins)["b"]
     # discordant objects: 2 only b grasps, 1 only a grasps; exact two-sided p of 1 in 3
     assert (r["only"], r["only_reference"]) == (2, 1) and r["p"] == pytest.approx(1.0)
+
+
+def _fit_yardsticks():
+    spec = importlib.util.spec_from_file_location("fit_yardsticks",
+                                                  ROOT / "scripts" / "fit_yardsticks.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["fit_yardsticks"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_yardstick_search_starts_from_v5_and_keeps_its_rk4_step():
+    from fluidgrip_env.versions import PARAMS, with_changes
+
+    fit = _fit_yardsticks()
+    v5 = PARAMS["FluidGrip-v5"]
+    # v5's own values at v5's sample time are v5, field for field (a factor of 1 on M_on)
+    assert with_changes(fit.changes_of(fit.v5_values(), v5.sim.sample_time)) == v5
+    slow = with_changes(fit.changes_of(fit.v5_values(), 0.1)).sim
+    assert slow.sample_time / slow.substeps == v5.sim.sample_time / v5.sim.substeps
+    # every searched range holds v5's value, so the search's first trial is v5 itself
+    for (name, _, lo, hi, _, _) in fit.SPACE:
+        assert lo <= fit.v5_values()[name] <= hi, name
+
+
+@pytest.mark.parametrize("arg", ["--sample-time=0.5", "--trials=-1", "--objects=0"])
+def test_the_yardstick_search_refuses_bad_arguments_in_one_line(tmp_path, capsys, arg,
+                                                                 monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["fit_yardsticks.py", arg, "--out", str(tmp_path / "o")])
+    with pytest.raises(SystemExit) as e:
+        _fit_yardsticks().main()
+    msg = str(e.value)
+    assert msg.startswith("error: --") and "\n" not in msg
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_yardstick_search_runs_its_trials_and_resumes(tmp_path, monkeypatch):
+    import optuna
+
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))  # the spawned workers import the script
+    fit = _fit_yardsticks()
+    journal = tmp_path / "j.log"
+    for trials in (2, 3):  # the second call runs only the one trial the journal lacks
+        monkeypatch.setattr(sys, "argv", [
+            "fit_yardsticks.py", "--trials", str(trials), "--workers", "2", "--objects", "1",
+            "--noise-seeds", "2", "--storage", str(journal), "--out", str(tmp_path / "o")])
+        fit.main()
+        study = fit._study(str(journal), 0.1, 0)
+        assert len(study.trials) == trials
+        assert all(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+    # the first trial is v5 itself, as enqueued
+    assert study.trials[0].params == pytest.approx(fit.v5_values())
+    assert (tmp_path / "o" / "fit_yardsticks_ta100ms.md").is_file()
+
+
+def test_a_failed_search_worker_is_an_error():
+    import optuna
+
+    from fluidgrip_env.baselines.trials import run_remaining
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    with pytest.raises(RuntimeError, match=r"1 of 1 search workers failed \(exit codes \[3\]\)"):
+        run_remaining(optuna.create_study(), 2, 1, sys.exit, lambda i, n: (3,))

@@ -134,7 +134,7 @@ def test_a_finished_run_cloned_otherwise_is_another_run(tmp_path):
     from fluidgrip_env.baselines.train import hyperparams_digest
 
     run = matrix(["ppo"], ["phase"], [0], 1000, dagger=4)[0]
-    meta = {"timesteps": 1000, "frame_stack": 1, "env_id": "FluidGrip-v5",
+    meta = {"timesteps": 1000, "frame_stack": 1, "env_id": fluidgrip_env.LATEST,
             "hyperparams_sha1": hyperparams_digest("ppo", None, "phase"),
             "dagger": {"rounds": 4}}
     (tmp_path / "train.json").write_text(json.dumps(meta))

@@ -9,14 +9,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import fluidgrip_env  # noqa: F401,E402  (registers the env ids)
+import fluidgrip_env  # noqa: E402  (registers the env ids)
 from fluidgrip_env.baselines.cli import main  # noqa: E402
 from fluidgrip_env.baselines.native_vec import native_vec_env  # noqa: E402
 from fluidgrip_env.baselines.train import make_env, train  # noqa: E402
 
 
 def test_a_reset_mask_resets_those_rows_only():
-    venv = gym.make_vec("FluidGrip-v5", 3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(fluidgrip_env.LATEST, 3, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=4)
     for _ in range(5):
         obs, *_ = venv.step(np.zeros((3, venv.single_action_space.shape[0]), np.float32))
@@ -34,12 +34,13 @@ def test_rows_are_the_dummy_vec_envs_bit_for_bit(mode):
     from stable_baselines3.common.env_util import make_vec_env
 
     n = 3
-    native = native_vec_env("FluidGrip-v5", n, seed=7, action_mode=mode)
+    native = native_vec_env(fluidgrip_env.LATEST, n, seed=7, action_mode=mode)
     dummy = make_vec_env(lambda: make_env({"scenario": "random"}, mode), n_envs=n, seed=7)
     np.testing.assert_array_equal(native.reset(), dummy.reset())
     rng = np.random.default_rng(0)
     ends = 0
-    for _ in range(150):  # two episode ends a row (70 samples an episode), within one step
+    k_max = gym.spec(fluidgrip_env.LATEST).max_episode_steps
+    for _ in range(2 * k_max + 10):  # two episode ends a row, within one step
         if mode == "phase":
             a = rng.integers(0, 5, size=(n, 2))
         else:
@@ -77,7 +78,7 @@ def test_a_stacked_observation_is_refused_on_the_native_vec_env(tmp_path, capsys
 
 
 def test_reset_options_go_to_every_row_and_per_row_ones_are_refused():
-    venv = native_vec_env("FluidGrip-v5", 2, seed=0).venv  # under the VecMonitor
+    venv = native_vec_env(fluidgrip_env.LATEST, 2, seed=0).venv  # under the VecMonitor
     venv.set_options({"scenario": 3})
     venv.reset()
     assert [r["object"]["radius"] for r in venv.reset_infos] == [0.0225, 0.0225]  # Table II
@@ -90,7 +91,7 @@ def test_reset_options_go_to_every_row_and_per_row_ones_are_refused():
                                       ("residual", np.zeros((2, 7))),
                                       ("phase", np.full((2, 2), 5))])
 def test_the_row_wrappers_refuse_bad_actions_in_one_line(mode, bad):
-    venv = native_vec_env("FluidGrip-v5", 2, seed=0, action_mode=mode)
+    venv = native_vec_env(fluidgrip_env.LATEST, 2, seed=0, action_mode=mode)
     venv.reset()
     with pytest.raises(ValueError, match=f"{mode} actions must be") as err:
         venv.step(bad)

@@ -9,6 +9,7 @@ import pytest
 from fluidgrip_env.baselines.ceiling import RUNS, object_runs, summarise
 from fluidgrip_env.baselines.paired import compare, mcnemar, paired_ci, verdict
 from fluidgrip_env.scenarios import SCENARIOS
+from fluidgrip_env.versions import LATEST
 
 
 def test_mcnemar_counts_the_discordant_objects_and_tests_them_exactly():
@@ -94,7 +95,7 @@ def test_the_benchmark_refuses_runs_of_another_env_before_it_runs(tmp_path):
                                                 "action_mode": "residual",
                                                 "env_id": "FluidGrip-v4"}))
     out = tmp_path / "bench"
-    with pytest.raises(ValueError, match=r"trained on FluidGrip-v4, not FluidGrip-v5; "
+    with pytest.raises(ValueError, match=rf"trained on FluidGrip-v4, not {LATEST}; "
                                          r"benchmark it with --env FluidGrip-v4"):
         run_benchmark([str(run)], 2, str(out))
     assert not out.exists()

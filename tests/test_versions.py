@@ -1,6 +1,6 @@
 """The registered ids (fluidgrip_env.versions): each runs with its own parameters, FluidGrip-v4
-stays the defaults, and FluidGrip-v5 keeps the paper's claims under the documented sensor noise
-(issue 31's noise statistics, on a small seed set)."""
+stays the defaults, and FluidGrip-v5 and v6 keep the paper's claims under the documented sensor
+noise (issue 31's noise statistics, on a small seed set)."""
 
 from __future__ import annotations
 
@@ -15,17 +15,28 @@ import fluidgrip_env
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.params import GripperParams
-from fluidgrip_env.versions import PARAMS, V5_CHANGES, params_of, with_changes
+from fluidgrip_env.versions import (
+    CHANGES,
+    PARAMS,
+    V5_CHANGES,
+    episode_steps,
+    params_of,
+    with_changes,
+)
 
 POLICIES = ("petri-net", "no-coordination")
 
 
 def test_each_id_runs_with_its_parameters():
-    assert fluidgrip_env.LATEST == "FluidGrip-v5" == fluidgrip_env.ENV_IDS[-1]
+    assert fluidgrip_env.LATEST == "FluidGrip-v6" == fluidgrip_env.ENV_IDS[-1]
+    assert tuple(CHANGES) == fluidgrip_env.ENV_IDS
     # v4 is registered as before: no kwargs, the defaults
     assert gym.spec("FluidGrip-v4").kwargs == {}
     assert PARAMS["FluidGrip-v4"] == GripperParams()
     assert gym.spec("FluidGrip-v5").kwargs == {"params": PARAMS["FluidGrip-v5"]}
+    assert gym.spec("FluidGrip-v6").kwargs == {"params": PARAMS["FluidGrip-v6"]}
+    # the TimeLimit is the plan's 3.5 s in samples: 70 of 50 ms (v4, v5), 35 of 0.1 s (v6)
+    assert [gym.spec(i).max_episode_steps for i in fluidgrip_env.ENV_IDS] == [70, 70, 35]
     for env_id in fluidgrip_env.ENV_IDS:
         env = gym.make(env_id)
         assert env.unwrapped.params == PARAMS[env_id]
@@ -33,11 +44,30 @@ def test_each_id_runs_with_its_parameters():
         vec = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point")
         assert vec.sim.params == PARAMS[env_id]
         vec.close()
-    v5 = PARAMS["FluidGrip-v5"]
-    assert v5.plan.hold == ("torque", "posture") and v5.detection.blank_open_valve
+    for v in (PARAMS["FluidGrip-v5"], PARAMS["FluidGrip-v6"]):
+        assert v.plan.hold == ("torque", "posture") and v.detection.blank_open_valve
+    # v6 keeps v5's integration step (RK4 at t_a / substeps), only the sample is longer
+    v5, v6 = PARAMS["FluidGrip-v5"].sim, PARAMS["FluidGrip-v6"].sim
+    assert v6.sample_time == 2 * v5.sample_time
+    assert v6.sample_time / v6.substeps == v5.sample_time / v5.substeps
     # a user's params replace the id's, as any registration kwarg
     env = gym.make("FluidGrip-v5", params=GripperParams())
     assert env.unwrapped.params == GripperParams()
+
+
+def test_params_of_another_sample_time_get_their_own_time_limit():
+    # v4's params on the latest id: evaluate's TimeLimit is their plan's 70 samples, not the
+    # id's 35, so the episodes are v4's to the bit
+    assert PARAMS[fluidgrip_env.LATEST].sim.sample_time != PARAMS["FluidGrip-v4"].sim.sample_time
+    got = evaluate(POLICIES, [1, 5], env_kwargs={"params": PARAMS["FluidGrip-v4"]})
+    want = evaluate(POLICIES, [1, 5], env_id="FluidGrip-v4")
+    assert [(r["q_e"], r["n_uv"], r["is_success"]) for r in got] == \
+        [(r["q_e"], r["n_uv"], r["is_success"]) for r in want]
+    # the vector env built directly ends with its own plan
+    from fluidgrip_env.envs.vector import FluidGripVectorEnv
+    for env_id in fluidgrip_env.ENV_IDS:
+        vec = FluidGripVectorEnv(2, params=PARAMS[env_id])
+        assert vec.max_episode_steps == episode_steps(PARAMS[env_id]) == vec.sim.k_max
 
 
 def test_the_changes_are_named_and_checked():
@@ -46,13 +76,15 @@ def test_the_changes_are_named_and_checked():
     assert dataclasses.replace(p, controller=GripperParams().controller,
                                plan=GripperParams().plan) == GripperParams()
     assert with_changes(V5_CHANGES) == PARAMS["FluidGrip-v5"]
+    assert all(with_changes(c) == PARAMS[i] for i, c in CHANGES.items())
     for bad in ("controller.no_such_gain", "nogroup.flow_gain", "flow_gain", "fingers.x"):
         with pytest.raises(ValueError, match=r"must name 'group.field' of GripperParams"):
             with_changes({bad: 1.0})
     # a value out of range is refused by the parameter's own check
     with pytest.raises(ValueError, match=r"ControllerParams.position_integral_gain"):
         with_changes({"controller.position_integral_gain": -1.0})
-    with pytest.raises(ValueError, match=r"env id must be one of FluidGrip-v4, FluidGrip-v5"):
+    with pytest.raises(ValueError,
+                       match=r"env id must be one of FluidGrip-v4, FluidGrip-v5, FluidGrip-v6"):
         params_of("FluidGrip-v9")
 
 
@@ -60,8 +92,8 @@ def test_evaluate_and_the_cli_take_the_env_id(capsys):
     from fluidgrip_env.baselines.cli import main
 
     v4 = evaluate(["petri-net"], [1], env_id="FluidGrip-v4")[0]
-    v5 = evaluate(["petri-net"], [1])[0]
-    assert v4["n_uv"] != v5["n_uv"]  # the two ids differ in their valve counts (docs/model.md)
+    latest = evaluate(["petri-net"], [1])[0]
+    assert v4["n_uv"] != latest["n_uv"]  # the ids differ in their valve counts (docs/model.md)
     assert main(["evaluate", "--env", "FluidGrip-v4", "--scenario", "1", "--policy",
                  "petri-net", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n_uv"] == v4["n_uv"]
@@ -71,12 +103,13 @@ def test_evaluate_and_the_cli_take_the_env_id(capsys):
     assert "--env: invalid choice: 'FluidGrip-v9'" in capsys.readouterr().err
 
 
-def _noisy_runs(seeds):
+def _noisy_runs(seeds, env_id):
     """Per seed: whether the phase claims hold, ΔQ_e and Δn_uV (with minus without LC) per
     scenario, under the documented sensor noise (0.1°, 200 Pa)."""
     out = []
     for s in seeds:
-        recs = evaluate(POLICIES, range(1, 7), seed=s, env_kwargs={"sensor_noise": True})
+        recs = evaluate(POLICIES, range(1, 7), seed=s, env_id=env_id,
+                        env_kwargs={"sensor_noise": True})
         by = {(r["policy"], r["scenario"]): r for r in recs}
         out.append((metrics.hard_claims_hold(recs, phases_only=True),
                     [by[(POLICIES[0], k)]["q_e"] - by[(POLICIES[1], k)]["q_e"]
@@ -86,9 +119,10 @@ def _noisy_runs(seeds):
     return out
 
 
-def test_v5_keeps_the_claims_under_sensor_noise():
+@pytest.mark.parametrize("env_id", ["FluidGrip-v5", "FluidGrip-v6"])
+def test_the_claims_hold_under_sensor_noise(env_id):
     """Issue 31's noise statistics on seeds 0-9 (benchmarks/candidates has 6-25)."""
-    runs = _noisy_runs(range(10))
+    runs = _noisy_runs(range(10), env_id)
     phases = sum(r[0] for r in runs)
     dq = np.array([r[1] for r in runs])
     duv = np.array([r[2] for r in runs])
@@ -112,4 +146,4 @@ def test_gymnasiums_out_of_date_warning_is_one_plain_line(capsys):
     _one_line_warning(message, DeprecationWarning, "", 0)
     err = capsys.readouterr().err
     assert err == ("warning: The environment FluidGrip-v4 is out of date. You should consider "
-                   "upgrading to version `v5`.\n")
+                   "upgrading to version `v6`.\n")

@@ -92,7 +92,7 @@ def test_success_needs_each_part():
     object less than the bound; tightening any one bound turns it into a failure."""
     rec = evaluate(["petri-net"], [1])[0]
     assert rec["is_success"] and rec["phases_complete"] and rec["released"]
-    env = gym.make("FluidGrip-v4", scenario=1)
+    env = gym.make(fluidgrip_env.LATEST, scenario=1)  # evaluate's env
     assert rec["held_samples"] >= env.unwrapped.hold_samples
     for metrics in ({"move_bound": rec["moved_cm"] * 0.01 * 0.5}, {"hold_tolerance": 1e-3}):
         p = GripperParams(metrics=replace(GripperParams().metrics, **metrics))
@@ -155,13 +155,14 @@ def test_q_e_torque_weight_is_one_factor_read_from_the_paper():
     """In scenario 2 nothing is touched, so no-LC minus LC is exactly K_R^2 sum M_r^2 (eq. 19
     with one K_R for all joints)."""
     lc, nc = evaluate(["petri-net", "no-coordination"], [2])
-    env = gym.make("FluidGrip-v4", scenario=2)
+    env = gym.make(fluidgrip_env.LATEST, scenario=2)  # evaluate's env
     u = env.unwrapped
     k_r = u.params.metrics.k_r(u.m_grasp)
     assert k_r == pytest.approx(1.0 / (2.0 * u.m_grasp.max()))
     expected = k_r ** 2 * float(np.sum(u.plan.torque ** 2))
-    # the sums run over 70 samples in double precision
-    assert nc["q_e"] - lc["q_e"] == pytest.approx(expected, rel=1e-9)
+    # the plan's M_r reach the controller through the float32 action: each to 2^-24 of the
+    # largest, so each squared term to 2^-23 (1.2e-7); the sums themselves are double
+    assert nc["q_e"] - lc["q_e"] == pytest.approx(expected, rel=2.0 ** -23)
 
 
 @pytest.mark.parametrize("env_id", fluidgrip_env.ENV_IDS)

@@ -1,4 +1,4 @@
-"""FluidGrip-v5 (and v4): coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
+"""FluidGrip-v6 (v5, v4): coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
 
 The Gymnasium glue over the simulation (`simulation.GraspSimulation`: plant, controller, monitor,
 task and observation, stepped by one compiled call): spaces, the RNG, which object each reset
@@ -60,8 +60,8 @@ class FluidGripEnv(gym.Env):
     agent is the *coordination layer* above them: at every sample it chooses the modified reference
     w_s = (phi_s, M_s) of the participating joints. Passing the plan through unchanged (w_s = w_r)
     is the uncoordinated grasp; the paper's Petri net with Table I is one scripted policy
-    (`fluidgrip_env.policies.PetriNetCoordination`). A step is one sample t_a = 50 ms;
-    an episode is the plan's k_max = 70 samples (3.5 s).
+    (`fluidgrip_env.policies.PetriNetCoordination`). A step is one sample t_a (v6: 0.1 s;
+    v5 and v4: 50 ms); an episode is the plan's 3.5 s, k_max = 35 (v6) or 70 samples.
 
     ## Action Space
     `Box(-1, 1, (2 N_p,), float32)` for the N_p joints of the participating fingers (default all
@@ -109,7 +109,7 @@ class FluidGripEnv(gym.Env):
     - `movement` [-10 x]: object displacement this sample, cm (a shove of 5 mm costs as much
       as the release bonus);
     - `grasp` [+5]: once, when every participating finger reaches phase 3;
-    - `hold` [+0.2 x]: per sample in phase 3, for at most the plan's hold (15 samples), the mean
+    - `hold` [+0.2 x]: per sample in phase 3, for at most the plan's hold (0.7-0.75 s), the mean
       over joints of exp(-((M_hat - M_grasp)/M_grasp)^2);
     - `release` [+5]: once, when all reach phase 5 after phase 3 with a good grasp: the
       planned hold kept, the object moved at most `MetricParams.move_bound`, no
@@ -131,7 +131,8 @@ class FluidGripEnv(gym.Env):
     no policy can act on), `return`.
 
     `is_success`, a good grasp, all of: phases 1, 3 and 5 reached; held: in at least the plan's
-    hold (`env.unwrapped.hold_samples`, the samples at the full grasp torque: 15) samples with
+    hold (`env.unwrapped.hold_samples`, the samples at the full grasp torque: 7 in v6, 15 in v5
+    and v4) samples with
     every participating finger in phase 3, each participating finger's true joint-torque sum
     within `MetricParams.hold_tolerance` (35 %) of its planned grasp torque sum; released: phase
     5 reached after the grasp and no participating finger touching the object at the end; the
@@ -149,8 +150,10 @@ class FluidGripEnv(gym.Env):
       radius (a crushed object, past the contact model), or a non-finite state.
       `info["failure"]` names the bound; the sample is rolled back, so the observation, the
       reward (0) and the metrics are those of the last state within the bounds.
-    - Truncation: at the plan's end, k_max samples (70 by default), by the env itself, or
-      earlier by a shorter TimeLimit (the registration's is 70).
+    - Truncation: at the plan's end, k_max samples (35 in v6, 70 in v5 and v4), by the env
+      itself, or earlier by a shorter TimeLimit. The registration's is the id's k_max
+      (`versions.episode_steps`); with `params` of another sample time pass
+      `max_episode_steps=episode_steps(params)` to `gym.make`, as `evaluate` and `train` do.
 
     ## Arguments
     | Parameter        | Type                     | Default  | Description                         |
@@ -185,7 +188,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v5", scenario=5)
+    >>> env = gym.make("FluidGrip-v6", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -193,6 +196,9 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v6: v5's structure at a sample time of 0.1 s (35 samples an episode), with the gains and
+      pads refitted there (`versions.V6_CHANGES`; docs/model.md): 63 of the paper's 72 Table
+      III/IV entries (v5: 43), every valve and pump count of Tables III/IV within a factor of 2.
     - v5: the distal joints hold their posture while a finger presses (`PlanParams.hold`), a
       pressing joint's open valve is not read as contact loss, the position loop integrates
       inside its tolerance, with the gains and pads calibrated on them
@@ -355,7 +361,7 @@ class FluidGripEnv(gym.Env):
         the same frame in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v5', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v6', render_mode='rgb_array')")
             return None
         if self.render_mode == "human" and self._window is None and (
                 why := _display_reason()) is not None:

@@ -7,7 +7,7 @@ function the single env's step calls once (`episode.step_sample`: references, cl
 sample, monitor, criteria, reward terms, observation); the infos are the single env's entries
 (`info.step_fields`, `task.batch_criteria`) as numpy over the batch. Each row has an RNG of its
 own, seeded as the single env's. Each row gives exactly what
-`gym.make_vec("FluidGrip-v5", n, vectorization_mode="sync")` gives: observations, rewards,
+`gym.make_vec("FluidGrip-v6", n, vectorization_mode="sync")` gives: observations, rewards,
 terminations, truncations and infos, bit for bit (tested).
 """
 
@@ -60,7 +60,7 @@ class FluidGripVectorEnv(VectorEnv):
 
     ## Rewards, episode end, info
     As the single env (FluidGripEnv's docstring), per row; each episode is truncated after
-    `max_episode_steps` samples (the registration's TimeLimit, 70) or at the plan's end,
+    `max_episode_steps` samples (the registration's TimeLimit: the plan's samples) or at its end,
     whichever comes first. Infos follow Gymnasium's
     vector convention: every key holds an array over the envs and `_key` marks the rows that
     have it; a row reset by autoreset carries the reset info (`plan`, `object`) instead of the
@@ -70,7 +70,7 @@ class FluidGripVectorEnv(VectorEnv):
     | Parameter           | Type | Default | Description                                       |
     |---------------------|------|---------|---------------------------------------------------|
     | `num_envs`          | int  | 1       | rows of the batch                                 |
-    | `max_episode_steps` | int  | 70      | truncation                                        |
+    | `max_episode_steps` | int  | k_max   | truncation (None: the plan's k_max samples)       |
     | `num_threads`       | int  | 1       | threads the rows are stepped on (numba's, at most |
     |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); 1: no threads, |
     |                     |      |         | the default: faster than a SyncVectorEnv at any   |
@@ -91,16 +91,17 @@ class FluidGripVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int = 70,
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  num_threads: int = 1, **env_kwargs):
         num_envs = check_integer("num_envs", num_envs, 1, 100000)
-        max_episode_steps = check_integer("max_episode_steps", max_episode_steps, 1, 100000)
+        if max_episode_steps is not None:
+            max_episode_steps = check_integer("max_episode_steps", max_episode_steps, 1, 100000)
         cores = numba.config.NUMBA_NUM_THREADS
         self.num_threads = check_integer("num_threads", num_threads, 1, cores)
         kw = dict(env_kwargs)
         if kw.pop("render_mode", None) is not None:
             raise ValueError("render_mode must be None for FluidGripVectorEnv (render single "
-                             "envs: gym.make('FluidGrip-v5', render_mode='rgb_array'))")
+                             "envs: gym.make('FluidGrip-v6', render_mode='rgb_array'))")
         if kw.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{kw['integrator']!r}")
@@ -110,8 +111,8 @@ class FluidGripVectorEnv(VectorEnv):
         scenario = kw.pop("scenario", "random")
         ranges = random_ranges_of(kw.pop("random_ranges", None))
         self.num_envs = B = int(num_envs)
-        self.max_episode_steps = int(max_episode_steps)
         self.sim = sim = GraspSimulation(**kw)
+        self.max_episode_steps = sim.k_max if max_episode_steps is None else int(max_episode_steps)
         self.object_source = ObjectSource(scenario, ranges, sim)
         # an episode ends at the TimeLimit or with the plan, whichever comes first (as the
         # single env wrapped in TimeLimit)

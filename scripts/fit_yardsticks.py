@@ -1,0 +1,231 @@
+"""How far do global gains around FluidGrip-v5's structure go towards the controller issue's
+per-kind yardsticks, at the sample time the paper leaves open, without losing the grasp?
+A one-objective optuna search (issue 31, item 3).
+
+    python scripts/fit_yardsticks.py [--sample-time 0.1] [--trials 1500] [--workers 2] \
+        [--objects 200] [--noise-seeds 6] [--storage runs/fit/yardsticks.log] [--out DIR]
+
+Every trial is FluidGrip-v5's parameters (`versions.V5_CHANGES`: the posture hold, the open-valve
+blanking, the conditional integral) at the sample time t_a, with the substeps scaled so that the
+RK4 step stays v5's, and the values of SPACE (global: the same for every scenario and policy).
+Both baselines run the six Table II scenarios noise-free at seed 0, and with ideal detection.
+A trial that keeps every hard claim both ways also runs the Petri net on `--objects` random
+objects (reset seeds 0..objects-1), and both baselines under the documented sensor noise on the
+reset seeds 0..noise_seeds-1. Maximised:
+
+    100 x success + 10 x (noise seeds with every hard claim) / noise_seeds + entries
+    + (min(n_uV, 10) + min(n_uP, 10) + min(dy, 7) + 2 S2) / 2 - 5 max(0, |dy offset| - 0.2 cm)
+
+the per-kind counts of `metrics.yardsticks`, capped at the issue's targets, so that a kind past
+its target buys nothing; a trial that loses a hard claim scores 200 less. The search resumes
+from --storage (optuna's journal file); the study's name holds t_a. The best trials, by success
+among those with at least 60 entries and by entries among those with success >= 0.90 on the
+objects, go to <out>/fit_yardsticks_ta<ms>ms.md and .json, with v5 itself at that t_a; score
+them on noise seeds and objects that the search did not see with scripts/bench_candidates.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fluidgrip_env import metrics
+from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
+from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.trials import run_remaining
+from fluidgrip_env.params import DEG
+from fluidgrip_env.versions import PARAMS, V5_CHANGES, with_changes
+
+POLICIES = ("petri-net", "no-coordination")
+# (trial name, GripperParams key, low, high, scale to SI or None: a factor on v5's pair, log)
+SPACE = (
+    ("angle_tolerance_deg", "controller.angle_tolerance", 1.0, 5.0, DEG, False),
+    ("position_flow_gain", "controller.position_flow_gain", 0.3, 2.0, 1.0, False),
+    ("position_keep_open", "controller.position_keep_open", 0.3, 1.5, 1.0, False),
+    ("flow_gain", "controller.flow_gain", 0.4, 2.0, 1.0, False),
+    ("keep_open", "controller.keep_open", 0.4, 1.5, 1.0, False),
+    ("integral_gain", "controller.integral_gain", 0.0, 1.5, 1.0, False),
+    ("position_integral_gain", "controller.position_integral_gain", 0.0, 5.0, 1.0, False),
+    ("reverse_ratio", "controller.reverse_ratio", 1.0, 2.5, 1.0, False),
+    ("torque_weight", "controller.torque_weight", 1.0, 3.0, 1.0, False),
+    ("torque_tolerance_rel", "controller.torque_tolerance_rel", 0.1, 0.4, 1.0, False),
+    ("position_torque_limit", "controller.position_torque_limit", 0.8, 2.5, 1.0, False),
+    ("torque_overshoot_deg", "controller.torque_overshoot", 10.0, 40.0, DEG, False),
+    ("on_torque_scale", "detection.on_torque", 0.7, 1.5, None, False),
+    ("pad_stiffness", "contact.pad_stiffness", 100.0, 800.0, 1.0, True),
+    ("pad_friction", "contact.pad_friction", 0.3, 1.0, 1.0, False),
+)
+TARGETS = {"n_uV": 10, "n_uP": 10, "dy": 7}  # the issue's per-kind targets (of 12, 12, 10)
+
+
+def v5_values() -> dict:
+    """The trial values of FluidGrip-v5's parameters."""
+    return {name: 1.0 if scale is None else V5_CHANGES[key] / scale
+            for name, key, _, _, scale, _ in SPACE}
+
+
+def changes_of(values: dict, sample_time: float) -> dict:
+    """GripperParams changes of a trial: v5's, at `sample_time` with v5's RK4 step."""
+    v5 = PARAMS["FluidGrip-v5"].sim
+    out = {**V5_CHANGES, "sim.sample_time": sample_time,
+           "sim.substeps": max(1, round(v5.substeps * sample_time / v5.sample_time))}
+    for name, key, _, _, scale, _ in SPACE:
+        out[key] = (tuple(values[name] * x for x in V5_CHANGES[key]) if scale is None
+                    else values[name] * scale)
+    return out
+
+
+def figures(changes: dict, objects: int, noise_seeds: int) -> dict:
+    """A configuration's per-kind counts and claims; where the claims hold, its success and the
+    noise seeds (0..noise_seeds-1, the documented sensor noise) on which every hard claim
+    holds."""
+    params = with_changes(changes)
+    recs = evaluate(POLICIES, range(1, 7), seed=0, env_kwargs={"params": params})
+    y = metrics.yardsticks(recs)
+    out = {"entries": metrics.paper_agreement(recs)[0],
+           "kinds": {k: v[0] for k, v in y.kinds.items()}, "s2": y.s2[0],
+           "dy_offset_cm": y.dy_offset_cm, "claims": metrics.hard_claims_hold(recs),
+           "claims_ideal": False, "success": None, "noise_held": None}
+    if out["claims"]:
+        ideal = evaluate(POLICIES, range(1, 7), seed=0,
+                         env_kwargs={"params": params, "detection": "ideal"})
+        out["claims_ideal"] = metrics.hard_claims_hold(ideal)
+    if out["claims"] and out["claims_ideal"]:
+        env = make_env("random", params=params)
+        policy = make_policy("petri-net", env)
+        out["success"] = float(np.mean([bool(run_episode(env, policy, seed=s)[0]["is_success"])
+                                        for s in range(objects)]))
+        env.close()
+        out["noise_held"] = sum(metrics.hard_claims_hold(evaluate(
+            POLICIES, range(1, 7), seed=s, env_kwargs={"params": params, "sensor_noise": True}))
+            for s in range(noise_seeds))
+    return out
+
+
+def score(f: dict, noise_seeds: int) -> float:
+    k = f["kinds"]
+    s = (f["entries"] + 0.5 * (sum(min(k[n], t) for n, t in TARGETS.items()) + 2 * f["s2"])
+         - 5.0 * max(0.0, abs(f["dy_offset_cm"]) - 0.2))
+    if f["success"] is None:
+        return s - 200.0
+    return s + 100.0 * f["success"] + 10.0 * f["noise_held"] / max(noise_seeds, 1)
+
+
+def _study(storage: str, sample_time: float, seed: int):
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.create_study(
+        study_name=f"fit_yardsticks_ta{sample_time * 1e3:g}ms",
+        storage=JournalStorage(JournalFileBackend(storage)), direction="maximize",
+        sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=40), load_if_exists=True)
+
+
+def _worker(storage: str, sample_time: float, objects: int, noise_seeds: int, seed: int,
+            n: int) -> None:
+    def objective(trial):
+        values = {name: trial.suggest_float(name, lo, hi, log=log)
+                  for name, _, lo, hi, _, log in SPACE}
+        f = figures(changes_of(values, sample_time), objects, noise_seeds)
+        for k, v in f.items():
+            trial.set_user_attr(k, v)
+        return score(f, noise_seeds)
+
+    _study(storage, sample_time, seed).optimize(objective, n_trials=n)
+
+
+def row(label, values: dict, f: dict, noise_seeds: int) -> str:
+    k = f["kinds"]
+    success = "-" if f["success"] is None else f"{f['success']:.3f}"
+    noise = "-" if f["noise_held"] is None else f"{f['noise_held']}/{noise_seeds}"
+    return (f"| {label} | {f['entries']} | {k['phases']} | {k['Q_e']} | {k['n_uV']} | "
+            f"{k['n_uP']} | {k['dy']} | {f['dy_offset_cm']:+.2f} | {f['s2']} | "
+            f"{'yes' if f['claims'] and f['claims_ideal'] else 'no'} | {noise} | {success} | "
+            + " | ".join(f"{values[s[0]]:.3g}" for s in SPACE) + " |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sample-time", type=float, default=0.1, help="t_a, s (default 0.1)")
+    ap.add_argument("--trials", type=int, default=1500, help="in all, over the workers")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--objects", type=int, default=200,
+                    help="random objects for the Petri net's success in each trial")
+    ap.add_argument("--noise-seeds", type=int, default=6,
+                    help="sensor-noise seeds on which each trial's hard claims are counted")
+    ap.add_argument("--storage", default="runs/fit/yardsticks.log")
+    ap.add_argument("--out", help="folder of the results (default: a new temporary one; "
+                                  "benchmarks/fit holds the committed ones)")
+    args = ap.parse_args()
+    for name, lo, hi in (("sample_time", 0.01, 0.2), ("trials", 0, 100000), ("workers", 1, 64),
+                         ("objects", 1, 100000), ("noise_seeds", 0, 100)):
+        v = getattr(args, name)
+        if not lo <= v <= hi:
+            sys.exit(f"error: --{name.replace('_', '-')} must be in {lo}..{hi}, got {v}")
+    args.out = out_or_temporary(args.out, "fit_yardsticks")
+
+    Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    study = _study(args.storage, args.sample_time, 0)
+    if not study.trials:  # v5 itself first (its values lie inside SPACE's ranges)
+        study.enqueue_trial(v5_values())
+    run_remaining(study, args.trials, args.workers, _worker,
+                  lambda i, n: (args.storage, args.sample_time, args.objects, args.noise_seeds,
+                                i, n))
+    report(_study(args.storage, args.sample_time, 0), args, time.perf_counter() - t0)
+
+
+def report(study, args, wall: float) -> None:
+    import optuna
+
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    graspers = [t for t in done if t.user_attrs["success"] is not None]
+    by_success = sorted((t for t in graspers if t.user_attrs["entries"] >= 60),
+                        key=lambda t: -t.user_attrs["success"])[:5]
+    by_entries = sorted((t for t in graspers if t.user_attrs["success"] >= 0.9),
+                        key=lambda t: -t.value)[:5]
+    v5 = figures(changes_of(v5_values(), args.sample_time), args.objects, args.noise_seeds)
+    ta_ms = f"{args.sample_time * 1e3:g}"
+    cmd = "python scripts/fit_yardsticks.py " + " ".join(sys.argv[1:])
+    rows = {"success, of those with >= 60 entries": by_success,
+            "entries, of those with success >= 0.90": by_entries}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"fit_yardsticks_ta{ta_ms}ms"
+    (out / f"{stem}.json").write_text(json.dumps(
+        {"command": cmd.strip(), "wall_s": wall, "trials": len(done),
+         "keep_claims": len(graspers), "sample_time": args.sample_time,
+         "objects": args.objects, "noise_seeds": args.noise_seeds,
+         "v5": {"params": v5_values(), **v5},
+         "best": {k: [{"trial": t.number, "params": t.params, **t.user_attrs} for t in v]
+                  for k, v in rows.items()}}, indent=2) + "\n")
+    head = ("| trial | entries | phases | Q_e | n_uV | n_uP | dy | dy offset cm | S2 | claims | "
+            "claims under noise | success | " + " | ".join(s[0] for s in SPACE) + " |")
+    lines = [f"Command: `{cmd.strip()}` ({wall:.0f} s this call; {len(done)} trials in the "
+             f"journal, {len(graspers)} keep every hard claim noise-free and with ideal "
+             "detection)", "",
+             f"FluidGrip-v5's structure at t_a = {args.sample_time:g} s (RK4 step kept), the "
+             f"Petri net's success on random objects 0-{args.objects - 1}, the noise seeds 0-"
+             f"{args.noise_seeds - 1} with every hard claim; per kind, the entries "
+             "within tolerance (of 10, 12, 12, 12, 10; S2 of 6). The issue's targets: n_uV >= 10, "
+             "n_uP >= 10, dy >= 7 with the offset within 0.2 cm, S2 6, Q_e 12, entries >= 60, "
+             "success >= 0.90.", ""]
+    for title, ts in rows.items():
+        lines += [f"Best by {title}:", "", head, "|---" * (12 + len(SPACE)) + "|",
+                  row(f"v5 at {ta_ms} ms", v5_values(), v5, args.noise_seeds)]
+        lines += [row(t.number, t.params, t.user_attrs, args.noise_seeds) for t in ts]
+        lines += [""] if ts else ["", "(none)", ""]
+    (out / f"{stem}.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
