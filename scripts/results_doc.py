@@ -84,7 +84,7 @@ def yardsticks() -> list[str]:
 def candidates() -> list[str]:
     d = _load("candidates/candidates.json")
     a = d["args"]
-    out = ["## FluidGrip-v5 against v4, and the candidates", "",
+    out = ["## The registered ids against v4, and the candidates", "",
            f"From [`benchmarks/candidates/candidates.json`](../benchmarks/candidates/"
            f"candidates.json), made by `{d['command']}`. Entries per kind as issue 31 counts "
            f"them; noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1} (the documented "
@@ -159,9 +159,13 @@ def learned() -> list[str]:
     return [*out, ""]
 
 
-def learned_v5() -> list[str]:
-    """The learned agents of the current env, each paired with the Petri net (issue 34)."""
-    name = "learned/v5/benchmark.json"
+# the folders of the learned agents paired with the Petri net (issue 34), newest id first
+PAIRED = ("learned/v6", "learned/v5")
+
+
+def learned_paired(folder: str) -> list[str]:
+    """One env id's learned agents, each paired with the Petri net (issue 34)."""
+    name = f"{folder}/benchmark.json"
     if not (ROOT / "benchmarks" / name).is_file():
         return []
     d = _load(name)
@@ -170,7 +174,7 @@ def learned_v5() -> list[str]:
     pooled = [r for r in d["paired"] if r["member"] == "pooled" or r["group"] not in multi]
     out = ["## Learned agents on " + d["env_id"], "",
            f"From [`benchmarks/{name}`](../benchmarks/{name}) (commands and models: "
-           "[`benchmarks/learned/v5/`](../benchmarks/learned/v5/README.md)). "
+           f"[`benchmarks/{folder}/`](../benchmarks/{folder}/README.md)). "
            f"{d['heldout']} held-out random objects (env seeds from {d['heldout_seed']}); each "
            "policy against the Petri net on the same objects: exact McNemar for success, "
            "paired 95 % CIs of the differences.", "",
@@ -260,8 +264,10 @@ def headline() -> str:
             f"{pol['no-coordination']['is_success']:.3f}; no trivial policy more than "
             f"{trivial:.3f}. Of the paper's {p['total']} Table III/IV entries, {p['within']} "
             "agree within tolerance.")
-    if (ROOT / "benchmarks" / "learned" / "v5" / "benchmark.json").is_file():
-        d = _load("learned/v5/benchmark.json")
+    newest = next((f for f in PAIRED if (ROOT / "benchmarks" / f / "benchmark.json").is_file()),
+                  None)
+    if newest is not None:
+        d = _load(f"{newest}/benchmark.json")
         rows = [r for r in d["paired"] if r["member"] == "pooled"]
         if rows:
             text += (f" Learned agents on {d['env_id']} against the Petri net's "
@@ -279,7 +285,8 @@ def generate() -> str:
             "`benchmarks/`; do not edit by hand. The model behind the figures: "
             "[`model.md`](model.md); how each release changed them: "
             "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
-    parts = [head, paper(), yardsticks(), candidates(), ceiling(), noise(), learned_v5(),
+    parts = [head, paper(), yardsticks(), candidates(), ceiling(), noise(),
+             *(learned_paired(f) for f in PAIRED),
              learned(), sweep(), robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
