@@ -94,8 +94,9 @@ def episode_steps(params: GripperParams) -> int:
 
 def with_time_limit(env_kwargs: dict) -> dict:
     """`gym.make` kwargs whose TimeLimit is their own `params`' plan (the id's TimeLimit is its
-    own params'), unless they name `max_episode_steps` themselves."""
-    if env_kwargs.get("params") is None:
+    own params'), unless they name `max_episode_steps` themselves (params that are not
+    GripperParams are left to the env, which refuses them in one line)."""
+    if not isinstance(env_kwargs.get("params"), GripperParams):
         return dict(env_kwargs)
     return {"max_episode_steps": episode_steps(env_kwargs["params"])} | env_kwargs
 

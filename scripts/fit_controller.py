@@ -237,7 +237,11 @@ def main() -> None:
     if not study.trials:  # the search starts from the defaults and 0.9.0's pulsed loop
         study.enqueue_trial(defaults())
         study.enqueue_trial(pulsed())
-    run_remaining(study, args.trials, args.workers, _worker, lambda i, n: (args.storage, cfg, i, n))
+    try:
+        run_remaining(study, args.trials, args.workers, _worker,
+                      lambda i, n: (args.storage, cfg, i, n))
+    except RuntimeError as e:  # a dead worker: one line, the journal kept
+        sys.exit(f"error: {e}")
     report(_study(args.storage, cfg, 0), args, cfg, time.perf_counter() - t0)
 
 

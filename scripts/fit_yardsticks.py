@@ -177,9 +177,12 @@ def main() -> None:
     study = _study(args.storage, args.sample_time, 0)
     if not study.trials:  # v5 itself first (its values lie inside SPACE's ranges)
         study.enqueue_trial(v5_values())
-    run_remaining(study, args.trials, args.workers, _worker,
-                  lambda i, n: (args.storage, args.sample_time, args.objects, args.noise_seeds,
-                                i, n))
+    try:
+        run_remaining(study, args.trials, args.workers, _worker,
+                      lambda i, n: (args.storage, args.sample_time, args.objects,
+                                    args.noise_seeds, i, n))
+    except RuntimeError as e:  # a dead worker: one line, the journal kept
+        sys.exit(f"error: {e}")
     report(_study(args.storage, args.sample_time, 0), args, time.perf_counter() - t0)
 
 

@@ -63,6 +63,11 @@ def test_params_of_another_sample_time_get_their_own_time_limit():
     want = evaluate(POLICIES, [1, 5], env_id="FluidGrip-v4")
     assert [(r["q_e"], r["n_uv"], r["is_success"]) for r in got] == \
         [(r["q_e"], r["n_uv"], r["is_success"]) for r in want]
+    # params that are not GripperParams are the env's to refuse, in its one line
+    from fluidgrip_env.versions import with_time_limit
+    assert with_time_limit({"params": {"sim": 1}}) == {"params": {"sim": 1}}
+    with pytest.raises(TypeError, match=r"^params must be a GripperParams, got dict"):
+        evaluate(POLICIES[:1], [1], env_kwargs={"params": {"sim": 1}})
     # the vector env built directly ends with its own plan
     from fluidgrip_env.envs.vector import FluidGripVectorEnv
     for env_id in fluidgrip_env.ENV_IDS:

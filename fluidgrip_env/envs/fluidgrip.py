@@ -198,7 +198,9 @@ class FluidGripEnv(gym.Env):
     ## Version History
     - v6: v5's structure at a sample time of 0.1 s (35 samples an episode), with the gains and
       pads refitted there (`versions.V6_CHANGES`; docs/model.md): 63 of the paper's 72 Table
-      III/IV entries (v5: 43), every valve and pump count of Tables III/IV within a factor of 2.
+      III/IV entries (v5: 43), every valve and pump count of Tables III/IV within a factor of 2;
+      the Petri net grasps as on v5, but less with the plan made for the true object (0.825
+      against v5's 0.985: docs/model.md, section 2).
     - v5: the distal joints hold their posture while a finger presses (`PlanParams.hold`), a
       pressing joint's open valve is not read as contact loss, the position loop integrates
       inside its tolerance, with the gains and pads calibrated on them

@@ -70,7 +70,7 @@ class FluidGripVectorEnv(VectorEnv):
     | Parameter           | Type | Default | Description                                       |
     |---------------------|------|---------|---------------------------------------------------|
     | `num_envs`          | int  | 1       | rows of the batch                                 |
-    | `max_episode_steps` | int  | k_max   | truncation (None: the plan's k_max samples)       |
+    | `max_episode_steps` | int, None | None | truncation (None: the plan's k_max samples)  |
     | `num_threads`       | int  | 1       | threads the rows are stepped on (numba's, at most |
     |                     |      |         | `numba.config.NUMBA_NUM_THREADS`); 1: no threads, |
     |                     |      |         | the default: faster than a SyncVectorEnv at any   |
