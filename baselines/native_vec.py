@@ -27,8 +27,9 @@ class NativeVecEnv(VecEnv):
 
     def __init__(self, env_id: str, num_envs: int, **env_kwargs):
         self.proto = gym.make(env_id, **env_kwargs).unwrapped  # plan and spaces for the wrappers
-        kw = {"max_episode_steps": gym.spec(env_id).max_episode_steps} | with_time_limit(env_kwargs)
-        self.venv = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kw)
+        # the registration's TimeLimit, or that of the params' own plan (versions.with_time_limit)
+        self.venv = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
+                                 **with_time_limit(env_kwargs))
         super().__init__(num_envs, self.venv.single_observation_space,
                          self.venv.single_action_space)
         self._actions = None
