@@ -23,10 +23,10 @@ RUNS = (("petri-net", "petri-net", False), ("no-coordination", "no-coordination"
         ("no-coordination, true plan", "no-coordination", True))
 
 
-def random_objects(seeds, env_id: str = LATEST) -> list:
+def random_objects(seeds, env_id: str = LATEST, **env_kwargs) -> list:
     """The random objects that `reset(seed=s)` draws, one per seed (the distribution of
     `scenario="random"`)."""
-    env = make_env("random", env_id)
+    env = make_env("random", env_id, **env_kwargs)
     objects = []
     for s in seeds:
         env.reset(seed=int(s))
@@ -44,6 +44,18 @@ def object_runs(obj, seed: int, env_id: str = LATEST) -> dict:
         out[name] = bool(rec["is_success"])
         env.close()
     return out
+
+
+def true_plan_wins(seeds, env_id: str = LATEST, **env_kwargs) -> list[bool]:
+    """Per reset seed: whether the Petri net grasps its random object with the plan made for the
+    true object (RUNS' "petri-net, true plan"), in the env `env_id` made with `env_kwargs`."""
+    wins = []
+    for s, obj in zip(seeds, random_objects(seeds, env_id, **env_kwargs), strict=True):
+        env = make_env(obj, env_id, planned_object=obj, **env_kwargs)
+        wins.append(bool(run_episode(env, make_policy("petri-net", env), seed=int(s))[0]
+                         ["is_success"]))
+        env.close()
+    return wins
 
 
 def summarise(wins: dict[str, list[bool]], objects: list, seeds: list[int]) -> dict:

@@ -143,7 +143,7 @@ def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
     nv = 0.0
     for q in range(N):
         uv_prev[q] = uv_new[q]
-        nv += uv_new[q]
+        nv += 1.0 if uv_new[q] > 0.0 else 0.0  # a valve sample, whatever its duty
     up_prev = cs[at(CS_UP, N, 0)]
     cs[at(CS_UP, N, 0)] = up
     cs[at(CS_PLM, N, 0)] = aux[A_PL]

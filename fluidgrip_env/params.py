@@ -247,6 +247,11 @@ class ControllerParams:
     # leaves is closed in the end (0: a pure dead band)
     position_integral_gain: float = 0.0
     p_guard_low: float = -0.6e5         # Pa: never ask the line for less while draining
+    # pulse width modulation of the on/off valves: the shortest pulse a valve makes, as a
+    # fraction of the sample. 1: an open valve stays open for the whole sample; below 1 each open
+    # valve's duty is sized to its own joint's volume at the line pressure that the most
+    # demanding one needs fully open, and is at least this (and the valve's switching time)
+    valve_min_duty: float = 1.0
 
     def __post_init__(self):
         freeze_sequences(self)
@@ -267,6 +272,7 @@ class ControllerParams:
                            lo_open=True)
         check_range("ControllerParams.torque_tolerance_rel", self.torque_tolerance_rel, 0.0, 1.0)
         check_range("ControllerParams.p_guard_low", self.p_guard_low, -1.0e5, 0.0)
+        check_range("ControllerParams.valve_min_duty", self.valve_min_duty, 0.0, 1.0)
 
 
 @dataclass(frozen=True)

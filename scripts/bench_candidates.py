@@ -1,7 +1,8 @@
 """Controller candidates against the controller issue's yardsticks (issue 31).
 
     python scripts/bench_candidates.py [--candidates benchmarks/candidates/changes.json] \
-        [--seeds 20] [--seed0 6] [--objects 400] [--object0 100] [--workers 2] [--out DIR]
+        [--seeds 20] [--seed0 6] [--objects 400] [--object0 100] [--true-plan-objects 200] \
+        [--workers 2] [--out DIR]
 
 A candidate is a set of GripperParams changes, "group.field": value in SI units (a list for a
 tuple), on top of the defaults (FluidGrip-v4's parameters). The registered ids come first
@@ -14,7 +15,9 @@ Per candidate:
   and the paired 95 % CI of Q_e with coordination minus without it, the seeds on which it is
   negative, and the mean difference of n_uV;
 - the success of both baselines on the random objects object0 .. object0 + objects - 1, and
-  the Petri net's against the first candidate's on the same objects (exact McNemar).
+  the Petri net's against the first candidate's on the same objects (exact McNemar);
+- the Petri net's success with the plan made for the true object (baselines/ceiling.py) on the
+  ceiling's objects 2000000 .. 2000000 + true_plan_objects - 1.
 The defaults of --seed0 and --object0 leave out the noise seeds 0-5 and the objects 0-149 that a
 search may have fitted on. candidates.json and candidates.md, with the command, go to --out
 (default: a new temporary folder).
@@ -32,12 +35,14 @@ from pathlib import Path
 import numpy as np
 
 from fluidgrip_env import metrics
+from fluidgrip_env.baselines.ceiling import true_plan_wins
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.paired import mcnemar
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.versions import CHANGES, with_changes
 
 POLICIES = ("petri-net", "no-coordination")
+TRUE_PLAN_SEED0 = 2000000  # the ceiling's objects (scripts/bench_ceiling.py)
 DEFAULT_FILE = Path(__file__).resolve().parent.parent / "benchmarks" / "candidates" / \
     "changes.json"
 
@@ -61,6 +66,11 @@ def _success(job):
     out = [bool(run_episode(env, pol, seed=s)[0]["is_success"]) for s in seeds]
     env.close()
     return out
+
+
+def _true_plan(job):
+    changes, seeds = job
+    return true_plan_wins(seeds, params=with_changes(changes))
 
 
 def figures(changes: dict, args, pool) -> dict:
@@ -94,6 +104,11 @@ def figures(changes: dict, args, pool) -> dict:
                         strict=True))
         out["wins"][policy] = [wins[s] for s in seeds]  # in object order
         out["success"][policy] = float(np.mean(out["wins"][policy]))
+    seeds = list(range(TRUE_PLAN_SEED0, TRUE_PLAN_SEED0 + args.true_plan_objects))
+    parts = pool.map(_true_plan, [(changes, seeds[i::args.workers])
+                                  for i in range(args.workers)])
+    out["true_plan_success"] = (float(np.mean([w for p in parts for w in p])) if seeds
+                                else None)
     return out
 
 
@@ -111,11 +126,13 @@ def markdown(result: dict) -> str:
     lines = [f"Command: `{result['command']}` (package {result['version']}, "
              f"{result['wall_s']:.0f} s)", "",
              f"Noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1}; random objects "
-             f"{a['object0']}-{a['object0'] + a['objects'] - 1}. Entries per kind as the "
+             f"{a['object0']}-{a['object0'] + a['objects'] - 1}; with the plan made for the "
+             f"true object, objects {TRUE_PLAN_SEED0}-"
+             f"{TRUE_PLAN_SEED0 + a.get('true_plan_objects', 0) - 1}. Entries per kind as the "
              "controller issue counts them (`metrics.yardsticks`).", "",
              "| candidate | entries | phases | Q_e | n_uV | n_uP | Δy | S2 | Δy offset cm | "
              "claims / ideal | noise: claims, phase claims | Petri net success | plan "
-             "success |", "|---" * 13 + "|"]
+             "success | Petri net, true plan |", "|---" * 14 + "|"]
     for name, f in result["candidates"].items():
         k = f["kinds"]
         lines.append(
@@ -124,7 +141,9 @@ def markdown(result: dict) -> str:
             f"{f['dy_offset_cm']:+.2f} | {'yes' if f['claims'] else 'no'} / "
             f"{'yes' if f['claims_ideal'] else 'no'} | {f['noise']['claims']}, "
             f"{f['noise']['phase_claims']} of {a['seeds']} | "
-            f"{f['success']['petri-net']:.3f} | {f['success']['no-coordination']:.3f} |")
+            f"{f['success']['petri-net']:.3f} | {f['success']['no-coordination']:.3f} | "
+            + ("-" if f.get("true_plan_success") is None else f"{f['true_plan_success']:.3f}")
+            + " |")
     lines += ["", "Under noise, per scenario S1-S6: Q_e with coordination minus without, mean "
               "[paired 95 % CI] (seeds with it negative); n_uV with minus without, mean.", ""]
     for name, f in result["candidates"].items():
@@ -152,12 +171,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed0", type=int, default=6)
     ap.add_argument("--objects", type=int, default=400)
     ap.add_argument("--object0", type=int, default=100)
+    ap.add_argument("--true-plan-objects", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", help="folder of the results (default: a new temporary one; "
                                   "benchmarks/candidates holds the committed ones)")
     args = ap.parse_args(argv)
     for name, lo, hi in (("seeds", 2, 1000), ("seed0", 0, 10**6), ("objects", 1, 10**5),
-                         ("object0", 0, 10**6), ("workers", 1, 64)):
+                         ("object0", 0, 10**6), ("true_plan_objects", 0, 10**5),
+                         ("workers", 1, 64)):
         if not lo <= getattr(args, name) <= hi:
             print(f"error: --{name} must be in {lo}..{hi}, got {getattr(args, name)}",
                   file=sys.stderr)
@@ -180,7 +201,8 @@ def main(argv=None) -> int:
                                                             else argv)
     result = {"command": cmd.strip(), "version": fluidgrip_env.__version__,
               "wall_s": time.perf_counter() - t0,
-              "args": {k: getattr(args, k) for k in ("seeds", "seed0", "objects", "object0")},
+              "args": {k: getattr(args, k) for k in ("seeds", "seed0", "objects", "object0",
+                                                     "true_plan_objects")},
               "changes": candidates, "candidates": results, "paired": paired(results)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -3,18 +3,24 @@ per-kind yardsticks, at the sample time the paper leaves open, without losing th
 A one-objective optuna search (issue 31, item 3).
 
     python scripts/fit_yardsticks.py [--sample-time 0.1] [--trials 1500] [--workers 2] \
-        [--objects 200] [--noise-seeds 6] [--storage runs/fit/yardsticks.log] [--out DIR]
+        [--objects 200] [--noise-seeds 6] [--pwm | --min-duty D] [--true-plan-objects 0] \
+        [--storage runs/fit/yardsticks.log] [--out DIR]
 
 Every trial is FluidGrip-v5's parameters (`versions.V5_CHANGES`: the posture hold, the open-valve
 blanking, the conditional integral) at the sample time t_a, with the substeps scaled so that the
-RK4 step stays v5's, and the values of SPACE (global: the same for every scenario and policy).
+RK4 step stays v5's, and the values of SPACE (global: the same for every scenario and policy);
+with --pwm, the valves' shortest pulse (ControllerParams.valve_min_duty; 1 is v5's on/off
+valves, below 1 each open valve's duty is sized to its own joint) is searched too; with
+--min-duty it is fixed at D.
 Both baselines run the six Table II scenarios noise-free at seed 0, and with ideal detection.
 A trial that keeps every hard claim both ways also runs the Petri net on `--objects` random
 objects (reset seeds 0..objects-1), and both baselines under the documented sensor noise on the
-reset seeds 0..noise_seeds-1. Maximised:
+reset seeds 0..noise_seeds-1, and, with --true-plan-objects, on that many of the ceiling's
+objects (reset seeds 2000000..) with the plan made for the true object. Maximised:
 
     100 x success + 10 x (noise seeds with every hard claim) / noise_seeds + entries
     + (min(n_uV, 10) + min(n_uP, 10) + min(dy, 7) + 2 S2) / 2 - 5 max(0, |dy offset| - 0.2 cm)
+    + 50 x true-plan success
 
 the per-kind counts of `metrics.yardsticks`, capped at the issue's targets, so that a kind past
 its target buys nothing; a trial that loses a hard claim scores 200 less. The search resumes
@@ -35,11 +41,12 @@ from pathlib import Path
 import numpy as np
 
 from fluidgrip_env import metrics
+from fluidgrip_env.baselines.ceiling import true_plan_wins
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.baselines.trials import run_remaining
 from fluidgrip_env.params import DEG
-from fluidgrip_env.versions import PARAMS, V5_CHANGES, with_changes
+from fluidgrip_env.versions import PARAMS, V5_CHANGES, V6_CHANGES, with_changes
 
 POLICIES = ("petri-net", "no-coordination")
 # (trial name, GripperParams key, low, high, scale to SI or None: a factor on v5's pair, log)
@@ -60,37 +67,55 @@ SPACE = (
     ("pad_stiffness", "contact.pad_stiffness", 100.0, 800.0, 1.0, True),
     ("pad_friction", "contact.pad_friction", 0.3, 1.0, 1.0, False),
 )
+# with --pwm (the value of v5 and v6: 1, no pulse width modulation)
+PWM_SPACE = ("valve_min_duty", "controller.valve_min_duty", 0.0, 1.0, 1.0, False)
 TARGETS = {"n_uV": 10, "n_uP": 10, "dy": 7}  # the issue's per-kind targets (of 12, 12, 10)
+TRUE_PLAN_SEED0 = 2000000  # the ceiling's objects (scripts/bench_ceiling.py), not fitted on
 
 
-def v5_values() -> dict:
+def space(pwm: bool = False) -> tuple:
+    return SPACE + ((PWM_SPACE,) if pwm else ())
+
+
+def v5_values(pwm: bool = False) -> dict:
     """The trial values of FluidGrip-v5's parameters."""
-    return {name: 1.0 if scale is None else V5_CHANGES[key] / scale
-            for name, key, _, _, scale, _ in SPACE}
+    return {name: 1.0 if scale is None else V5_CHANGES.get(key, 1.0) / scale
+            for name, key, _, _, scale, _ in space(pwm)}
 
 
-def changes_of(values: dict, sample_time: float) -> dict:
-    """GripperParams changes of a trial: v5's, at `sample_time` with v5's RK4 step."""
+def v6_values(pwm: bool = False) -> dict:
+    """The trial values of FluidGrip-v6's parameters (on_torque as its factor on v5's)."""
+    return {name: (V6_CHANGES[key][0] / V5_CHANGES[key][0] if scale is None
+                   else V6_CHANGES.get(key, 1.0) / scale)
+            for name, key, _, _, scale, _ in space(pwm)}
+
+
+def changes_of(values: dict, sample_time: float, pwm: bool = False,
+               min_duty: float | None = None) -> dict:
+    """GripperParams changes of a trial: v5's, at `sample_time` with v5's RK4 step (and the
+    valves' shortest pulse among the values where `pwm`, or fixed at `min_duty`)."""
     v5 = PARAMS["FluidGrip-v5"].sim
     out = {**V5_CHANGES, "sim.sample_time": sample_time,
            "sim.substeps": max(1, round(v5.substeps * sample_time / v5.sample_time))}
-    for name, key, _, _, scale, _ in SPACE:
+    if min_duty is not None:
+        out["controller.valve_min_duty"] = min_duty
+    for name, key, _, _, scale, _ in space(pwm):
         out[key] = (tuple(values[name] * x for x in V5_CHANGES[key]) if scale is None
                     else values[name] * scale)
     return out
 
 
-def figures(changes: dict, objects: int, noise_seeds: int) -> dict:
-    """A configuration's per-kind counts and claims; where the claims hold, its success and the
+def figures(changes: dict, objects: int, noise_seeds: int, true_plan: int = 0) -> dict:
+    """A configuration's per-kind counts and claims; where the claims hold, its success, the
     noise seeds (0..noise_seeds-1, the documented sensor noise) on which every hard claim
-    holds."""
+    holds, and the success on `true_plan` objects with the plan made for the true object."""
     params = with_changes(changes)
     recs = evaluate(POLICIES, range(1, 7), seed=0, env_kwargs={"params": params})
     y = metrics.yardsticks(recs)
     out = {"entries": metrics.paper_agreement(recs)[0],
            "kinds": {k: v[0] for k, v in y.kinds.items()}, "s2": y.s2[0],
            "dy_offset_cm": y.dy_offset_cm, "claims": metrics.hard_claims_hold(recs),
-           "claims_ideal": False, "success": None, "noise_held": None}
+           "claims_ideal": False, "success": None, "noise_held": None, "true_plan": None}
     if out["claims"]:
         ideal = evaluate(POLICIES, range(1, 7), seed=0,
                          env_kwargs={"params": params, "detection": "ideal"})
@@ -104,7 +129,16 @@ def figures(changes: dict, objects: int, noise_seeds: int) -> dict:
         out["noise_held"] = sum(metrics.hard_claims_hold(evaluate(
             POLICIES, range(1, 7), seed=s, env_kwargs={"params": params, "sensor_noise": True}))
             for s in range(noise_seeds))
+        if true_plan:
+            out["true_plan"] = true_plan_success(params, true_plan)
     return out
+
+
+def true_plan_success(params, n: int) -> float:
+    """The Petri net's success on the objects TRUE_PLAN_SEED0.. with w_r made for each true
+    object (baselines/ceiling.py's privileged run)."""
+    return float(np.mean(true_plan_wins(range(TRUE_PLAN_SEED0, TRUE_PLAN_SEED0 + n),
+                                        params=params)))
 
 
 def score(f: dict, noise_seeds: int) -> float:
@@ -113,42 +147,52 @@ def score(f: dict, noise_seeds: int) -> float:
          - 5.0 * max(0.0, abs(f["dy_offset_cm"]) - 0.2))
     if f["success"] is None:
         return s - 200.0
-    return s + 100.0 * f["success"] + 10.0 * f["noise_held"] / max(noise_seeds, 1)
+    return (s + 100.0 * f["success"] + 10.0 * f["noise_held"] / max(noise_seeds, 1)
+            + 50.0 * (f.get("true_plan") or 0.0))
 
 
-def _study(storage: str, sample_time: float, seed: int):
+def _name(sample_time: float, pwm: bool = False, min_duty: float | None = None) -> str:
+    """The study's name in the journal, also the stem of the report's files."""
+    return (f"fit_yardsticks_ta{sample_time * 1e3:g}ms" + ("_pwm" if pwm else "")
+            + ("" if min_duty is None else f"_duty{min_duty:g}"))
+
+
+def _study(storage: str, sample_time: float, seed: int, pwm: bool = False,
+           min_duty: float | None = None):
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna.create_study(
-        study_name=f"fit_yardsticks_ta{sample_time * 1e3:g}ms",
+        study_name=_name(sample_time, pwm, min_duty),
         storage=JournalStorage(JournalFileBackend(storage)), direction="maximize",
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=40), load_if_exists=True)
 
 
-def _worker(storage: str, sample_time: float, objects: int, noise_seeds: int, seed: int,
-            n: int) -> None:
+def _worker(args, seed: int, n: int) -> None:
     def objective(trial):
         values = {name: trial.suggest_float(name, lo, hi, log=log)
-                  for name, _, lo, hi, _, log in SPACE}
-        f = figures(changes_of(values, sample_time), objects, noise_seeds)
+                  for name, _, lo, hi, _, log in space(args.pwm)}
+        f = figures(changes_of(values, args.sample_time, args.pwm, args.min_duty), args.objects,
+                    args.noise_seeds, args.true_plan_objects)
         for k, v in f.items():
             trial.set_user_attr(k, v)
-        return score(f, noise_seeds)
+        return score(f, args.noise_seeds)
 
-    _study(storage, sample_time, seed).optimize(objective, n_trials=n)
+    _study(args.storage, args.sample_time, seed, args.pwm, args.min_duty).optimize(
+        objective, n_trials=n)
 
 
-def row(label, values: dict, f: dict, noise_seeds: int) -> str:
+def row(label, values: dict, f: dict, noise_seeds: int, pwm: bool = False) -> str:
     k = f["kinds"]
     success = "-" if f["success"] is None else f"{f['success']:.3f}"
     noise = "-" if f["noise_held"] is None else f"{f['noise_held']}/{noise_seeds}"
     return (f"| {label} | {f['entries']} | {k['phases']} | {k['Q_e']} | {k['n_uV']} | "
             f"{k['n_uP']} | {k['dy']} | {f['dy_offset_cm']:+.2f} | {f['s2']} | "
             f"{'yes' if f['claims'] and f['claims_ideal'] else 'no'} | {noise} | {success} | "
-            + " | ".join(f"{values[s[0]]:.3g}" for s in SPACE) + " |")
+            + f"{'-' if f.get('true_plan') is None else format(f['true_plan'], '.3f')} | "
+            + " | ".join(f"{values[s[0]]:.3g}" for s in space(pwm)) + " |")
 
 
 def main() -> None:
@@ -161,29 +205,41 @@ def main() -> None:
                     help="random objects for the Petri net's success in each trial")
     ap.add_argument("--noise-seeds", type=int, default=6,
                     help="sensor-noise seeds on which each trial's hard claims are counted")
+    ap.add_argument("--pwm", action="store_true",
+                    help="every trial with the valves' pulse width modulation "
+                         "(ControllerParams.valve_pwm)")
+    ap.add_argument("--min-duty", type=float,
+                    help="every trial with the valves' shortest pulse fixed at this fraction "
+                         "of the sample (ControllerParams.valve_min_duty, 0..1)")
+    ap.add_argument("--true-plan-objects", type=int, default=0,
+                    help="objects with the plan made for the true object in each trial's score")
     ap.add_argument("--storage", default="runs/fit/yardsticks.log")
     ap.add_argument("--out", help="folder of the results (default: a new temporary one; "
                                   "benchmarks/fit holds the committed ones)")
     args = ap.parse_args()
     for name, lo, hi in (("sample_time", 0.01, 0.2), ("trials", 0, 100000), ("workers", 1, 64),
-                         ("objects", 1, 100000), ("noise_seeds", 0, 100)):
+                         ("objects", 1, 100000), ("noise_seeds", 0, 100),
+                         ("true_plan_objects", 0, 100000)):
         v = getattr(args, name)
         if not lo <= v <= hi:
             sys.exit(f"error: --{name.replace('_', '-')} must be in {lo}..{hi}, got {v}")
+    if args.min_duty is not None and not (0.0 <= args.min_duty <= 1.0 and not args.pwm):
+        sys.exit(f"error: --min-duty must be in 0..1 and not given with --pwm, got "
+                 f"{args.min_duty}")
     args.out = out_or_temporary(args.out, "fit_yardsticks")
 
     Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    study = _study(args.storage, args.sample_time, 0)
-    if not study.trials:  # v5 itself first (its values lie inside SPACE's ranges)
-        study.enqueue_trial(v5_values())
+    study = _study(args.storage, args.sample_time, 0, args.pwm, args.min_duty)
+    if not study.trials:  # v5 and v6 themselves first (their values lie inside SPACE's ranges)
+        study.enqueue_trial(v5_values(args.pwm))
+        study.enqueue_trial(v6_values(args.pwm))
     try:
-        run_remaining(study, args.trials, args.workers, _worker,
-                      lambda i, n: (args.storage, args.sample_time, args.objects,
-                                    args.noise_seeds, i, n))
+        run_remaining(study, args.trials, args.workers, _worker, lambda i, n: (args, i, n))
     except RuntimeError as e:  # a dead worker: one line, the journal kept
         sys.exit(f"error: {e}")
-    report(_study(args.storage, args.sample_time, 0), args, time.perf_counter() - t0)
+    report(_study(args.storage, args.sample_time, 0, args.pwm, args.min_duty), args,
+           time.perf_counter() - t0)
 
 
 def report(study, args, wall: float) -> None:
@@ -195,36 +251,45 @@ def report(study, args, wall: float) -> None:
                         key=lambda t: -t.user_attrs["success"])[:5]
     by_entries = sorted((t for t in graspers if t.user_attrs["success"] >= 0.9),
                         key=lambda t: -t.value)[:5]
-    v5 = figures(changes_of(v5_values(), args.sample_time), args.objects, args.noise_seeds)
+    v5 = figures(changes_of(v5_values(args.pwm), args.sample_time, args.pwm, args.min_duty),
+                 args.objects,
+                 args.noise_seeds, args.true_plan_objects)
     ta_ms = f"{args.sample_time * 1e3:g}"
     cmd = "python scripts/fit_yardsticks.py " + " ".join(sys.argv[1:])
     rows = {"success, of those with >= 60 entries": by_success,
             "entries, of those with success >= 0.90": by_entries}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"fit_yardsticks_ta{ta_ms}ms"
+    stem = _name(args.sample_time, args.pwm, args.min_duty)
     (out / f"{stem}.json").write_text(json.dumps(
         {"command": cmd.strip(), "wall_s": wall, "trials": len(done),
          "keep_claims": len(graspers), "sample_time": args.sample_time,
          "objects": args.objects, "noise_seeds": args.noise_seeds,
-         "v5": {"params": v5_values(), **v5},
+         "v5": {"params": v5_values(args.pwm), **v5},
          "best": {k: [{"trial": t.number, "params": t.params, **t.user_attrs} for t in v]
                   for k, v in rows.items()}}, indent=2) + "\n")
     head = ("| trial | entries | phases | Q_e | n_uV | n_uP | dy | dy offset cm | S2 | claims | "
-            "claims under noise | success | " + " | ".join(s[0] for s in SPACE) + " |")
+            "claims under noise | success | true-plan success | "
+            + " | ".join(s[0] for s in space(args.pwm)) + " |")
     lines = [f"Command: `{cmd.strip()}` ({wall:.0f} s this call; {len(done)} trials in the "
              f"journal, {len(graspers)} keep every hard claim noise-free and with ideal "
              "detection)", "",
-             f"FluidGrip-v5's structure at t_a = {args.sample_time:g} s (RK4 step kept), the "
+             f"FluidGrip-v5's structure at t_a = {args.sample_time:g} s (RK4 step kept; "
+             + ("the valves' shortest pulse searched" if args.pwm else
+                "on/off valves" if args.min_duty is None else
+                f"the valves pulse width modulated, shortest pulse {args.min_duty:g} of a "
+                "sample") + "), the "
              f"Petri net's success on random objects 0-{args.objects - 1}, the noise seeds 0-"
              f"{args.noise_seeds - 1} with every hard claim; per kind, the entries "
              "within tolerance (of 10, 12, 12, 12, 10; S2 of 6). The issue's targets: n_uV >= 10, "
              "n_uP >= 10, dy >= 7 with the offset within 0.2 cm, S2 6, Q_e 12, entries >= 60, "
              "success >= 0.90.", ""]
     for title, ts in rows.items():
-        lines += [f"Best by {title}:", "", head, "|---" * (12 + len(SPACE)) + "|",
-                  row(f"v5 at {ta_ms} ms", v5_values(), v5, args.noise_seeds)]
-        lines += [row(t.number, t.params, t.user_attrs, args.noise_seeds) for t in ts]
+        lines += [f"Best by {title}:", "", head, "|---" * (13 + len(space(args.pwm))) + "|",
+                  row(f"v5 at {ta_ms} ms" + ("" if args.min_duty is None else " with it"),
+                      v5_values(args.pwm), v5, args.noise_seeds, args.pwm)]
+        lines += [row(t.number, t.params, t.user_attrs, args.noise_seeds, args.pwm)
+                  for t in ts]
         lines += [""] if ts else ["", "(none)", ""]
     (out / f"{stem}.md").write_text("\n".join(lines))
     print("\n".join(lines))

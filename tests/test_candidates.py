@@ -91,6 +91,11 @@ def test_the_yardstick_search_starts_from_v5_and_keeps_its_rk4_step():
     # every searched range holds v5's value, so the search's first trial is v5 itself
     for (name, _, lo, hi, _, _) in fit.SPACE:
         assert lo <= fit.v5_values()[name] <= hi, name
+    # with --pwm the shortest pulse is searched too, and v5's value of it (1) is v5's valves
+    assert with_changes(fit.changes_of(fit.v5_values(True), v5.sim.sample_time, True)) == v5
+    v6 = with_changes(fit.changes_of(fit.v6_values(True), 0.1, True))
+    assert v6.controller.valve_min_duty == 1.0
+    assert v6.controller.position_flow_gain == PARAMS["FluidGrip-v6"].controller.position_flow_gain
 
 
 @pytest.mark.parametrize("arg", ["--sample-time=0.5", "--trials=-1", "--objects=0"])

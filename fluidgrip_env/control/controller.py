@@ -22,7 +22,9 @@ the modified references w_s = (phi_s, M_s):
 6. nonlinear PI pulse width: the model (square-root orifice law and pump slip) is inverted for the
    pulse width whose line pressure delivers the group's gained volume error within one sample
    (proportional part); the integral of the largest normalised demand of the open valves
-   scales that flow up while an error persists (integral part).
+   scales that flow up while an error persists (integral part). With pulse width modulated
+   valves (ControllerParams.valve_min_duty < 1) the line pressure is the one the most
+   demanding valve needs fully open, and each other valve's duty passes its own joint's flow.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ from fluidgrip_env.plant.layout import (
     S_KI,
     S_KI_POS,
     S_KV,
+    S_MINDUTY,
     S_PCR,
     S_PGUARD,
     S_PLIMIT,
@@ -68,6 +71,7 @@ from fluidgrip_env.plant.layout import (
     S_REVERSE,
     S_SYMM,
     S_TA,
+    S_TAUV,
     S_TDEAD,
     S_WTORQUE,
 )
@@ -75,6 +79,26 @@ from fluidgrip_env.plant.layout import (
 # rows of the controller's scratch array `cw` (shape (NCW, N))
 CW_D, CW_DV, CW_CAND, CW_PA, CW_OPEN, CW_Q, CW_DQ = range(7)
 NCW = 7
+
+
+@njit(**KERNEL)
+def orifice_drop(y, kv, pcr):
+    """The pressure drop d at which one open valve passes the flow y: kv g(d) = y for the
+    regularised orifice law g(d) = d / (d^2 + p_cr^2)^(1/4) (dynamics.flow_residual). g is odd
+    and concave for d > 0, so Newton from the lower bound max(z^2, z sqrt(p_cr)), z = |y|/kv,
+    climbs to the root monotonically; it stops once a step is below 1e-3 Pa."""
+    z = abs(y) / kv
+    d = max(z * z, z * pcr ** 0.5)
+    for _ in range(50):
+        r2 = d * d + pcr * pcr
+        i4 = 1.0 / r2 ** 0.25
+        g = d * i4
+        dg = (0.5 * d * d + pcr * pcr) * i4 / r2
+        step = (z - g) / dg
+        d += step
+        if abs(step) < 1.0e-3:
+            break
+    return d if y >= 0.0 else -d
 
 
 # KERNEL: solve_flow is inlined here and compiled with these options (dynamics.INLINE)
@@ -145,7 +169,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         cw[CW_D, q] = d
         cw[CW_DV, q] = dv
         ad = abs(d)
-        cand = ad >= 1.0 or (cs[at(CS_VALVE, N, 0) + q] > 0.5 and ad >= keep)
+        cand = ad >= 1.0 or (cs[at(CS_VALVE, N, 0) + q] > 0.0 and ad >= keep)
         cw[CW_CAND, q] = 1.0 if cand else 0.0
         if cand:
             if d > 0.0:
@@ -194,10 +218,41 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             p0 += cw[CW_PA, q] / nopen
             lo = min(lo, cw[CW_PA, q])
             hi = max(hi, cw[CW_PA, q])
-    valves = Orifices(cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], cw[CW_Q], cw[CW_DQ])
-    pt = solve_flow(qd, 0.0, valves, p0, lo, hi, True)[0]
-    if pt < S[S_PGUARD]:
-        pt = S[S_PGUARD]
+    if S[S_MINDUTY] < 1.0:
+        # pulse width modulation: the line pressure at which the most demanding valve passes its
+        # own joint's flow fully open; every other open valve's duty passes its own at that
+        # pressure (at least the shortest pulse, and the valve's switching time)
+        kv, pcr = S[S_KV], S[S_PCR]
+        scale = (1.0 + S[S_KI] * integ) / S[S_TA]
+        pt = -1.0e300 if sig > 0.0 else 1.0e300
+        qset = -1  # the valve that sets the pressure: open for the whole sample
+        for q in range(N):
+            if cw[CW_OPEN, q] > 0.5:
+                pq = cw[CW_PA, q] + orifice_drop(sig * abs(cw[CW_DV, q]) * scale, kv, pcr)
+                if (pq > pt) if sig > 0.0 else (pq < pt):
+                    pt = pq
+                    qset = q
+        if pt < S[S_PGUARD]:
+            pt = S[S_PGUARD]
+            qset = -1
+        dmin = min(max(S[S_MINDUTY], S[S_TAUV] / S[S_TA]), 1.0)
+        qd = 0.0
+        for q in range(N):
+            if cw[CW_OPEN, q] > 0.5:
+                dp = pt - cw[CW_PA, q]
+                full = kv * dp / (dp * dp + pcr * pcr) ** 0.25
+                duty = 1.0
+                if full * sig <= 0.0:
+                    duty = 0.0  # the guard's pressure would serve it the wrong way: it waits
+                elif q != qset:
+                    duty = min(max(abs(cw[CW_DV, q]) * scale / abs(full), dmin), 1.0)
+                uv_new[q] = duty
+                qd += duty * full
+    else:
+        valves = Orifices(cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], cw[CW_Q], cw[CW_DQ])
+        pt = solve_flow(qd, 0.0, valves, p0, lo, hi, True)[0]
+        if pt < S[S_PGUARD]:
+            pt = S[S_PGUARD]
     # pump law inverted for that pressure and flow (quasi-static line), then the integral part
     up = (S[S_GP] * pt + qd) / S[S_QMAX]
     if up * sig < 0.0:

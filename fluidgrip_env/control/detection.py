@@ -59,7 +59,7 @@ def detect(cs, J, S, finger_of, phi_meas, pa_meas, m_s, ideal, true_touch):
                 cs[at(CS_CJ, N, 0) + q] = 1.0
                 cs[at(CS_OFF, N, 0) + q] = 0.0
         elif mh < J[q, J_M_OFF]:
-            if not (blank and cs[at(CS_VALVE, N, 0) + q] > 0.5 and m_s[q] > 0.0):
+            if not (blank and cs[at(CS_VALVE, N, 0) + q] > 0.0 and m_s[q] > 0.0):
                 cs[at(CS_OFF, N, 0) + q] += 1.0
             if cs[at(CS_OFF, N, 0) + q] >= S[S_OFFN]:
                 cs[at(CS_CJ, N, 0) + q] = 0.0

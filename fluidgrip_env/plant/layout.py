@@ -27,7 +27,10 @@ S_HLAMBDA, S_PBOUND, S_WBOUND, S_VBOUND, S_DBOUND = range(38, 43)
 # S_BLANK_OPEN: 1 where the detection does not read a pressing joint's open valve as contact
 # loss (DetectionParams); S_KI_POS: the position loop's integral gain (ControllerParams)
 S_BLANK_OPEN, S_KI_POS = 43, 44
-NS = S_KI_POS + 1
+# S_MINDUTY: the valves' shortest pulse, a fraction of the sample; 1: no pulse width modulation
+# (ControllerParams.valve_min_duty)
+S_MINDUTY = 45
+NS = S_MINDUTY + 1
 
 # absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
 # reference's (plant.reference.atol_vector), and the scale of the rest test

@@ -89,6 +89,7 @@ SCALAR_SOURCES = {
     L.S_OFFN: lambda p: int(p.detection.off_samples), L.S_QE_GUARD: "metrics.angle_guard",
     L.S_BLANK_OPEN: lambda p: float(p.detection.blank_open_valve),
     L.S_KI_POS: "controller.position_integral_gain",
+    L.S_MINDUTY: "controller.valve_min_duty",
 }
 OBJECT_SOURCES = {  # ObjectParams paths; O_SUBSTEPS is 1 here (see object_array)
     L.O_R: "radius", L.O_X: lambda o: o.position[0], L.O_Y: lambda o: o.position[1],
