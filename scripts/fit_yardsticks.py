@@ -91,7 +91,7 @@ def v6_values(pwm: bool = False) -> dict:
 
 
 def changes_of(values: dict, sample_time: float, pwm: bool = False,
-               min_duty: float | None = None) -> dict:
+               min_duty: float | None = None, hold: str = "v5") -> dict:
     """GripperParams changes of a trial: v5's, at `sample_time` with v5's RK4 step (and the
     valves' shortest pulse among the values where `pwm`, or fixed at `min_duty`)."""
     v5 = PARAMS["FluidGrip-v5"].sim
@@ -99,6 +99,8 @@ def changes_of(values: dict, sample_time: float, pwm: bool = False,
            "sim.substeps": max(1, round(v5.substeps * sample_time / v5.sample_time))}
     if min_duty is not None:
         out["controller.valve_min_duty"] = min_duty
+    if hold != "v5":
+        out["plan.hold"] = None if hold == "torque" else tuple(hold.split(","))
     for name, key, _, _, scale, _ in space(pwm):
         out[key] = (tuple(values[name] * x for x in V5_CHANGES[key]) if scale is None
                     else values[name] * scale)
@@ -151,21 +153,23 @@ def score(f: dict, noise_seeds: int) -> float:
             + 50.0 * (f.get("true_plan") or 0.0))
 
 
-def _name(sample_time: float, pwm: bool = False, min_duty: float | None = None) -> str:
+def _name(sample_time: float, pwm: bool = False, min_duty: float | None = None,
+          hold: str = "v5") -> str:
     """The study's name in the journal, also the stem of the report's files."""
     return (f"fit_yardsticks_ta{sample_time * 1e3:g}ms" + ("_pwm" if pwm else "")
-            + ("" if min_duty is None else f"_duty{min_duty:g}"))
+            + ("" if min_duty is None else f"_duty{min_duty:g}")
+            + ("" if hold == "v5" else "_hold-" + hold.replace(",", "-")))
 
 
 def _study(storage: str, sample_time: float, seed: int, pwm: bool = False,
-           min_duty: float | None = None):
+           min_duty: float | None = None, hold: str = "v5"):
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna.create_study(
-        study_name=_name(sample_time, pwm, min_duty),
+        study_name=_name(sample_time, pwm, min_duty, hold),
         storage=JournalStorage(JournalFileBackend(storage)), direction="maximize",
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=40), load_if_exists=True)
 
@@ -174,13 +178,14 @@ def _worker(args, seed: int, n: int) -> None:
     def objective(trial):
         values = {name: trial.suggest_float(name, lo, hi, log=log)
                   for name, _, lo, hi, _, log in space(args.pwm)}
-        f = figures(changes_of(values, args.sample_time, args.pwm, args.min_duty), args.objects,
+        f = figures(changes_of(values, args.sample_time, args.pwm, args.min_duty, args.hold),
+                    args.objects,
                     args.noise_seeds, args.true_plan_objects)
         for k, v in f.items():
             trial.set_user_attr(k, v)
         return score(f, args.noise_seeds)
 
-    _study(args.storage, args.sample_time, seed, args.pwm, args.min_duty).optimize(
+    _study(args.storage, args.sample_time, seed, args.pwm, args.min_duty, args.hold).optimize(
         objective, n_trials=n)
 
 
@@ -211,6 +216,10 @@ def main() -> None:
     ap.add_argument("--min-duty", type=float,
                     help="every trial with the valves' shortest pulse fixed at this fraction "
                          "of the sample (ControllerParams.valve_min_duty, 0..1)")
+    ap.add_argument("--hold", default="v5",
+                    help="what each joint of a touching finger holds (PlanParams.hold): v5 "
+                         "(torque,posture; the default), torque (every joint, the paper's), or "
+                         "a comma-separated list of torque/posture per joint position")
     ap.add_argument("--true-plan-objects", type=int, default=0,
                     help="objects with the plan made for the true object in each trial's score")
     ap.add_argument("--storage", default="runs/fit/yardsticks.log")
@@ -230,7 +239,12 @@ def main() -> None:
 
     Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    study = _study(args.storage, args.sample_time, 0, args.pwm, args.min_duty)
+    if args.hold != "v5":
+        try:
+            with_changes(changes_of(v5_values(), args.sample_time, hold=args.hold))
+        except ValueError as e:
+            sys.exit(f"error: --hold: {e}")
+    study = _study(args.storage, args.sample_time, 0, args.pwm, args.min_duty, args.hold)
     if not study.trials:  # v5 and v6 themselves first (their values lie inside SPACE's ranges)
         study.enqueue_trial(v5_values(args.pwm))
         study.enqueue_trial(v6_values(args.pwm))
@@ -238,7 +252,7 @@ def main() -> None:
         run_remaining(study, args.trials, args.workers, _worker, lambda i, n: (args, i, n))
     except RuntimeError as e:  # a dead worker: one line, the journal kept
         sys.exit(f"error: {e}")
-    report(_study(args.storage, args.sample_time, 0, args.pwm, args.min_duty), args,
+    report(_study(args.storage, args.sample_time, 0, args.pwm, args.min_duty, args.hold), args,
            time.perf_counter() - t0)
 
 
@@ -251,8 +265,8 @@ def report(study, args, wall: float) -> None:
                         key=lambda t: -t.user_attrs["success"])[:5]
     by_entries = sorted((t for t in graspers if t.user_attrs["success"] >= 0.9),
                         key=lambda t: -t.value)[:5]
-    v5 = figures(changes_of(v5_values(args.pwm), args.sample_time, args.pwm, args.min_duty),
-                 args.objects,
+    v5 = figures(changes_of(v5_values(args.pwm), args.sample_time, args.pwm, args.min_duty,
+                            args.hold), args.objects,
                  args.noise_seeds, args.true_plan_objects)
     ta_ms = f"{args.sample_time * 1e3:g}"
     cmd = "python scripts/fit_yardsticks.py " + " ".join(sys.argv[1:])
@@ -260,7 +274,7 @@ def report(study, args, wall: float) -> None:
             "entries, of those with success >= 0.90": by_entries}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = _name(args.sample_time, args.pwm, args.min_duty)
+    stem = _name(args.sample_time, args.pwm, args.min_duty, args.hold)
     (out / f"{stem}.json").write_text(json.dumps(
         {"command": cmd.strip(), "wall_s": wall, "trials": len(done),
          "keep_claims": len(graspers), "sample_time": args.sample_time,
@@ -278,7 +292,7 @@ def report(study, args, wall: float) -> None:
              + ("the valves' shortest pulse searched" if args.pwm else
                 "on/off valves" if args.min_duty is None else
                 f"the valves pulse width modulated, shortest pulse {args.min_duty:g} of a "
-                "sample") + "), the "
+                "sample") + ("" if args.hold == "v5" else f", plan.hold {args.hold}") + "), the "
              f"Petri net's success on random objects 0-{args.objects - 1}, the noise seeds 0-"
              f"{args.noise_seeds - 1} with every hard claim; per kind, the entries "
              "within tolerance (of 10, 12, 12, 12, 10; S2 of 6). The issue's targets: n_uV >= 10, "

@@ -98,7 +98,8 @@ def test_the_yardstick_search_starts_from_v5_and_keeps_its_rk4_step():
     assert v6.controller.position_flow_gain == PARAMS["FluidGrip-v6"].controller.position_flow_gain
 
 
-@pytest.mark.parametrize("arg", ["--sample-time=0.5", "--trials=-1", "--objects=0"])
+@pytest.mark.parametrize("arg", ["--sample-time=0.5", "--trials=-1", "--objects=0",
+                                 "--hold=torque,grip", "--min-duty=2"])
 def test_the_yardstick_search_refuses_bad_arguments_in_one_line(tmp_path, capsys, arg,
                                                                  monkeypatch):
     monkeypatch.setattr(sys, "argv", ["fit_yardsticks.py", arg, "--out", str(tmp_path / "o")])
