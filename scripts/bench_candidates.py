@@ -126,10 +126,12 @@ def markdown(result: dict) -> str:
     lines = [f"Command: `{result['command']}` (package {result['version']}, "
              f"{result['wall_s']:.0f} s)", "",
              f"Noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1}; random objects "
-             f"{a['object0']}-{a['object0'] + a['objects'] - 1}; with the plan made for the "
-             f"true object, objects {TRUE_PLAN_SEED0}-"
-             f"{TRUE_PLAN_SEED0 + a.get('true_plan_objects', 0) - 1}. Entries per kind as the "
-             "controller issue counts them (`metrics.yardsticks`).", "",
+             f"{a['object0']}-{a['object0'] + a['objects'] - 1}" + (
+                 f"; with the plan made for the true object, objects {TRUE_PLAN_SEED0}-"
+                 f"{TRUE_PLAN_SEED0 + a['true_plan_objects'] - 1}"
+                 if a.get("true_plan_objects") else "")
+             + ". Entries per kind as the controller issue counts them (`metrics.yardsticks`).",
+             "",
              "| candidate | entries | phases | Q_e | n_uV | n_uP | Δy | S2 | Δy offset cm | "
              "claims / ideal | noise: claims, phase claims | Petri net success | plan "
              "success | Petri net, true plan |", "|---" * 14 + "|"]

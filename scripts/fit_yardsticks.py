@@ -3,15 +3,16 @@ per-kind yardsticks, at the sample time the paper leaves open, without losing th
 A one-objective optuna search (issue 31, item 3).
 
     python scripts/fit_yardsticks.py [--sample-time 0.1] [--trials 1500] [--workers 2] \
-        [--objects 200] [--noise-seeds 6] [--pwm | --min-duty D] [--true-plan-objects 0] \
-        [--storage runs/fit/yardsticks.log] [--out DIR]
+        [--objects 200] [--noise-seeds 6] [--pwm | --min-duty D] [--hold v5] \
+        [--true-plan-objects 0] [--storage runs/fit/yardsticks.log] [--out DIR]
 
 Every trial is FluidGrip-v5's parameters (`versions.V5_CHANGES`: the posture hold, the open-valve
 blanking, the conditional integral) at the sample time t_a, with the substeps scaled so that the
 RK4 step stays v5's, and the values of SPACE (global: the same for every scenario and policy);
 with --pwm, the valves' shortest pulse (ControllerParams.valve_min_duty; 1 is v5's on/off
 valves, below 1 each open valve's duty is sized to its own joint) is searched too; with
---min-duty it is fixed at D.
+--min-duty it is fixed at D; --hold replaces v5's posture hold (`torque`: every joint of a
+touching finger holds a torque, as in the paper).
 Both baselines run the six Table II scenarios noise-free at seed 0, and with ideal detection.
 A trial that keeps every hard claim both ways also runs the Petri net on `--objects` random
 objects (reset seeds 0..objects-1), and both baselines under the documented sensor noise on the
@@ -93,7 +94,8 @@ def v6_values(pwm: bool = False) -> dict:
 def changes_of(values: dict, sample_time: float, pwm: bool = False,
                min_duty: float | None = None, hold: str = "v5") -> dict:
     """GripperParams changes of a trial: v5's, at `sample_time` with v5's RK4 step (and the
-    valves' shortest pulse among the values where `pwm`, or fixed at `min_duty`)."""
+    valves' shortest pulse among the values where `pwm`, or fixed at `min_duty`; `hold` as
+    --hold takes it)."""
     v5 = PARAMS["FluidGrip-v5"].sim
     out = {**V5_CHANGES, "sim.sample_time": sample_time,
            "sim.substeps": max(1, round(v5.substeps * sample_time / v5.sample_time))}
@@ -179,8 +181,7 @@ def _worker(args, seed: int, n: int) -> None:
         values = {name: trial.suggest_float(name, lo, hi, log=log)
                   for name, _, lo, hi, _, log in space(args.pwm)}
         f = figures(changes_of(values, args.sample_time, args.pwm, args.min_duty, args.hold),
-                    args.objects,
-                    args.noise_seeds, args.true_plan_objects)
+                    args.objects, args.noise_seeds, args.true_plan_objects)
         for k, v in f.items():
             trial.set_user_attr(k, v)
         return score(f, args.noise_seeds)
@@ -211,8 +212,8 @@ def main() -> None:
     ap.add_argument("--noise-seeds", type=int, default=6,
                     help="sensor-noise seeds on which each trial's hard claims are counted")
     ap.add_argument("--pwm", action="store_true",
-                    help="every trial with the valves' pulse width modulation "
-                         "(ControllerParams.valve_pwm)")
+                    help="search the valves' shortest pulse too (ControllerParams."
+                         "valve_min_duty, 0..1; 1 is the on/off valves)")
     ap.add_argument("--min-duty", type=float,
                     help="every trial with the valves' shortest pulse fixed at this fraction "
                          "of the sample (ControllerParams.valve_min_duty, 0..1)")
@@ -235,15 +236,15 @@ def main() -> None:
     if args.min_duty is not None and not (0.0 <= args.min_duty <= 1.0 and not args.pwm):
         sys.exit(f"error: --min-duty must be in 0..1 and not given with --pwm, got "
                  f"{args.min_duty}")
-    args.out = out_or_temporary(args.out, "fit_yardsticks")
-
-    Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
     if args.hold != "v5":
         try:
             with_changes(changes_of(v5_values(), args.sample_time, hold=args.hold))
         except ValueError as e:
             sys.exit(f"error: --hold: {e}")
+    args.out = out_or_temporary(args.out, "fit_yardsticks")
+
+    Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
     study = _study(args.storage, args.sample_time, 0, args.pwm, args.min_duty, args.hold)
     if not study.trials:  # v5 and v6 themselves first (their values lie inside SPACE's ranges)
         study.enqueue_trial(v5_values(args.pwm))
@@ -266,8 +267,7 @@ def report(study, args, wall: float) -> None:
     by_entries = sorted((t for t in graspers if t.user_attrs["success"] >= 0.9),
                         key=lambda t: -t.value)[:5]
     v5 = figures(changes_of(v5_values(args.pwm), args.sample_time, args.pwm, args.min_duty,
-                            args.hold), args.objects,
-                 args.noise_seeds, args.true_plan_objects)
+                            args.hold), args.objects, args.noise_seeds, args.true_plan_objects)
     ta_ms = f"{args.sample_time * 1e3:g}"
     cmd = "python scripts/fit_yardsticks.py " + " ".join(sys.argv[1:])
     rows = {"success, of those with >= 60 entries": by_success,

@@ -89,9 +89,10 @@ def candidates() -> list[str]:
            f"candidates.json), made by `{d['command']}`. Entries per kind as issue 31 counts "
            f"them; noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1} (the documented "
            f"sensor noise); the Petri net's and the plan's success on random objects "
-           f"{a['object0']}-{a['object0'] + a['objects'] - 1}; the Petri net's with the plan "
-           f"made for the true object on objects 2000000-"
-           f"{2000000 + a['true_plan_objects'] - 1}.", "",
+           f"{a['object0']}-{a['object0'] + a['objects'] - 1}" + (
+               f"; the Petri net's with the plan made for the true object on objects 2000000-"
+               f"{2000000 + a['true_plan_objects'] - 1}" if a.get("true_plan_objects") else "")
+           + ".", "",
            "| candidate | entries | phases | Q_e | n_uV | n_uP | Δy | S2 | noise: every hard "
            "claim / the phase claims (seeds) | Petri net | plan | Petri net, true plan |",
            "|---" * 12 + "|"]
@@ -101,7 +102,9 @@ def candidates() -> list[str]:
             f"{k[x][0]}/{k[x][1]}" for x in ("phases", "Q_e", "n_uV", "n_uP", "dy")) +
             f" | {f['s2'][0]}/{f['s2'][1]} | {f['noise']['claims']} / "
             f"{f['noise']['phase_claims']} | {f['success']['petri-net']:.3f} | "
-            f"{f['success']['no-coordination']:.3f} | {f['true_plan_success']:.3f} |")
+            f"{f['success']['no-coordination']:.3f} | "
+            + ("-" if f.get("true_plan_success") is None else f"{f['true_plan_success']:.3f}")
+            + " |")
     first = next(iter(d["candidates"]))
     out += ["", f"The Petri net against {first}'s on the same objects (objects only it grasps / "
             f"only {first}'s grasps, exact McNemar p): " + "; ".join(

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +50,7 @@ def test_the_ids_score_as_evaluate_counts_them(tmp_path, paper_runs):
     f.write_text(json.dumps({"hold": {"plan.hold": ["torque", "posture"]}}))
     out = tmp_path / "out"
     assert _script().main(["--candidates", str(f), "--seeds", "2", "--objects", "2",
-                           "--workers", "1", "--out", str(out)]) == 0
+                           "--true-plan-objects", "2", "--workers", "1", "--out", str(out)]) == 0
     got = json.loads((out / "candidates.json").read_text())["candidates"]
     assert list(got) == ["v4", "v5", "v6", "hold"]  # the registered ids first
     v4 = evaluate(["petri-net", "no-coordination"], range(1, 7), env_id="FluidGrip-v4")
@@ -58,6 +59,9 @@ def test_the_ids_score_as_evaluate_counts_them(tmp_path, paper_runs):
         assert r["kinds"] == {k: list(v) for k, v in yardsticks(recs).kinds.items()}
     r = got["v4"]
     assert r["claims"] and len(r["noise"]["dq_mean"]) == 6
+    # the true-plan success is the ceiling's privileged run on its first objects
+    from fluidgrip_env.baselines.ceiling import true_plan_wins
+    assert r["true_plan_success"] == np.mean(true_plan_wins([2000000, 2000001], "FluidGrip-v4"))
     assert (out / "candidates.md").read_text().startswith("Command: `")
 
 

@@ -209,15 +209,6 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     # the integral part scales the demanded flow: added to the duty directly it would overshoot
     # small demands, since the pump acts as a stiff pressure source (~6e4 Pa per unit duty)
     qd = sig * vol / S[S_TA] * (1.0 + S[S_KI] * integ)
-    # line pressure at which the open valves pass the demanded total flow (slope 0: no pump term)
-    p0 = 0.0
-    lo = 1.0e300
-    hi = -1.0e300
-    for q in range(N):
-        if cw[CW_OPEN, q] > 0.5:
-            p0 += cw[CW_PA, q] / nopen
-            lo = min(lo, cw[CW_PA, q])
-            hi = max(hi, cw[CW_PA, q])
     if S[S_MINDUTY] < 1.0:
         # pulse width modulation: the line pressure at which the most demanding valve passes its
         # own joint's flow fully open; every other open valve's duty passes its own at that
@@ -249,6 +240,16 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                 uv_new[q] = duty
                 qd += duty * full
     else:
+        # line pressure at which the open valves pass the demanded total flow (slope 0: no pump
+        # term)
+        p0 = 0.0
+        lo = 1.0e300
+        hi = -1.0e300
+        for q in range(N):
+            if cw[CW_OPEN, q] > 0.5:
+                p0 += cw[CW_PA, q] / nopen
+                lo = min(lo, cw[CW_PA, q])
+                hi = max(hi, cw[CW_PA, q])
         valves = Orifices(cw[CW_PA], cw[CW_OPEN], N, S[S_KV], S[S_PCR], cw[CW_Q], cw[CW_DQ])
         pt = solve_flow(qd, 0.0, valves, p0, lo, hi, True)[0]
         if pt < S[S_PGUARD]:

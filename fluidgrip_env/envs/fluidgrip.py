@@ -118,7 +118,8 @@ class FluidGripEnv(gym.Env):
 
     ## Info
     Every step: `object_position` (m, true, array (2,)), `true_contact` and `contact` (detected)
-    per finger, `phase` (the monitor's current phase per participating finger), `u_p`, `u_v`,
+    per finger, `phase` (the monitor's current phase per participating finger), `u_p`, `u_v`
+    (the valve commands: 0 or 1, the duty with `ControllerParams.valve_min_duty` < 1),
     `reward_terms`; `failure` on termination. At reset: `plan` (w_r for all samples, k_PC,
     k_PDE, k_max, participating joints) and `object`. Every step also carries the paper's
     criteria of the episode so far, as `episode_metrics()` returns them (so the last step of an
