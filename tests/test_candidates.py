@@ -141,3 +141,35 @@ def test_a_failed_search_worker_is_an_error():
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     with pytest.raises(RuntimeError, match=r"1 of 1 search workers failed \(exit codes \[3\]\)"):
         run_remaining(optuna.create_study(), 2, 1, sys.exit, lambda i, n: (3,))
+
+
+def test_a_stopped_search_stops_its_workers(tmp_path):
+    """SIGTERM to the search's process ends its workers with it (left running, they would go
+    on writing trials into the journal)."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    (tmp_path / "sleeper.py").write_text(
+        "import os, pathlib, time\n"
+        "def work(folder, i, n):\n"
+        "    pathlib.Path(folder, f'{os.getpid()}.pid').write_text('')\n"
+        "    time.sleep(600)\n")
+    code = ("import sys, optuna, sleeper\n"
+            "from fluidgrip_env.baselines.trials import run_remaining\n"
+            f"run_remaining(optuna.create_study(), 2, 2, sleeper.work, "
+            f"lambda i, n: ({str(tmp_path)!r}, i, n))\n")
+    parent = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path,
+                              env={**os.environ, "PYTHONPATH": str(tmp_path)},
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120  # a bound on the workers' start, not a measured time
+    while len(list(tmp_path.glob("*.pid"))) < 2:
+        assert parent.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    parent.send_signal(signal.SIGTERM)
+    err = parent.communicate(timeout=120)[1]
+    assert parent.returncode == 1 and "stopped by signal" in err.strip().splitlines()[-1]
+    for f in tmp_path.glob("*.pid"):  # the parent joined them before it exited
+        with pytest.raises(ProcessLookupError):
+            os.kill(int(f.stem), 0)
