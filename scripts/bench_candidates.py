@@ -15,9 +15,11 @@ Per candidate:
   and the paired 95 % CI of Q_e with coordination minus without it, the seeds on which it is
   negative, and the mean difference of n_uV;
 - the success of both baselines on the random objects object0 .. object0 + objects - 1, and
-  the Petri net's against the first candidate's on the same objects (exact McNemar);
+  the Petri net's against the first candidate's and the latest id's on the same objects
+  (exact McNemar);
 - the Petri net's success with the plan made for the true object (baselines/ceiling.py) on the
-  ceiling's objects 2000000 .. 2000000 + true_plan_objects - 1.
+  ceiling's objects (`fluidgrip benchmark`'s held-out ones, from 2000000), against the latest
+  id's on the same objects.
 The defaults of --seed0 and --object0 leave out the noise seeds 0-5 and the objects 0-149 that a
 search may have fitted on. candidates.json and candidates.md, with the command, go to --out
 (default: a new temporary folder).
@@ -35,14 +37,15 @@ from pathlib import Path
 import numpy as np
 
 from fluidgrip_env import metrics
+from fluidgrip_env.baselines.benchmark import BENCH_SEED
 from fluidgrip_env.baselines.ceiling import true_plan_wins
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.paired import mcnemar
 from fluidgrip_env.baselines.results_store import out_or_temporary
-from fluidgrip_env.versions import CHANGES, with_changes
+from fluidgrip_env.versions import CHANGES, LATEST, with_changes
 
 POLICIES = ("petri-net", "no-coordination")
-TRUE_PLAN_SEED0 = 2000000  # the ceiling's objects (scripts/bench_ceiling.py)
+LATEST_NAME = LATEST.split("-")[-1]  # a registered id's candidate name: "v6"
 DEFAULT_FILE = Path(__file__).resolve().parent.parent / "benchmarks" / "candidates" / \
     "changes.json"
 
@@ -104,21 +107,26 @@ def figures(changes: dict, args, pool) -> dict:
                         strict=True))
         out["wins"][policy] = [wins[s] for s in seeds]  # in object order
         out["success"][policy] = float(np.mean(out["wins"][policy]))
-    seeds = list(range(TRUE_PLAN_SEED0, TRUE_PLAN_SEED0 + args.true_plan_objects))
-    parts = pool.map(_true_plan, [(changes, seeds[i::args.workers])
-                                  for i in range(args.workers)])
-    out["true_plan_success"] = (float(np.mean([w for p in parts for w in p])) if seeds
-                                else None)
+    seeds = list(range(BENCH_SEED, BENCH_SEED + args.true_plan_objects))
+    chunks = [seeds[i::args.workers] for i in range(args.workers)]
+    parts = pool.map(_true_plan, [(changes, c) for c in chunks])
+    wins = dict(zip((s for c in chunks for s in c), (w for p in parts for w in p), strict=True))
+    out["true_plan_wins"] = [wins[s] for s in seeds]  # in object order
+    out["true_plan_success"] = float(np.mean(out["true_plan_wins"])) if seeds else None
     return out
 
 
-def paired(results: dict) -> dict:
-    """Each candidate's Petri net against the first candidate's on the same objects
-    (`paired.mcnemar`: the objects only it grasps, only the first grasps, exact McNemar p)."""
-    names = list(results)
-    ref = [float(w) for w in results[names[0]]["wins"][POLICIES[0]]]
-    return {name: mcnemar([float(w) for w in results[name]["wins"][POLICIES[0]]], ref)
-            for name in names[1:]}
+def paired(results: dict, reference: str | None = None, true_plan: bool = False) -> dict:
+    """Each other candidate's Petri net against the `reference` candidate's (default the first)
+    on the same objects, planned or (`true_plan`) with the plan made for the true object
+    (`paired.mcnemar`: the objects only it grasps, only the reference grasps, exact McNemar
+    p)."""
+    def wins(name):
+        r = results[name]
+        return [float(w) for w in (r["true_plan_wins"] if true_plan else r["wins"][POLICIES[0]])]
+
+    reference = reference or next(iter(results))
+    return {name: mcnemar(wins(name), wins(reference)) for name in results if name != reference}
 
 
 def markdown(result: dict) -> str:
@@ -127,8 +135,8 @@ def markdown(result: dict) -> str:
              f"{result['wall_s']:.0f} s)", "",
              f"Noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1}; random objects "
              f"{a['object0']}-{a['object0'] + a['objects'] - 1}" + (
-                 f"; with the plan made for the true object, objects {TRUE_PLAN_SEED0}-"
-                 f"{TRUE_PLAN_SEED0 + a['true_plan_objects'] - 1}"
+                 f"; with the plan made for the true object, objects {a['true_plan_object0']}-"
+                 f"{a['true_plan_object0'] + a['true_plan_objects'] - 1}"
                  if a.get("true_plan_objects") else "")
              + ". Entries per kind as the controller issue counts them (`metrics.yardsticks`).",
              "",
@@ -162,6 +170,13 @@ def markdown(result: dict) -> str:
                   ""]
         lines += [f"- {n}: {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
                   for n, v in result["paired"].items()]
+    for key, what in (("paired_latest", "with the planned object"),
+                      ("paired_latest_true_plan", "with the plan made for the true object")):
+        if result.get(key):
+            lines += ["", f"The Petri net against {LATEST_NAME}'s on the same objects, {what}:",
+                      ""]
+            lines += [f"- {n}: {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
+                      for n, v in result[key].items()]
     return "\n".join(lines) + "\n"
 
 
@@ -203,9 +218,14 @@ def main(argv=None) -> int:
                                                             else argv)
     result = {"command": cmd.strip(), "version": fluidgrip_env.__version__,
               "wall_s": time.perf_counter() - t0,
-              "args": {k: getattr(args, k) for k in ("seeds", "seed0", "objects", "object0",
-                                                     "true_plan_objects")},
-              "changes": candidates, "candidates": results, "paired": paired(results)}
+              "args": {**{k: getattr(args, k) for k in ("seeds", "seed0", "objects", "object0",
+                                                        "true_plan_objects")},
+                       "true_plan_object0": BENCH_SEED},
+              "changes": candidates, "candidates": results, "latest": LATEST_NAME,
+              "paired": paired(results),
+              "paired_latest": paired(results, LATEST_NAME),
+              "paired_latest_true_plan": (paired(results, LATEST_NAME, True)
+                                          if args.true_plan_objects else {})}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "candidates.json").write_text(json.dumps(result, indent=1) + "\n")

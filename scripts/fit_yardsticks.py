@@ -38,10 +38,12 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from fluidgrip_env import metrics
+from fluidgrip_env.baselines.benchmark import BENCH_SEED
 from fluidgrip_env.baselines.ceiling import true_plan_wins
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
 from fluidgrip_env.baselines.results_store import out_or_temporary
@@ -71,39 +73,61 @@ SPACE = (
 # with --pwm (the value of v5 and v6: 1, no pulse width modulation)
 PWM_SPACE = ("valve_min_duty", "controller.valve_min_duty", 0.0, 1.0, 1.0, False)
 TARGETS = {"n_uV": 10, "n_uP": 10, "dy": 7}  # the issue's per-kind targets (of 12, 12, 10)
-TRUE_PLAN_SEED0 = 2000000  # the ceiling's objects (scripts/bench_ceiling.py), not fitted on
 
 
-def space(pwm: bool = False) -> tuple:
-    return SPACE + ((PWM_SPACE,) if pwm else ())
+class Structure(NamedTuple):
+    """What every trial of a study shares, and its name says: the sample time t_a (s), whether
+    the valves' shortest pulse is searched (`pwm`) or fixed (`min_duty`), and the hold
+    (--hold)."""
+
+    sample_time: float = 0.1
+    pwm: bool = False
+    min_duty: float | None = None
+    hold: str = "v5"
+
+    @property
+    def name(self) -> str:
+        """The study's name in the journal, also the stem of the report's files."""
+        return (f"fit_yardsticks_ta{self.sample_time * 1e3:g}ms" + ("_pwm" if self.pwm else "")
+                + ("" if self.min_duty is None else f"_duty{self.min_duty:g}")
+                + ("" if self.hold == "v5" else "_hold-" + self.hold.replace(",", "-")))
+
+    @property
+    def space(self) -> tuple:
+        return SPACE + ((PWM_SPACE,) if self.pwm else ())
 
 
-def v5_values(pwm: bool = False) -> dict:
+V5_STRUCTURE = Structure()  # v5's own: the on/off valves and the posture hold, at 0.1 s
+
+
+def structure_of(args) -> Structure:
+    return Structure(args.sample_time, args.pwm, args.min_duty, args.hold)
+
+
+def v5_values(st: Structure = V5_STRUCTURE) -> dict:
     """The trial values of FluidGrip-v5's parameters."""
     return {name: 1.0 if scale is None else V5_CHANGES.get(key, 1.0) / scale
-            for name, key, _, _, scale, _ in space(pwm)}
+            for name, key, _, _, scale, _ in st.space}
 
 
-def v6_values(pwm: bool = False) -> dict:
+def v6_values(st: Structure = V5_STRUCTURE) -> dict:
     """The trial values of FluidGrip-v6's parameters (on_torque as its factor on v5's)."""
     return {name: (V6_CHANGES[key][0] / V5_CHANGES[key][0] if scale is None
                    else V6_CHANGES.get(key, 1.0) / scale)
-            for name, key, _, _, scale, _ in space(pwm)}
+            for name, key, _, _, scale, _ in st.space}
 
 
-def changes_of(values: dict, sample_time: float, pwm: bool = False,
-               min_duty: float | None = None, hold: str = "v5") -> dict:
-    """GripperParams changes of a trial: v5's, at `sample_time` with v5's RK4 step (and the
-    valves' shortest pulse among the values where `pwm`, or fixed at `min_duty`; `hold` as
-    --hold takes it)."""
+def changes_of(values: dict, st: Structure = V5_STRUCTURE) -> dict:
+    """GripperParams changes of a trial: v5's, at st's sample time with v5's RK4 step, with
+    st's valves and hold."""
     v5 = PARAMS["FluidGrip-v5"].sim
-    out = {**V5_CHANGES, "sim.sample_time": sample_time,
-           "sim.substeps": max(1, round(v5.substeps * sample_time / v5.sample_time))}
-    if min_duty is not None:
-        out["controller.valve_min_duty"] = min_duty
-    if hold != "v5":
-        out["plan.hold"] = None if hold == "torque" else tuple(hold.split(","))
-    for name, key, _, _, scale, _ in space(pwm):
+    out = {**V5_CHANGES, "sim.sample_time": st.sample_time,
+           "sim.substeps": max(1, round(v5.substeps * st.sample_time / v5.sample_time))}
+    if st.min_duty is not None:
+        out["controller.valve_min_duty"] = st.min_duty
+    if st.hold != "v5":
+        out["plan.hold"] = None if st.hold == "torque" else tuple(st.hold.split(","))
+    for name, key, _, _, scale, _ in st.space:
         out[key] = (tuple(values[name] * x for x in V5_CHANGES[key]) if scale is None
                     else values[name] * scale)
     return out
@@ -139,10 +163,9 @@ def figures(changes: dict, objects: int, noise_seeds: int, true_plan: int = 0) -
 
 
 def true_plan_success(params, n: int) -> float:
-    """The Petri net's success on the objects TRUE_PLAN_SEED0.. with w_r made for each true
-    object (baselines/ceiling.py's privileged run)."""
-    return float(np.mean(true_plan_wins(range(TRUE_PLAN_SEED0, TRUE_PLAN_SEED0 + n),
-                                        params=params)))
+    """The Petri net's success on the ceiling's objects (BENCH_SEED..) with w_r made for each
+    true object (baselines/ceiling.py's privileged run)."""
+    return float(np.mean(true_plan_wins(range(BENCH_SEED, BENCH_SEED + n), params=params)))
 
 
 def score(f: dict, noise_seeds: int) -> float:
@@ -155,42 +178,34 @@ def score(f: dict, noise_seeds: int) -> float:
             + 50.0 * (f.get("true_plan") or 0.0))
 
 
-def _name(sample_time: float, pwm: bool = False, min_duty: float | None = None,
-          hold: str = "v5") -> str:
-    """The study's name in the journal, also the stem of the report's files."""
-    return (f"fit_yardsticks_ta{sample_time * 1e3:g}ms" + ("_pwm" if pwm else "")
-            + ("" if min_duty is None else f"_duty{min_duty:g}")
-            + ("" if hold == "v5" else "_hold-" + hold.replace(",", "-")))
-
-
-def _study(storage: str, sample_time: float, seed: int, pwm: bool = False,
-           min_duty: float | None = None, hold: str = "v5"):
+def _study(storage: str, st: Structure, seed: int):
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna.create_study(
-        study_name=_name(sample_time, pwm, min_duty, hold),
+        study_name=st.name,
         storage=JournalStorage(JournalFileBackend(storage)), direction="maximize",
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=40), load_if_exists=True)
 
 
 def _worker(args, seed: int, n: int) -> None:
+    st = structure_of(args)
+
     def objective(trial):
         values = {name: trial.suggest_float(name, lo, hi, log=log)
-                  for name, _, lo, hi, _, log in space(args.pwm)}
-        f = figures(changes_of(values, args.sample_time, args.pwm, args.min_duty, args.hold),
-                    args.objects, args.noise_seeds, args.true_plan_objects)
+                  for name, _, lo, hi, _, log in st.space}
+        f = figures(changes_of(values, st), args.objects, args.noise_seeds,
+                    args.true_plan_objects)
         for k, v in f.items():
             trial.set_user_attr(k, v)
         return score(f, args.noise_seeds)
 
-    _study(args.storage, args.sample_time, seed, args.pwm, args.min_duty, args.hold).optimize(
-        objective, n_trials=n)
+    _study(args.storage, st, seed).optimize(objective, n_trials=n)
 
 
-def row(label, values: dict, f: dict, noise_seeds: int, pwm: bool = False) -> str:
+def row(label, values: dict, f: dict, noise_seeds: int, st: Structure) -> str:
     k = f["kinds"]
     success = "-" if f["success"] is None else f"{f['success']:.3f}"
     noise = "-" if f["noise_held"] is None else f"{f['noise_held']}/{noise_seeds}"
@@ -198,7 +213,7 @@ def row(label, values: dict, f: dict, noise_seeds: int, pwm: bool = False) -> st
             f"{k['n_uP']} | {k['dy']} | {f['dy_offset_cm']:+.2f} | {f['s2']} | "
             f"{'yes' if f['claims'] and f['claims_ideal'] else 'no'} | {noise} | {success} | "
             + f"{'-' if f.get('true_plan') is None else format(f['true_plan'], '.3f')} | "
-            + " | ".join(f"{values[s[0]]:.3g}" for s in space(pwm)) + " |")
+            + " | ".join(f"{values[s[0]]:.3g}" for s in st.space) + " |")
 
 
 def main() -> None:
@@ -238,53 +253,55 @@ def main() -> None:
                  f"{args.min_duty}")
     if args.hold != "v5":
         try:
-            with_changes(changes_of(v5_values(), args.sample_time, hold=args.hold))
+            with_changes(changes_of(v5_values(), structure_of(args)))
         except ValueError as e:
             sys.exit(f"error: --hold: {e}")
     args.out = out_or_temporary(args.out, "fit_yardsticks")
 
     Path(args.storage).parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    study = _study(args.storage, args.sample_time, 0, args.pwm, args.min_duty, args.hold)
+    st = structure_of(args)
+    study = _study(args.storage, st, 0)
     if not study.trials:  # v5 and v6 themselves first (their values lie inside SPACE's ranges)
-        study.enqueue_trial(v5_values(args.pwm))
-        study.enqueue_trial(v6_values(args.pwm))
+        study.enqueue_trial(v5_values(st))
+        study.enqueue_trial(v6_values(st))
     try:
         run_remaining(study, args.trials, args.workers, _worker, lambda i, n: (args, i, n))
     except RuntimeError as e:  # a dead worker: one line, the journal kept
         sys.exit(f"error: {e}")
-    report(_study(args.storage, args.sample_time, 0, args.pwm, args.min_duty, args.hold), args,
+    report(_study(args.storage, st, 0), args,
            time.perf_counter() - t0)
 
 
 def report(study, args, wall: float) -> None:
     import optuna
 
+    st = structure_of(args)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     graspers = [t for t in done if t.user_attrs["success"] is not None]
     by_success = sorted((t for t in graspers if t.user_attrs["entries"] >= 60),
                         key=lambda t: -t.user_attrs["success"])[:5]
     by_entries = sorted((t for t in graspers if t.user_attrs["success"] >= 0.9),
                         key=lambda t: -t.value)[:5]
-    v5 = figures(changes_of(v5_values(args.pwm), args.sample_time, args.pwm, args.min_duty,
-                            args.hold), args.objects, args.noise_seeds, args.true_plan_objects)
+    v5 = figures(changes_of(v5_values(st), st), args.objects, args.noise_seeds,
+                 args.true_plan_objects)
     ta_ms = f"{args.sample_time * 1e3:g}"
     cmd = "python scripts/fit_yardsticks.py " + " ".join(sys.argv[1:])
     rows = {"success, of those with >= 60 entries": by_success,
             "entries, of those with success >= 0.90": by_entries}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = _name(args.sample_time, args.pwm, args.min_duty, args.hold)
+    stem = st.name
     (out / f"{stem}.json").write_text(json.dumps(
         {"command": cmd.strip(), "wall_s": wall, "trials": len(done),
          "keep_claims": len(graspers), "sample_time": args.sample_time,
          "objects": args.objects, "noise_seeds": args.noise_seeds,
-         "v5": {"params": v5_values(args.pwm), **v5},
+         "v5": {"params": v5_values(st), **v5},
          "best": {k: [{"trial": t.number, "params": t.params, **t.user_attrs} for t in v]
                   for k, v in rows.items()}}, indent=2) + "\n")
     head = ("| trial | entries | phases | Q_e | n_uV | n_uP | dy | dy offset cm | S2 | claims | "
             "claims under noise | success | true-plan success | "
-            + " | ".join(s[0] for s in space(args.pwm)) + " |")
+            + " | ".join(s[0] for s in st.space) + " |")
     lines = [f"Command: `{cmd.strip()}` ({wall:.0f} s this call; {len(done)} trials in the "
              f"journal, {len(graspers)} keep every hard claim noise-free and with ideal "
              "detection)", "",
@@ -299,10 +316,10 @@ def report(study, args, wall: float) -> None:
              "n_uP >= 10, dy >= 7 with the offset within 0.2 cm, S2 6, Q_e 12, entries >= 60, "
              "success >= 0.90.", ""]
     for title, ts in rows.items():
-        lines += [f"Best by {title}:", "", head, "|---" * (13 + len(space(args.pwm))) + "|",
+        lines += [f"Best by {title}:", "", head, "|---" * (13 + len(st.space)) + "|",
                   row(f"v5 at {ta_ms} ms" + ("" if args.min_duty is None else " with it"),
-                      v5_values(args.pwm), v5, args.noise_seeds, args.pwm)]
-        lines += [row(t.number, t.params, t.user_attrs, args.noise_seeds, args.pwm)
+                      v5_values(st), v5, args.noise_seeds, st)]
+        lines += [row(t.number, t.params, t.user_attrs, args.noise_seeds, st)
                   for t in ts]
         lines += [""] if ts else ["", "(none)", ""]
     (out / f"{stem}.md").write_text("\n".join(lines))

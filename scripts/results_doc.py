@@ -90,8 +90,9 @@ def candidates() -> list[str]:
            f"them; noise seeds {a['seed0']}-{a['seed0'] + a['seeds'] - 1} (the documented "
            f"sensor noise); the Petri net's and the plan's success on random objects "
            f"{a['object0']}-{a['object0'] + a['objects'] - 1}" + (
-               f"; the Petri net's with the plan made for the true object on objects 2000000-"
-               f"{2000000 + a['true_plan_objects'] - 1}" if a.get("true_plan_objects") else "")
+               f"; the Petri net's with the plan made for the true object on objects "
+               f"{a['true_plan_object0']}-{a['true_plan_object0'] + a['true_plan_objects'] - 1}"
+               if a.get("true_plan_objects") else "")
            + ".", "",
            "| candidate | entries | phases | Q_e | n_uV | n_uP | Δy | S2 | noise: every hard "
            "claim / the phase claims (seeds) | Petri net | plan | Petri net, true plan |",
@@ -110,6 +111,13 @@ def candidates() -> list[str]:
             f"only {first}'s grasps, exact McNemar p): " + "; ".join(
                 f"{n} {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
                 for n, v in d["paired"].items()) + ".", ""]
+    latest = d.get("latest")
+    for key, what in (("paired_latest", "with the planned object"),
+                      ("paired_latest_true_plan", "with the plan made for the true object")):
+        if d.get(key):
+            out += [f"Against {latest}'s, {what}: " + "; ".join(
+                f"{n} {v['only']} / {v['only_reference']}, p = {v['p']:.2g}"
+                for n, v in d[key].items()) + ".", ""]
     return out
 
 

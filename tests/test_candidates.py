@@ -72,6 +72,12 @@ def test_candidates_are_compared_with_mcnemar_on_the_same_objects():
     r = bc.paired(wins)["b"]
     # discordant objects: 2 only b grasps, 1 only a grasps; exact two-sided p of 1 in 3
     assert (r["only"], r["only_reference"]) == (2, 1) and r["p"] == pytest.approx(1.0)
+    # against another reference, and on the true-plan runs
+    wins["a"]["true_plan_wins"] = [False] * 5
+    wins["b"]["true_plan_wins"] = [True] * 5
+    r = bc.paired(wins, "b", true_plan=True)
+    assert list(bc.paired(wins, "b", true_plan=True)) == ["a"]
+    assert (r["a"]["only"], r["a"]["only_reference"]) == (0, 5)
 
 
 def _fit_yardsticks():
@@ -89,15 +95,18 @@ def test_the_yardstick_search_starts_from_v5_and_keeps_its_rk4_step():
     fit = _fit_yardsticks()
     v5 = PARAMS["FluidGrip-v5"]
     # v5's own values at v5's sample time are v5, field for field (a factor of 1 on M_on)
-    assert with_changes(fit.changes_of(fit.v5_values(), v5.sim.sample_time)) == v5
-    slow = with_changes(fit.changes_of(fit.v5_values(), 0.1)).sim
+    at_v5 = fit.Structure(v5.sim.sample_time)
+    assert with_changes(fit.changes_of(fit.v5_values(), at_v5)) == v5
+    slow = with_changes(fit.changes_of(fit.v5_values(), fit.Structure(0.1))).sim
     assert slow.sample_time / slow.substeps == v5.sim.sample_time / v5.sim.substeps
     # every searched range holds v5's value, so the search's first trial is v5 itself
     for (name, _, lo, hi, _, _) in fit.SPACE:
         assert lo <= fit.v5_values()[name] <= hi, name
     # with --pwm the shortest pulse is searched too, and v5's value of it (1) is v5's valves
-    assert with_changes(fit.changes_of(fit.v5_values(True), v5.sim.sample_time, True)) == v5
-    v6 = with_changes(fit.changes_of(fit.v6_values(True), 0.1, True))
+    pwm = fit.Structure(v5.sim.sample_time, pwm=True)
+    assert with_changes(fit.changes_of(fit.v5_values(pwm), pwm)) == v5
+    pwm = fit.Structure(0.1, pwm=True)
+    v6 = with_changes(fit.changes_of(fit.v6_values(pwm), pwm))
     assert v6.controller.valve_min_duty == 1.0
     assert v6.controller.position_flow_gain == PARAMS["FluidGrip-v6"].controller.position_flow_gain
 
@@ -125,7 +134,7 @@ def test_the_yardstick_search_runs_its_trials_and_resumes(tmp_path, monkeypatch)
             "fit_yardsticks.py", "--trials", str(trials), "--workers", "2", "--objects", "1",
             "--noise-seeds", "2", "--storage", str(journal), "--out", str(tmp_path / "o")])
         fit.main()
-        study = fit._study(str(journal), 0.1, 0)
+        study = fit._study(str(journal), fit.Structure(0.1), 0)
         assert len(study.trials) == trials
         assert all(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
     # the first trial is v5 itself, as enqueued
