@@ -30,13 +30,13 @@ def measure(env) -> dict:
     sim = u.sim
     N = u.N
     o = STATE.offsets(N)
-    x = sim.state.x
-    pa = sim.state.sc[0, :N]  # chamber pressures at the end of the last sample
+    x = sim.x
+    pa = sim.sample_pressures()
     obj = u.object
     gap = finger_clearance(u.params, x[:N], (x[o["ox"]], x[o["oy"]]), obj.radius)
     lo, hi = u.obs_layout.lo, u.obs_layout.hi
     inf = np.full(lo.shape, np.inf, np.float32)
-    raw = sim.encode(-inf, inf)  # the observation before clipping
+    raw = u.core.encode(-inf, inf)  # the observation before clipping
     return {
         "finite": bool(np.isfinite(x).all() and np.isfinite(raw).all()),
         "obs_clipped": bool(np.any(raw < lo) or np.any(raw > hi)),

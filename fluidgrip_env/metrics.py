@@ -3,7 +3,7 @@
 Where each part is computed:
 - per sample (compiled, inside the step): the terms of Q_e (eqs. 18-20: the relative angle
   deviation and K_R times the torque deviation, squared), the open valves (eq. 21) and the pump's
-  change of direction (eq. 22), in `closed_loop.measure_step`;
+  change of direction (eq. 22), in `simulation.sample.measure_step`;
 - per episode: their sums, the push impulse, the hold, the release and a good grasp
   (`is_success`, docs/model.md section 4), in the task (`task.py`: `record` and `judge`, compiled
   into the step; `GraspTask.criteria` and `batch_criteria` read them);

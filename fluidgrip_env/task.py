@@ -21,7 +21,12 @@ import math
 import numpy as np
 from numba import njit
 
-from fluidgrip_env.closed_loop import (
+from fluidgrip_env.coordination.petri import GRASP, PRESHAPE, REMOVAL
+from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.layout import Layout, at
+from fluidgrip_env.params import check_range
+from fluidgrip_env.plant.layout import O_X, O_Y
+from fluidgrip_env.simulation.sample import (
     OUT_DIRCHG,
     OUT_M,
     OUT_NVALVE,
@@ -30,11 +35,6 @@ from fluidgrip_env.closed_loop import (
     OUT_TOUCH,
     OUT_UP,
 )
-from fluidgrip_env.coordination.petri import GRASP, PRESHAPE, REMOVAL
-from fluidgrip_env.jit import NO_RUNTIME
-from fluidgrip_env.layout import Layout, at
-from fluidgrip_env.params import check_range
-from fluidgrip_env.plant.layout import O_X, O_Y
 
 CM = 0.01  # m: the movement term and the criteria's movements are in cm (the paper's unit)
 

@@ -36,11 +36,11 @@ def test_an_installed_env_steps_with_the_compiled_module():
     mod = _module()
     env = FluidGripEnv()
     env.reset(seed=0)
-    assert env.sim._step_fn is mod.step_sample and env.sim._clip_fn is mod.clip_action
-    assert env.sim._observe_fn is mod.observe
+    assert env.core._step_fn is mod.step_sample and env.core._clip_fn is mod.clip_action
+    assert env.core._observe_fn is mod.observe
     # the compiled functions cannot be pickled: a copy picks them again
     copy = pickle.loads(pickle.dumps(env))
-    assert copy.sim._step_fn is mod.step_sample and copy.monitor._advance is mod.advance
+    assert copy.core._step_fn is mod.step_sample and copy.monitor._advance is mod.advance
 
 
 def _episodes(env, seed, episodes=2):
@@ -68,11 +68,11 @@ def test_compiled_module_and_jit_give_the_same_episodes_bit_for_bit(kwargs, monk
     _module()
     ahead = FluidGripEnv(**kwargs)
     got = _episodes(ahead, seed=11)
-    assert ahead.sim._step_fn is not E.step_sample
+    assert ahead.core._step_fn is not E.step_sample
     monkeypatch.setattr(aot, "ENABLED", False)
     jit = FluidGripEnv(**kwargs)
     want = _episodes(jit, seed=11)
-    assert jit.sim._step_fn is E.step_sample and jit.sim._clip_fn is enc.clip_action
+    assert jit.core._step_fn is E.step_sample and jit.core._clip_fn is enc.clip_action
     assert len(got) == len(want) and bitwise_equal(got, want)
 
 
@@ -146,9 +146,9 @@ def test_the_diagnostics_unclipped_observation_takes_the_jit():
     mod = _module()
     env = FluidGripEnv()
     env.reset(seed=0)
-    args = env.sim._observe_args(-np.inf, np.inf, np.empty(env.obs_layout.lo.shape, np.float32))
+    args = env.core._observe_args(-np.inf, np.inf, np.empty(env.obs_layout.lo.shape, np.float32))
     assert aot.pick("observe", E.observe, args) is E.observe
-    assert aot.pick("observe", E.observe, env.sim.kernel_calls()["observe"]) is mod.observe
+    assert aot.pick("observe", E.observe, env.core.kernel_calls()["observe"]) is mod.observe
 
 
 def test_install_script_installs_the_build_requirements_first():
@@ -184,7 +184,7 @@ def test_the_env_runs_on_the_jit_where_the_compiled_module_is_missing(monkeypatc
     monkeypatch.setattr(aot, "_loaded", {"module": None})  # as if the build had failed
     env = FluidGripEnv(scenario=2)
     env.reset(seed=0)
-    assert env.sim._step_fn is E.step_sample
+    assert env.core._step_fn is E.step_sample
     obs, *_ = env.step(env.action_space.sample())
     assert np.isfinite(obs).all()
 

@@ -110,6 +110,18 @@ def test_imports_point_one_way():
     assert not upward, upward
 
 
+def test_the_simulation_holds_the_physics_alone():
+    # below the agent's references: no plan, no monitor of the phases, no task, no observation
+    # (the env's core composes them with it); the layers above would allow the first two
+    files = list((ROOT / "fluidgrip_env" / "simulation").glob("*.py"))
+    modules = {_module_name(f) for f in (ROOT / "fluidgrip_env").rglob("*.py")}
+    above = ("fluidgrip_env.plan", "fluidgrip_env.scenarios", "fluidgrip_env.coordination",
+             "fluidgrip_env.task", "fluidgrip_env.envs")
+    assert files
+    deps = {d for f in files for d in _imports(f, modules)}
+    assert not [d for d in deps if d in above or d.startswith(tuple(a + "." for a in above))]
+
+
 def test_the_import_check_sees_an_upward_import(tmp_path):
     # the checker itself: a plant module importing the env is caught
     bad = tmp_path / "bad.py"
@@ -143,7 +155,7 @@ def _positional_parameters(path: Path) -> list[tuple[str, int]]:
 
 
 def test_no_function_takes_more_than_twelve_positional_parameters():
-    """Data that travels together travels as one bundle (plant.bundles, closed_loop's,
+    """Data that travels together travels as one bundle (plant.bundles, simulation.sample's,
     episode.StepState/StepTables); keyword-only options (an env's constructor) are options."""
     files = [p for d in ("fluidgrip_env", "baselines") for p in (ROOT / d).rglob("*.py")]
     long = [(str(p.relative_to(ROOT)), name, n) for p in files

@@ -11,12 +11,12 @@ from fluidgrip_env import FluidGripEnv
 from fluidgrip_env.baselines.benchmark import aggregate, flatten
 from fluidgrip_env.baselines.cli import main
 from fluidgrip_env.baselines.evaluate import make_env, run_episode
-from fluidgrip_env.closed_loop import substep_factor
 from fluidgrip_env.diagnostics import measure
 from fluidgrip_env.params import GripperParams, ObjectParams, SimParams
 from fluidgrip_env.plant.packing import object_array
 from fluidgrip_env.policies import NoCoordination
 from fluidgrip_env.scenarios import RANDOM_RANGES, SCENARIOS
+from fluidgrip_env.simulation.sample import substep_factor
 
 
 def _plan_episode(env):

@@ -22,11 +22,11 @@ def test_readme_example(capsys):
     assert {1, 2, 3, 5} <= set(eval(shown))  # scenario 5 waits in phase 2, then completes
 
 
-def test_readme_simulation_example():
-    # the bare simulation of the Layout section runs as printed
+def test_readme_core_example():
+    # the env's core without Gymnasium, as the README prints it
     readme = (Path(__file__).parents[1] / "README.md").read_text()
     code = re.findall(r"```python\n(.*?)```", readme, re.S)[1]
-    assert "GraspSimulation" in code
+    assert "EnvCore" in code
     ns = {}
     exec(compile(code, "README.md", "exec"), ns)
-    assert ns["failed"] is False and ns["sim"].k == 1
+    assert ns["failed"] is False and ns["core"].k == 1

@@ -23,7 +23,7 @@ def test_a_reset_mask_resets_those_rows_only():
     mask = np.array([False, True, False])
     new, info = venv.reset(options={"reset_mask": mask})
     np.testing.assert_array_equal(new[~mask], obs[~mask])  # the others keep their episodes
-    assert new[1, venv.unwrapped.sim.obs_layout.slices["time"]][0] == 0.0  # row 1 starts anew
+    assert new[1, venv.unwrapped.core.obs_layout.slices["time"]][0] == 0.0  # row 1 starts anew
     assert info["_object"].tolist() == [False, True, False]
     with pytest.raises(ValueError, match=r"reset_mask.*bool array of shape \(3,\)"):
         venv.reset(options={"reset_mask": np.array([1, 0, 0])})

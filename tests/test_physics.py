@@ -316,7 +316,7 @@ def test_two_link_fingers_written_out_are_the_generic_mass_matrix_solve():
             sc, aux, _ = make_work(N, P.first, x.size)
             uv = rng.integers(-1, 2, N).astype(float)
             rhs(0.01, x, np.zeros_like(x),
-                Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first), Held(0.5, uv, uv),
+                Plant(P.joint, P.finger, P.scalar, env.sim.O, P.first), Held(0.5, uv, uv),
                 sc, aux)
             for f in range(P.first.size - 1):
                 q0 = P.first[f]
@@ -350,11 +350,11 @@ def test_stage_rotations_are_sincos_to_rounding(d):
     x0[:N] = [0.3, 0.9, 0.5, 1.2]
     dx = np.zeros_like(x0)
     z = np.zeros(N)
-    rhs(0.0, x0, dx, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first),
+    rhs(0.0, x0, dx, Plant(P.joint, P.finger, P.scalar, env.sim.O, P.first),
         Held(0.0, z, z), sc, aux)
     x = x0.copy()
     x[:N] += d
-    rhs(0.0, x, dx, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first), Held(0.0, z, z),
+    rhs(0.0, x, dx, Plant(P.joint, P.finger, P.scalar, env.sim.O, P.first), Held(0.0, z, z),
         sc, aux, True)
     for f in range(env.n):
         q0, q1 = P.first[f], P.first[f + 1]
@@ -389,7 +389,7 @@ def test_a_sample_is_a_function_of_its_start_state_whatever_the_anchors_hold():
         sc, aux, st = make_work(N, P.first, x0.size)
         sc[D.SC_TH0], sc[D.SC_SN0], sc[D.SC_CS0] = th0, sn0, cs0
         x = x0.copy()
-        integrate_sample(x, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first),
+        integrate_sample(x, Plant(P.joint, P.finger, P.scalar, env.sim.O, P.first),
                          Held(0.5, uv, uv), 0.05, 23, Scratch(sc, aux, st))
         results.append(x)
     assert np.abs(results[0][N:2 * N]).max() > 0.1  # the fingers turn: the anchors are used

@@ -29,11 +29,11 @@ def _served(pwm: bool, samples: int = 2, min_duty: float = 0.0):
     action = env.reference_to_action(REFERENCE, np.zeros(N))
     rows = []
     for _ in range(samples):
-        before = STATE.views(sim.state.x.copy(), N)["volume"]
+        before = STATE.views(sim.x.copy(), N)["volume"]
         env.step(action)
-        taken = STATE.views(sim.state.x.copy(), N)["volume"] - before
-        duty = sim._ws.uv_new.copy()
-        asked = sim._ws.cw[CW_DV].copy()
+        taken = STATE.views(sim.x.copy(), N)["volume"] - before
+        duty = sim.ws.uv_new.copy()
+        asked = sim.ws.cw[CW_DV].copy()
         rows.append((duty, taken[duty > 0] / asked[duty > 0]))
     env.close()
     return rows

@@ -132,7 +132,7 @@ def test_a_restore_that_fails_halfway_leaves_the_env_as_it_was(monkeypatch):
     def broken(state):  # the monitor's part of a restore raises after the plant's
         raise IndexError("monitor")
 
-    monkeypatch.setattr(env.sim.monitor, "set_state", broken)
+    monkeypatch.setattr(env.core.monitor, "set_state", broken)
     with pytest.raises(IndexError):
         env.set_state(s)
     monkeypatch.undo()
@@ -168,7 +168,7 @@ def test_a_frame_after_a_divergence_shows_the_rolled_back_state():
     assert frame.shape == (480, 480, 3) and frame.dtype == np.uint8
     # the chamber pressures drawn are those of the state rolled back to
     u = env.unwrapped
-    p = u.sim.readings()["chamber_pressures"]
+    p = u.core.readings()["chamber_pressures"]
     assert np.all(np.isfinite(p)) and np.array_equal(p, u.sim.chamber_pressures())
 
 

@@ -8,12 +8,18 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
-from fluidgrip_env.closed_loop import Detector, Noise, Reference, Workspace, closed_loop_sample
 from fluidgrip_env.params import GripperParams, SimParams
 from fluidgrip_env.plant.bundles import Held, Plant, Scratch
 from fluidgrip_env.plant.dynamics import rhs
 from fluidgrip_env.plant.integrator import at_rest, rest_candidate
 from fluidgrip_env.plant.packing import pack
+from fluidgrip_env.simulation.sample import (
+    Detector,
+    Noise,
+    Reference,
+    Workspace,
+    closed_loop_sample,
+)
 
 BASE = GripperParams()
 
@@ -24,8 +30,8 @@ def _sample(env: FluidGripEnv, x: np.ndarray, cs: np.ndarray, params: GripperPar
     ws = Workspace(env.N, env.n, P.first, x.size)
     x, cs = x.copy(), cs.copy()
     k = min(env.k, env.k_max - 1)
-    closed_loop_sample(x, cs, Plant(P.joint, P.finger, P.scalar, env.sim.state.O, P.first),
-                       Detector(env.sim.tables.Jd, P.finger_of, False),
+    closed_loop_sample(x, cs, Plant(P.joint, P.finger, P.scalar, env.sim.O, P.first),
+                       Detector(env.sim.J_det, P.finger_of, False),
                        Reference(env.plan.phi[k].copy(), env.plan.torque[k].copy()),
                        Noise(np.zeros(env.N), np.zeros(env.N)), ws.uv_new, ws.cw,
                        Scratch(ws.sc, ws.aux, ws.stages), ws.out)
@@ -82,7 +88,7 @@ def test_the_start_is_a_rest_and_is_kept_not_integrated(env):
     P = pack(BASE, env.plan.grasp_torque)
     dx = np.zeros_like(x0)
     z = np.zeros(env.N)
-    st = env.sim.state
+    st = env.core.state
     rhs(0.0, x0, dx, Plant(P.joint, P.finger, P.scalar, st.O, P.first), Held(0.0, z, z), st.sc,
         st.aux)
     # the stop spring balances the elastic return at zero gauge pressure: only rounding is

@@ -42,7 +42,7 @@ def test_each_id_runs_with_its_parameters():
         assert env.unwrapped.params == PARAMS[env_id]
         env.close()
         vec = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point")
-        assert vec.sim.params == PARAMS[env_id]
+        assert vec.core.params == PARAMS[env_id]
         vec.close()
     for v in (PARAMS["FluidGrip-v5"], PARAMS["FluidGrip-v6"]):
         assert v.plan.hold == ("torque", "posture") and v.detection.blank_open_valve
@@ -72,7 +72,7 @@ def test_params_of_another_sample_time_get_their_own_time_limit():
     from fluidgrip_env.envs.vector import FluidGripVectorEnv
     for env_id in fluidgrip_env.ENV_IDS:
         vec = FluidGripVectorEnv(2, params=PARAMS[env_id])
-        assert vec.max_episode_steps == episode_steps(PARAMS[env_id]) == vec.sim.k_max
+        assert vec.max_episode_steps == episode_steps(PARAMS[env_id]) == vec.core.k_max
 
 
 def test_the_changes_are_named_and_checked():

@@ -6,7 +6,7 @@ The package build runs it (`setup.py`); run it again after editing a kernel sour
 install (until then `aot.pick` sees the stale key and takes numba's JIT, with a warning).
 
 The argument types come from a real env: a child process with `NUMBA_DISABLE_JIT=1` makes one,
-resets it and reports `numba.typeof` of the arguments `GraspSimulation.kernel_calls` (and
+resets it and reports `numba.typeof` of the arguments `EnvCore.kernel_calls` (and
 `GraspPetriNet._kernel_calls`, for `advance`) gives each entry point, with their `aot.key`.
 The compile itself runs in a second child with a throw-away `NUMBA_CACHE_DIR`: numba links the
 callees' JIT libraries into the module, and a library loaded from the cache holds machine code
@@ -44,7 +44,7 @@ def report_types() -> None:
 
     env = FluidGripEnv()
     env.reset(seed=0)
-    calls = env.sim.kernel_calls() | GraspPetriNet(env.n)._kernel_calls()
+    calls = env.core.kernel_calls() | GraspPetriNet(env.n)._kernel_calls()
     out = {name: (tuple(numba.typeof(x) for x in args), aot.key(name, args))
            for name, args in calls.items()}
     out["sources"] = ((), aot.key("sources", ()))

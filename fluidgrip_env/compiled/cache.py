@@ -16,10 +16,10 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1]  # fluidgrip_env/
 # every module with @njit code, and the layouts they read constants from
-KERNEL_SOURCES = ("closed_loop.py", "plant/bundles.py", "plant/dynamics.py", "plant/integrator.py",
-                  "plant/layout.py", "control/controller.py", "control/detection.py",
-                  "control/layout.py", "coordination/petri.py", "envs/encoding.py",
-                  "envs/episode.py", "task.py", "layout.py", "jit.py")
+KERNEL_SOURCES = ("simulation/sample.py", "plant/bundles.py", "plant/dynamics.py",
+                  "plant/integrator.py", "plant/layout.py", "control/controller.py",
+                  "control/detection.py", "control/layout.py", "coordination/petri.py",
+                  "envs/encoding.py", "envs/episode.py", "task.py", "layout.py", "jit.py")
 STAMP = "kernel-sources.sha1"
 
 

@@ -20,11 +20,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from fluidgrip_env.closed_loop import OUT_OK, Detector, Noise, Reference, closed_loop_sample
 from fluidgrip_env.coordination.petri import advance
 from fluidgrip_env.envs.encoding import ObsTables, clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
 from fluidgrip_env.plant.bundles import Plant, Scratch
+from fluidgrip_env.simulation.sample import OUT_OK, Detector, Noise, Reference, closed_loop_sample
 from fluidgrip_env.task import (
     E_K,
     E_OBJ_X,
@@ -55,12 +55,12 @@ class StepState(NamedTuple):
     O: np.ndarray          # the object's row (plant.layout O_*)
     noise_phi: np.ndarray  # this sample's sensor noise, drawn by the caller: angles, rad
     noise_p: np.ndarray    # and pressures, Pa
-    uv_new: np.ndarray     # scratch of the closed-loop sample (closed_loop.Workspace) ...
+    uv_new: np.ndarray     # scratch of the closed-loop sample (simulation.sample.Workspace) ...
     cw: np.ndarray
     sc: np.ndarray
     aux: np.ndarray
     stages: np.ndarray
-    out: np.ndarray        # ... and its outputs (closed_loop OUT_*)
+    out: np.ndarray        # ... and its outputs (simulation.sample OUT_*)
     x_before: np.ndarray   # x and cs at the sample's start, for the roll-back of a failure
     cs_before: np.ndarray
     phi_s: np.ndarray      # this sample's references w_s
@@ -140,7 +140,7 @@ def finish(a, s, t):
             x[i] = x_before[i]
         for i in range(cs.shape[0]):
             cs[i] = cs_before[i]
-    ep[E_OK] = out[OUT_OK]  # 1.0, or the failure code (closed_loop.FAILURES)
+    ep[E_OK] = out[OUT_OK]  # 1.0, or the failure code (simulation.sample.FAILURES)
     for i in range(a.shape[0]):
         prev[i] = a[i]
     cf = t.lay[LAY_CF]

@@ -1,8 +1,8 @@
 """FluidGrip-v6 (v5, v4): coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
 
-The Gymnasium glue over the simulation (`simulation.GraspSimulation`: plant, controller, monitor,
-task and observation, stepped by one compiled call): spaces, the RNG, which object each reset
-grasps (`objects.ObjectSource`), the infos (`info`), state snapshots and rendering.
+The Gymnasium glue over the env's core (`core.EnvCore`: the simulation, the task, the
+observation and the monitor, stepped by one compiled call): spaces, the RNG, which object each
+reset grasps (`objects.ObjectSource`), the infos (`info`), state snapshots and rendering.
 """
 
 from __future__ import annotations
@@ -13,15 +13,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from fluidgrip_env.envs.core import EnvCore
 from fluidgrip_env.envs.info import one_step_info, reset_info
 from fluidgrip_env.envs.objects import ObjectSource
-from fluidgrip_env.envs.simulation import (
-    DEFAULT_NOISE,
-    GraspSimulation,
-    ObjectOverlapError,
-)
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
+from fluidgrip_env.simulation.physics import DEFAULT_NOISE, ObjectOverlapError
 from fluidgrip_env.task import E_K, E_REWARD, NE_SCALARS
 
 
@@ -43,9 +40,15 @@ def _display_reason() -> str | None:
     return None
 
 
+def _core(name: str) -> property:
+    """A read-only property of the env that reads its core's `name`."""
+    return property(lambda self: getattr(self.core, name),
+                    doc=f"The core's `{name}` (`EnvCore.{name}`).")
+
+
 def _sim(name: str) -> property:
     """A read-only property of the env that reads the simulation's `name`."""
-    return property(lambda self: getattr(self.sim, name),
+    return property(lambda self: getattr(self.core.sim, name),
                     doc=f"The simulation's `{name}` (`GraspSimulation.{name}`).")
 
 
@@ -218,17 +221,18 @@ class FluidGripEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
-    # the simulation's configuration, read through the env: the simulation owns it, and it is
+    # the configuration, read through the env: the core and its simulation own it, and it is
     # fixed for the env's life (read-only properties, no copies)
-    params, planned_object, plan = _sim("params"), _sim("planned_object"), _sim("plan")
-    k_max, packed, N, n = _sim("k_max"), _sim("packed"), _sim("N"), _sim("n")
-    participating, part_fingers = _sim("participating"), _sim("part_fingers")
-    part_joints, Np, stroke = _sim("part_joints"), _sim("Np"), _sim("stroke")
-    m_grasp, m_range, monitor = _sim("m_grasp"), _sim("m_range"), _sim("monitor")
-    task, obs_layout, detection = _sim("task"), _sim("obs_layout"), _sim("detection")
+    params, planned_object, plan = _core("params"), _core("planned_object"), _core("plan")
+    k_max, N, n = _core("k_max"), _core("N"), _core("n")
+    participating, part_fingers = _core("participating"), _core("part_fingers")
+    part_joints, Np = _core("part_joints"), _core("Np")
+    m_grasp, m_range, monitor = _core("m_grasp"), _core("m_range"), _core("monitor")
+    task, obs_layout, lookahead = _core("task"), _core("obs_layout"), _core("lookahead")
+    weights = _core("weights")
+    packed, stroke, detection = _sim("packed"), _sim("stroke"), _sim("detection")
     integrator, detection_delay = _sim("integrator"), _sim("detection_delay")
-    detector_model_error, lookahead = _sim("detector_model_error"), _sim("lookahead")
-    noise, weights = _sim("noise"), _sim("weights")
+    detector_model_error, noise = _sim("detector_model_error"), _sim("noise")
 
     def __init__(self, scenario="random", *, render_mode: str | None = None,
                  params=None, planned_object=None, detection: str = "model",
@@ -243,13 +247,13 @@ class FluidGripEnv(gym.Env):
         self.width = check_integer("width", width, 64, 4096)
         self.height = check_integer("height", height, 64, 4096)
         self.random_ranges = random_ranges_of(random_ranges)
-        self.sim = GraspSimulation(
+        self.core = EnvCore(
             params, planned_object=planned_object, detection=detection,
             participating=participating, lookahead=lookahead, sensor_noise=sensor_noise,
             reward_weights=reward_weights, integrator=integrator,
             detection_delay=detection_delay, detector_model_error=detector_model_error)
-        self.object_source = ObjectSource(scenario, self.random_ranges, self.sim)
-        self.action_space, self.observation_space = spaces_of(self.sim)
+        self.object_source = ObjectSource(scenario, self.random_ranges, self.core.sim)
+        self.action_space, self.observation_space = spaces_of(self.core)
         self.obs_slices: dict[str, slice] = self.obs_layout.slices
         self._renderer = None  # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image), or False with no display
@@ -258,54 +262,60 @@ class FluidGripEnv(gym.Env):
 
     def _bind_info(self) -> None:
         # views into the arrays the step writes, which `step` copies into the info dict
-        st = self.sim.state
+        st = self.core.state
         self._flags, self._phase = st.flags, st.phase
         self._ep = st.ep
         # what the info reads as floats: the record's scalars and the valve commands
         self._ep_head = st.ep[:NE_SCALARS + self.N]
-        self._k_max = self.sim.k_max  # the step's truncation test, without a property call
+        self._k_max = self.core.k_max  # the step's truncation test, without a property call
 
     # ----------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.object_source.apply(options)
         obj = self.object_source.draw(self.np_random)
-        self.sim.start(obj)
+        self.core.start(obj)
         self._started = True
         info = reset_info(self.plan, self.part_joints, obj)
         if self.render_mode == "human":
             self.render()
-        return self.sim.observation.copy(), info
+        return self.core.observation.copy(), info
 
     def step(self, action):
-        # one compiled call (GraspSimulation.step) does the work; FluidGripVectorEnv runs the
+        # one compiled call (EnvCore.step) does the work; FluidGripVectorEnv runs the
         # same function over its batch, so what is left here is what has to be Python
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        sim = self.sim
-        failed = sim.step(action, self.np_random if sim.noisy else None)
+        core = self.core
+        failed = core.step(action, self.np_random if core.sim.noisy else None)
         v = self._ep_head.tolist()  # the record as the step left it, one conversion
         # the criteria of the episode so far are in every step's info (a TimeLimit shorter than
         # the plan ends an episode the env cannot see end, and its last info must carry them
         # too); the compiled step wrote them (`task.judge`), the info reads them when asked
         info = one_step_info(self._flags, self._phase, v)
         if failed:
-            info["failure"] = sim.failure
+            info["failure"] = core.failure
         if self.render_mode == "human":
             self.render()
         # the plan is over at k_max: the episode is truncated there whatever the TimeLimit
-        return (sim.observation.copy(), v[E_REWARD], failed,
+        return (core.observation.copy(), v[E_REWARD], failed,
                 not failed and v[E_K] >= self._k_max, info)
+
+    @property
+    def sim(self):
+        """The simulation: plant, controller, detection and their state
+        (`simulation.physics.GraspSimulation`)."""
+        return self.core.sim
 
     @property
     def object(self):
         """The object of the current episode (ObjectParams)."""
-        return self.sim.object
+        return self.core.object
 
     @property
     def k(self) -> int:
         """Samples taken in this episode."""
-        return self.sim.k
+        return self.core.k
 
     @property
     def hold_samples(self) -> int:
@@ -316,44 +326,44 @@ class FluidGripEnv(gym.Env):
     def step_state(self):
         """The arrays the compiled step reads and writes (`episode.StepState`); the vector env
         batches them. They change in place."""
-        return self.sim.state
+        return self.core.state
 
     @property
     def step_tables(self):
         """What the compiled step only reads (`episode.StepTables`)."""
-        return self.sim.tables
+        return self.core.tables
 
     def reference_to_action(self, phi_s, m_s) -> np.ndarray:
         """Physical references of the participating joints -> action in [-1, 1] (float32)."""
-        return self.sim.reference_to_action(phi_s, m_s)
+        return self.core.reference_to_action(phi_s, m_s)
 
     def action_to_reference(self, action) -> tuple[np.ndarray, np.ndarray]:
         """Action (or a batch of actions along the last axis) -> (phi_s, M_s) of the
         participating joints."""
-        return self.sim.action_to_reference(action)
+        return self.core.action_to_reference(action)
 
     def episode_metrics(self) -> dict:
         """The paper's criteria for the episode so far (Tables III/IV columns), and success
         (`task.criteria`)."""
-        return self.sim.criteria()
+        return self.core.criteria()
 
     def history(self) -> dict:
         """Recorded signals of the current episode as arrays (for plots and metrics)."""
-        return self.sim.history()
+        return self.core.history()
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
         """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode, RNG."""
-        return self.sim.get_state() | {"rng": self.np_random.bit_generator.state}
+        return self.core.get_state() | {"rng": self.np_random.bit_generator.state}
 
     def set_state(self, s: dict) -> None:
         """Restore a snapshot of `get_state()`. Every entry is checked (keys, types, shapes,
         dtypes, finiteness, the object's fit) before anything changes, so a bad snapshot leaves
         the env as it was. This is the unwrapped env's method: on a `gym.make` env use
         `fluidgrip_env.set_state(env, s)`, which also restores the TimeLimit's step count."""
-        self.sim.check_state(s, extra=("rng",))
+        self.core.check_state(s, extra=("rng",))
         check_rng_state(s["rng"], type(self.np_random.bit_generator))
-        self.sim.set_state(s, checked=True)
+        self.core.set_state(s, checked=True)
         self.np_random.bit_generator.state = s["rng"]
         self._started = True
 
@@ -378,7 +388,7 @@ class FluidGripEnv(gym.Env):
 
         if self._renderer is None:
             self._renderer = FrameRenderer(self.params, self.width, self.height)
-        r = self.sim.readings()
+        r = self.core.readings()
         frame = self._renderer.frame(
             r["angles"], r["object_position"], self.object.radius, r["contacts"], r["phases"],
             r["chamber_pressures"], r["line_pressure"], r["pump_command"], self.k / self.k_max)
@@ -407,7 +417,7 @@ class FluidGripEnv(gym.Env):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_renderer"] = d["_window"] = None
-        # views into the simulation's arrays: rebound
+        # views into the core's arrays: rebound
         d["_flags"] = d["_phase"] = d["_ep"] = d["_ep_head"] = None
         return d
 
@@ -441,10 +451,10 @@ def check_rng_state(state, kind) -> None:
         raise ValueError(f"state['rng'] is no {kind.__name__} state: {exc}") from None
 
 
-def spaces_of(sim: GraspSimulation) -> tuple[spaces.Box, spaces.Box]:
-    """The action and observation spaces of one env over `sim`."""
-    lo, hi = sim.obs_layout.lo, sim.obs_layout.hi
-    return (spaces.Box(-1.0, 1.0, (sim.n_action,), dtype=np.float32),
+def spaces_of(core: EnvCore) -> tuple[spaces.Box, spaces.Box]:
+    """The action and observation spaces of one env over `core`."""
+    lo, hi = core.obs_layout.lo, core.obs_layout.hi
+    return (spaces.Box(-1.0, 1.0, (core.n_action,), dtype=np.float32),
             spaces.Box(lo, hi, dtype=np.float32))
 
 
@@ -467,7 +477,7 @@ def set_state(env: gym.Env, state: dict) -> None:
         elif isinstance(w, PassiveEnvChecker) and getattr(w, "_previous_data", 0) is None:
             # its first-step check compares against the reset's data: the restored
             # observation stands in for a reset that never ran
-            w._previous_data = (u.sim.observation.copy(), {})
+            w._previous_data = (u.core.observation.copy(), {})
         w = w.env
 
 

@@ -1,8 +1,8 @@
 """FluidGripVectorEnv: many FluidGrip envs (v5, v4) stepped as one batch.
 
-The vector env batches the simulation: one `GraspSimulation` (configuration, plan, tables,
-the start of an episode) and one `StepState` with a row per env. The steps of all rows run in
-one compiled loop (`episode.step_rows`, or `step_rows_threaded` on numba's threads) over the
+The vector env batches the single env's core: one `EnvCore` (configuration, plan, simulation,
+tables, the start of an episode) and one `StepState` with a row per env. The steps of all rows
+run in one compiled loop (`episode.step_rows`, or `step_rows_threaded` on numba's threads) over the
 function the single env's step calls once (`episode.step_sample`: references, closed-loop
 sample, monitor, criteria, reward terms, observation); the infos are the single env's entries
 (`info.step_fields`, `task.batch_criteria`) as numpy over the batch. Each row has an RNG of its
@@ -23,14 +23,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fluidgrip_env import task as T
-from fluidgrip_env.closed_loop import FAILURES
 from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.core import EnvCore, bad_action
 from fluidgrip_env.envs.fluidgrip import spaces_of
 from fluidgrip_env.envs.info import reset_info, step_fields
 from fluidgrip_env.envs.objects import ObjectSource
-from fluidgrip_env.envs.simulation import GraspSimulation, bad_action
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
+from fluidgrip_env.simulation.sample import FAILURES
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
 # parent has: in a child forked after this process stepped rows on threads, rows run on one.
@@ -84,8 +84,8 @@ class FluidGripVectorEnv(VectorEnv):
 
     `reset(seed=s)` seeds row i with s + i (a list of seeds, one per row, also works), as
     SyncVectorEnv does; `options` go to every row, except Gymnasium's `reset_mask` (a bool
-    array over the rows: only those are reset, the others keep their episodes). `sim` is the
-    rows' `GraspSimulation` (its configuration and tables; the rows' state is the batch's),
+    array over the rows: only those are reset, the others keep their episodes). `core` is the
+    rows' `EnvCore` (its configuration and tables; the rows' state is the batch's),
     `row_objects[i]` the object of row i's episode.
     """
 
@@ -105,25 +105,26 @@ class FluidGripVectorEnv(VectorEnv):
         if kw.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{kw['integrator']!r}")
-        # FluidGripEnv's arguments that are not the simulation's, checked as it checks them
+        # FluidGripEnv's arguments that are not the core's, checked as it checks them
         check_integer("width", kw.pop("width", 480), 64, 4096)
         check_integer("height", kw.pop("height", 480), 64, 4096)
         scenario = kw.pop("scenario", "random")
         ranges = random_ranges_of(kw.pop("random_ranges", None))
         self.num_envs = B = int(num_envs)
-        self.sim = sim = GraspSimulation(**kw)
-        self.max_episode_steps = sim.k_max if max_episode_steps is None else int(max_episode_steps)
-        self.object_source = ObjectSource(scenario, ranges, sim)
+        self.core = core = EnvCore(**kw)
+        self.max_episode_steps = (core.k_max if max_episode_steps is None
+                                  else int(max_episode_steps))
+        self.object_source = ObjectSource(scenario, ranges, core.sim)
         # an episode ends at the TimeLimit or with the plan, whichever comes first (as the
         # single env wrapped in TimeLimit)
-        self._episode_end = min(self.max_episode_steps, sim.k_max)
-        self.single_action_space, self.single_observation_space = spaces_of(sim)
+        self._episode_end = min(self.max_episode_steps, core.k_max)
+        self.single_action_space, self.single_observation_space = spaces_of(core)
         self.observation_space = batch_space(self.single_observation_space, B)
         self.action_space = batch_space(self.single_action_space, B)
         self.render_mode = None
-        # per-row state: the simulation's StepState, one row per env; the rows' histories are
+        # per-row state: the core's StepState, one row per env; the rows' histories are
         # not recorded (a table without rows), and the observations are the batch's own
-        one = sim.state
+        one = core.state
         rows = {name: np.zeros((B, *a.shape), a.dtype) for name, a in one._asdict().items()}
         rows["hist"] = np.zeros((0, one.hist.shape[1]))
         self._batch = b = E.StepState(**rows)
@@ -149,8 +150,9 @@ class FluidGripVectorEnv(VectorEnv):
         for i in rows:
             rng = self._rng(i, seeds[i])
             obj = self.row_objects[i] = self.object_source.draw(rng)
-            self.sim.start_state(obj, self._row(i))
-            infos = self._add_info(infos, reset_info(self.sim.plan, self.sim.part_joints, obj), i)
+            self.core.start_state(obj, self._row(i))
+            infos = self._add_info(infos, reset_info(self.core.plan, self.core.part_joints, obj),
+                                   i)
         return infos
 
     # ----------------------------------------------------------------- API
@@ -188,7 +190,7 @@ class FluidGripVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         B = self.num_envs
-        a = self.sim.action_copy(actions, self.action_space.shape, "actions")
+        a = self.core.action_copy(actions, self.action_space.shape, "actions")
         if not np.isfinite(a).all():
             raise ValueError(bad_action("actions"))
         # checked here, before any row steps; the compiled step clips each row itself
@@ -207,7 +209,7 @@ class FluidGripVectorEnv(VectorEnv):
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     def _step_rows(self, rows, a, rewards, terminated, infos):
-        sim = self.sim
+        core, sim = self.core, self.core.sim
         if sim.noisy:
             for i in rows:
                 sim.draw_noise(self._rngs[i], self._NOISE_PHI[i], self._NOISE_P[i])
@@ -217,17 +219,17 @@ class FluidGripVectorEnv(VectorEnv):
             before = numba.get_num_threads()  # numba's setting is the caller's: put it back
             numba.set_num_threads(self.num_threads)
             try:
-                E.step_rows_threaded(rows, a, self._batch, sim.tables)
+                E.step_rows_threaded(rows, a, self._batch, core.tables)
             finally:
                 numba.set_num_threads(before)
         else:
-            E.step_rows(rows, a, self._batch, sim.tables)
+            E.step_rows(rows, a, self._batch, core.tables)
         ep = self._EP[rows]
         fail = ep[:, T.E_OK] < 0.5
         terminated[rows] = fail
         rewards[rows] = ep[:, T.E_REWARD]
         # infos: the single env's entries (info.step_fields), as SyncVectorEnv batches them
-        for key, v in step_fields(ep, self._FLAGS[rows], self._PHASE[rows], sim.N).items():
+        for key, v in step_fields(ep, self._FLAGS[rows], self._PHASE[rows], core.N).items():
             if type(v) is dict:
                 sub = infos.get(key, {})
                 for t, x in v.items():

@@ -47,6 +47,6 @@ ATOL_PUSH = 1e-12    # N s
 
 # object columns
 # O_SUBSTEPS: the multiple of SimParams' step counts this object's contact needs
-# (closed_loop.substep_factor, filled once per object by the env; object_array puts 1)
+# (simulation.sample.substep_factor, filled once per object by the env; object_array puts 1)
 O_R, O_X, O_Y, O_M, O_K, O_C, O_MUS, O_MUK, O_SUBSTEPS = range(9)
 NO = O_SUBSTEPS + 1

@@ -1,32 +1,21 @@
-"""The simulation under the env: one gripper, its plan and its task, stepped a sample at a time.
+"""What an env is made of, composed into its one compiled step: dm_control's `Environment`
+over its `Physics` and `Task`.
 
-`GraspSimulation` is what dm_control calls the physics: the plant, the low-level controller,
-the contact detector and the Petri-net monitor, their state (`episode.StepState`) and the fixed
-tables (`episode.StepTables`), the compiled kernels picked for them (`compiled.aot`), and the
-integrator (RK4 in the compiled step, or scipy's Radau as the fidelity reference). The compiled
-step also computes the task's reward terms and the observation in the same call, so the
-simulation holds the task (`task.GraspTask`) and the observation layout
-(`observation.ObservationLayout`) whose tables it reads. It draws no random numbers: objects and
-sensor noise come from the caller's generator (the env's `np_random`).
+`EnvCore` holds the plan made for the planned object, the simulation (`simulation.physics.
+GraspSimulation`: plant, controller, detection, their state), the task (`task.GraspTask`:
+reward terms, weights, the episode's record), the observation (`observation.ObservationLayout`)
+and the Petri-net monitor of the grasp phases; it binds their arrays into the bundles of
+`episode.step_sample` (`StepState`, `StepTables`) and picks the compiled kernels for them
+(`compiled.aot`). `FluidGripEnv` holds one, `FluidGripVectorEnv` one for its batch's
+configuration and tables. It draws no random numbers: objects and sensor noise come from the
+caller's generator (the env's `np_random`).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from fluidgrip_env import task as T
-from fluidgrip_env.closed_loop import (
-    FAILURES,
-    Detector,
-    Noise,
-    Reference,
-    Workspace,
-    measure_step,
-    new_control_state,
-    substep_factor,
-)
 from fluidgrip_env.compiled import aot
 from fluidgrip_env.control.controller import control
 from fluidgrip_env.control.layout import CONTROL
@@ -36,18 +25,14 @@ from fluidgrip_env.envs import episode as E
 from fluidgrip_env.envs.encoding import ObsTables
 from fluidgrip_env.envs.observation import ObservationLayout
 from fluidgrip_env.layout import STATE
-from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, check_range
+from fluidgrip_env.params import GripperParams, ObjectParams, check_integer
 from fluidgrip_env.plan import make_plan
-from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.bundles import Held, Plant, Scratch
-from fluidgrip_env.plant.kinematics import finger_clearance
-from fluidgrip_env.plant.packing import object_array, pack
-from fluidgrip_env.plant.state import initial_state
 from fluidgrip_env.scenarios import PLANNED_OBJECT
+from fluidgrip_env.simulation.physics import GraspSimulation, check_arrays
+from fluidgrip_env.simulation.sample import Detector, Noise, Reference, measure_step
 from fluidgrip_env.task import GraspTask, reward_weights_of
 
-DEFAULT_NOISE = (0.1 * math.pi / 180.0, 200.0)  # sigma of angle (rad) and pressure (Pa) sensors
-MAX_STEPS = 20_000      # RK4 steps a sample (the worst accepted object needs ~3200)
 # the dtypes whose arrays `step` copies into its action buffer without `action_copy`
 F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
 
@@ -61,33 +46,16 @@ def bad_action(name: str = "action") -> str:
 BAD_ACTION = bad_action()
 
 
-class ObjectOverlapError(ValueError):
-    """The object touches or overlaps an open finger at the start: no grasping task."""
-
-
-def noise_of(sensor_noise) -> tuple[float, float]:
-    """The sensor noise sigmas (rad, Pa) of the env's `sensor_noise` argument."""
-    if sensor_noise is False or sensor_noise is None:
-        return (0.0, 0.0)
-    if sensor_noise is True:
-        return DEFAULT_NOISE
-    try:
-        s_phi, s_p = sensor_noise
-    except (TypeError, ValueError):
-        raise ValueError("sensor_noise must be False, True or a pair (sigma_angle_rad, "
-                         f"sigma_pressure_pa), got {sensor_noise!r}") from None
-    return (check_range("sensor_noise[0] (rad)", s_phi, 0.0, 0.1),
-            check_range("sensor_noise[1] (Pa)", s_p, 0.0, 1e5))
-
-
-class GraspSimulation:
+class EnvCore:
     """The gripper `params` with the plan for `planned_object`, the fingers `participating`
     (names) under the agent's references, the task's reward `weights` and `lookahead` plan
-    samples in the observation. Arguments as FluidGripEnv's (its docstring), each checked."""
+    samples in the observation; the simulation's options (`detection`, `integrator`,
+    `sensor_noise`, `detection_delay`, `detector_model_error`) go to `GraspSimulation`.
+    Arguments as FluidGripEnv's (its docstring), each checked."""
 
-    # the entries of a snapshot (get_state)
-    STATE_KEYS = ("x", "cs", "v0", "object", "monitor", "episode", "obj0", "prev_action",
-                  "phi_s", "m_s", "history", "flag_queue", "params")
+    # the entries of a snapshot (get_state): the simulation's, then the agent's side
+    STATE_KEYS = (*GraspSimulation.STATE_KEYS, "monitor", "episode", "prev_action", "phi_s",
+                  "m_s", "history")
 
     def __init__(self, params: GripperParams | None = None, *,
                  planned_object: ObjectParams | None = None, detection: str = "model",
@@ -98,34 +66,20 @@ class GraspSimulation:
             params = GripperParams()
         if not isinstance(params, GripperParams):
             raise TypeError(f"params must be a GripperParams, got {type(params).__name__}")
-        self.params = params
-        if detection not in ("model", "ideal"):
-            raise ValueError(f"detection must be 'model' or 'ideal', got {detection!r}")
-        self.detection = detection
-        if integrator not in ("rk4", "radau"):
-            raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
-        self.integrator = integrator
-        self.detection_delay = check_integer("detection_delay", detection_delay, 0, 10)
-        self.detector_model_error = check_range("detector_model_error", detector_model_error,
-                                                -0.5, 0.5)
         if planned_object is not None and not isinstance(planned_object, ObjectParams):
             raise TypeError(f"planned_object must be an ObjectParams, got "
                             f"{type(planned_object).__name__}")
+        self.params = params
         self.lookahead = check_integer("lookahead", lookahead, 0, 20)
-        self.noise = noise_of(sensor_noise)
         self.weights = reward_weights_of(reward_weights)
-
         self.planned_object = planned_object or PLANNED_OBJECT
         self.plan = make_plan(params, self.planned_object)
         self.k_max = self.plan.k_max
-        self.packed = pack(params, self.plan.grasp_torque)
-        self._check_step_count()
-        # the detector's actuator model: elastic return torque off by the model error
-        J_det = self.packed.joint.copy()
-        J_det[:, L.J_TAU0] *= 1.0 + self.detector_model_error
-        J_det[:, L.J_KE] *= 1.0 + self.detector_model_error
-        self.N = N = params.n_joints
-        self.n = n = len(params.fingers)
+        self.sim = sim = GraspSimulation(
+            params, self.plan.grasp_torque, detection=detection, integrator=integrator,
+            sensor_noise=sensor_noise, detection_delay=detection_delay,
+            detector_model_error=detector_model_error)
+        self.N, self.n = N, n = sim.N, sim.n
         names = [f.name for f in params.fingers]
         if participating is None:
             participating = tuple(names)
@@ -137,12 +91,11 @@ class GraspSimulation:
         self.participating = participating
         self.part_fingers = np.array([names.index(f) for f in participating], np.int64)
         self.part_joints = np.array([q for q in range(N)
-                                     if names[self.packed.finger_of[q]] in participating],
+                                     if names[sim.packed.finger_of[q]] in participating],
                                     np.int64)
         self.Np = len(self.part_joints)
         self.n_action = 2 * self.Np
 
-        self.stroke = np.array([j.stroke for j in params.joints()])
         self.m_grasp = self.plan.grasp_torque.copy()
         self.m_range = 2.0 * self.m_grasp
         self.obs_layout = layout = ObservationLayout(
@@ -150,22 +103,22 @@ class GraspSimulation:
             self.m_grasp, self.lookahead)
         self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
-                              self.packed.finger_of, self.part_fingers, N, n)
+                              sim.packed.finger_of, self.part_fingers, N, n)
         o = STATE.offsets(N)
         lay = np.zeros(T.NLAY, np.int64)
         lay[T.LAY_OX], lay[T.LAY_OY], lay[T.LAY_PUSH] = o["ox"], o["oy"], o["push"]
         oc = CONTROL.offsets(N, n)
         lay[T.LAY_CF], lay[T.LAY_MHAT] = oc["contact"], oc["mhat"]
         q = self.part_joints
-        self._stroke_p, self._mrange_p = self.stroke[q], self.m_range[q]
+        self._stroke_p, self._mrange_p = sim.stroke[q], self.m_range[q]
         self._iota_p = np.arange(self.Np, dtype=np.int64)
         # the fixed tables of `episode.step_sample`; the plan's arrays are read-only, these
         # copies writeable like every other argument, as they are after unpickling (aot.pick
         # takes the compiled step only for the types it was built for)
-        P = self.packed
+        P = sim.packed
         self.tables = E.StepTables(
-            J=P.joint, Jd=J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
-            first=P.first, ideal=self.detection == "ideal", stroke_p=self._stroke_p,
+            J=P.joint, Jd=sim.J_det, F=P.finger, S=P.scalar, finger_of=P.finger_of,
+            first=P.first, ideal=sim.detection == "ideal", stroke_p=self._stroke_p,
             mrange_p=self._mrange_p, part_joints=q,
             plan_phi=np.array(self.plan.phi, order="C"),
             plan_m=np.array(self.plan.torque, order="C"), part_fingers=self.part_fingers,
@@ -174,80 +127,38 @@ class GraspSimulation:
             ix=layout.ix, lo=layout.lo, hi=layout.hi)
         self._obs_tables = ObsTables(layout.src, layout.scale, layout.i_phase, layout.plan,
                                      layout.ix, layout.lo, layout.hi)
-        self.noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
-        # what an episode starts from: the plan's first references as the previous action,
-        # and (object, O, x, cs) of the last object started
+        # what an episode starts from: the plan's first references as the previous action
         self.start_action = self.reference_to_action(self.plan.phi[0][q],
                                                      self.plan.torque[0][q])
-        self._start = None
-        # the state arrays exist from the start (start() fills them in place), so the compiled
-        # step's bundles are bound once here: scratch of the compiled sample (every entry is
-        # written before it is read), then the episode's arrays
-        self._ws = Workspace(N, n, P.first, STATE.size(N))
-        self._x, self._cs = np.zeros(STATE.size(N)), np.zeros(CONTROL.size(N, n))
-        self._O = np.zeros(L.NO)
+        # the agent's side of the compiled step's state (the simulation holds the physics'):
+        # the episode's record and history, the contact flags, the references in effect
         self._ep = np.zeros(T.episode_size(N, n))
         self._hist = np.zeros((self.k_max, E.history_width(N, n, len(self.part_fingers))))
-        self._queue = np.zeros((self.detection_delay, n))
         self._flags = np.zeros((2, n), bool)  # detected and true contact per finger (finish)
-        self._x_before = np.zeros(STATE.size(N))
-        self._cs_before = np.zeros(CONTROL.size(N, n))
         self._phi_s, self._m_s = np.zeros(N), np.zeros(N)
-        self._noise_phi, self._noise_p = np.zeros(N), np.zeros(N)
         self._prev_action = np.zeros(self.n_action, np.float32)
         # the action as the compiled step reads it (float64), and the shape `step` accepts
         self._action = np.zeros(self.n_action)
         self._action_shape = (self.n_action,)
         self._obs_out = np.zeros(layout.lo.shape, np.float32)
-        self.object = None
-        self.failure = None
         self._hist_cols = self._history_columns()
         self._bind()
 
-    # ----------------------------------------------------------------- objects
-    def object_row(self, obj: ObjectParams) -> np.ndarray:
-        """The object's kernel row with the step multiple its contact needs."""
-        O = object_array(obj)
-        O[L.O_SUBSTEPS] = substep_factor(self.packed.joint, self.packed.scalar, O,
-                                         self.params.sim.substeps_clear)
-        return O
+    @property
+    def object(self):
+        """The object of the current episode (ObjectParams; None before the first start)."""
+        return self.sim.object
 
-    def _check_step_count(self) -> None:
-        """Refuse a gripper whose contact would need more than MAX_STEPS RK4 steps a sample
-        with the stiffest, most damped and lightest object ObjectParams accepts."""
-        worst = self.object_row(ObjectParams(mass=1e-3, stiffness=1e5, damping=50.0))
-        steps = int(self.params.sim.substeps) * int(worst[L.O_SUBSTEPS])
-        if steps > MAX_STEPS:
-            raise ValueError(f"GripperParams: the contact with the stiffest accepted object "
-                             f"needs {steps} RK4 steps a sample (docs/model.md, section 5), at "
-                             f"most {MAX_STEPS} are accepted: heavier links or a shorter "
-                             "SimParams.sample_time")
+    @property
+    def failure(self):
+        """What the last sample's state passed where it failed (the step rolled it back)."""
+        return self.sim.failure
 
-    def fits(self, obj: ObjectParams) -> bool:
-        """Whether `obj` is clear (> 1 mm) of every open finger."""
-        x0 = initial_state(self.params, obj)
-        return bool(np.all(finger_clearance(self.params, x0[:self.N], obj.position,
-                                            obj.radius) > 1e-3))
-
-    def check_clear(self, obj: ObjectParams) -> None:
-        """ObjectOverlapError where `obj` touches or overlaps an open finger."""
-        if not self.fits(obj):
-            raise ObjectOverlapError(
-                f"the object (radius {obj.radius} m at {obj.position} m) overlaps or touches an "
-                "open finger at the start (clearance must be > 1 mm)")
-
-    def _start_of(self, obj: ObjectParams) -> tuple:
-        """(object, O, x, cs) an episode with `obj` starts from (the same for every start)."""
-        if self._start is None or self._start[0] is not obj:
-            x = initial_state(self.params, obj)
-            self._start = (obj, self.object_row(obj), x, new_control_state(self.N, self.n,
-                                                                           x[:self.N]))
-        return self._start
-
+    # ----------------------------------------------------------------- episodes
     def start_state(self, obj: ObjectParams, st: E.StepState) -> None:
-        """Fill the state arrays `st` (this simulation's, or a row of a batch) in place for an
+        """Fill the state arrays `st` (this core's, or a row of a batch) in place for an
         episode with `obj`, its observation included."""
-        _, O, x, cs = self._start_of(obj)
+        O, x, cs = self.sim.initial(obj)
         # in place: the compiled step's bundles hold these arrays, so they are bound (each
         # array's type checked against the compiled module's) once, not at every start
         st.O[:], st.x[:], st.cs[:] = O, x, cs
@@ -264,16 +175,13 @@ class GraspSimulation:
         st.hist[:] = 0.0
         t = self.tables
         self._judge_fn(st, t)  # the criteria at the start (phase 1 reached)
-        # a row of a batch has the types of this simulation's own arrays: the same kernel
+        # a row of a batch has the types of this core's own arrays: the same kernel
         self._observe_fn(st.ep, st.cs, st.phase, st.prev, self._obs_tables, st.obs)
 
     def start(self, obj: ObjectParams) -> None:
         """Start an episode with `obj` (checked clear by the caller)."""
-        self.object = obj
         self.start_state(obj, self._state)
-        self.v0_total = float(STATE.views(self._x, self.N)["volume"].sum())
-        self.obj0 = np.array(obj.position)
-        self.failure = None
+        self.sim.start(obj)
 
     # ----------------------------------------------------------------- actions
     def reference_to_action(self, phi_s, m_s) -> np.ndarray:
@@ -316,20 +224,16 @@ class GraspSimulation:
             raise ValueError(BAD_ACTION)
         return a
 
-    def draw_noise(self, rng, noise_phi, noise_p) -> None:
-        """This sample's sensor noise from `rng` into the arrays given."""
-        noise_phi[:] = rng.normal(0.0, self.noise[0], self.N)
-        noise_p[:] = rng.normal(0.0, self.noise[1], self.N)
-
     # ----------------------------------------------------------------- step
     def step(self, action, rng) -> bool:
         """One sample with `action` (noise drawn from `rng` where the sensors are noisy);
         True where the plant left its bounds (then `failure` names the bound and the sample
         is rolled back). ValueError for an action that is not finite or has the wrong shape,
         before anything changes."""
-        if self.object is None:
+        sim = self.sim
+        if sim.object is None:
             raise RuntimeError("call start(obj) (or set_state) before step()")
-        if self.integrator == "rk4":
+        if sim.integrator == "rk4":
             a = self._action
             if (type(action) is np.ndarray and action.shape == self._action_shape
                     and (action.dtype is F32 or action.dtype is F64)):
@@ -339,10 +243,10 @@ class GraspSimulation:
                 a[:] = self.action_copy(action)
             # the noise is drawn only for a valid action: the step checks it before anything
             # else, so a rejected action leaves the simulation and the RNG as they were
-            if self.noisy:
+            if sim.noisy:
                 if not np.isfinite(a).all():
                     raise ValueError(BAD_ACTION)
-                self.draw_noise(rng, self._noise_phi, self._noise_p)
+                sim.draw_noise(rng, sim.noise_phi, sim.noise_p)
             status = self._step_fn(*self._call_args)
             failed = False
             if status:  # not E.STEP_OK, which is 0
@@ -351,11 +255,11 @@ class GraspSimulation:
                 failed = True
         else:
             a = self._check_action(action)
-            if self.noisy:
-                self.draw_noise(rng, self._noise_phi, self._noise_p)
+            if sim.noisy:
+                sim.draw_noise(rng, sim.noise_phi, sim.noise_p)
             failed = self._step_radau(a)
         if failed:
-            self.failure = FAILURES[float(self._ep[T.E_OK])]
+            sim.fail(float(self._ep[T.E_OK]))
         return failed
 
     def _step_radau(self, a) -> bool:
@@ -397,29 +301,13 @@ class GraspSimulation:
         return T.criteria(self._ep.tolist())
 
     def readings(self) -> dict:
-        """What a frame shows of the simulation now, by name (copies): the true joint angles
-        (rad), the object's position (m), the detected contact per finger, each finger's phase
-        (0 for a finger that does not participate), the chamber pressures and the line pressure
-        (Pa, true), the last pump command."""
-        x = STATE.views(self._x, self.N)
+        """What a frame shows now, by name (copies): the simulation's readings
+        (`GraspSimulation.readings`), each finger's phase (0 for a finger that does not
+        participate) and the last pump command."""
         phases = np.zeros(self.n, np.int64)
         phases[self.part_fingers] = self.monitor.phase
-        return {"angles": x["phi"].copy(), "object_position": (float(x["ox"][0]),
-                                                              float(x["oy"][0])),
-                "contacts": CONTROL.views(self._cs, self.N, self.n)["contact"] > 0.5,
-                "phases": phases,
-                "chamber_pressures": self.chamber_pressures(),
-                "line_pressure": float(x["p_line"][0]), "pump_command": float(self._ep[T.E_UP])}
-
-    def chamber_pressures(self, x: np.ndarray | None = None) -> np.ndarray:
-        """Each chamber's pressure (Pa, eq. 14) in the state `x` (default: now), from its fluid
-        volume and joint angle; from the state, not the kernel's scratch, so that it holds
-        after a failed sample was rolled back."""
-        v = STATE.views(self._x if x is None else x, self.N)
-        J, phi = self.packed.joint, v["phi"]
-        geometric = J[:, L.J_V0] + J[:, L.J_A0] * (phi - 0.5 * J[:, L.J_TAPER_RATE] * phi * phi)
-        return np.maximum((v["volume"] - geometric) * J[:, L.J_CA_INV],
-                          self.packed.scalar[L.S_PMIN])
+        return {**self.sim.readings(), "phases": phases,
+                "pump_command": float(self._ep[T.E_UP])}
 
     def _history_columns(self) -> dict:
         """name -> (columns of the history table, dtype), in `episode.HISTORY` order."""
@@ -449,17 +337,17 @@ class GraspSimulation:
 
     # ----------------------------------------------------------------- kernels
     def _bind(self) -> None:
-        """The arrays of `episode.step_sample` (its StepState) and the kernels picked for
-        them. Rebuilt whenever an array is replaced (construction, unpickling)."""
-        ws = self._ws
-        m = self.monitor
+        """The arrays of `episode.step_sample` (its StepState: the simulation's and this
+        core's) and the kernels picked for them. Rebuilt whenever an array is replaced
+        (construction, unpickling)."""
+        sim, ws, m = self.sim, self.sim.ws, self.monitor
         self._state = E.StepState(
-            x=self._x, cs=self._cs, O=self._O, noise_phi=self._noise_phi,
-            noise_p=self._noise_p, uv_new=ws.uv_new, cw=ws.cw, sc=ws.sc, aux=ws.aux,
-            stages=ws.stages, out=ws.out, x_before=self._x_before, cs_before=self._cs_before,
+            x=sim.x, cs=sim.cs, O=sim.O, noise_phi=sim.noise_phi,
+            noise_p=sim.noise_p, uv_new=ws.uv_new, cw=ws.cw, sc=ws.sc, aux=ws.aux,
+            stages=ws.stages, out=ws.out, x_before=sim.x_before, cs_before=sim.cs_before,
             phi_s=self._phi_s, m_s=self._m_s, ep=self._ep, phase=m.phase,
             reached=m.reached_mask, k_sp=m.k_sp, contact=m.contact, flags=self._flags,
-            queue=self._queue, hist=self._hist, prev=self._prev_action, obs=self._obs_out)
+            queue=sim.queue, hist=self._hist, prev=self._prev_action, obs=self._obs_out)
         self._call_args = (self._action, self._state, self.tables)
         # the ahead-of-time entry points where they were built for these arrays (compiled.aot)
         calls = self.kernel_calls()
@@ -480,17 +368,15 @@ class GraspSimulation:
     def _observe_args(self, lo, hi, out) -> tuple:
         t = self.tables
         tab = ObsTables(t.src, t.scale, t.i_phase, t.obs_plan, t.ix, lo, hi)
-        return (self._ep, self._cs, self.monitor.phase, self._prev_action, tab, out)
+        return (self._ep, self.sim.cs, self.monitor.phase, self._prev_action, tab, out)
 
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
-        """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode."""
+        """A plain, deep-copied snapshot: the simulation's part, the monitor, the episode."""
         return {
-            "x": self._x.copy(), "cs": self._cs.copy(), "v0": self.v0_total,
-            "object": self.object, "monitor": self.monitor.state(), "episode": self._ep.copy(),
-            "obj0": self.obj0.copy(), "prev_action": self._prev_action.copy(),
+            **self.sim.get_state(), "monitor": self.monitor.state(),
+            "episode": self._ep.copy(), "prev_action": self._prev_action.copy(),
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
-            "flag_queue": self._queue.copy(), "params": self.params,
         }
 
     def set_state(self, s: dict, checked: bool = False) -> None:
@@ -504,58 +390,32 @@ class GraspSimulation:
             self._restore(s)
         except Exception:
             if before is None:
-                self.object = None  # as it was: never started
+                self.sim.object = None  # as it was: never started
             else:
                 self._restore(before)
             raise
 
     def _restore(self, s: dict) -> None:
-        self.object = s["object"]
-        self._O[:] = self.object_row(self.object)
-        self._x[:] = s["x"]
-        self.v0_total = float(s["v0"])
-        self._cs[:] = s["cs"]
+        self.sim.restore(s)
         self.monitor.set_state(s["monitor"])
         self._ep[:] = s["episode"]
-        self.obj0 = np.array(s["obj0"], dtype=np.float64)
         self._prev_action[:] = s["prev_action"]
         self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
         self._hist[:] = s["history"]
-        self._noise_phi[:] = 0.0
-        self._noise_p[:] = 0.0
-        self._queue[:] = s["flag_queue"]
-        self.failure = None
 
     def check_state(self, s: dict, extra=()) -> None:
         """ValueError/TypeError naming the first bad entry of a snapshot (with the keys
         `extra` beside `STATE_KEYS`, which the caller checks); changes nothing."""
         if not isinstance(s, dict):
             raise TypeError(f"state must be a dict from get_state(), got {type(s).__name__}")
-        arrays = {"x": self._x, "cs": self._cs, "episode": self._ep, "obj0": np.zeros(2),
-                  "prev_action": self._prev_action, "phi_s": self._phi_s, "m_s": self._m_s,
-                  "history": self._hist, "flag_queue": self._queue}
         keys = {*self.STATE_KEYS, *extra}
         if set(s) != keys:
             raise ValueError(f"state needs exactly the keys {sorted(keys)}; missing "
                              f"{sorted(keys - set(s))}, unknown {sorted(set(s) - keys)}")
-        for name, ref in arrays.items():
-            a = s[name]
-            if not isinstance(a, np.ndarray) or a.dtype != ref.dtype or a.shape != ref.shape:
-                got = (f"{a.dtype}{a.shape}" if isinstance(a, np.ndarray)
-                       else type(a).__name__)
-                raise ValueError(f"state[{name!r}] must be a {ref.dtype} array of shape "
-                                 f"{ref.shape}, got {got}")
-            if not np.isfinite(a).all():
-                raise ValueError(f"state[{name!r}] must be finite (no NaN or inf)")
-        if s["params"] != self.params:
-            raise ValueError("state['params']: the snapshot is of an env with other "
-                             "GripperParams than this one's")
-        v0 = s["v0"]
-        if isinstance(v0, bool) or not isinstance(v0, (int, float, np.integer, np.floating)):
-            raise TypeError(f"state['v0'] must be a real number, got {v0!r}")
-        check_range("state['v0']", v0, 0.0, math.inf, hi_open=True)
-        self.check_physical(s["x"], "state['x']")
-        for name, lo, hi in (("prev_action", -1.0, 1.0), ("phi_s", 0.0, self.stroke),
+        check_arrays(s, {"episode": self._ep, "prev_action": self._prev_action,
+                         "phi_s": self._phi_s, "m_s": self._m_s, "history": self._hist})
+        self.sim.check_state(s)
+        for name, lo, hi in (("prev_action", -1.0, 1.0), ("phi_s", 0.0, self.sim.stroke),
                              ("m_s", -self.m_range, self.m_range)):
             lo, hi = np.broadcast_to(lo, s[name].shape), np.broadcast_to(hi, s[name].shape)
             bad = np.flatnonzero((s[name] < lo) | (s[name] > hi))
@@ -563,35 +423,11 @@ class GraspSimulation:
                 i = int(bad[0])
                 raise ValueError(f"state[{name!r}][{i}] must be in [{lo[i]:g}, {hi[i]:g}], "
                                  f"got {s[name][i]!r}")
-        obj = s["object"]
-        if not isinstance(obj, ObjectParams):
-            raise TypeError(f"state['object'] must be ObjectParams, got {type(obj).__name__}")
-        if not self.fits(obj):
-            raise ValueError("state['object'] overlaps or touches an open finger")
         self.monitor.check_state(s["monitor"], self.k_max)
         k = s["episode"][T.E_K]
         if not (k == int(k) and 0 <= k <= self.k_max):
             raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
                              f"0..{self.k_max}")
-
-    def check_physical(self, x: np.ndarray, name: str) -> None:
-        """ValueError unless the plant state `x` lies within the bounds a step applies
-        (SimParams: chamber and line pressure, joint and object speed), with every angle in
-        [-pi, pi], where the kernels' series cosine holds."""
-        sim, v = self.params.sim, STATE.views(x, self.N)
-        checks = (  # in this order: the pressures are computed from angles already checked
-            ("angle", lambda: np.abs(v["phi"]), math.pi, "rad"),
-            ("joint speed", lambda: np.abs(v["omega"]), sim.joint_speed_bound, "rad/s"),
-            ("chamber pressure", lambda: np.abs(self.chamber_pressures(x)), sim.pressure_bound,
-             "Pa"),
-            ("line pressure", lambda: np.abs(v["p_line"]), sim.pressure_bound, "Pa"),
-            ("object speed", lambda: np.hypot(v["ovx"], v["ovy"]), sim.object_speed_bound,
-             "m/s"))
-        for what, value_of, bound, unit in checks:
-            value = value_of()
-            if not (value <= bound).all():
-                raise ValueError(f"{name}: {what} {float(value.max()):.3g} {unit} passes its "
-                                 f"bound {bound:g} {unit}")
 
     def __getstate__(self):
         d = self.__dict__.copy()

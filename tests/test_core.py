@@ -1,0 +1,63 @@
+"""The env's core (`envs/core.py`) and its simulation (`simulation/physics.py`) on their own,
+without Gymnasium."""
+
+import numpy as np
+import pytest
+
+from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.envs.core import EnvCore
+from fluidgrip_env.scenarios import SCENARIOS
+from fluidgrip_env.task import E_K, E_REWARD
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "radau"])
+def test_a_core_alone_steps_as_the_env_does(integrator):
+    # the env is glue: the same object and actions through the bare core give the
+    # env's observations, rewards and criteria bit for bit
+    steps = 70 if integrator == "rk4" else 8  # Radau is the slow reference
+    env = FluidGripEnv(scenario=3, integrator=integrator)
+    core = EnvCore(integrator=integrator)
+    obs, _ = env.reset(seed=0)
+    core.start(SCENARIOS[3])
+    assert np.array_equal(core.observation, obs)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        obs, r, term, trunc, info = env.step(a)
+        assert core.step(a, None) == term
+        assert np.array_equal(core.observation, obs)
+        assert core.state.ep[E_K] == env.k and float(core.state.ep[E_REWARD]) == r
+    assert core.criteria() == env.episode_metrics()
+
+
+def test_a_core_snapshot_restores_its_episode():
+    core = EnvCore()
+    core.start(SCENARIOS[1])
+    a = core.reference_to_action(core.plan.phi[0][core.part_joints], np.zeros(core.Np))
+    for _ in range(20):
+        core.step(a, None)
+    snap = core.get_state()
+    for _ in range(20):
+        core.step(a, None)
+    later = core.observation.copy()
+    with pytest.raises(ValueError, match="state\\['x'\\] must be finite"):
+        core.set_state(snap | {"x": np.full_like(snap["x"], np.nan)})
+    assert core.k == 40  # the bad snapshot changed nothing
+    core.set_state(snap)
+    assert core.k == 20
+    for _ in range(20):
+        core.step(a, None)
+    assert np.array_equal(core.observation, later)
+
+
+def test_a_core_steps_only_after_its_start():
+    core = EnvCore()
+    with pytest.raises(RuntimeError, match="start"):
+        core.step(np.zeros(core.n_action, np.float32), None)
+
+
+def test_a_core_checks_its_arguments():
+    with pytest.raises(ValueError, match="integrator must be 'rk4' or 'radau'"):
+        EnvCore(integrator="euler")
+    with pytest.raises(ValueError, match="participating must be distinct finger names"):
+        EnvCore(participating=("pinky",))
