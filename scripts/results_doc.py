@@ -242,6 +242,20 @@ def speed() -> list[str]:
     for name, s in ab["scenarios"].items():
         label = f"scenario {name}" if name.isdigit() else f"{name} objects"
         out.append(f"| {label} | {s['instruction_ratio']:.3f} | {s['ratio_median']:.3f} |")
+    if (ROOT / "benchmarks" / "step_profile.json").is_file():
+        pr = _load("step_profile.json")
+        out += ["", _source("step_profile.json", pr),
+                "Where a step's instructions go (callgrind's inclusive counts): the compiled "
+                "step with its argument unboxing, of it the plant's RK4 with the right-hand "
+                "side inlined, and the Python around it:", "",
+                "| episodes | instructions a step | compiled step | of it the plant | Python "
+                "| integrate_sample calls a step |", "|---|---|---|---|---|---|"]
+        for name, x in pr["scenarios"].items():
+            label = f"scenario {name}" if name.isdigit() else f"{name} objects"
+            t = x["total"]
+            out.append(f"| {label} | {t:.0f} | {x['compiled_step'] / t:.0%} | "
+                       f"{x['plant'] / t:.0%} | {x['python'] / t:.0%} | "
+                       f"{x['integrate_calls_per_step']:.2f} |")
     out += ["", _source("speed.json", sp),
             f"{sp['machine']}: a step {sp['median_step_us']['FluidGrip-v4']:.1f} µs, "
             f"{sp['ratio_to']['CartPole-v1']:.2f}× CartPole-v1's in the same run; SB3 PPO at "

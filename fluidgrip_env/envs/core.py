@@ -30,7 +30,13 @@ from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant.bundles import Held, Plant, Scratch
 from fluidgrip_env.scenarios import PLANNED_OBJECT
 from fluidgrip_env.simulation.physics import GraspSimulation, check_arrays
-from fluidgrip_env.simulation.sample import Detector, Noise, Reference, measure_step
+from fluidgrip_env.simulation.sample import (
+    Detector,
+    Noise,
+    Reference,
+    measure_step,
+    remember_valves,
+)
 from fluidgrip_env.task import GraspTask, reward_weights_of
 
 # the dtypes whose arrays `step` copies into its action buffer without `action_copy`
@@ -273,6 +279,7 @@ class EnvCore:
         uv_prev = CONTROL.views(st.cs, self.N, self.n)["valve"].copy()
         plant = Plant(t.J, t.F, t.S, st.O, t.first)
         integrate_sample_radau(st.x, plant, Held(up, uv_prev, st.uv_new), st.sc, st.aux)
+        remember_valves(st.cs, st.uv_new)
         measure_step(st.x, st.cs, plant, Detector(t.Jd, t.finger_of, t.ideal),
                      Reference(st.phi_s, st.m_s), Noise(st.noise_phi, st.noise_p), up,
                      st.uv_new, st.cw, Scratch(st.sc, st.aux, st.stages), st.out)

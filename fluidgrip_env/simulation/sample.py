@@ -130,19 +130,17 @@ def sign(v):
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out):
     """After the plant (bundles.Plant) has been integrated over the sample with the pump
-    command `up` and the valve commands `uv_new` (work.sc and work.aux hold its final outputs):
-    the sensors with their `noise` (Noise), the detection (`det`, Detector: the detector's own
-    model) and the per-sample metric terms against the references `ref` (Reference) into
-    `out`."""
+    command `up` and the valve commands `uv_new` (work.sc and work.aux hold its final outputs;
+    `remember_valves` has made uv_new the controller's previous commands): the sensors with
+    their `noise` (Noise), the detection (`det`, Detector: the detector's own model) and the
+    per-sample metric terms against the references `ref` (Reference) into `out`."""
     J, S, O, first = plant.J, plant.S, plant.O, plant.first
     phi_s, m_s = ref
     sc, aux = work.sc, work.aux
     N = phi_s.shape[0]
     nf = first.shape[0] - 1
-    uv_prev = cs[at(CS_VALVE, N, 0):at(CS_VALVE, N, 0) + N]
     nv = 0.0
     for q in range(N):
-        uv_prev[q] = uv_new[q]
         nv += 1.0 if uv_new[q] > 0.0 else 0.0  # a valve sample, whatever its duty
     up_prev = cs[at(CS_UP, N, 0)]
     cs[at(CS_UP, N, 0)] = up
@@ -222,6 +220,16 @@ def substep_factor(J, S, O, ncl) -> int:
 
 
 @njit(cache=True, error_model="numpy", **NO_RUNTIME)
+def remember_valves(cs, uv_new):
+    """The sample's valve commands become the previous ones in the controller's state: the next
+    sample's valve ramps start from them, its keep-open hysteresis and the detection's blanking
+    of open valves read them."""
+    N = uv_new.shape[0]
+    for q in range(N):
+        cs[at(CS_VALVE, N, 0) + q] = uv_new[q]
+
+
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
 def held(uv_prev, uv_new):
     for q in range(uv_new.shape[0]):
         if uv_prev[q] != uv_new[q]:
@@ -272,4 +280,5 @@ def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
                 x[i] = backup[i]
     if not done:
         integrate_sample(x, plant, u, ta, nsub, work)
+    remember_valves(cs, uv_new)
     measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out)
