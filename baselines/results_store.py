@@ -60,6 +60,16 @@ def atomic_write(path: str, text: str) -> None:
     replace_atomically(path, write)
 
 
+def write_report(out: str, stem: str, result: dict, text: str) -> None:
+    """A benchmark's result as <out>/<stem>.json and its text as <out>/<stem>.md, each written
+    whole (`atomic_write`): a stopped run or a full disk leaves the old files, never a part."""
+    import json
+
+    os.makedirs(out, exist_ok=True)
+    atomic_write(os.path.join(out, f"{stem}.json"), json.dumps(result, indent=2))
+    atomic_write(os.path.join(out, f"{stem}.md"), text)
+
+
 def save_figure(fig, path: str, **savefig_kwargs) -> None:
     """`fig.savefig` as `atomic_write` writes: a full disk leaves the old file or none, never a
     truncated image (the format is the path's extension)."""

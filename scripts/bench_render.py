@@ -10,13 +10,11 @@ take them. Writes render.{json,md} with the command into --out (default: a tempo
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
 import sys
 import time
 
-from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 
 
 def main() -> int:
@@ -57,17 +55,13 @@ def main() -> int:
               "first_frame_s": times[0], "median_frame_ms": statistics.median(times[1:]) * 1e3,
               "max_frame_ms": max(times[1:]) * 1e3, "episode_with_frames_s": episode,
               "frames_only_s": sum(times)}
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "render.json"), "w") as fh:
-        json.dump(result, fh, indent=2)
     text = (f"Command: `{result['command'].strip()}`\n\n"
             f"{args.width} x {args.height}, {len(times)} frames of one episode (scenario 5, "
             f"Petri net): first frame {times[0]:.3f} s (the static background), then median "
             f"{result['median_frame_ms']:.2f} ms, max {result['max_frame_ms']:.2f} ms; all "
             f"frames {result['frames_only_s']:.2f} s, the episode with its frames "
             f"{episode:.2f} s.\n")
-    with open(os.path.join(args.out, "render.md"), "w") as fh:
-        fh.write(text)
+    write_report(args.out, "render", result, text)
     print(text)
     return 0
 

@@ -18,7 +18,6 @@ resident-memory growth of one env over 1e5 steps.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -30,7 +29,7 @@ import numba
 import numpy as np
 
 import fluidgrip_env  # noqa: F401
-from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 from fluidgrip_env.compiled import aot
 
 
@@ -213,9 +212,6 @@ def main(argv=None):
             "speedup": vec["sync"] / vec["vector_entry_point"],
             "speedup_one_thread": vec["sync"] / vec["vector_entry_point/1"]},
     }
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "speed.json"), "w") as fh:
-        json.dump(out, fh, indent=2)
     lines = [f"Command: `{out['command'].strip()}`", "", f"Machine: {out['machine']}", "",
              "| env | median step (us) | FluidGrip / env |", "|---|---|---|"]
     for k, v in out["median_step_us"].items():
@@ -244,8 +240,7 @@ def main(argv=None):
                   f"speed-up {v['speedup']:.2f}x ({v['speedup_one_thread']:.2f}x on one thread)"]
     lines += ["", f"Resident memory growth of one env over {args.memory_steps} steps (after 2e4 "
                   f"warm-up steps): {mem:+.2f} MB"]
-    with open(os.path.join(args.out, "speed.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+    write_report(args.out, "speed", out, "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -23,7 +23,6 @@ Writes nothing unless `--out DIR` (then DIR/step_ab.json and DIR/step_ab.md, wit
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import statistics
@@ -231,11 +230,9 @@ def main() -> int:
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        with open(os.path.join(args.out, "step_ab.json"), "w") as fh:
-            json.dump(result, fh, indent=2)
-        with open(os.path.join(args.out, "step_ab.md"), "w") as fh:
-            fh.write(text)
+        from fluidgrip_env.baselines.results_store import write_report
+
+        write_report(args.out, "step_ab", result, text)
     return 0
 
 

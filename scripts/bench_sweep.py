@@ -4,8 +4,8 @@
 
 Runs `fluidgrip sweep` as a user would (a fresh process each, wall time from the shell's view:
 interpreter start, imports, pool or Ray start-up, all cells, the maps), checks that both backends
-give the same rows cell for cell, and writes sweep.{json,md} into --out; the maps of the local run
-are copied to docs/ for the README.
+give the same rows cell for cell, and writes sweep.{json,md} and the local run's maps
+(sweep_*.png) into --out.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def main() -> int:
                          "benchmarks holds the committed ones)")
     args = ap.parse_args()
     sys.path.insert(0, ROOT)
-    from fluidgrip_env.baselines.results_store import out_or_temporary
+    from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
     from fluidgrip_env.baselines.sweep import read_results
 
     args.out = out_or_temporary(args.out, "bench_sweep")
@@ -65,11 +65,8 @@ def main() -> int:
               "wall_local_s": wall["local"], "wall_ray_s": wall["ray"],
               "ray_equals_local_cell_for_cell": same, "success_cells": success,
               "cells": cells}
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "sweep.json"), "w") as fh:
-        json.dump(result, fh, indent=2)
-    with open(os.path.join(args.out, "sweep.md"), "w") as fh:
-        fh.write(f"# Sweep benchmark\n\nCommand: `{result['command']}` (each backend runs "
+    write_report(args.out, "sweep", result, (
+                 f"# Sweep benchmark\n\nCommand: `{result['command']}` (each backend runs "
                  f"`fluidgrip sweep --radius-cm 0.8:2.6:{args.n} --x-cm -1.0:1.0:{args.n} "
                  f"--workers {args.workers}` in a fresh process; wall time includes start-up "
                  f"and the maps).\n\n"
@@ -79,10 +76,9 @@ def main() -> int:
                  f"Ray rows equal the local rows cell for cell: {same}.\n"
                  "Cells with is_success (FluidGrip-v4: phases, hold, release, movement): "
                  f"petri-net {success['petri-net']}/{cells}, "
-                 f"no-coordination {success['no-coordination']}/{cells}.\n")
-    docs = os.path.join(ROOT, "docs")
+                 f"no-coordination {success['no-coordination']}/{cells}.\n"))
     for name in ("map_petri-net.png", "diff_petri-net_minus_no-coordination.png"):
-        shutil.copy(os.path.join(tmp, "local", name), os.path.join(docs, "sweep_" + name))
+        shutil.copy(os.path.join(tmp, "local", name), os.path.join(args.out, "sweep_" + name))
     shutil.rmtree(tmp)
     print(json.dumps(result, indent=2))
     return 0 if same else 1

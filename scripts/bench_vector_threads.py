@@ -13,7 +13,6 @@ SyncVectorEnv of the same load. Writes vector_threads.{json,md} into --out.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import os
 import statistics
@@ -22,7 +21,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_speed import vector_step_us  # noqa: E402  (the same timing as the speed benchmark)
 
-from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 
 
 def _spin(stop):
@@ -63,9 +62,6 @@ def main() -> int:
             "us_per_env_step": med, "runs": times,
             "speedup_one_thread": med["sync"] / med[modes[1]],
             "speedup_all_cores": med["sync"] / med[modes[2]]}
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "vector_threads.json"), "w") as fh:
-        json.dump(result, fh, indent=2)
     lines = [f"Command: `{result['command'].strip()}`", "",
              f"{args.envs} envs, {cores} cores, median of {args.rounds} rounds of 140 steps, "
              "us per env-step (speed-up over SyncVectorEnv)", "",
@@ -76,8 +72,7 @@ def main() -> int:
         lines.append(f"| {load} | {m['sync']:.1f} | {m[modes[1]]:.1f} "
                      f"({r['speedup_one_thread']:.2f}x) | {m[modes[2]]:.1f} "
                      f"({r['speedup_all_cores']:.2f}x) |")
-    with open(os.path.join(args.out, "vector_threads.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+    write_report(args.out, "vector_threads", result, "\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

@@ -23,7 +23,7 @@ import numpy as np
 from fluidgrip_env import LATEST
 from fluidgrip_env.baselines.benchmark import flatten, heldout_objects
 from fluidgrip_env.baselines.evaluate import evaluate
-from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 METRICS = ("success", "q_e", "movement_cm", "n_uv", "n_up", "return")
@@ -91,8 +91,6 @@ def main() -> None:
             rows.append(row)
             print(row, flush=True)
     cmd = "python scripts/eval_checkpoints.py " + " ".join(sys.argv[1:])
-    with open(os.path.join(args.out, "checkpoints.json"), "w") as fh:
-        json.dump({"command": cmd, "heldout": args.heldout, "rows": rows}, fh, indent=2)
     lines = [f"Command: `{cmd}`", "",
              f"Each run's checkpoints on the {args.heldout} held-out objects of `fluidgrip "
              "benchmark` (means over the objects).", "",
@@ -104,8 +102,8 @@ def main() -> None:
                      f"{r['success']:.3f} | {r['q_e']:.2f} | "
                      f"{r['movement_cm']:.3f} | {r['n_uv']:.1f} | {r['n_up']:.1f} | "
                      f"{r['return']:.2f} |")
-    with open(os.path.join(args.out, "checkpoints.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+    write_report(args.out, "checkpoints", {"command": cmd, "heldout": args.heldout,
+                                            "rows": rows}, "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -14,15 +14,13 @@ fuzz.json and fuzz.md in --out, with the command.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 from multiprocessing import get_context
 
 import numpy as np
 
-from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 from fluidgrip_env.versions import LATEST
 
 PATTERNS = ("uniform", "bang_bang", "constant", "alternate", "plan_spikes")
@@ -142,9 +140,6 @@ def main(argv=None):
                   for k in (*MAXIMA, "p_min", "angle_min")},
         "by_pattern": {p: sum(r["pattern"] == p for r in results) for p in PATTERNS},
     }
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "fuzz.json"), "w") as fh:
-        json.dump(summary, fh, indent=2)
     w = summary["worst"]
     lines = [f"Command: `{summary['command'].strip()}`", "",
              f"{summary['episodes']} episodes ({overlap} more objects refused: a finger "
@@ -161,8 +156,7 @@ def main(argv=None):
              f"| joint speed max | {w['omega_max']:.1f} rad/s |",
              f"| object speed max | {w['object_speed']:.3f} m/s |", "",
              "Patterns: " + ", ".join(f"{k} {v}" for k, v in summary["by_pattern"].items())]
-    with open(os.path.join(args.out, "fuzz.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+    write_report(args.out, "fuzz", summary, "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import os
 import re
 import shutil
@@ -122,11 +121,9 @@ def main() -> int:
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        with open(os.path.join(args.out, "step_profile.json"), "w") as fh:
-            json.dump(result, fh, indent=2)
-        with open(os.path.join(args.out, "step_profile.md"), "w") as fh:
-            fh.write(text)
+        from fluidgrip_env.baselines.results_store import write_report
+
+        write_report(args.out, "step_profile", result, text)
     return 0
 
 

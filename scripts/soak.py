@@ -3,14 +3,12 @@
     python scripts/soak.py [--steps 1000000] [--out benchmarks]
 
 Random scenario, random actions, resets at episode end (so every reset path runs too). Resident
-memory (VmRSS) is read after a warm-up of 20 000 steps and then every 100 000 steps.
+memory (VmRSS) is read after a warm-up of 20 000 steps, then every 100 000 steps and at the end.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 
@@ -18,8 +16,10 @@ import gymnasium as gym
 import numpy as np
 
 import fluidgrip_env
-from fluidgrip_env.baselines.results_store import out_or_temporary
+from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
+
+WARM = 20_000  # steps before the first reading (caches, arenas and compiled code settle)
 
 
 def main(argv=None):
@@ -29,12 +29,15 @@ def main(argv=None):
                     help="folder of the results (default: a new temporary one; "
                          "benchmarks holds the committed ones)")
     args = ap.parse_args(argv)
+    if not 2 * WARM <= args.steps <= 10**9:
+        ap.error(f"--steps must be in {2 * WARM}..{10**9} (twice the warm-up, so that the "
+                 f"memory is read after it), got {args.steps}")
     args.out = out_or_temporary(args.out, "soak")
     env = gym.make(fluidgrip_env.LATEST, scenario="random", sensor_noise=True)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (4096, 8)).astype(np.float32)
-    warm = 20_000
+    warm = WARM
     samples = []
     t0 = time.perf_counter()
     episodes = 0
@@ -43,7 +46,8 @@ def main(argv=None):
         if term or trunc:
             env.reset()
             episodes += 1
-        if i + 1 == warm or (i + 1 > warm and (i + 1 - warm) % 100_000 == 0):
+        if (i + 1 == warm or (i + 1 > warm and (i + 1 - warm) % 100_000 == 0)
+                or i + 1 == args.steps):
             samples.append((i + 1, rss_kib()))
     wall = time.perf_counter() - t0
     base = samples[0][1]
@@ -53,16 +57,12 @@ def main(argv=None):
            "env_id": fluidgrip_env.LATEST, "steps": args.steps, "episodes": episodes,
            "wall_s": wall,
            "rss_kib": samples, "growth_mb_after_warmup": growth_mb}
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "soak.json"), "w") as fh:
-        json.dump(out, fh, indent=2)
     lines = [f"Command: `{out['command'].strip()}`", "",
              f"{args.steps} steps ({episodes} episodes) in {wall:.0f} s; resident memory "
              f"{base / 1024:.1f} MB after {warm} steps, {samples[-1][1] / 1024:.1f} MB at the end: "
              f"growth {growth_mb:+.2f} MB", "", "| steps | VmRSS (MB) |", "|---|---|"]
     lines += [f"| {s} | {k / 1024:.1f} |" for s, k in samples]
-    with open(os.path.join(args.out, "soak.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+    write_report(args.out, "soak", out, "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -129,3 +129,26 @@ def test_a_refused_grid_writes_nothing(done, capsys):
     assert main(["sweep", *GRID, "--seed", "3", "--out", str(done)]) == 2
     assert "seed=0" in capsys.readouterr().err
     assert before == {f: (done / f).read_bytes() for f in before}
+
+
+def test_each_file_of_a_report_is_written_whole(tmp_path, monkeypatch):
+    from fluidgrip_env.baselines import results_store as rs
+
+    out = tmp_path / "new"  # made by the call
+    rs.write_report(str(out), "bench", {"a": 1}, "text\n")
+    assert json.loads((out / "bench.json").read_text()) == {"a": 1}
+    assert (out / "bench.md").read_text() == "text\n"
+    # the rename of a fully written file fails (a full disk, a stop): the old file stays, and
+    # no temporary file is left beside it
+    real = os.replace
+
+    def failing(src, dst):
+        if str(dst).endswith(".md"):
+            raise OSError("No space left on device")
+        real(src, dst)
+
+    monkeypatch.setattr(rs.os, "replace", failing)
+    with pytest.raises(OSError):
+        rs.write_report(str(out), "bench", {"a": 2}, "other\n")
+    assert (out / "bench.md").read_text() == "text\n"
+    assert sorted(p.name for p in out.iterdir()) == ["bench.json", "bench.md"]
