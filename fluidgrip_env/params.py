@@ -252,6 +252,12 @@ class ControllerParams:
     # valve's duty is sized to its own joint's volume at the line pressure that the most
     # demanding one needs fully open, and is at least this (and the valve's switching time)
     valve_min_duty: float = 1.0
+    # the position loop of a finger without detected contact (free motion): its own angle
+    # tolerance and flow gain; None: the ones above, as in contact. Free, the volume model (stroke
+    # and chamber compression) is what the joint takes; in contact the object's reaction needs
+    # more volume per degree, which a flow gain above 1 gives (docs/model.md, section 2)
+    free_angle_tolerance: float | None = None
+    free_flow_gain: float | None = None
 
     def __post_init__(self):
         freeze_sequences(self)
@@ -273,6 +279,12 @@ class ControllerParams:
         check_range("ControllerParams.torque_tolerance_rel", self.torque_tolerance_rel, 0.0, 1.0)
         check_range("ControllerParams.p_guard_low", self.p_guard_low, -1.0e5, 0.0)
         check_range("ControllerParams.valve_min_duty", self.valve_min_duty, 0.0, 1.0)
+        if self.free_angle_tolerance is not None:
+            check_range("ControllerParams.free_angle_tolerance", self.free_angle_tolerance,
+                        0.0, 1.0, lo_open=True)
+        if self.free_flow_gain is not None:
+            check_range("ControllerParams.free_flow_gain", self.free_flow_gain, 0.0, 10.0,
+                        lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@ per-kind yardsticks, at the sample time the paper leaves open, without losing th
 A one-objective optuna search (issue 31, item 3).
 
     python scripts/fit_yardsticks.py [--sample-time 0.1] [--trials 1500] [--workers 2] \
-        [--objects 200] [--noise-seeds 6] [--pwm | --min-duty D] [--hold v5] \
+        [--objects 200] [--noise-seeds 6] [--pwm | --min-duty D] [--hold v5] [--free-motion] \
         [--true-plan-objects 0] [--storage runs/fit/yardsticks.log] [--out DIR]
 
 Every trial is FluidGrip-v5's parameters (`versions.V5_CHANGES`: the posture hold, the open-valve
@@ -12,7 +12,8 @@ RK4 step stays v5's, and the values of SPACE (global: the same for every scenari
 with --pwm, the valves' shortest pulse (ControllerParams.valve_min_duty; 1 is v5's on/off
 valves, below 1 each open valve's duty is sized to its own joint) is searched too; with
 --min-duty it is fixed at D; --hold replaces v5's posture hold (`torque`: every joint of a
-touching finger holds a torque, as in the paper).
+touching finger holds a torque, as in the paper); with --free-motion the position loop of a finger
+without detected contact has its own angle tolerance and flow gain, searched too.
 Both baselines run the six Table II scenarios noise-free at seed 0, and with ideal detection.
 A trial that keeps every hard claim both ways also runs the Petri net on `--objects` random
 objects (reset seeds 0..objects-1), and both baselines under the documented sensor noise on the
@@ -72,49 +73,74 @@ SPACE = (
 )
 # with --pwm (the value of v5 and v6: 1, no pulse width modulation)
 PWM_SPACE = ("valve_min_duty", "controller.valve_min_duty", 0.0, 1.0, 1.0, False)
+# with --free-motion: the position loop of a finger without detected contact on its own (v5 and
+# v6 have none: their values are the ones in contact, FREE_OF)
+FREE_SPACE = (("free_angle_tolerance_deg", "controller.free_angle_tolerance", 1.0, 5.0, DEG,
+               False),
+              ("free_flow_gain", "controller.free_flow_gain", 0.5, 2.0, 1.0, False))
+FREE_OF = {"controller.free_angle_tolerance": "controller.angle_tolerance",
+           "controller.free_flow_gain": "controller.position_flow_gain"}
 TARGETS = {"n_uV": 10, "n_uP": 10, "dy": 7}  # the issue's per-kind targets (of 12, 12, 10)
 
 
 class Structure(NamedTuple):
     """What every trial of a study shares, and its name says: the sample time t_a (s), whether
-    the valves' shortest pulse is searched (`pwm`) or fixed (`min_duty`), and the hold
-    (--hold)."""
+    the valves' shortest pulse is searched (`pwm`) or fixed (`min_duty`), the hold (--hold),
+    whether free motion has a position loop of its own (--free-motion), and how far around
+    v6's values SPACE is searched (--around: a fraction; 0, SPACE's whole ranges)."""
 
     sample_time: float = 0.1
     pwm: bool = False
     min_duty: float | None = None
     hold: str = "v5"
+    free: bool = False
+    around: float = 0.0
 
     @property
     def name(self) -> str:
         """The study's name in the journal, also the stem of the report's files."""
         return (f"fit_yardsticks_ta{self.sample_time * 1e3:g}ms" + ("_pwm" if self.pwm else "")
                 + ("" if self.min_duty is None else f"_duty{self.min_duty:g}")
-                + ("" if self.hold == "v5" else "_hold-" + self.hold.replace(",", "-")))
+                + ("" if self.hold == "v5" else "_hold-" + self.hold.replace(",", "-"))
+                + ("_free" if self.free else "")
+                + (f"_around{self.around:g}" if self.around else ""))
 
     @property
     def space(self) -> tuple:
-        return SPACE + ((PWM_SPACE,) if self.pwm else ())
+        base = SPACE
+        if self.around:  # each range cut to v6's value times 1 -+ around
+            base = tuple((name, key, max(lo, v * (1 - self.around)), min(hi, v * (1 + self.around)),
+                          scale, log)
+                         for (name, key, lo, hi, scale, log), v in
+                         ((s, _v6_value(s[1], s[4])) for s in SPACE))
+        return base + ((PWM_SPACE,) if self.pwm else ()) + (FREE_SPACE if self.free else ())
+
+
+def _v6_value(key: str, scale) -> float:
+    """FluidGrip-v6's trial value of a SPACE entry (on_torque as its factor on v5's; a free
+    loop's entry as the loop in contact)."""
+    if scale is None:
+        return V6_CHANGES[key][0] / V5_CHANGES[key][0]
+    return V6_CHANGES.get(FREE_OF.get(key, key), 1.0) / scale
 
 
 V5_STRUCTURE = Structure()  # v5's own: the on/off valves and the posture hold, at 0.1 s
 
 
 def structure_of(args) -> Structure:
-    return Structure(args.sample_time, args.pwm, args.min_duty, args.hold)
+    return Structure(args.sample_time, args.pwm, args.min_duty, args.hold, args.free_motion,
+                     args.around)
 
 
 def v5_values(st: Structure = V5_STRUCTURE) -> dict:
     """The trial values of FluidGrip-v5's parameters."""
-    return {name: 1.0 if scale is None else V5_CHANGES.get(key, 1.0) / scale
+    return {name: 1.0 if scale is None else V5_CHANGES.get(FREE_OF.get(key, key), 1.0) / scale
             for name, key, _, _, scale, _ in st.space}
 
 
 def v6_values(st: Structure = V5_STRUCTURE) -> dict:
     """The trial values of FluidGrip-v6's parameters (on_torque as its factor on v5's)."""
-    return {name: (V6_CHANGES[key][0] / V5_CHANGES[key][0] if scale is None
-                   else V6_CHANGES.get(key, 1.0) / scale)
-            for name, key, _, _, scale, _ in st.space}
+    return {name: _v6_value(key, scale) for name, key, _, _, scale, _ in st.space}
 
 
 def changes_of(values: dict, st: Structure = V5_STRUCTURE) -> dict:
@@ -236,6 +262,12 @@ def main() -> None:
                     help="what each joint of a touching finger holds (PlanParams.hold): v5 "
                          "(torque,posture; the default), torque (every joint, the paper's), or "
                          "a comma-separated list of torque/posture per joint position")
+    ap.add_argument("--free-motion", action="store_true",
+                    help="search the position loop of a finger without detected contact on its "
+                         "own (ControllerParams.free_angle_tolerance, free_flow_gain)")
+    ap.add_argument("--around", type=float, default=0.0,
+                    help="search SPACE only within this fraction around v6's values (0..0.9; "
+                         "0, the default: SPACE's whole ranges)")
     ap.add_argument("--true-plan-objects", type=int, default=0,
                     help="objects with the plan made for the true object in each trial's score")
     ap.add_argument("--storage", default="runs/fit/yardsticks.log")
@@ -248,6 +280,8 @@ def main() -> None:
         v = getattr(args, name)
         if not lo <= v <= hi:
             sys.exit(f"error: --{name.replace('_', '-')} must be in {lo}..{hi}, got {v}")
+    if not 0.0 <= args.around <= 0.9:
+        sys.exit(f"error: --around must be in 0..0.9, got {args.around}")
     if args.min_duty is not None and not (0.0 <= args.min_duty <= 1.0 and not args.pwm):
         sys.exit(f"error: --min-duty must be in 0..1 and not given with --pwm, got "
                  f"{args.min_duty}")

@@ -53,9 +53,11 @@ from fluidgrip_env.plant.layout import (
     J_KPOS,
     J_MGRASP,
     J_VOL_M,
+    S_ETOL_FREE,
     S_ETOL_PHI,
     S_ETOL_REL,
     S_FLOWGAIN,
+    S_FLOWGAIN_FREE,
     S_FLOWGAIN_POS,
     S_GP,
     S_KEEP,
@@ -138,8 +140,10 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             w = S[S_WTORQUE]
             keep = S[S_KEEP]
         else:
+            # a finger without detected contact moves free: the free-motion tolerance and gain
+            free = cs[ncf + f] < 0.5
             e = phi_s[q] - phim
-            d = e / etol
+            d = e / (S[S_ETOL_FREE] if free else etol)
             if S[S_KI_POS] > 0.0:
                 # integral of the normalised error inside the tolerance since the valve last
                 # opened (reset below): it closes the dead band's rest, and outside the band the
@@ -151,7 +155,8 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                 d += S[S_KI_POS] * ipos
             a = displacement(J, q, phim)
             # stroke volume plus the chamber compression for the changed elastic return torque
-            dv = (a * e + J[q, J_CA] * J[q, J_KE] * e / a) * S[S_FLOWGAIN_POS]
+            dv = (a * e + J[q, J_CA] * J[q, J_KE] * e / a) * (S[S_FLOWGAIN_FREE] if free
+                                                              else S[S_FLOWGAIN_POS])
             w = 1.0
             keep = S[S_KEEP_POS]
             if cs[ncf + f] > 0.5 and S[S_PLIMIT] > 0.0:

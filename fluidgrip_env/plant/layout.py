@@ -30,7 +30,10 @@ S_BLANK_OPEN, S_KI_POS = 43, 44
 # S_MINDUTY: the valves' shortest pulse, a fraction of the sample; 1: no pulse width modulation
 # (ControllerParams.valve_min_duty)
 S_MINDUTY = 45
-NS = S_MINDUTY + 1
+# S_ETOL_FREE, S_FLOWGAIN_FREE: the position loop's angle tolerance and flow gain of a finger
+# without detected contact (ControllerParams.free_angle_tolerance, free_flow_gain)
+S_ETOL_FREE, S_FLOWGAIN_FREE = 46, 47
+NS = S_FLOWGAIN_FREE + 1
 
 # absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
 # reference's (plant.reference.atol_vector), and the scale of the rest test

@@ -90,6 +90,11 @@ SCALAR_SOURCES = {
     L.S_BLANK_OPEN: lambda p: float(p.detection.blank_open_valve),
     L.S_KI_POS: "controller.position_integral_gain",
     L.S_MINDUTY: "controller.valve_min_duty",
+    L.S_ETOL_FREE: lambda p: (p.controller.angle_tolerance if p.controller.free_angle_tolerance
+                              is None else p.controller.free_angle_tolerance),
+    L.S_FLOWGAIN_FREE: lambda p: (p.controller.position_flow_gain
+                                  if p.controller.free_flow_gain is None
+                                  else p.controller.free_flow_gain),
 }
 OBJECT_SOURCES = {  # ObjectParams paths; O_SUBSTEPS is 1 here (see object_array)
     L.O_R: "radius", L.O_X: lambda o: o.position[0], L.O_Y: lambda o: o.position[1],
