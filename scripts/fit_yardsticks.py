@@ -287,7 +287,7 @@ def main() -> None:
                  f"{args.min_duty}")
     if args.hold != "v5":
         try:
-            with_changes(changes_of(v5_values(), structure_of(args)))
+            with_changes(changes_of(v5_values(structure_of(args)), structure_of(args)))
         except ValueError as e:
             sys.exit(f"error: --hold: {e}")
     args.out = out_or_temporary(args.out, "fit_yardsticks")

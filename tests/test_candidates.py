@@ -111,8 +111,28 @@ def test_the_yardstick_search_starts_from_v5_and_keeps_its_rk4_step():
     assert v6.controller.position_flow_gain == PARAMS["FluidGrip-v6"].controller.position_flow_gain
 
 
+def test_the_free_loop_search_starts_from_v6_and_packs_as_v6():
+    import numpy as np
+
+    from fluidgrip_env.plant.packing import pack
+    from fluidgrip_env.versions import PARAMS, with_changes
+
+    fit = _fit_yardsticks()
+    v6 = PARAMS["FluidGrip-v6"]
+    for st in (fit.Structure(0.1, free=True), fit.Structure(0.1, free=True, around=0.2),
+               fit.Structure(0.1, hold="torque", free=True)):
+        values = fit.v6_values(st)
+        # v6's values lie in every range searched (narrowed ones too): the first trials are v6
+        assert all(lo <= values[n] <= hi for n, _, lo, hi, _, _ in st.space), st
+        p = with_changes(fit.changes_of(values, st))
+        if st.hold == "v5":  # the free loop's own values at v6's: v6's kernel tables (the
+            # tolerances pass through degrees and back: a few ulps)
+            grasp = np.full(v6.n_joints, 0.05)
+            assert np.allclose(pack(p, grasp).scalar, pack(v6, grasp).scalar, rtol=1e-12, atol=0)
+
+
 @pytest.mark.parametrize("arg", ["--sample-time=0.5", "--trials=-1", "--objects=0",
-                                 "--hold=torque,grip", "--min-duty=2"])
+                                 "--hold=torque,grip", "--min-duty=2", "--around=1"])
 def test_the_yardstick_search_refuses_bad_arguments_in_one_line(tmp_path, capsys, arg,
                                                                  monkeypatch):
     monkeypatch.setattr(sys, "argv", ["fit_yardsticks.py", arg, "--out", str(tmp_path / "o")])

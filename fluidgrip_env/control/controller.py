@@ -11,9 +11,10 @@ the modified references w_s = (phi_s, M_s):
    control with a compliance). In position mode with the finger's contact detected, the joint
    presses with at most `position_torque_limit` * M_grasp (the force limit of hybrid control);
 2. demand per joint, normalised by its tolerance, and the fluid volume that would remove it,
-   times the flow gain of the joint's mode; in position mode with
-   ControllerParams.position_integral_gain, the demand also grows with the integral of the
-   normalised error inside the tolerance since the joint's valve last opened;
+   times the flow gain of the joint's mode (a position-controlled joint of a finger without
+   detected contact: the free-motion tolerance and gain, ControllerParams.free_*); in position
+   mode with ControllerParams.position_integral_gain, the demand also grows with the integral of
+   the normalised error inside the tolerance since the joint's valve last opened;
 3. group: joints with |demand| >= 1, and open valves down to the keep-open level of their mode
    (hysteresis);
 4. pump direction by a weighted vote (torque joints first), reversed only when the opposite demand
