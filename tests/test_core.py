@@ -61,3 +61,29 @@ def test_a_core_checks_its_arguments():
         EnvCore(integrator="euler")
     with pytest.raises(ValueError, match="participating must be distinct finger names"):
         EnvCore(participating=("pinky",))
+
+
+def test_the_simulation_alone_starts_reads_and_restores():
+    from fluidgrip_env.params import GripperParams, ObjectParams
+    from fluidgrip_env.plan import make_plan
+    from fluidgrip_env.scenarios import PLANNED_OBJECT
+    from fluidgrip_env.simulation.physics import GraspSimulation, ObjectOverlapError
+
+    p = GripperParams()
+    sim = GraspSimulation(p, make_plan(p, PLANNED_OBJECT).grasp_torque)
+    obj = SCENARIOS[1]
+    O, x, cs = sim.initial(obj)
+    sim.O[:], sim.x[:], sim.cs[:] = O, x, cs
+    sim.start(obj)
+    r = sim.readings()
+    assert np.array_equal(r["angles"], x[:sim.N]) and r["object_position"] == obj.position
+    assert not r["contacts"].any()  # open fingers, no object touched
+    assert np.array_equal(r["chamber_pressures"], sim.chamber_pressures())
+    snap = sim.get_state()
+    sim.x[0] += 0.1
+    sim.restore(snap)
+    assert np.array_equal(sim.x, x) and sim.object is obj
+    with pytest.raises(ValueError, match=r"state\['x'\] must be finite"):
+        sim.check_state(snap | {"x": np.full_like(x, np.nan)})
+    with pytest.raises(ObjectOverlapError, match="overlaps or touches an open finger"):
+        sim.check_clear(ObjectParams(radius=0.05, position=(0.0, 0.0475)))
