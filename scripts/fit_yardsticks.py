@@ -4,7 +4,7 @@ A one-objective optuna search (issue 31, item 3).
 
     python scripts/fit_yardsticks.py [--sample-time 0.1] [--trials 1500] [--workers 2] \
         [--objects 200] [--noise-seeds 6] [--pwm | --min-duty D] [--hold v5] [--free-motion] \
-        [--true-plan-objects 0] [--storage runs/fit/yardsticks.log] [--out DIR]
+        [--around 0] [--true-plan-objects 0] [--storage runs/fit/yardsticks.log] [--out DIR]
 
 Every trial is FluidGrip-v5's parameters (`versions.V5_CHANGES`: the posture hold, the open-valve
 blanking, the conditional integral) at the sample time t_a, with the substeps scaled so that the
@@ -296,8 +296,10 @@ def main() -> None:
     t0 = time.perf_counter()
     st = structure_of(args)
     study = _study(args.storage, st, 0)
-    if not study.trials:  # v5 and v6 themselves first (their values lie inside SPACE's ranges)
-        study.enqueue_trial(v5_values(st))
+    if not study.trials:  # v5 and v6 themselves first (their values lie inside SPACE's ranges;
+        # v6's inside the narrowed ones of --around, v5's not always)
+        if not st.around:
+            study.enqueue_trial(v5_values(st))
         study.enqueue_trial(v6_values(st))
     try:
         run_remaining(study, args.trials, args.workers, _worker, lambda i, n: (args, i, n))
