@@ -37,7 +37,6 @@ def main(argv=None):
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (4096, 8)).astype(np.float32)
-    warm = WARM
     samples = []
     t0 = time.perf_counter()
     episodes = 0
@@ -46,7 +45,7 @@ def main(argv=None):
         if term or trunc:
             env.reset()
             episodes += 1
-        if (i + 1 == warm or (i + 1 > warm and (i + 1 - warm) % 100_000 == 0)
+        if (i + 1 == WARM or (i + 1 > WARM and (i + 1 - WARM) % 100_000 == 0)
                 or i + 1 == args.steps):
             samples.append((i + 1, rss_kib()))
     wall = time.perf_counter() - t0
@@ -59,7 +58,7 @@ def main(argv=None):
            "rss_kib": samples, "growth_mb_after_warmup": growth_mb}
     lines = [f"Command: `{out['command'].strip()}`", "",
              f"{args.steps} steps ({episodes} episodes) in {wall:.0f} s; resident memory "
-             f"{base / 1024:.1f} MB after {warm} steps, {samples[-1][1] / 1024:.1f} MB at the end: "
+             f"{base / 1024:.1f} MB after {WARM} steps, {samples[-1][1] / 1024:.1f} MB at the end: "
              f"growth {growth_mb:+.2f} MB", "", "| steps | VmRSS (MB) |", "|---|---|"]
     lines += [f"| {s} | {k / 1024:.1f} |" for s, k in samples]
     write_report(args.out, "soak", out, "\n".join(lines) + "\n")
