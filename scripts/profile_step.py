@@ -11,13 +11,20 @@ steps is a step's count. Split by callgrind's inclusive costs:
 - Python around it: the rest of `env.step` (the env's and the core's methods, the info, the
   copies of the action and the observation).
 Also the calls of `integrate_sample` per step (the rest test, the step clear of the stops and
-its redo count one each). Writes nothing unless `--out DIR` (then DIR/step_profile.json and .md).
+its redo count one each), and the plant's right-hand-side evaluations per step: the same 10
+episodes replayed in this process, each sample advanced once more from a copy of the state
+before it with `simulation.sample.advance_plant` (which counts them; the copy must end equal
+to the env's state bit for bit), split by the sample's path; and the evaluations the same
+paths would take at RK4's stability limits (docs/model.md section 5: 19 steps clear of the
+stops, 30 on them), a floor for this integrator on this plant. Writes nothing unless
+`--out DIR` (then DIR/step_profile.json and .md).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
 import re
 import shutil
@@ -70,6 +77,65 @@ def _one(costs: dict, needle: str) -> int:
     return sum(v for k, v in costs.items() if needle in k)
 
 
+# RK4 steps a sample at the stability limits of docs/model.md section 5 (per 50 ms sample)
+FLOOR_CLEAR, FLOOR_STOPS = 19, 30
+
+
+def _decode(evals: int, ncl: int, nsub: int) -> tuple[int, int, int]:
+    """Which of advance_plant's parts a sample took, from its evaluations: the rest test (1),
+    the steps clear of the stops (4 ncl + 1), those on them (4 nsub + 1)."""
+    found = [(r, c, s) for r in (0, 1) for c in (0, 1) for s in (0, 1)
+             if r + c * (4 * ncl + 1) + s * (4 * nsub + 1) == evals and (r or c or s)]
+    if len(found) != 1:
+        raise RuntimeError(f"{evals} evaluations: no unique path for {ncl}/{nsub} steps")
+    return found[0]
+
+
+def evaluations(scenario: str, episodes, seeds) -> dict:
+    """The right-hand-side evaluations per step of the `episodes` (their actions) replayed from
+    the reset `seeds` (module docstring),
+    by path: a rest kept, the steps clear of the stops, those redone on the stops, on them."""
+    from fluidgrip_env import FluidGripEnv
+    from fluidgrip_env.control.layout import CS_UP, CS_VALVE
+    from fluidgrip_env.layout import at
+    from fluidgrip_env.plant.bundles import Held, Plant, Scratch
+    from fluidgrip_env.plant.layout import O_SUBSTEPS, S_NCLEAR, S_NSUB, S_TA
+    from fluidgrip_env.simulation.sample import advance_plant
+
+    env = FluidGripEnv(scenario=scenario if scenario == "random" else int(scenario))
+    core = env.core
+    paths = {"rest": 0, "clear": 0, "redone": 0, "stops": 0}
+    evals = floor = steps = 0
+    for i, acts in zip(seeds, episodes, strict=True):
+        env.reset(seed=i)
+        st, t = core.state, core.tables
+        n = t.first[-1]
+        for a in acts:
+            x = st.x.copy()
+            work = Scratch(st.sc.copy(), st.aux.copy(), st.stages.copy())
+            uv_prev = st.cs[at(CS_VALVE, n, 0):at(CS_VALVE, n, 0) + n].copy()
+            env.step(np.asarray(a, np.float32))
+            u = Held(st.cs[at(CS_UP, n, 0)], uv_prev,
+                     st.cs[at(CS_VALVE, n, 0):at(CS_VALVE, n, 0) + n].copy())
+            e = advance_plant(x, Plant(t.J, t.F, t.S, st.O, t.first), u, work)
+            if not np.array_equal(x, st.x):
+                raise RuntimeError(f"scenario {scenario}, episode {i}: the replayed sample "
+                                   "differs from the env's")
+            f = int(st.O[O_SUBSTEPS])
+            ncl, nsub = int(t.S[S_NCLEAR]) * f, int(t.S[S_NSUB]) * f
+            r, c, s_ = _decode(e, ncl, nsub)
+            path = "redone" if c and s_ else "clear" if c else "stops" if s_ else "rest"
+            scale = t.S[S_TA] / 0.05  # the floors are per 50 ms sample
+            low = (r + c * (4 * round(FLOOR_CLEAR * scale) * f + 1)
+                   + s_ * (4 * round(FLOOR_STOPS * scale) * f + 1))
+            paths[path] += 1
+            evals += e
+            floor += low
+            steps += 1
+    return {"evaluations_per_step": evals / steps, "floor_per_step": floor / steps,
+            "paths": {k: v / steps for k, v in paths.items()}}
+
+
 def profile(scenario: str, work: str) -> dict:
     actions = os.path.join(work, f"actions-{scenario}.npy")
     ab.run(ROOT, ab.RECORD, scenario, actions)
@@ -90,8 +156,25 @@ def profile(scenario: str, work: str) -> dict:
     total = per_step("PROGRAM TOTALS")
     entry, plant = per_step(ENTRY), per_step(PLANT)
     calls = (_calls(files[12], PLANT) - _calls(files[2], PLANT)) / steps
+    ev = evaluations(scenario, episodes[2:12], range(2, 12))
+    # the plant at the floor: the same instructions an evaluation, fewer evaluations
+    floor_total = total - plant + plant * ev["floor_per_step"] / ev["evaluations_per_step"]
     return {"steps": steps, "total": total, "compiled_step": entry, "plant": plant,
-            "python": total - entry, "integrate_calls_per_step": calls}
+            "python": total - entry, "integrate_calls_per_step": calls, **ev,
+            "plant_per_evaluation": plant / ev["evaluations_per_step"],
+            "total_at_floor": floor_total}
+
+
+def _reference_instructions() -> dict[str, float]:
+    """The reference release's instructions a step per scenario (benchmarks/step_ab.json), or
+    {} where that file has none."""
+    path = os.path.join(ROOT, "benchmarks", "step_ab.json")
+    if not os.path.isfile(path):
+        return {}
+    with open(path) as fh:
+        ab_result = json.load(fh)
+    return {k: v["ref_instructions"] for k, v in ab_result["scenarios"].items()
+            if "ref_instructions" in v}
 
 
 def main() -> int:
@@ -118,6 +201,27 @@ def main() -> int:
                      f"({r['compiled_step'] / t:.0%}) | {r['plant']:.0f} ({r['plant'] / t:.0%}) "
                      f"| {r['python']:.0f} ({r['python'] / t:.0%}) | "
                      f"{r['integrate_calls_per_step']:.2f} |")
+    lines += ["", "Right-hand-side evaluations a step (the same episodes replayed; the share "
+              "of the steps by path: a rest kept, clear of the stops, redone on them, on them) and "
+              "the step at RK4's stability floor (19 steps a 50 ms sample clear of the stops, "
+              "30 on them: docs/model.md section 5) with the same instructions an evaluation",
+              "", "| scenario | evaluations a step | rest / clear / redone / stops | "
+              "instructions an evaluation | evaluations at the floor | step at the floor |",
+              "|---|---|---|---|---|---|"]
+    for scenario, r in result["scenarios"].items():
+        shares = " / ".join(f"{r['paths'][k]:.2f}" for k in ("rest", "clear", "redone", "stops"))
+        lines.append(f"| {scenario} | {r['evaluations_per_step']:.1f} | {shares} | "
+                     f"{r['plant_per_evaluation']:.0f} | {r['floor_per_step']:.1f} | "
+                     f"{r['total_at_floor']:.0f} |")
+    ref = _reference_instructions()
+    if ref:
+        shares = [r["total_at_floor"] / ref[s] for s, r in result["scenarios"].items()
+                  if s in ref]
+        verdict = ("this integrator's step sizes alone cannot bring a step to 0.8 of them"
+                   if max(shares) > 0.8 else "step sizes could bring every step to 0.8 of them")
+        lines += ["", f"Against the reference release's instructions a step (`step_ab.json`), "
+                  f"the step at the floor is {min(shares):.2f}-{max(shares):.2f} of them: "
+                  f"{verdict}."]
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

@@ -247,15 +247,19 @@ def speed() -> list[str]:
         out += ["", _source("step_profile.json", pr),
                 "Where a step's instructions go (callgrind's inclusive counts): the compiled "
                 "step with its argument unboxing, of it the plant's RK4 with the right-hand "
-                "side inlined, and the Python around it:", "",
+                "side inlined, and the Python around it; the plant's evaluations a step, and "
+                "at RK4's stability limits (19 steps a 50 ms sample clear of the stops, 30 on "
+                "them: docs/model.md section 5) with the same instructions an evaluation:", "",
                 "| episodes | instructions a step | compiled step | of it the plant | Python "
-                "| integrate_sample calls a step |", "|---|---|---|---|---|---|"]
+                "| right-hand-side evaluations a step | at RK4's stability floor | step at "
+                "the floor |", "|---|---|---|---|---|---|---|---|"]
         for name, x in pr["scenarios"].items():
             label = f"scenario {name}" if name.isdigit() else f"{name} objects"
             t = x["total"]
             out.append(f"| {label} | {t:.0f} | {x['compiled_step'] / t:.0%} | "
                        f"{x['plant'] / t:.0%} | {x['python'] / t:.0%} | "
-                       f"{x['integrate_calls_per_step']:.2f} |")
+                       f"{x['evaluations_per_step']:.1f} | {x['floor_per_step']:.1f} | "
+                       f"{x['total_at_floor']:.0f} |")
     out += ["", _source("speed.json", sp),
             f"{sp['machine']}: a step {sp['median_step_us']['FluidGrip-v4']:.1f} µs, "
             f"{sp['ratio_to']['CartPole-v1']:.2f}× CartPole-v1's in the same run; SB3 PPO at "

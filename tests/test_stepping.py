@@ -172,3 +172,38 @@ def test_a_nan_is_never_at_rest():
     assert rest_candidate(x, N, 0.05, 1e-3)
     x[N] = np.nan
     assert not rest_candidate(x, N, 0.05, 1e-3)
+
+
+def _advance(env, x0, cs):
+    """advance_plant from (x0, cs) with the valves held as they are; returns its evaluations
+    and the state it reached."""
+    from fluidgrip_env.control.layout import CS_UP, CS_VALVE
+    from fluidgrip_env.layout import at
+    from fluidgrip_env.simulation.sample import advance_plant
+
+    st, t = env.core.state, env.core.tables
+    uv = cs[at(CS_VALVE, env.N, 0):at(CS_VALVE, env.N, 0) + env.N].copy()
+    x = x0.copy()
+    work = Scratch(st.sc.copy(), st.aux.copy(), st.stages.copy())
+    e = advance_plant(x, Plant(t.J, t.F, t.S, st.O, t.first), Held(cs[at(CS_UP, env.N, 0)], uv,
+                                                                    uv.copy()), work)
+    return e, x
+
+
+def test_advance_plant_counts_the_evaluations_of_its_path(env):
+    ncl, nsub = BASE.sim.substeps_clear, BASE.sim.substeps
+    x0, cs = env.get_state()["x"].copy(), env.get_state()["cs"]
+    # the start is a rest: one evaluation, the state kept
+    e, x = _advance(env, x0, cs)
+    assert e == 1 and np.array_equal(x[:-1], x0[:-1])
+    # moving on a stop: the rest test is not tried (a joint speed), then the short steps
+    x0[env.N] = 0.05  # rad/s
+    assert _advance(env, x0, cs)[0] == 4 * nsub + 1
+    # swinging back onto a stop from clear of the margin: the longer steps, then again
+    x0[:env.N] = 2 * BASE.sim.stop_margin
+    x0[1] = 1.2 * BASE.sim.stop_margin
+    x0[env.N + 1] = -5.0
+    assert _advance(env, x0, cs)[0] == (4 * ncl + 1) + (4 * nsub + 1)
+    # clear of the stops all the way
+    _run_until_clear(env, 3 * BASE.sim.stop_margin)
+    assert _advance(env, env.get_state()["x"], env.get_state()["cs"])[0] == 4 * ncl + 1

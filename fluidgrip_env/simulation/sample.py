@@ -237,25 +237,25 @@ def held(uv_prev, uv_new):
     return True
 
 
-@njit(cache=True, error_model="numpy", **NO_RUNTIME)
-def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
-    """One sample: the controller's commands from cs and the references `ref` (Reference)
-    into uv_new (and its scratch cw), the plant (bundles.Plant) integrated over the sample with
-    them held (its scratch `work`, bundles.Scratch), then `measure_step` into cs and out."""
-    J, S, O = plant.J, plant.S, plant.O
-    phi_s, m_s = ref
-    N = phi_s.shape[0]
-    up = control(cs, J, S, det.finger_of, phi_s, m_s, uv_new, cw)
-    uv_prev = cs[at(CS_VALVE, N, 0):at(CS_VALVE, N, 0) + N]
-    u = Held(up, uv_prev, uv_new)
+# inlined into closed_loop_sample: as a call it costs the step 0.5 % of its instructions
+@njit(cache=True, error_model="numpy", inline="always", **NO_RUNTIME)
+def advance_plant(x, plant, u, work):
+    """The plant (bundles.Plant) over one sample with the inputs `u` (bundles.Held) held, in
+    place: a rest kept, else the longer steps clear of the stops, else (or where a joint reached
+    a stop on the way) the steps for the stops (SimParams). Returns the right-hand-side
+    evaluations it took (1 for the rest test, 4 per RK4 step and 1 at the end of each
+    integration): what a sample costs (scripts/profile_step.py)."""
+    J, S, O, first = plant.J, plant.S, plant.O, plant.first
+    N = first[first.shape[0] - 1]
     stages = work.stages
     f = int(O[O_SUBSTEPS])  # substep_factor, computed once per object
     ncl = int(S[S_NCLEAR]) * f
     nsub = int(S[S_NSUB]) * f
     ta = S[S_TA]
     done = False
+    evals = 0
     frac = S[S_REST]
-    if frac > 0.0 and rest_candidate(x, N, ta, frac) and held(uv_prev, uv_new):
+    if frac > 0.0 and rest_candidate(x, N, ta, frac) and held(u.uv_prev, u.uv_now):
         # the valve commands held (no ramp), so the plant is autonomous over the sample: if the
         # rates at x move no state by more than frac of its tolerance, x is a rest and stays
         # (the gripper waiting for its plan, an object held with the valves closed); one
@@ -263,6 +263,7 @@ def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
         io_pl = at(X_PLINE, N, 0)
         p_start = x[io_pl]
         integrate_sample(x, plant, u, ta, 0, work)
+        evals += 1
         done = at_rest(stages[0], N, ta, frac)
         if not done:
             x[io_pl] = p_start  # Newton's start as it was: the sample is integrated as without
@@ -275,10 +276,25 @@ def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
         for i in range(x.shape[0]):
             backup[i] = x[i]
         done = integrate_sample(x, plant, u, ta, ncl, work) >= 0.0
+        evals += 4 * ncl + 1
         if not done:
             for i in range(x.shape[0]):
                 x[i] = backup[i]
     if not done:
         integrate_sample(x, plant, u, ta, nsub, work)
+        evals += 4 * nsub + 1
+    return evals
+
+
+@njit(cache=True, error_model="numpy", **NO_RUNTIME)
+def closed_loop_sample(x, cs, plant, det, ref, noise, uv_new, cw, work, out):
+    """One sample: the controller's commands from cs and the references `ref` (Reference)
+    into uv_new (and its scratch cw), the plant (bundles.Plant) integrated over the sample with
+    them held (`advance_plant`, its scratch `work`, bundles.Scratch), then `measure_step` into
+    cs and out."""
+    N = ref.phi_s.shape[0]
+    up = control(cs, plant.J, plant.S, det.finger_of, ref.phi_s, ref.m_s, uv_new, cw)
+    uv_prev = cs[at(CS_VALVE, N, 0):at(CS_VALVE, N, 0) + N]
+    advance_plant(x, plant, Held(up, uv_prev, uv_new), work)
     remember_valves(cs, uv_new)
     measure_step(x, cs, plant, det, ref, noise, up, uv_new, cw, work, out)
