@@ -77,8 +77,8 @@ def _one(costs: dict, needle: str) -> int:
     return sum(v for k, v in costs.items() if needle in k)
 
 
-# RK4 steps a sample at the stability limits of docs/model.md section 5 (per 50 ms sample)
-FLOOR_CLEAR, FLOOR_STOPS = 19, 30
+# RK4 steps a sample at the stability limits of docs/model.md section 5, for its 50 ms sample
+FLOOR_CLEAR, FLOOR_STOPS, FLOOR_SAMPLE = 19, 30, 0.05
 
 
 def _decode(evals: int, ncl: int, nsub: int) -> tuple[int, int, int]:
@@ -93,8 +93,8 @@ def _decode(evals: int, ncl: int, nsub: int) -> tuple[int, int, int]:
 
 def evaluations(scenario: str, episodes, seeds) -> dict:
     """The right-hand-side evaluations per step of the `episodes` (their actions) replayed from
-    the reset `seeds` (module docstring),
-    by path: a rest kept, the steps clear of the stops, those redone on the stops, on them."""
+    the reset `seeds` (module docstring), and the shares of the steps by path: a rest kept,
+    the steps clear of the stops, those redone on the stops, on the stops."""
     from fluidgrip_env import FluidGripEnv
     from fluidgrip_env.control.layout import CS_UP, CS_VALVE
     from fluidgrip_env.layout import at
@@ -125,7 +125,7 @@ def evaluations(scenario: str, episodes, seeds) -> dict:
             ncl, nsub = int(t.S[S_NCLEAR]) * f, int(t.S[S_NSUB]) * f
             r, c, s_ = _decode(e, ncl, nsub)
             path = "redone" if c and s_ else "clear" if c else "stops" if s_ else "rest"
-            scale = t.S[S_TA] / 0.05  # the floors are per 50 ms sample
+            scale = t.S[S_TA] / FLOOR_SAMPLE  # the same step length at another sample time
             low = (r + c * (4 * round(FLOOR_CLEAR * scale) * f + 1)
                    + s_ * (4 * round(FLOOR_STOPS * scale) * f + 1))
             paths[path] += 1

@@ -199,7 +199,8 @@ def test_advance_plant_counts_the_evaluations_of_its_path(env):
     # moving on a stop: the rest test is not tried (a joint speed), then the short steps
     x0[env.N] = 0.05  # rad/s
     assert _advance(env, x0, cs)[0] == 4 * nsub + 1
-    # swinging back onto a stop from clear of the margin: the longer steps, then again
+    # swinging back onto a stop from clear of the margin: the longer steps, then the
+    # sample again with the short ones
     x0[:env.N] = 2 * BASE.sim.stop_margin
     x0[1] = 1.2 * BASE.sim.stop_margin
     x0[env.N + 1] = -5.0
