@@ -23,7 +23,9 @@ Writes nothing unless `--out DIR` (then DIR/step_ab.json and DIR/step_ab.md, wit
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -227,6 +229,9 @@ def main() -> int:
             line += (f" {row['ref_instructions']:.0f} / {row['new_instructions']:.0f} | "
                      f"{row['instruction_ratio']:.3f} |")
         lines.append(line)
+    result["version"] = checkout_version()
+    lines += ["", f"Measured on {result['version']}." + (
+        f" {_previous(args.out, args.instructions)}" if args.out else "")]
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:
@@ -234,6 +239,36 @@ def main() -> int:
 
         write_report(args.out, "step_ab", result, text)
     return 0
+
+
+def checkout_version() -> str:
+    """This checkout's package version (pyproject.toml), and its commit where git knows it."""
+    with open(os.path.join(ROOT, "pyproject.toml")) as fh:  # tomllib is Python 3.11's
+        version = re.search(r'^version = "([^"]+)"', fh.read(), re.M).group(1)
+    git = ["git", "-C", ROOT]
+    commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    if commit and subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"],
+                                 capture_output=True, text=True).stdout.strip():
+        commit += " with uncommitted changes"
+    return f"{version} ({commit})" if commit else version
+
+
+def _previous(out: str, instructions: bool) -> str:
+    """What the run this one replaces in `out` gave, so that a drift shows in the diff."""
+    path = os.path.join(out, "step_ab.json")
+    if not os.path.isfile(path):
+        return "No earlier run in this folder."
+    with open(path) as fh:
+        old = json.load(fh)
+    key = "instruction_ratio" if instructions else "ratio_median"
+    ratios = [row.get(key) for row in old.get("scenarios", {}).values()]
+    if not ratios or None in ratios:
+        return "The run it replaces has no such ratios."
+    what = "instructions" if instructions else "time"
+    return (f"The run it replaces ({old.get('version', 'its version not recorded')}, against "
+            f"{old.get('reference', '?')}) gave {what} " + " / ".join(f"{r:.3f}" for r in ratios)
+            + ".")
 
 
 if __name__ == "__main__":
