@@ -45,19 +45,23 @@ TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
 # true torque sum is within the hold tolerance of its planned one; then the criteria `judge`
 # writes: a good grasp, phases 1, 3, 5 reached, released (after the grasp, no participating
 # finger touching), the object's displacement (m) and distance moved (m), the reached phases
-# as a bit mask (bit p: phase p); then the reward terms, in TERMS order
+# as a bit mask (bit p: phase p); then the reward terms, in TERMS order. Last, for the step's
+# info, which reads the whole record as one list: each finger's detected contact (1 or 0) and
+# the monitor's phase of each participating finger (the first nf of n)
 EPISODE = Layout("ep", (
     *((name, 1) for name in (
         "k", "ok", "up", "push", "detected", "push_undet", "all_touched", "grasped", "released",
         "qe", "qe_phi", "qe_m", "nuv", "nup", "return", "obj_x", "obj_y", "reward", "in3",
         "held", "success", "complete", "let_go", "dx", "dy", "moved", "phases")),
-    ("terms", len(TERMS)), ("uv", "N"), ("m", "N"), ("touch", "n")))
+    ("terms", len(TERMS)), ("uv", "N"), ("m", "N"), ("touch", "n"), ("contact", "n"),
+    ("phase", "n")))
 # the scalars' indices (their offsets hold no N or n), and the kernels' offsets of the rest
 (E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
  E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD, E_IN3, E_HELD,
  E_SUCCESS, E_COMPLETE, E_LET_GO, E_DX, E_DY, E_MOVED, E_PHASES, E_TERMS) = (
     EPISODE.coef(b)[2] for b, _ in EPISODE.blocks[:28])
-EP_UV, EP_M, EP_TOUCH = (EPISODE.coef(b) for b in ("uv", "m", "touch"))
+EP_UV, EP_M, EP_TOUCH, EP_CONTACT, EP_PHASE = (
+    EPISODE.coef(b) for b in ("uv", "m", "touch", "contact", "phase"))
 NE_SCALARS = EP_UV[2]
 # the task table `w`: the reward weights in TERMS order, then the hold tolerance (relative), the
 # planned hold (samples: the hold reward is paid for at most these), the movement bound of a

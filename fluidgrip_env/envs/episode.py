@@ -23,6 +23,7 @@ from numba import njit, prange
 from fluidgrip_env.coordination.petri import advance
 from fluidgrip_env.envs.encoding import ObsTables, clip_action, encode, map_action
 from fluidgrip_env.jit import NO_RUNTIME
+from fluidgrip_env.layout import at
 from fluidgrip_env.plant.bundles import Plant, Scratch
 from fluidgrip_env.simulation.sample import OUT_OK, Detector, Noise, Reference, closed_loop_sample
 from fluidgrip_env.task import (
@@ -32,8 +33,12 @@ from fluidgrip_env.task import (
     E_OK,
     E_PUSH,
     E_UP,
+    EP_CONTACT,
+    EP_M,
+    EP_PHASE,
+    EP_TOUCH,
+    EP_UV,
     LAY_CF,
-    NE_SCALARS,
     record,
 )
 
@@ -125,9 +130,10 @@ def prepare(a, k, stroke_p, mrange_p, part_joints, plan_phi, plan_m, phi_s, m_s)
 def finish(a, s, t):
     """Everything after the plant's sample: failure roll-back, delayed flags, the monitor, the
     criteria and reward terms into `ep`, every finger's detected and true contact into the bool
-    rows flags[0] and flags[1] (the info's, so that Python needs no comparison), the history
-    row. Returns True if the sample failed (non-finite state or output: the state is rolled back
-    and the episode terminates)."""
+    rows flags[0] and flags[1] (the vector env's info and the history's), the detected contact
+    and the phases into `ep` too (the single env's info reads the record as one list), the
+    history row. Returns True if the sample failed (non-finite state or output: the state is
+    rolled back and the episode terminates)."""
     ep, phase, reached, k_sp, contact = s.ep, s.phase, s.reached, s.k_sp, s.contact
     flags, queue, hist, x, x_before, cs = s.flags, s.queue, s.hist, s.x, s.x_before, s.cs
     cs_before, out, phi_s, m_s, prev = s.cs_before, s.out, s.phi_s, s.m_s, s.prev
@@ -162,10 +168,14 @@ def finish(a, s, t):
     all3, all5 = advance(phase, contact, reached, k_sp, k)
     ep[E_K] = k
     record(s, t, ok, all3, all5, any_contact)  # the task's criteria and reward terms
-    e_uv, e_m, e_touch = NE_SCALARS, NE_SCALARS + N, NE_SCALARS + 2 * N
+    e_uv, e_m, e_touch = at(EP_UV, N, n), at(EP_M, N, n), at(EP_TOUCH, N, n)
+    e_contact, e_phase = at(EP_CONTACT, N, n), at(EP_PHASE, N, n)
     for f in range(n):
         flags[0, f] = cs[cf + f] > 0.5
         flags[1, f] = ep[e_touch + f] > 0.5
+        ep[e_contact + f] = 1.0 if flags[0, f] else 0.0
+    for f in range(nf):
+        ep[e_phase + f] = phase[f]
     j = k - 1
     if j < hist.shape[0]:
         h = hist[j]

@@ -14,12 +14,12 @@ import numpy as np
 from gymnasium import spaces
 
 from fluidgrip_env.envs.core import EnvCore
-from fluidgrip_env.envs.info import one_step_info, reset_info
+from fluidgrip_env.envs.info import one_step_info, record_slices, reset_info
 from fluidgrip_env.envs.objects import ObjectSource
 from fluidgrip_env.params import check_integer
 from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 from fluidgrip_env.simulation.physics import DEFAULT_NOISE, ObjectOverlapError
-from fluidgrip_env.task import E_K, E_REWARD, NE_SCALARS
+from fluidgrip_env.task import E_K, E_REWARD
 
 
 def _display_reason() -> str | None:
@@ -261,12 +261,11 @@ class FluidGripEnv(gym.Env):
         self._bind_info()
 
     def _bind_info(self) -> None:
-        # views into the arrays the step writes, which `step` copies into the info dict
+        # the record the step writes, which `step` reads into the info as one list, and where
+        # the info's arrays lie in it
         st = self.core.state
-        self._flags, self._phase = st.flags, st.phase
         self._ep = st.ep
-        # what the info reads as floats: the record's scalars and the valve commands
-        self._ep_head = st.ep[:NE_SCALARS + self.N]
+        self._info_at = record_slices(self.N, st.flags.shape[1], st.phase.shape[0])
         self._k_max = self.core.k_max  # the step's truncation test, without a property call
 
     # ----------------------------------------------------------------- API
@@ -288,11 +287,11 @@ class FluidGripEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         core = self.core
         failed = core.step(action, self.np_random if core.sim.noisy else None)
-        v = self._ep_head.tolist()  # the record as the step left it, one conversion
+        v = self._ep.tolist()  # the record as the step left it, one conversion
         # the criteria of the episode so far are in every step's info (a TimeLimit shorter than
         # the plan ends an episode the env cannot see end, and its last info must carry them
         # too); the compiled step wrote them (`task.judge`), the info reads them when asked
-        info = one_step_info(self._flags, self._phase, v)
+        info = one_step_info(v, self._info_at)
         if failed:
             info["failure"] = core.failure
         if self.render_mode == "human":
@@ -418,7 +417,7 @@ class FluidGripEnv(gym.Env):
         d = self.__dict__.copy()
         d["_renderer"] = d["_window"] = None
         # views into the core's arrays: rebound
-        d["_flags"] = d["_phase"] = d["_ep"] = d["_ep_head"] = None
+        d["_ep"] = None
         return d
 
     def __setstate__(self, d):

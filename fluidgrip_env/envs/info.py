@@ -10,6 +10,8 @@ from the record the step wrote.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from fluidgrip_env.task import (
@@ -18,6 +20,7 @@ from fluidgrip_env.task import (
     E_OBJ_Y,
     E_TERMS,
     E_UP,
+    EPISODE,
     NE_SCALARS,
     TERMS,
 )
@@ -37,16 +40,32 @@ def step_fields(ep, flags, phase, N: int) -> dict:
     }
 
 
+class RecordSlices(NamedTuple):
+    """Where one env's step info finds its arrays in the episode record (`task.EPISODE`)."""
+
+    u_v: slice
+    true_contact: slice
+    contact: slice
+    phase: slice
+
+
+def record_slices(N: int, n: int, nf: int) -> RecordSlices:
+    """The record's slices for N joints, n fingers and nf participating ones."""
+    o = EPISODE.offsets(N, n)  # Python's arithmetic: layout.at would start numba's compiler
+    return RecordSlices(*(slice(o[b], o[b] + size) for b, size in (
+        ("uv", N), ("touch", n), ("contact", n), ("phase", nf))))
+
+
 # one env's step entries, in `step_fields`' order, each read from what the step left (the
-# record `v`, `ep[:NE_SCALARS + N].tolist()`, and private copies of its contact flags and
-# phases) only when asked; then the criteria (`task.CRITERIA`, from `v`)
+# record `v`, `ep.tolist()`, at the slices `_at`, RecordSlices) only when asked; then the
+# criteria (`task.CRITERIA`, from `v`)
 STEP_ENTRIES = {
     "object_position": lambda s: np.array(s._v[E_OBJ_X:E_OBJ_Y + 1]),
-    "true_contact": lambda s: s._flags[1].copy(),
-    "contact": lambda s: s._flags[0].copy(),
-    "phase": lambda s: s._phase,
+    "true_contact": lambda s: np.array(s._v[s._at.true_contact]) > 0.5,
+    "contact": lambda s: np.array(s._v[s._at.contact]) > 0.5,
+    "phase": lambda s: np.array(s._v[s._at.phase], dtype=np.int64),
     "u_p": lambda s: s._v[E_UP],
-    "u_v": lambda s: np.array(s._v[NE_SCALARS:]),
+    "u_v": lambda s: np.array(s._v[s._at.u_v]),
     # a literal, cheaper than dict(zip(TERMS, ...)); its keys are TERMS, in order
     # (tests/test_episode.py)
     "reward_terms": lambda s: {"deviation": s._v[E_TERMS], "valve": s._v[E_TERMS + 1],
@@ -72,7 +91,7 @@ class StepInfo(dict):
     entry the caller set or deleted stays as the caller left it. So a step whose info nobody
     reads builds none of it (tests/test_episode.py)."""
 
-    __slots__ = ("_v", "_flags", "_phase")
+    __slots__ = ("_v", "_at")
 
     def _fill(self):
         if self._v is not None:
@@ -143,11 +162,11 @@ for _name in ("keys", "items", "values", "__iter__", "__reversed__", "__len__", 
     setattr(StepInfo, _name, _seen_whole(_name))
 
 
-def one_step_info(flags: np.ndarray, phase: np.ndarray, v: list) -> StepInfo:
-    """One env's info from what its step left: the contact flags and phases (copied now) and
-    the record `v` (`ep[:NE_SCALARS + N].tolist()`); each entry is built when read."""
+def one_step_info(v: list, slices: RecordSlices) -> StepInfo:
+    """One env's info from what its step left, the record `v` (`ep.tolist()`) with its
+    `slices` (`record_slices`); each entry is built when read."""
     info = StepInfo()
-    info._v, info._flags, info._phase = v, flags.copy(), phase.copy()
+    info._v, info._at = v, slices
     return info
 
 
