@@ -243,8 +243,8 @@ class EnvCore:
             a = self._action
             if (type(action) is np.ndarray and action.shape == self._action_shape
                     and (action.dtype is F32 or action.dtype is F64)):
-                # the common case (a policy's or the plan's array): no new array (`...`, not
-                # `:`, which builds a slice: 0.4 % of a step, benchmarks/step_ab.md)
+                # the common case (a policy's or the plan's array): no new array, and with
+                # `...` rather than `:` no slice object either
                 a[...] = action
             else:
                 a[:] = self.action_copy(action)
