@@ -96,8 +96,7 @@ def evaluations(scenario: str, episodes, seeds) -> dict:
     the reset `seeds` (module docstring), and the shares of the steps by path: a rest kept,
     the steps clear of the stops, those redone on the stops, on the stops."""
     from fluidgrip_env import FluidGripEnv
-    from fluidgrip_env.control.layout import CS_UP, CS_VALVE
-    from fluidgrip_env.layout import at
+    from fluidgrip_env.control.layout import CONTROL
     from fluidgrip_env.plant.bundles import Held, Plant, Scratch
     from fluidgrip_env.plant.layout import O_SUBSTEPS, S_NCLEAR, S_NSUB, S_TA
     from fluidgrip_env.simulation.sample import advance_plant
@@ -109,14 +108,13 @@ def evaluations(scenario: str, episodes, seeds) -> dict:
     for i, acts in zip(seeds, episodes, strict=True):
         env.reset(seed=i)
         st, t = core.state, core.tables
-        n = t.first[-1]
+        cs = CONTROL.views(st.cs, int(t.first[-1]), st.flags.shape[1])  # named, in place
         for a in acts:
             x = st.x.copy()
             work = Scratch(st.sc.copy(), st.aux.copy(), st.stages.copy())
-            uv_prev = st.cs[at(CS_VALVE, n, 0):at(CS_VALVE, n, 0) + n].copy()
+            uv_prev = cs["valve"].copy()
             env.step(np.asarray(a, np.float32))
-            u = Held(st.cs[at(CS_UP, n, 0)], uv_prev,
-                     st.cs[at(CS_VALVE, n, 0):at(CS_VALVE, n, 0) + n].copy())
+            u = Held(float(cs["up"][0]), uv_prev, cs["valve"].copy())
             e = advance_plant(x, Plant(t.J, t.F, t.S, st.O, t.first), u, work)
             if not np.array_equal(x, st.x):
                 raise RuntimeError(f"scenario {scenario}, episode {i}: the replayed sample "

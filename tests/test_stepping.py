@@ -177,16 +177,16 @@ def test_a_nan_is_never_at_rest():
 def _advance(env, x0, cs):
     """advance_plant from (x0, cs) with the valves held as they are; returns its evaluations
     and the state it reached."""
-    from fluidgrip_env.control.layout import CS_UP, CS_VALVE
-    from fluidgrip_env.layout import at
+    from fluidgrip_env.control.layout import CONTROL
     from fluidgrip_env.simulation.sample import advance_plant
 
     st, t = env.core.state, env.core.tables
-    uv = cs[at(CS_VALVE, env.N, 0):at(CS_VALVE, env.N, 0) + env.N].copy()
+    named = CONTROL.views(cs, env.N, st.flags.shape[1])
+    uv = named["valve"].copy()
     x = x0.copy()
     work = Scratch(st.sc.copy(), st.aux.copy(), st.stages.copy())
-    e = advance_plant(x, Plant(t.J, t.F, t.S, st.O, t.first), Held(cs[at(CS_UP, env.N, 0)], uv,
-                                                                    uv.copy()), work)
+    e = advance_plant(x, Plant(t.J, t.F, t.S, st.O, t.first),
+                      Held(float(named["up"][0]), uv, uv.copy()), work)
     return e, x
 
 

@@ -237,7 +237,7 @@ def held(uv_prev, uv_new):
     return True
 
 
-# inlined into closed_loop_sample: as a call it costs the step 0.5 % of its instructions
+# inlined into closed_loop_sample, so that the split adds no call to the sample
 @njit(cache=True, error_model="numpy", inline="always", **NO_RUNTIME)
 def advance_plant(x, plant, u, work):
     """The plant (bundles.Plant) over one sample with the inputs `u` (bundles.Held) held, in
