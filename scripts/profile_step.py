@@ -220,6 +220,14 @@ def main() -> int:
         lines += ["", f"Against the reference release's instructions a step (`step_ab.json`), "
                   f"the step at the floor is {min(shares):.2f}-{max(shares):.2f} of them: "
                   f"{verdict}."]
+        # with the trajectories kept bit for bit the evaluations stay, so these are floors
+        kept = {k: [result["scenarios"][s][k] / ref[s] for s in result["scenarios"] if s in ref]
+                for k in ("plant", "compiled_step")}
+        lines += ["", "With every trajectory kept bit for bit (the same evaluations at the same "
+                  "instructions), the plant alone executes "
+                  f"{min(kept['plant']):.2f}-{max(kept['plant']):.2f} of them and the compiled "
+                  f"step {min(kept['compiled_step']):.2f}-{max(kept['compiled_step']):.2f}, "
+                  "without any Python around it."]
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

@@ -260,6 +260,16 @@ def speed() -> list[str]:
                        f"{x['plant'] / t:.0%} | {x['python'] / t:.0%} | "
                        f"{x['evaluations_per_step']:.1f} | {x['floor_per_step']:.1f} | "
                        f"{x['total_at_floor']:.0f} |")
+        ref = {k: s["ref_instructions"] for k, s in ab["scenarios"].items()
+               if "ref_instructions" in s}
+        plant = [x["plant"] / ref[k] for k, x in pr["scenarios"].items() if k in ref]
+        compiled = [x["compiled_step"] / ref[k] for k, x in pr["scenarios"].items() if k in ref]
+        if plant:
+            out += ["", "With every trajectory kept bit for bit, the plant alone executes "
+                    f"{min(plant):.2f}-{max(plant):.2f} of the reference's instructions a step "
+                    f"and the compiled step {min(compiled):.2f}-{max(compiled):.2f}: 0.8 of "
+                    "them needs fewer evaluations, a change of results (docs/model.md "
+                    "section 5)."]
     out += ["", _source("speed.json", sp),
             f"{sp['machine']}: a step {sp['median_step_us']['FluidGrip-v4']:.1f} µs, "
             f"{sp['ratio_to']['CartPole-v1']:.2f}× CartPole-v1's in the same run; SB3 PPO at "

@@ -249,3 +249,41 @@ def test_the_kinds_add_up_to_the_entries(paper_runs):
                                    ("no-coordination", 6, "phases"),
                                    ("petri-net", 2, "dy"), ("no-coordination", 2, "dy")))
     assert sum(w for w, _ in y.kinds.values()) + left_out == paper_agreement(recs)[0]
+
+
+def test_the_latest_id_meets_the_yardsticks_per_kind(paper_runs):
+    """Issue 31's yardsticks on the latest id, noise-free: the targets it reaches, and a floor
+    at today's count for the two it does not (docs/model.md, section 2, lists the structures
+    tried for them)."""
+    from fluidgrip_env.metrics import yardsticks
+
+    recs = list(paper_runs.values())
+    y = yardsticks(recs)
+    assert paper_agreement(recs)[0] >= 60  # the target over all 72
+    assert y.kinds["phases"] == (10, 10)
+    assert y.kinds["n_uV"][0] >= 10 and y.kinds["n_uP"][0] >= 10
+    # each scenario's n_uV with LC over without: within ±0.1 of the paper's ratio
+    for s, (ours, paper) in y.n_uv_ratios.items():
+        assert abs(ours - paper) <= 0.1, (s, ours, paper)
+    # out of reach (targets 12 of 12, and 7 of 10 with the mean within 0.2 cm): S2's Q_e with
+    # LC, and LC's Δy under the posture hold
+    assert y.kinds["Q_e"][0] >= 11
+    assert y.kinds["dy"][0] >= 5
+
+
+def test_scenario_2_is_the_position_loop_alone(paper_runs):
+    """S2 (no object in reach): both policies send the plan's angles, so they open the same
+    valves and reverse the pump alike, as the paper's S2 (40 and 13 for both); the counts lie
+    within its factor of 2. Q_e without LC is within it too; with LC it is not (docs/model.md,
+    section 2: the one-sample valve quantum at small references)."""
+    from fluidgrip_env.metrics import paper_comparison
+
+    lc, nc = paper_runs[("petri-net", 2)], paper_runs[("no-coordination", 2)]
+    for r in (lc, nc):  # nothing touched: phase 1 only, the object where it was
+        assert r["phases"] == [1] and r["dx_cm"] == r["dy_cm"] == 0.0, r["policy"]
+    assert (lc["n_uv"], lc["n_up"]) == (nc["n_uv"], nc["n_up"])
+    assert lc["q_e_angle"] == nc["q_e_angle"] and lc["q_e_torque"] == 0.0
+    for r in (lc, nc):
+        c = paper_comparison(r)
+        assert c["n_uv"]["within"] and c["n_up"]["within"], r["policy"]
+    assert paper_comparison(nc)["Q_e"]["within"]
