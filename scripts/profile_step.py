@@ -201,8 +201,9 @@ def main() -> int:
                      f"{r['integrate_calls_per_step']:.2f} |")
     lines += ["", "Right-hand-side evaluations a step (the same episodes replayed; the share "
               "of the steps by path: a rest kept, clear of the stops, redone on them, on them) and "
-              "the step at RK4's stability floor (19 steps a 50 ms sample clear of the stops, "
-              "30 on them: docs/model.md section 5) with the same instructions an evaluation",
+              f"the step at RK4's stability floor ({FLOOR_CLEAR} steps a "
+              f"{FLOOR_SAMPLE * 1e3:.0f} ms sample clear of the stops, {FLOOR_STOPS} on them: "
+              "docs/model.md section 5) with the same instructions an evaluation",
               "", "| scenario | evaluations a step | rest / clear / redone / stops | "
               "instructions an evaluation | evaluations at the floor | step at the floor |",
               "|---|---|---|---|---|---|"]
@@ -213,20 +214,25 @@ def main() -> int:
                      f"{r['total_at_floor']:.0f} |")
     ref = _reference_instructions()
     if ref:
-        shares = [r["total_at_floor"] / ref[s] for s, r in result["scenarios"].items()
-                  if s in ref]
+        # shares of the reference's step, recorded with the counts they were taken against; with
+        # the trajectories kept bit for bit the evaluations stay, so plant and compiled step are
+        # floors of any such change
+        result["of_reference"] = {
+            s: {"reference": ref[s], **{k: r[k] / ref[s] for k in
+                                       ("total_at_floor", "plant", "compiled_step")}}
+            for s, r in result["scenarios"].items() if s in ref}
+        share = {k: [v[k] for v in result["of_reference"].values()]
+                 for k in ("total_at_floor", "plant", "compiled_step")}
+        floor = share["total_at_floor"]
         verdict = ("this integrator's step sizes alone cannot bring a step to 0.8 of them"
-                   if max(shares) > 0.8 else "step sizes could bring every step to 0.8 of them")
+                   if max(floor) > 0.8 else "step sizes could bring every step to 0.8 of them")
         lines += ["", f"Against the reference release's instructions a step (`step_ab.json`), "
-                  f"the step at the floor is {min(shares):.2f}-{max(shares):.2f} of them: "
-                  f"{verdict}."]
-        # with the trajectories kept bit for bit the evaluations stay, so these are floors
-        kept = {k: [result["scenarios"][s][k] / ref[s] for s in result["scenarios"] if s in ref]
-                for k in ("plant", "compiled_step")}
-        lines += ["", "With every trajectory kept bit for bit (the same evaluations at the same "
+                  f"the step at the floor is {min(floor):.2f}-{max(floor):.2f} of them: "
+                  f"{verdict}.", "",
+                  "With every trajectory kept bit for bit (the same evaluations at the same "
                   "instructions), the plant alone executes "
-                  f"{min(kept['plant']):.2f}-{max(kept['plant']):.2f} of them and the compiled "
-                  f"step {min(kept['compiled_step']):.2f}-{max(kept['compiled_step']):.2f}, "
+                  f"{min(share['plant']):.2f}-{max(share['plant']):.2f} of them and the compiled "
+                  f"step {min(share['compiled_step']):.2f}-{max(share['compiled_step']):.2f}, "
                   "without any Python around it."]
     text = "\n".join(lines) + "\n"
     print(text, end="")

@@ -260,11 +260,9 @@ def speed() -> list[str]:
                        f"{x['plant'] / t:.0%} | {x['python'] / t:.0%} | "
                        f"{x['evaluations_per_step']:.1f} | {x['floor_per_step']:.1f} | "
                        f"{x['total_at_floor']:.0f} |")
-        ref = {k: s["ref_instructions"] for k, s in ab["scenarios"].items()
-               if "ref_instructions" in s}
-        plant = [x["plant"] / ref[k] for k, x in pr["scenarios"].items() if k in ref]
-        compiled = [x["compiled_step"] / ref[k] for k, x in pr["scenarios"].items() if k in ref]
-        if plant:
+        if pr.get("of_reference"):
+            plant = [v["plant"] for v in pr["of_reference"].values()]
+            compiled = [v["compiled_step"] for v in pr["of_reference"].values()]
             out += ["", "With every trajectory kept bit for bit, the plant alone executes "
                     f"{min(plant):.2f}-{max(plant):.2f} of the reference's instructions a step "
                     f"and the compiled step {min(compiled):.2f}-{max(compiled):.2f}: 0.8 of "
