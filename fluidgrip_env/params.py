@@ -258,9 +258,22 @@ class ControllerParams:
     # more volume per degree, which a flow gain above 1 gives (docs/model.md, section 2)
     free_angle_tolerance: float | None = None
     free_flow_gain: float | None = None
+    # the posture hold (PlanParams.hold "posture") made bumpless and one-sided: its target is
+    # phi_s plus the offset of the measured angle from phi_s at the finger's first detected
+    # contact (no jump at the transfer), and while the finger presses the loop only fills, so
+    # it never pulls the finger off the object; False: the target is phi_s, both ways
+    bumpless_hold: bool = False
+    # an explicit release: a torque reference within this fraction of the joint's M_grasp
+    # counts as zero (a small offset neither presses nor blocks the release); 0: exact zero only
+    release_band: float = 0.0
 
     def __post_init__(self):
         freeze_sequences(self)
+        if not isinstance(self.bumpless_hold, (bool, np.bool_)):
+            raise ValueError(f"ControllerParams.bumpless_hold must be True or False, got "
+                             f"{self.bumpless_hold!r}")
+        # below the smallest hold torque of Table I (M_hold ~0.08 M_grasp), which must press
+        check_range("ControllerParams.release_band", self.release_band, 0.0, 0.06)
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
         check_range("ControllerParams.compliance_raise", self.compliance_raise, 0.0, 10.0)
         _check_fields(self, {"angle_tolerance": (0.0, 1.0), "torque_overshoot": (0.0, math.pi),
@@ -386,9 +399,13 @@ class MetricParams:
     # at most `move_bound`
     hold_tolerance: float = 0.35
     move_bound: float = 0.015           # m
+    # the planned hold may be missed by this much time (s): round(hold_slack / t_a) samples of
+    # slack, so that a grasp is not judged at the resolution of one sample
+    hold_slack: float = 0.0
 
     def __post_init__(self):
         check_range("MetricParams.angle_guard", self.angle_guard, 0.0, 1.0, lo_open=True)
+        check_range("MetricParams.hold_slack", self.hold_slack, 0.0, 1.0)
         check_range("MetricParams.hold_tolerance", self.hold_tolerance, 0.0, 1.0, lo_open=True)
         check_range("MetricParams.move_bound", self.move_bound, 0.0, 0.5, lo_open=True)
         if self.torque_weight is not None:

@@ -65,11 +65,13 @@ EP_UV, EP_M, EP_TOUCH, EP_CONTACT, EP_PHASE = (
 NE_SCALARS = EP_UV[2]
 # the task table `w`: the reward weights in TERMS order, then the hold tolerance (relative), the
 # planned hold (samples: the hold reward is paid for at most these), the movement bound of a
-# good grasp (m), and the planned grasp torque sum of each participating finger (N m)
+# good grasp (m), the held samples a good grasp needs (the planned hold less its slack), and the
+# planned grasp torque sum of each participating finger (N m)
 W_HOLD_TOL = len(TERMS)
 W_HOLD_N = W_HOLD_TOL + 1
 W_MOVE = W_HOLD_TOL + 2
-W_MGRASP_F = W_HOLD_TOL + 3
+W_HOLD_NEED = W_HOLD_TOL + 3
+W_MGRASP_F = W_HOLD_TOL + 4
 # the int64 table `lay`: where the task reads x (object position, push impulse) and cs (the
 # first finger contact flag, the first M_hat)
 LAY_OX, LAY_OY, LAY_PUSH, LAY_CF, LAY_MHAT = range(5)
@@ -194,9 +196,10 @@ def record(s, t, ok, all3, all5, any_contact):
 @njit(cache=True, **NO_RUNTIME)
 def judge(s, t):
     """The episode's criteria so far into s.ep (E_SUCCESS .. E_PHASES). A good grasp, all of:
-    phases 1, 3 and 5 reached; the planned hold (t.w[W_HOLD_N] samples) kept; released: phase 5
-    reached after the grasp and no participating finger touching the object now; the object
-    moved by at most t.w[W_MOVE] from where it started (s.O)."""
+    phases 1, 3 and 5 reached; the planned hold kept (t.w[W_HOLD_NEED] samples, the plan's less
+    MetricParams.hold_slack); released: phase 5 reached after the grasp and no participating
+    finger touching the object now; the object moved by at most t.w[W_MOVE] from where it
+    started (s.O)."""
     ep, reached = s.ep, s.reached
     e_touch = at(EP_TOUCH, s.phi_s.shape[0], 0)
     mask = 0
@@ -212,7 +215,7 @@ def judge(s, t):
     dx = ep[E_OBJ_X] - s.O[O_X]
     dy = ep[E_OBJ_Y] - s.O[O_Y]
     moved = math.sqrt(dx * dx + dy * dy)
-    good = complete and ep[E_HELD] >= t.w[W_HOLD_N] and let_go and moved <= t.w[W_MOVE]
+    good = complete and ep[E_HELD] >= t.w[W_HOLD_NEED] and let_go and moved <= t.w[W_MOVE]
     ep[E_COMPLETE] = 1.0 if complete else 0.0
     ep[E_LET_GO] = 1.0 if let_go else 0.0
     ep[E_SUCCESS] = 1.0 if good else 0.0
@@ -224,17 +227,21 @@ def judge(s, t):
 
 class GraspTask:
     """The task for a plan (its torques and M_grasp), the joints' fingers, the participating
-    fingers, the metric parameters and the reward weights; N joints, n fingers."""
+    fingers, the metric parameters, the sample time (s) and the reward weights."""
 
     def __init__(self, weights: dict, metric_params, plan_torque, m_grasp, finger_of,
-                 part_fingers, N: int, n: int):
+                 part_fingers, sample_time: float):
         self.weights = weights
         # the planned hold: samples at the full grasp torque, in every joint
         self.hold_samples = int(np.sum(np.all(plan_torque >= (1.0 - 1e-12) * m_grasp, axis=1)))
+        # what a good grasp must hold of it: the criterion resolves one sample, so the slack is
+        # whole samples (MetricParams.hold_slack), and a grasp holds one sample at least
+        slack = round(metric_params.hold_slack / sample_time)
+        self.hold_needed = max(min(self.hold_samples, 1), self.hold_samples - slack)
         mgrasp_f = [float(m_grasp[finger_of == f].sum()) for f in part_fingers]
         self.table = np.array([weights[t] for t in TERMS]
                               + [metric_params.hold_tolerance, self.hold_samples,
-                                 metric_params.move_bound] + mgrasp_f)
+                                 metric_params.move_bound, self.hold_needed] + mgrasp_f)
 
 
 # the criteria of one episode so far, each read from its record `v` (`ep.tolist()`, as `judge`

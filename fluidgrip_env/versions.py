@@ -62,6 +62,41 @@ V6_CHANGES = {
 }
 
 
+# FluidGrip-v7's structure on v6's (docs/model.md, "FluidGrip-v7"): in free motion the position
+# loop delivers the volume model's stroke (flow gain 1: the model is exact there), each valve's
+# pulse sized to its own joint (pulse width modulation, a shortest pulse of 5 % of the sample),
+# the bumpless one-sided posture hold with its guarded approach, the explicit release, and a
+# hold criterion with one sample of slack at 0.1 s
+V7_STRUCTURE = {
+    "controller.free_flow_gain": 1.0,
+    "controller.valve_min_duty": 0.05,
+    "controller.bumpless_hold": True,
+    "controller.release_band": 0.04,
+    "metrics.hold_slack": 0.1,
+}
+# FluidGrip-v7: the structure with its gains calibrated on the worst case over the +-10 %
+# stencil (scripts/fit_robustness.py; docs/calibration.md)
+V7_GAINS = {
+    "controller.angle_tolerance": 0.075,  # rad (4.3 deg)
+    "controller.free_flow_gain": 1.1,
+    "controller.position_flow_gain": 1.06,
+    "controller.position_keep_open": 0.968,
+    "controller.flow_gain": 0.868,
+    "controller.keep_open": 1.1,
+    "controller.integral_gain": 0.121,
+    "controller.position_integral_gain": 0.122,
+    "controller.reverse_ratio": 1.89,
+    "controller.torque_weight": 1.08,
+    "controller.torque_tolerance": (0.000731, 0.000244),
+    "controller.torque_tolerance_rel": 0.258,
+    "controller.torque_volume": (1.79e-06, 3.7e-06),
+    "controller.position_torque_limit": 1.95,
+    "controller.torque_overshoot": 0.366,  # rad (21.0 deg)
+    "controller.valve_min_duty": 0.0317,
+}
+V7_CHANGES = {**V6_CHANGES, **V7_STRUCTURE, **V7_GAINS}
+
+
 def with_changes(changes: dict, base: GripperParams | None = None) -> GripperParams:
     """`base` (default: the defaults) with `changes` applied: {"group.field": value}, a list
     standing for a tuple; an unknown group or field is refused in one line."""
@@ -80,7 +115,8 @@ def with_changes(changes: dict, base: GripperParams | None = None) -> GripperPar
 
 
 # each id's changes on the defaults, oldest first
-CHANGES = {"FluidGrip-v4": {}, "FluidGrip-v5": V5_CHANGES, "FluidGrip-v6": V6_CHANGES}
+CHANGES = {"FluidGrip-v4": {}, "FluidGrip-v5": V5_CHANGES, "FluidGrip-v6": V6_CHANGES,
+           "FluidGrip-v7": V7_CHANGES}
 PARAMS = {env_id: with_changes(changes) for env_id, changes in CHANGES.items()}
 ENV_IDS = tuple(PARAMS)
 LATEST = ENV_IDS[-1]

@@ -216,10 +216,56 @@ def sweep() -> list[str]:
             f"Successful cells: {cells}.", ""]
 
 
+def controller_robustness() -> list[str]:
+    d = _load("robustness.json")
+    info, pert, noise = d["information"], d["perturbed"], d["noise"]
+    pts = d["region"]["points"]
+    oat = [v for k, v in pts.items() if not k.startswith("random")]
+    rnd = [v for k, v in pts.items() if k.startswith("random")]
+
+    def held(vs, ideal=False):
+        return sum(1 for v in vs if "error" not in v and not v["broken"]
+                   and (not ideal or not v["broken_ideal"]))
+
+    below = [k for k, v in pts.items() if "error" in v or v["true_vs_planned"]["below"]]
+    tv = info["true_vs_planned"]
+    p = d["paper"]
+    return ["## The controller's robustness: information, perturbed references, the region", "",
+            f"From [`benchmarks/robustness.json`](../benchmarks/robustness.json), made by "
+            f"`{d['command']}` on {d['env']}.",
+            f"On random objects {info['objects'][0]}-{info['objects'][1] - 1}: the Petri net "
+            f"grasps {info['petri_net']:.3f}, and {info['petri_net_true_plan']:.3f} with the plan "
+            f"made for the true object (that run alone grasps {tv['a_only']} objects, the planned "
+            f"one alone {tv['b_only']}; exact McNemar p = {tv['p']:.2g}); the plan grasps "
+            f"{info['no_coordination']:.3f}, and {info['no_coordination_true_plan']:.3f} made for "
+            "the true object. Trivial policies: " + ", ".join(
+                f"{k} {v:.3f}" for k, v in d["trivial"].items()) + ".",
+            f"References perturbed as a residual policy perturbs them (a = a_PN + 0.25 r on one "
+            f"half of the action, objects {pert['objects'][0]}-{pert['objects'][1] - 1}): "
+            + ", ".join(f"{k} {pert[k]:.3f}" for k in pert if k != "objects") + ".",
+            f"The region (objects {d['region']['objects'][0]}-{d['region']['objects'][1] - 1}): "
+            f"with each of the {len(d['region']['gains'])} positive controller gains x0.9 or "
+            f"x1.1 alone, every hard claim holds in {held(oat)} of {len(oat)} perturbations "
+            f"({held(oat, True)} with ideal detection too), in {held(rnd)} of {len(rnd)} random "
+            f"+-10 % combinations; the entries stay at "
+            f"{min(v.get('entries', 0) for v in oat)}-{max(v.get('entries', 0) for v in oat)}; "
+            "the true plan grasps significantly less in "
+            + (", ".join(below) if below else "none of them") + ".",
+            f"The paper: {p['entries']} of 72 entries (" + ", ".join(
+                f"{k} {v[0]}/{v[1]}" for k, v in p["kinds"].items())
+            + f"); under the documented noise (seeds {d['noise_seeds'][0]}-"
+            f"{d['noise_seeds'][1] - 1}) the phase claims hold on {noise['phase_claims_held']} "
+            f"of {noise['seeds']}, LC's Q_e minus no-LC's has the paired 95 % CIs "
+            + ", ".join(f"S{s} [{lo:+.2f}, {hi:+.2f}]" for s, (lo, hi) in noise["q_e_ci"].items())
+            + ", and LC's mean n_uV minus no-LC's is " + ", ".join(
+                f"S{s} {v:+.2f}" for s, v in noise["n_uv_mean_difference"].items()) + ".",
+            "Missed: " + ("; ".join(d["missed"]) if d["missed"] else "none") + ".", ""]
+
+
 def robustness() -> list[str]:
     f, s = _load("fuzz.json"), _load("soak.json")
     w = f["worst"]
-    return ["## Robustness", "", _source("fuzz.json", f),
+    return ["## Extreme actions and long runs", "", _source("fuzz.json", f),
             f"{f['episodes']} episodes of extreme actions ({f['refused_overlap']} objects "
             f"refused: they touch a finger at rest), {f['episodes_with_findings']} with "
             f"findings ({'; '.join(f'{k}: {n}' for k, n in f['findings'].items())}). Worst "
@@ -304,6 +350,12 @@ def headline() -> str:
             f"{pol['no-coordination']['is_success']:.3f}; no trivial policy more than "
             f"{trivial:.3f}. Of the paper's {p['total']} Table III/IV entries, {p['within']} "
             "agree within tolerance.")
+    if (ROOT / "benchmarks" / "robustness.json").is_file():
+        r = _load("robustness.json")
+        i, tv = r["information"], r["information"]["true_vs_planned"]
+        text += (f" Given the plan made for the true object it grasps "
+                 f"{i['petri_net_true_plan']:.3f} ({i['petri_net']:.3f} with the planned one, "
+                 f"McNemar p = {tv['p']:.2g}).")
     newest = next((f for f in PAIRED if (ROOT / "benchmarks" / f / "benchmark.json").is_file()),
                   None)
     if newest is not None:
@@ -315,7 +367,7 @@ def headline() -> str:
                      f" on {d['heldout']} held-out objects ({rows[0]['objects'] // d['heldout']}"
                      " seeds, McNemar): " + "; ".join(
                          f"{r['group']} {r['success']:.3f}, {r['verdict']} it (p = "
-                         f"{r['p']:.1g}, Q_e {r['d_q_e']:+.2f})" for r in rows) + ".")
+                         f"{r['p']:.1g})" for r in rows) + ".")
     return f"{HEAD}\n{text}\n{TAIL}"
 
 
@@ -325,7 +377,8 @@ def generate() -> str:
             "`benchmarks/`; do not edit by hand. The model behind the figures: "
             "[`model.md`](model.md); how each release changed them: "
             "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
-    parts = [head, paper(), yardsticks(), candidates(), ceiling(), noise(),
+    parts = [head, paper(), yardsticks(), controller_robustness(), candidates(), ceiling(),
+             noise(),
              *(learned_paired(f) for f in PAIRED),
              learned(), sweep(), robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"

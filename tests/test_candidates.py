@@ -52,9 +52,9 @@ def test_the_ids_score_as_evaluate_counts_them(tmp_path, paper_runs):
     assert _script().main(["--candidates", str(f), "--seeds", "2", "--objects", "2",
                            "--true-plan-objects", "2", "--workers", "1", "--out", str(out)]) == 0
     got = json.loads((out / "candidates.json").read_text())["candidates"]
-    assert list(got) == ["v4", "v5", "v6", "hold"]  # the registered ids first
+    assert list(got) == ["v4", "v5", "v6", "v7", "hold"]  # the registered ids first
     v4 = evaluate(["petri-net", "no-coordination"], range(1, 7), env_id="FluidGrip-v4")
-    for r, recs in ((got["v4"], v4), (got["v6"], list(paper_runs.values()))):
+    for r, recs in ((got["v4"], v4), (got["v7"], list(paper_runs.values()))):
         assert r["entries"] == paper_agreement(recs)[0]
         assert r["kinds"] == {k: list(v) for k, v in yardsticks(recs).kinds.items()}
     r = got["v4"]

@@ -32,10 +32,14 @@ def test_rk4_matches_radau(scenario, policy):
     r2, h2 = run_episode(ref, policy(ref), seed=0)
     assert np.array_equal(h["contact"], h2["contact"])
     assert np.array_equal(h["phase"], h2["phase"])
-    assert np.array_equal(h["u_v"], h2["u_v"])
+    # the same valve decisions; a pulse width modulated valve's duty (v7) is set from the
+    # measured pressures, which carry the integration error: within 1 % of a sample (worst
+    # seen 0.5 %)
+    assert np.array_equal(h["u_v"] > 0.0, h2["u_v"] > 0.0)
+    assert np.abs(h["u_v"] - h2["u_v"]).max() < 0.01
     # same valve decisions, so the trajectories differ only by integration error: RK4 at
-    # h <= 2.24 ms against Radau at rtol 1e-8 (worst seen 0.0165 deg), far under the
-    # controller's 1 deg angle tolerance
+    # h <= 3.1 ms against Radau at rtol 1e-8 (worst seen 0.032 deg at v7), far under the
+    # controller's angle tolerance
     assert np.abs(h["phi"] - h2["phi"]).max() < np.radians(0.05)
     _same_metrics(r, r2)
 

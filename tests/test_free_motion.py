@@ -54,7 +54,11 @@ def test_without_its_own_values_the_free_loop_is_the_loop_in_contact():
         S = pack(params, np.full(params.n_joints, 0.05)).scalar
         c = params.controller
         assert S[L.S_ETOL_FREE] == c.angle_tolerance
-        assert S[L.S_FLOWGAIN_FREE] == c.position_flow_gain
+        # v7 gives free motion its own flow gain (the volume model's stroke)
+        own = c.free_flow_gain is not None
+        assert S[L.S_FLOWGAIN_FREE] == (c.free_flow_gain if own else c.position_flow_gain)
+    assert [i for i, p in PARAMS.items() if p.controller.free_flow_gain is not None] == [
+        "FluidGrip-v7"]
 
 
 @pytest.mark.parametrize("field,value", [("free_angle_tolerance", 0.0),

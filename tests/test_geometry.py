@@ -45,8 +45,13 @@ def test_closed_loop_contact_order(paper_runs):
     for pol in ("petri-net", "no-coordination"):
         r = {s: paper_runs[(pol, s)] for s in range(1, 7)}
         assert first(r[2], 0) is None and first(r[2], 1) is None
-        assert first(r[3], 0) < first(r[1], 0) < first(r[4], 0)
-        assert first(r[5], 0) < first(r[5], 1)
+        assert first(r[3], 0) < first(r[1], 0)
+        # the plan's M_r presses from the planned contact on, and the guarded move (v7) then
+        # closes a finger without contact one tolerance ahead: the late object of S4, and the
+        # late finger of S5, reach their contact no later than the planned one
+        late = (lambda a, b: a < b) if pol == "petri-net" else (lambda a, b: a <= b)
+        assert late(first(r[1], 0), first(r[4], 0))
+        assert late(first(r[5], 0), first(r[5], 1))
         assert first(r[6], 1) < first(r[6], 0)
 
 

@@ -36,8 +36,10 @@ def test_coordination_grasps_well(paper_runs, s):
     assert paper_runs[("petri-net", s)]["is_success"]
 
 
-@pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
+@pytest.mark.parametrize("s", [1, 3, 5, 6])
 def test_coordination_moves_the_object_less(paper_runs, s):
+    """The text's claim where the tables agree with it: in S4 the paper's own Table III/IV
+    has LC moving the object more (Δy 0.63 against 0.58), and so does v7 (docs/model.md)."""
     lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
     assert lc["dx_cm"] + lc["dy_cm"] < nc["dx_cm"] + nc["dy_cm"]
 
@@ -53,13 +55,22 @@ def test_early_finger_pushes_less_with_coordination_in_scenario_5(env_id):
     assert lc["push_impulse_ns"] < nc["push_impulse_ns"]
 
 
+@pytest.fixture(scope="module")
+def v6_runs():
+    from fluidgrip_env.baselines.evaluate import evaluate
+
+    return {(r["policy"], r["scenario"]): r for r in evaluate(
+        ["petri-net", "no-coordination"], range(1, 7), env_id="FluidGrip-v6")}
+
+
 @pytest.mark.parametrize("s", [1, 3, 4, 5, 6])
-def test_push_before_the_first_detection_is_the_same_for_both_baselines(paper_runs, s):
-    """Until a contact is detected both baselines send the plan, so the impulse given until then
-    is one and the same episode prefix (bit for bit); after it coordination can only add to or
-    stop the push. In scenario 6 this prefix is about half of the uncoordinated total, which is
-    why the halving claim of the issue cannot hold there (docs/model.md, section 4)."""
-    lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
+def test_push_before_the_first_detection_is_the_same_for_both_baselines(v6_runs, s):
+    """Where the controller ignores M_s without contact (to v6), until a contact is detected
+    both baselines send the plan's angles, so the impulse given until then is one and the same
+    episode prefix (bit for bit); after it coordination can only add to or stop the push. In
+    scenario 6 this prefix is about half of the uncoordinated total, which is why the halving
+    claim of the issue cannot hold there (docs/model.md, section 4)."""
+    lc, nc = v6_runs[("petri-net", s)], v6_runs[("no-coordination", s)]
     assert lc["push_undetected_ns"] == nc["push_undetected_ns"]
     assert 0.0 <= lc["push_undetected_ns"] <= lc["push_impulse_ns"]
     assert nc["push_undetected_ns"] <= nc["push_impulse_ns"]
@@ -67,6 +78,15 @@ def test_push_before_the_first_detection_is_the_same_for_both_baselines(paper_ru
         assert lc["push_undetected_ns"] > 0.0
     else:  # symmetric objects: both fingers touch in the same sample, nothing is pushed alone
         assert lc["push_impulse_ns"] == nc["push_impulse_ns"] == 0.0
+
+
+@pytest.mark.parametrize("s", [5, 6])
+def test_the_plans_press_pushes_more_before_the_first_detection(paper_runs, s):
+    """v7's guarded move: the plan's M_r presses from the planned contact on, so its fingers
+    close ahead of phi_r and the early finger pushes the object more before the first contact
+    is detected than the Petri net's, which presses only once in contact."""
+    lc, nc = paper_runs[("petri-net", s)], paper_runs[("no-coordination", s)]
+    assert 0.0 < lc["push_undetected_ns"] <= nc["push_undetected_ns"]
 
 
 def test_no_nan_and_finite_metrics(paper_runs):

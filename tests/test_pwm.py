@@ -13,15 +13,17 @@ import fluidgrip_env  # noqa: F401
 from fluidgrip_env.control.controller import CW_DV, orifice_drop
 from fluidgrip_env.layout import STATE
 from fluidgrip_env.params import ControllerParams
+from fluidgrip_env.plant import layout as L
 from fluidgrip_env.versions import V6_CHANGES, with_changes
 
 # a reference that asks each joint for a different stroke, no object in reach (S2)
 REFERENCE = np.radians([25.0, 8.0, 15.0, 4.0])
 
 
-def _served(pwm: bool, samples: int = 2, min_duty: float = 0.0):
+def _served(pwm: bool, samples: int = 2, min_duty: float = 0.0, floors: bool = False):
     """Per sample from rest: the duties and, per open valve, the volume its chamber took over
-    the sample divided by the volume the controller asked for it."""
+    the sample divided by the volume the controller asked for it (and with `floors` each
+    joint's shortest pulse: its packed floor, or the valve's switching time if longer)."""
     p = with_changes({**V6_CHANGES, "controller.valve_min_duty": min_duty if pwm else 1.0})
     env = gym.make("FluidGrip-v6", scenario=2, params=p).unwrapped
     env.reset(seed=0)
@@ -34,7 +36,11 @@ def _served(pwm: bool, samples: int = 2, min_duty: float = 0.0):
         taken = STATE.views(sim.x.copy(), N)["volume"] - before
         duty = sim.ws.uv_new.copy()
         asked = sim.ws.cw[CW_DV].copy()
-        rows.append((duty, taken[duty > 0] / asked[duty > 0]))
+        row = (duty, taken[duty > 0] / asked[duty > 0])
+        if floors:
+            tv = p.hydraulics.valve_time / p.sim.sample_time
+            row += (np.maximum(env.packed.joint[:, L.J_MINDUTY], tv),)
+        rows.append(row)
     env.close()
     return rows
 
@@ -62,8 +68,16 @@ def test_the_orifice_drop_inverts_the_orifice_law(flow):
 
 
 def test_the_shortest_pulse_bounds_every_duty():
-    for duty, _ in _served(True, min_duty=0.2):
-        assert duty[duty > 0].min() == pytest.approx(0.2) and duty.max() == 1.0
+    """Every open valve's duty is at least its joint's shortest pulse: valve_min_duty, cut
+    where one such pulse would move the joint by 0.9 of the angle tolerance: at 0.2 of the
+    sample every joint's is cut, the distal joints' (half the displacement) to half the
+    proximal ones'."""
+    for duty, _, floor in _served(True, min_duty=0.2, floors=True):
+        open_ = duty > 0
+        assert np.all(duty[open_] >= floor[open_] * (1.0 - 1e-12)) and duty.max() == 1.0
+        assert np.all(floor < 0.2)
+        assert floor[1] == pytest.approx(0.5 * floor[0]) and floor[3] == pytest.approx(
+            0.5 * floor[2])
 
 
 def test_the_shortest_pulse_is_checked():

@@ -47,8 +47,10 @@ def test_petri_net_clearly_beats_degenerate_policies(paper_runs, s):
         assert lc > r["return"] + 5.0, (make.__name__, lc, r["return"])
 
 
-@pytest.mark.parametrize("s", range(1, 7))
+@pytest.mark.parametrize("s", [1, 2, 3, 5, 6])
 def test_petri_net_not_below_the_plan(paper_runs, s):
+    """Per scenario, except S4, where the paper's own tables have LC moving the object more
+    (Δy 0.63 against 0.58) and v7's plan earns 0.2 more for it (docs/model.md)."""
     assert paper_runs[("petri-net", s)]["return"] >= paper_runs[("no-coordination", s)]["return"]
 
 

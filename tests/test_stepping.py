@@ -115,8 +115,12 @@ def test_keeping_rests_changes_a_run_by_rounding_only():
             for kw in ({}, {"params": off})]
     for a, b in zip(*runs, strict=True):
         ha, hb = a["_history"], b["_history"]
-        for key in ("contact", "true_contact", "phase", "u_v"):
+        for key in ("contact", "true_contact", "phase"):
             assert np.array_equal(ha[key], hb[key]), key
+        # the valve decisions; a pulse width modulated duty (v7) is computed from the
+        # measured pressures, so it carries the same rounding
+        assert np.array_equal(ha["u_v"] > 0.0, hb["u_v"] > 0.0)
+        assert np.allclose(ha["u_v"], hb["u_v"], rtol=0.0, atol=1e-9)
         # the runs differ by the rounding of the kept samples' integration, which the 50
         # samples after them carry along: 4e-14 rad measured here, 5.3e-14 rad and a pump
         # command within 1.2e-13 over 800 random-object episodes

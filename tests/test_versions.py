@@ -28,15 +28,16 @@ POLICIES = ("petri-net", "no-coordination")
 
 
 def test_each_id_runs_with_its_parameters():
-    assert fluidgrip_env.LATEST == "FluidGrip-v6" == fluidgrip_env.ENV_IDS[-1]
+    assert fluidgrip_env.LATEST == "FluidGrip-v7" == fluidgrip_env.ENV_IDS[-1]
     assert tuple(CHANGES) == fluidgrip_env.ENV_IDS
     # v4 is registered as before: no kwargs, the defaults
     assert gym.spec("FluidGrip-v4").kwargs == {}
     assert PARAMS["FluidGrip-v4"] == GripperParams()
     assert gym.spec("FluidGrip-v5").kwargs == {"params": PARAMS["FluidGrip-v5"]}
     assert gym.spec("FluidGrip-v6").kwargs == {"params": PARAMS["FluidGrip-v6"]}
-    # the TimeLimit is the plan's 3.5 s in samples: 70 of 50 ms (v4, v5), 35 of 0.1 s (v6)
-    assert [gym.spec(i).max_episode_steps for i in fluidgrip_env.ENV_IDS] == [70, 70, 35]
+    assert gym.spec("FluidGrip-v7").kwargs == {"params": PARAMS["FluidGrip-v7"]}
+    # the TimeLimit is the plan's 3.5 s in samples: 70 of 50 ms (v4, v5), 35 of 0.1 s (v6, v7)
+    assert [gym.spec(i).max_episode_steps for i in fluidgrip_env.ENV_IDS] == [70, 70, 35, 35]
     for env_id in fluidgrip_env.ENV_IDS:
         env = gym.make(env_id)
         assert env.unwrapped.params == PARAMS[env_id]
@@ -44,8 +45,12 @@ def test_each_id_runs_with_its_parameters():
         vec = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point")
         assert vec.core.params == PARAMS[env_id]
         vec.close()
-    for v in (PARAMS["FluidGrip-v5"], PARAMS["FluidGrip-v6"]):
+    for v in (PARAMS["FluidGrip-v5"], PARAMS["FluidGrip-v6"], PARAMS["FluidGrip-v7"]):
         assert v.plan.hold == ("torque", "posture") and v.detection.blank_open_valve
+    # v7 is v6's plant and sample with the controller's structure and gains changed
+    v6, v7 = PARAMS["FluidGrip-v6"], PARAMS["FluidGrip-v7"]
+    assert dataclasses.replace(v7, controller=v6.controller, metrics=v6.metrics) == v6
+    assert v7.controller.bumpless_hold and v7.controller.valve_min_duty < 1.0
     # v6 keeps v5's integration step (RK4 at t_a / substeps), only the sample is longer
     v5, v6 = PARAMS["FluidGrip-v5"].sim, PARAMS["FluidGrip-v6"].sim
     assert v6.sample_time == 2 * v5.sample_time
@@ -89,7 +94,8 @@ def test_the_changes_are_named_and_checked():
     with pytest.raises(ValueError, match=r"ControllerParams.position_integral_gain"):
         with_changes({"controller.position_integral_gain": -1.0})
     with pytest.raises(ValueError,
-                       match=r"env id must be one of FluidGrip-v4, FluidGrip-v5, FluidGrip-v6"):
+                       match=r"env id must be one of FluidGrip-v4, FluidGrip-v5, FluidGrip-v6, "
+                             r"FluidGrip-v7"):
         params_of("FluidGrip-v9")
 
 
@@ -124,7 +130,7 @@ def _noisy_runs(seeds, env_id):
     return out
 
 
-@pytest.mark.parametrize("env_id", ["FluidGrip-v5", "FluidGrip-v6"])
+@pytest.mark.parametrize("env_id", ["FluidGrip-v5", "FluidGrip-v6", "FluidGrip-v7"])
 def test_the_claims_hold_under_sensor_noise(env_id):
     """Issue 31's noise statistics on seeds 0-9 (benchmarks/candidates has 6-25)."""
     runs = _noisy_runs(range(10), env_id)
@@ -151,4 +157,4 @@ def test_gymnasiums_out_of_date_warning_is_one_plain_line(capsys):
     _one_line_warning(message, DeprecationWarning, "", 0)
     err = capsys.readouterr().err
     assert err == ("warning: The environment FluidGrip-v4 is out of date. You should consider "
-                   "upgrading to version `v6`.\n")
+                   "upgrading to version `v7`.\n")

@@ -17,6 +17,8 @@ from fluidgrip_env.policies import NoCoordination, PetriNetCoordination
 from fluidgrip_env.scenarios import SCENARIOS
 
 OBJECTS = range(20)  # reset seeds of the random objects
+# the latest id's Table III/IV entries within tolerance (benchmarks/robustness.md)
+LATEST_ENTRIES = 55
 
 
 def _rollout(env, act, seed):
@@ -93,9 +95,10 @@ def test_success_needs_each_part():
     rec = evaluate(["petri-net"], [1])[0]
     assert rec["is_success"] and rec["phases_complete"] and rec["released"]
     env = gym.make(fluidgrip_env.LATEST, scenario=1)  # evaluate's env
-    assert rec["held_samples"] >= env.unwrapped.hold_samples
+    assert rec["held_samples"] >= env.unwrapped.hold_needed
+    latest = fluidgrip_env.PARAMS[fluidgrip_env.LATEST]
     for metrics in ({"move_bound": rec["moved_cm"] * 0.01 * 0.5}, {"hold_tolerance": 1e-3}):
-        p = GripperParams(metrics=replace(GripperParams().metrics, **metrics))
+        p = replace(latest, metrics=replace(latest.metrics, **metrics))
         assert not evaluate(["petri-net"], [1], env_kwargs={"params": p})[0]["is_success"]
 
 
@@ -153,9 +156,10 @@ def test_position_control_in_contact_presses_with_at_most_the_limit():
 
 def test_q_e_torque_weight_is_one_factor_read_from_the_paper():
     """In scenario 2 nothing is touched, so no-LC minus LC is exactly K_R^2 sum M_r^2 (eq. 19
-    with one K_R for all joints)."""
-    lc, nc = evaluate(["petri-net", "no-coordination"], [2])
-    env = gym.make(fluidgrip_env.LATEST, scenario=2)  # evaluate's env
+    with one K_R for all joints), where the controller ignores M_s without contact (to v6; v7's
+    guarded move closes a finger asked to press, so its angle terms differ)."""
+    lc, nc = evaluate(["petri-net", "no-coordination"], [2], env_id="FluidGrip-v6")
+    env = gym.make("FluidGrip-v6", scenario=2)  # evaluate's env
     u = env.unwrapped
     k_r = u.params.metrics.k_r(u.m_grasp)
     assert k_r == pytest.approx(1.0 / (2.0 * u.m_grasp.max()))
@@ -251,13 +255,19 @@ def test_the_kinds_add_up_to_the_entries(paper_runs):
     assert sum(w for w, _ in y.kinds.values()) + left_out == paper_agreement(recs)[0]
 
 
-def test_the_latest_id_meets_the_yardsticks_per_kind(paper_runs):
-    """Issue 31's yardsticks on the latest id, noise-free: the targets it reaches, and a floor
-    at today's count for the two it does not (docs/model.md, section 2, lists the structures
-    tried for them)."""
+@pytest.fixture(scope="module")
+def v6_runs():
+    return {(r["policy"], r["scenario"]): r for r in evaluate(
+        ["petri-net", "no-coordination"], range(1, 7), env_id="FluidGrip-v6")}
+
+
+def test_v6_meets_the_yardsticks_per_kind(v6_runs):
+    """Issue 31's yardsticks on FluidGrip-v6, noise-free: the targets it reaches, and a floor
+    at its count for the two it does not (docs/model.md, section 2, lists the structures
+    tried for them). The controller issue retired them where they conflict with its own."""
     from fluidgrip_env.metrics import yardsticks
 
-    recs = list(paper_runs.values())
+    recs = list(v6_runs.values())
     y = yardsticks(recs)
     assert paper_agreement(recs)[0] >= 60  # the target over all 72
     assert y.kinds["phases"] == (10, 10)
@@ -271,14 +281,30 @@ def test_the_latest_id_meets_the_yardsticks_per_kind(paper_runs):
     assert y.kinds["dy"][0] >= 5
 
 
-def test_scenario_2_is_the_position_loop_alone(paper_runs):
+def test_the_latest_id_meets_the_yardsticks_per_kind(paper_runs):
+    """The controller issue's paper yardsticks on the latest id, noise-free: every phase and
+    valve count within tolerance, the pump's all but one, every hard claim; the entries at
+    their floor of today (the target, 60, is out of reach under the region's priority: Δy,
+    docs/model.md, "FluidGrip-v7")."""
+    from fluidgrip_env.metrics import hard_claims_hold, yardsticks
+
+    recs = list(paper_runs.values())
+    y = yardsticks(recs)
+    assert hard_claims_hold(recs)
+    assert paper_agreement(recs)[0] >= LATEST_ENTRIES
+    assert y.kinds["phases"] == (10, 10) and y.kinds["n_uV"] == (12, 12)
+    assert y.kinds["n_uP"][0] >= 11 and y.kinds["dx"][0] >= 11
+
+
+def test_scenario_2_is_the_position_loop_alone(v6_runs):
     """S2 (no object in reach): both policies send the plan's angles, so they open the same
     valves and reverse the pump alike, as the paper's S2 (40 and 13 for both); the counts lie
     within its factor of 2. Q_e without LC is within it too; with LC it is not (docs/model.md,
-    section 2: the one-sample valve quantum at small references)."""
+    section 2: the one-sample valve quantum at small references). On v6: v7's guarded move
+    closes the plan's fingers one tolerance ahead once M_r presses."""
     from fluidgrip_env.metrics import paper_comparison
 
-    lc, nc = paper_runs[("petri-net", 2)], paper_runs[("no-coordination", 2)]
+    lc, nc = v6_runs[("petri-net", 2)], v6_runs[("no-coordination", 2)]
     for r in (lc, nc):  # nothing touched: phase 1 only, the object where it was
         assert r["phases"] == [1] and r["dx_cm"] == r["dy_cm"] == 0.0, r["policy"]
     assert (lc["n_uv"], lc["n_up"]) == (nc["n_uv"], nc["n_up"])

@@ -1,4 +1,4 @@
-# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v6
+# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v7
 # --gym-packages fluidgrip_env --conf-file baselines/hyperparams/ppo.yml` reads it, and so does
 # `fluidgrip train --algo ppo`.
 FluidGrip-v4: &hyperparams
@@ -16,7 +16,8 @@ FluidGrip-v4: &hyperparams
   ent_coef: 0.0
   env_kwargs:
     scenario: random
-# the same for FluidGrip-v5 and v6 (the spaces and the reward are v4's; v6's 35 samples an
+# the same for FluidGrip-v5, v6 and v7 (the spaces and the reward are v4's; 35 samples an
 # episode are well inside the horizon of gamma 0.99)
 FluidGrip-v5: *hyperparams
 FluidGrip-v6: *hyperparams
+FluidGrip-v7: *hyperparams

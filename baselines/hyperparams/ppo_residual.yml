@@ -21,7 +21,8 @@ FluidGrip-v4: &hyperparams
   ent_coef: 0.0
   env_kwargs:
     scenario: random
-# the same for FluidGrip-v5 and v6 (the spaces and the reward are v4's; v6's 35 samples an
+# the same for FluidGrip-v5, v6 and v7 (the spaces and the reward are v4's; 35 samples an
 # episode are well inside the horizon of gamma 0.99)
 FluidGrip-v5: *hyperparams
 FluidGrip-v6: *hyperparams
+FluidGrip-v7: *hyperparams

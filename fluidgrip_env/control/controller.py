@@ -4,8 +4,14 @@ Per sample (ZOH, eq. 17), from the measured outputs, the contact information of 
 the modified references w_s = (phi_s, M_s):
 1. mode per joint: torque control once its finger is in contact and M_s != 0, kept while the
    contact lasts (a torque reference of zero then relaxes the finger); position control otherwise.
-   A joint whose plan holds a posture (PlanParams.hold) stays in position control while its
-   finger presses (M_s > 0), bounded by its own M_s, and switches to torque to release.
+   A torque reference within ControllerParams.release_band of M_grasp counts as zero
+   (`torque_reference`). A joint whose plan holds a posture (PlanParams.hold) stays in position
+   control while its finger presses (M_s > 0), bounded by its own M_s, and switches to torque to
+   release. With ControllerParams.bumpless_hold its target is phi_s plus the offset by which
+   its finger had closed past phi_s at its first detected contact, and while the finger presses
+   the loop only fills (one-sided: it never pulls the finger off the object); a joint asked to
+   press (M_s > 0) without a detected contact seeks it one tolerance past phi_s (a guarded
+   move).
    In torque mode the reference torque is relaxed by K_c * (phi - phi_s - dead band) where the
    joint has closed beyond its angle reference by more than the dead band (hybrid force-position
    control with a compliance). In position mode with the finger's contact detected, the joint
@@ -39,6 +45,8 @@ from fluidgrip_env.control.layout import (
     CS_PAM,
     CS_PHIM,
     CS_PINT,
+    CS_POFF,
+    CS_PSET,
     CS_SIG,
     CS_TMODE,
     CS_VALVE,
@@ -53,7 +61,9 @@ from fluidgrip_env.plant.layout import (
     J_KE,
     J_KPOS,
     J_MGRASP,
+    J_MINDUTY,
     J_VOL_M,
+    S_BUMPLESS,
     S_ETOL_FREE,
     S_ETOL_PHI,
     S_ETOL_REL,
@@ -71,6 +81,7 @@ from fluidgrip_env.plant.layout import (
     S_PGUARD,
     S_PLIMIT,
     S_QMAX,
+    S_RELEASE_BAND,
     S_REVERSE,
     S_SYMM,
     S_TA,
@@ -104,6 +115,13 @@ def orifice_drop(y, kv, pcr):
     return d if y >= 0.0 else -d
 
 
+@njit(**KERNEL)
+def torque_reference(J, S, q, m):
+    """The torque reference M_s of joint q as the controller and the detection read it: within
+    the release band of its M_grasp it counts as zero (ControllerParams.release_band)."""
+    return 0.0 if abs(m) < S[S_RELEASE_BAND] * J[q, J_MGRASP] else m
+
+
 # KERNEL: solve_flow is inlined here and compiled with these options (dynamics.INLINE)
 @njit(**KERNEL)
 def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
@@ -111,21 +129,33 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
     N = phi_s.shape[0]
     ncf = at(CS_CONTACT, N, 0)
     etol = S[S_ETOL_PHI]
+    bumpless = S[S_BUMPLESS] > 0.0
     wp = 0.0
     wn = 0.0
     for q in range(N):
         f = finger_of[q]
         posture = J[q, J_HOLDS_TORQUE] < 0.5
-        if cs[ncf + f] < 0.5:
+        ms = torque_reference(J, S, q, m_s[q])
+        touching = cs[ncf + f] > 0.5
+        phim = cs[at(CS_PHIM, N, 0) + q]
+        if bumpless and posture:
+            # the transfer to the hold: where the finger has closed past phi_s at its first
+            # detected contact, the target keeps that offset, so it does not drain back (off
+            # the object); where it lags, the target is phi_s, a press within the force limit
+            if not touching:
+                cs[at(CS_PSET, N, 0) + q] = 0.0
+            elif cs[at(CS_PSET, N, 0) + q] < 0.5:
+                cs[at(CS_POFF, N, 0) + q] = max(phim - phi_s[q], 0.0)
+                cs[at(CS_PSET, N, 0) + q] = 1.0
+        if not touching:
             cs[at(CS_TMODE, N, 0) + q] = 0.0
-        elif m_s[q] < 0.0:
+        elif ms < 0.0:
             cs[at(CS_TMODE, N, 0) + q] = 1.0
-        elif m_s[q] > 0.0:
+        elif ms > 0.0:
             # a posture joint holds its angle while the finger presses; it releases by torque
             cs[at(CS_TMODE, N, 0) + q] = 0.0 if posture else 1.0
-        phim = cs[at(CS_PHIM, N, 0) + q]
         if cs[at(CS_TMODE, N, 0) + q] > 0.5:
-            target = m_s[q]
+            target = ms
             if target > 0.0:
                 over = phim - phi_s[q]
                 if over > S[S_TDEAD]:
@@ -142,8 +172,17 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
             keep = S[S_KEEP]
         else:
             # a finger without detected contact moves free: the free-motion tolerance and gain
-            free = cs[ncf + f] < 0.5
+            free = not touching
             e = phi_s[q] - phim
+            if bumpless and posture and touching:
+                e += cs[at(CS_POFF, N, 0) + q]
+                if ms > 0.0:
+                    e = max(e, 0.0)  # pressing: the hold fills, never drains off the object
+            elif bumpless and free and ms > 0.0:
+                # a guarded move: asked to press without a detected contact, the joint seeks
+                # it one tolerance past phi_s, so it cannot rest short of the object inside
+                # the dead band
+                e += S[S_ETOL_FREE]
             d = e / (S[S_ETOL_FREE] if free else etol)
             if S[S_KI_POS] > 0.0:
                 # integral of the normalised error inside the tolerance since the valve last
@@ -160,10 +199,10 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                                                               else S[S_FLOWGAIN_POS])
             w = 1.0
             keep = S[S_KEEP_POS]
-            if cs[ncf + f] > 0.5 and S[S_PLIMIT] > 0.0:
+            if touching and S[S_PLIMIT] > 0.0:
                 # force limit of hybrid control: in contact, press with at most the bound; a
                 # posture joint's follows its torque reference (M_hold waiting, M_r grasping)
-                ref = m_s[q] if posture and m_s[q] > 0.0 else J[q, J_MGRASP]
+                ref = ms if posture and ms > 0.0 else J[q, J_MGRASP]
                 bound = S[S_PLIMIT] * ref
                 em = bound - cs[at(CS_MHAT, N, 0) + q]
                 dm = em / max(J[q, J_ETOL_M], S[S_ETOL_REL] * bound)
@@ -232,7 +271,7 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
         if pt < S[S_PGUARD]:
             pt = S[S_PGUARD]
             qset = -1
-        dmin = min(max(S[S_MINDUTY], S[S_TAUV] / S[S_TA]), 1.0)
+        tv = S[S_TAUV] / S[S_TA]
         qd = 0.0
         for q in range(N):
             if cw[CW_OPEN, q] > 0.5:
@@ -242,6 +281,10 @@ def control(cs, J, S, finger_of, phi_s, m_s, uv_new, cw):
                 if full * sig <= 0.0:
                     duty = 0.0  # the guard's pressure would serve it the wrong way: it waits
                 elif q != qset:
+                    # each joint's shortest pulse moves it by at most 0.9 of the angle
+                    # tolerance (J_MINDUTY), and no valve switches faster than its switching
+                    # time
+                    dmin = min(max(J[q, J_MINDUTY], tv), 1.0)
                     duty = min(max(abs(cw[CW_DV, q]) * scale / abs(full), dmin), 1.0)
                 uv_new[q] = duty
                 qd += duty * full

@@ -7,8 +7,9 @@ measured angle).
 A joint is in contact once M_hat exceeds M_on and out of contact after `off_samples` consecutive
 samples below M_off (hysteresis); a finger is in contact when any of its joints is. With
 `DetectionParams.blank_open_valve`, a sample in which the joint's valve was open while its
-torque reference pressed (M_s > 0) does not count towards the off samples: with the valve open
-the chamber pressure follows the pump line, which the detection knows from u, not the contact.
+torque reference pressed (M_s > 0, read as the controller reads it) does not count towards the
+off samples: with the valve open the chamber pressure follows the pump line, which the
+detection knows from u, not the contact.
 With `ideal`, the finger flags are the simulation's true contacts instead, for comparison.
 """
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from fluidgrip_env.control.controller import torque_reference
 from fluidgrip_env.control.layout import (
     CS_CJ,
     CS_CONTACT,
@@ -59,7 +61,8 @@ def detect(cs, J, S, finger_of, phi_meas, pa_meas, m_s, ideal, true_touch):
                 cs[at(CS_CJ, N, 0) + q] = 1.0
                 cs[at(CS_OFF, N, 0) + q] = 0.0
         elif mh < J[q, J_M_OFF]:
-            if not (blank and cs[at(CS_VALVE, N, 0) + q] > 0.0 and m_s[q] > 0.0):
+            if not (blank and cs[at(CS_VALVE, N, 0) + q] > 0.0
+                    and torque_reference(J, S, q, m_s[q]) > 0.0):
                 cs[at(CS_OFF, N, 0) + q] += 1.0
             if cs[at(CS_OFF, N, 0) + q] >= S[S_OFFN]:
                 cs[at(CS_CJ, N, 0) + q] = 0.0

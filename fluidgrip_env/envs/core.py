@@ -109,7 +109,7 @@ class EnvCore:
             self.m_grasp, self.lookahead)
         self.monitor = GraspPetriNet(len(self.part_fingers), choose=aot.pick)
         self.task = GraspTask(self.weights, params.metrics, self.plan.torque, self.m_grasp,
-                              sim.packed.finger_of, self.part_fingers, N, n)
+                              sim.packed.finger_of, self.part_fingers, params.sim.sample_time)
         o = STATE.offsets(N)
         lay = np.zeros(T.NLAY, np.int64)
         lay[T.LAY_OX], lay[T.LAY_OY], lay[T.LAY_PUSH] = o["ox"], o["oy"], o["push"]

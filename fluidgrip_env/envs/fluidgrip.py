@@ -1,4 +1,5 @@
-"""FluidGrip-v6 (v5, v4): coordinate the fingers of a compliant fluidic gripper grasping a cylinder.
+"""FluidGrip-v7 (v6, v5, v4): coordinate the fingers of a compliant fluidic gripper grasping a
+cylinder.
 
 The Gymnasium glue over the env's core (`core.EnvCore`: the simulation, the task, the
 observation and the monitor, stepped by one compiled call): spaces, the RNG, which object each
@@ -57,14 +58,15 @@ class FluidGripEnv(gym.Env):
     ## Description
     A planar two-finger (thumb, forefinger) elastic gripper driven by flexible fluidic actuators
     closes on a deformable cylinder lying on a table, as in Section III of "Low-level finger
-    coordination ..." (the paper in `docs/`). One reversible pump feeds all actuator chambers
-    through one on/off valve per joint. The env owns the low-level controller (per joint position
-    or torque control, a nonlinear PI pump controller) and the model-based contact detection; the
-    agent is the *coordination layer* above them: at every sample it chooses the modified reference
-    w_s = (phi_s, M_s) of the participating joints. Passing the plan through unchanged (w_s = w_r)
-    is the uncoordinated grasp; the paper's Petri net with Table I is one scripted policy
-    (`fluidgrip_env.policies.PetriNetCoordination`). A step is one sample t_a (v6: 0.1 s;
-    v5 and v4: 50 ms); an episode is the plan's 3.5 s, k_max = 35 (v6) or 70 samples.
+    coordination ..." (the paper cited in the README). One reversible pump feeds all actuator
+    chambers through one on/off valve per joint. The env owns the low-level controller (per
+    joint position or torque control, a nonlinear PI pump controller) and the model-based
+    contact detection; the agent is the *coordination layer* above them: at every sample it
+    chooses the modified reference w_s = (phi_s, M_s) of the participating joints. Passing the
+    plan through unchanged (w_s = w_r) is the uncoordinated grasp; the paper's Petri net with
+    Table I is one scripted policy (`fluidgrip_env.policies.PetriNetCoordination`). A step is
+    one sample t_a (v7 and v6: 0.1 s; v5 and v4: 50 ms); an episode is the plan's 3.5 s,
+    k_max = 35 (v7, v6) or 70 samples.
 
     ## Action Space
     `Box(-1, 1, (2 N_p,), float32)` for the N_p joints of the participating fingers (default all
@@ -135,8 +137,9 @@ class FluidGripEnv(gym.Env):
     no policy can act on), `return`.
 
     `is_success`, a good grasp, all of: phases 1, 3 and 5 reached; held: in at least the plan's
-    hold (`env.unwrapped.hold_samples`, the samples at the full grasp torque: 7 in v6, 15 in v5
-    and v4) samples with
+    hold less its slack (`env.unwrapped.hold_needed`: of the plan's samples at the full grasp
+    torque, `hold_samples`, 7 in v7 and v6 and 15 in v5 and v4, all but
+    round(`MetricParams.hold_slack` / t_a): 6 in v7) samples with
     every participating finger in phase 3, each participating finger's true joint-torque sum
     within `MetricParams.hold_tolerance` (35 %) of its planned grasp torque sum; released: phase
     5 reached after the grasp and no participating finger touching the object at the end; the
@@ -154,7 +157,7 @@ class FluidGripEnv(gym.Env):
       radius (a crushed object, past the contact model), or a non-finite state.
       `info["failure"]` names the bound; the sample is rolled back, so the observation, the
       reward (0) and the metrics are those of the last state within the bounds.
-    - Truncation: at the plan's end, k_max samples (35 in v6, 70 in v5 and v4), by the env
+    - Truncation: at the plan's end, k_max samples (35 in v7 and v6, 70 in v5 and v4), by the env
       itself, or earlier by a shorter TimeLimit. The registration's is the id's k_max
       (`versions.episode_steps`); with `params` of another sample time pass
       `max_episode_steps=episode_steps(params)` to `gym.make`, as `evaluate` and `train` do.
@@ -192,7 +195,7 @@ class FluidGripEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym, fluidgrip_env
-    >>> env = gym.make("FluidGrip-v6", scenario=5)
+    >>> env = gym.make("FluidGrip-v7", scenario=5)
     >>> obs, info = env.reset(seed=0, options={"scenario": 3})
     >>> obs.shape, sorted(info["plan"])[:3]
     ((63,), ['k_max', 'k_pc', 'k_pde'])
@@ -200,6 +203,12 @@ class FluidGripEnv(gym.Env):
     ```
 
     ## Version History
+    - v7: v6 with a controller that holds in a region of its gains (`versions.V7_CHANGES`;
+      docs/model.md, "FluidGrip-v7"): each valve's pulse sized to its own joint, a bumpless
+      one-sided posture hold with a guarded approach, an explicit release (a torque reference
+      within `ControllerParams.release_band` of M_grasp counts as zero) and one sample of slack
+      in the hold criterion (`MetricParams.hold_slack`); gains calibrated on the worst case
+      over their +-10 % stencil (scripts/fit_robustness.py).
     - v6: v5's structure at a sample time of 0.1 s (35 samples an episode), with the gains and
       pads refitted there (`versions.V6_CHANGES`; docs/model.md): 63 of the paper's 72 Table
       III/IV entries (v5: 43), every valve and pump count of Tables III/IV within a factor of 2;
@@ -254,6 +263,8 @@ class FluidGripEnv(gym.Env):
             detection_delay=detection_delay, detector_model_error=detector_model_error)
         self.object_source = ObjectSource(scenario, self.random_ranges, self.core.sim)
         self.action_space, self.observation_space = spaces_of(self.core)
+        # a recorded video plays in real time: one frame per sample
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.core.params.sim.sample_time}
         self.obs_slices: dict[str, slice] = self.obs_layout.slices
         self._renderer = None  # the FrameRenderer, made at the first render()
         self._window = None  # render_mode="human": (figure, image), or False with no display
@@ -322,6 +333,11 @@ class FluidGripEnv(gym.Env):
         return self.task.hold_samples
 
     @property
+    def hold_needed(self) -> int:
+        """The held samples a good grasp needs: the planned hold less its slack (the task's)."""
+        return self.task.hold_needed
+
+    @property
     def step_state(self):
         """The arrays the compiled step reads and writes (`episode.StepState`); the vector env
         batches them. They change in place."""
@@ -373,7 +389,7 @@ class FluidGripEnv(gym.Env):
         the same frame in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
-                            "gym.make('FluidGrip-v6', render_mode='rgb_array')")
+                            "gym.make('FluidGrip-v7', render_mode='rgb_array')")
             return None
         if self.render_mode == "human" and self._window is None and (
                 why := _display_reason()) is not None:

@@ -9,7 +9,11 @@ J_ETOL_M, J_VOL_M, J_M_ON, J_M_OFF, J_MGRASP, J_KPOS, J_CA_INV, J_KR = range(11,
 # J_HOLDS_TORQUE: 1 where the joint switches to torque control in contact, 0 where it holds its
 # posture (PlanParams.hold)
 J_HOLDS_TORQUE = 19
-NJ = J_HOLDS_TORQUE + 1  # each table's width: its last column + 1
+# J_MINDUTY: the joint's shortest valve pulse, a fraction of the sample (pulse width modulation):
+# ControllerParams.valve_min_duty, cut where one pulse would move the joint by a tolerance
+# (packing.shortest_pulse)
+J_MINDUTY = 20
+NJ = J_MINDUTY + 1  # each table's width: its last column + 1
 
 # per-finger columns
 F_BX, F_BY, F_MIRROR, F_SPLAY = range(4)
@@ -33,7 +37,12 @@ S_MINDUTY = 45
 # S_ETOL_FREE, S_FLOWGAIN_FREE: the position loop's angle tolerance and flow gain of a finger
 # without detected contact (ControllerParams.free_angle_tolerance, free_flow_gain)
 S_ETOL_FREE, S_FLOWGAIN_FREE = 46, 47
-NS = S_FLOWGAIN_FREE + 1
+# S_BUMPLESS: 1 where a posture joint's target is taken from its measured angle at its finger's
+# detected contact and the hold only fills (ControllerParams.bumpless_hold); S_RELEASE_BAND: a
+# torque reference within this fraction of the joint's M_grasp counts as zero
+# (ControllerParams.release_band)
+S_BUMPLESS, S_RELEASE_BAND = 48, 49
+NS = S_RELEASE_BAND + 1
 
 # absolute tolerances of the state's groups, ~1e-6 of each group's working scale: the Radau
 # reference's (plant.reference.atol_vector), and the scale of the rest test

@@ -30,6 +30,25 @@ def _get(p, path: str):
     return p
 
 
+# of the angle tolerance, the most that one shortest pulse may move a joint: below 1, so that
+# the shortest pulse, opened at an error of one tolerance, stops short of the target
+PULSE_SHARE = 0.9
+
+
+def shortest_pulse(p: GripperParams, jp) -> float:
+    """The joint's shortest valve pulse, a fraction of the sample: ControllerParams.
+    valve_min_duty, cut so that the volume of one pulse at the largest pressure drop the line
+    can put across the valve (the pump's stall pressure Q_max / G_P, into an empty chamber)
+    moves the joint by at most PULSE_SHARE of the angle tolerance at its smallest displacement
+    a0 (1 - c_a): V_min / a_min <= PULSE_SHARE e_phi (docs/model.md, FluidGrip-v7)."""
+    h = p.hydraulics
+    dp = h.pump_flow / h.pump_slip
+    full = h.valve_conductance * dp / (dp * dp + h.p_cr * h.p_cr) ** 0.25
+    a_min = jp.displacement * (1.0 - jp.displacement_taper)
+    cap = PULSE_SHARE * p.controller.angle_tolerance * a_min / (p.sim.sample_time * full)
+    return min(p.controller.valve_min_duty, cap)
+
+
 # where each column comes from: a dotted path into GripperParams (`p`) or a function of it; a
 # joint column's function also gets the JointParams `jp`, the joint's index in its finger `j`,
 # its index in the hand `q`, the plan's grasp torques `mg` and K_R `k_r`
@@ -56,6 +75,7 @@ JOINT_SOURCES = {
     L.J_KR: lambda p, jp, j, q, mg, k_r: k_r,
     L.J_HOLDS_TORQUE: lambda p, jp, j, q, mg, k_r: float(p.plan.hold is None
                                                          or p.plan.hold[j] == "torque"),
+    L.J_MINDUTY: lambda p, jp, j, q, mg, k_r: shortest_pulse(p, jp),
 }
 FINGER_SOURCES = {  # functions of the FingerParams
     L.F_BX: lambda f: f.base[0], L.F_BY: lambda f: f.base[1],
@@ -95,6 +115,8 @@ SCALAR_SOURCES = {
     L.S_FLOWGAIN_FREE: lambda p: (p.controller.position_flow_gain
                                   if p.controller.free_flow_gain is None
                                   else p.controller.free_flow_gain),
+    L.S_BUMPLESS: lambda p: float(p.controller.bumpless_hold),
+    L.S_RELEASE_BAND: "controller.release_band",
 }
 OBJECT_SOURCES = {  # ObjectParams paths; O_SUBSTEPS is 1 here (see object_array)
     L.O_R: "radius", L.O_X: lambda o: o.position[0], L.O_Y: lambda o: o.position[1],
