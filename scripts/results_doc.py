@@ -287,7 +287,8 @@ def speed() -> list[str]:
            "| episodes | instructions | time (median of pairs) |", "|---|---|---|"]
     for name, s in ab["scenarios"].items():
         label = f"scenario {name}" if name.isdigit() else f"{name} objects"
-        out.append(f"| {label} | {s['instruction_ratio']:.3f} | {s['ratio_median']:.3f} |")
+        counted = f"{s['instruction_ratio']:.3f}" if "instruction_ratio" in s else "not counted"
+        out.append(f"| {label} | {counted} | {s['ratio_median']:.3f} |")
     if (ROOT / "benchmarks" / "step_profile.json").is_file():
         pr = _load("step_profile.json")
         out += ["", _source("step_profile.json", pr),
