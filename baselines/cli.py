@@ -7,6 +7,7 @@ import errno
 import json
 import os
 import re
+import shutil
 import sys
 import textwrap
 import time
@@ -16,6 +17,7 @@ import numpy as np
 
 from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
+from fluidgrip_env.baselines.results_store import LOCK, locked
 from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
 from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison, yardsticks
 
@@ -195,6 +197,12 @@ def cmd_evaluate(args) -> int:
     try:
         if args.plots:
             writable_dir(args.plots, "--plots")
+            from fluidgrip_env.baselines.plots import existing_plots
+
+            if (found := existing_plots(args.plots)) and not args.overwrite:
+                raise ValueError(f"--plots {args.plots}: holds figures already "
+                                 f"({', '.join(found[:3])}{', ...' if len(found) > 3 else ''}); "
+                                 "pass --overwrite to replace them, or another folder")
         scenarios = _scenarios(args)
         records = evaluate(policies, scenarios, seed=args.seed, env_kwargs=env_kwargs,
                            keep_history=bool(args.plots), model=_model_options(args),
@@ -235,16 +243,17 @@ def cmd_train(args) -> int:
     made = not os.path.exists(args.out)
     try:
         writable_dir(args.out, "--out")
-        meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
-                     action_mode=args.action_mode, progress=not args.no_progress,
-                     hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
-                     residual_scale=args.residual_scale, frame_stack=args.frame_stack,
-                     overwrite=args.overwrite, verbose=int(args.verbose), env_id=args.env,
-                     dagger_rounds=args.dagger, dagger_episodes=args.dagger_episodes,
-                     vec=args.vec)
+        with locked(args.out, "training run"):
+            meta = train(args.algo, args.timesteps, args.seed, args.out, scenario=args.scenario,
+                         action_mode=args.action_mode, progress=not args.no_progress,
+                         hyperparams=args.hyperparams, n_envs=args.n_envs, threads=args.threads,
+                         residual_scale=args.residual_scale, frame_stack=args.frame_stack,
+                         overwrite=args.overwrite, verbose=int(args.verbose), env_id=args.env,
+                         dagger_rounds=args.dagger, dagger_episodes=args.dagger_episodes,
+                         vec=args.vec)
     except (ValueError, FileNotFoundError) as exc:
-        if made and os.path.isdir(args.out) and not os.listdir(args.out):
-            os.rmdir(args.out)  # a failed run leaves no empty folder behind
+        if made and os.path.isdir(args.out) and set(os.listdir(args.out)) <= {LOCK}:
+            shutil.rmtree(args.out)  # a failed run leaves no empty folder behind
         print(f"error: {exc}", file=sys.stderr)
         return 2
     d = meta.get("dagger")
@@ -269,11 +278,12 @@ def cmd_benchmark(args) -> int:
     out = args.out or default_out()
     try:
         check_runs(args.runs)
-        check_out(out, args.overwrite)
         writable_dir(out, "--out")
-        summary = run_benchmark(args.runs, args.heldout, out, workers=args.workers,
-                                overwrite=args.overwrite, env_id=args.env,
-                                heldout_seed=args.heldout_seed)
+        with locked(out, "benchmark"):
+            check_out(out, args.overwrite)
+            summary = run_benchmark(args.runs, args.heldout, out, workers=args.workers,
+                                    overwrite=args.overwrite, env_id=args.env,
+                                    heldout_seed=args.heldout_seed)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -294,8 +304,9 @@ def cmd_train_matrix(args) -> int:
         runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks,
                       args.env, args.dagger)
         writable_dir(args.out, "--out")
-        done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
-                          address=args.address, retrain=args.retrain)
+        with locked(args.out, "train-matrix"):
+            done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
+                              address=args.address, retrain=args.retrain)
     except (ValueError, ConnectionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -417,7 +428,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--model-error", type=float, default=0.0, metavar="E",
                     help="relative error of the detector's elastic-return model (-0.5..0.5)")
     ev.add_argument("--json", action="store_true", help="one JSON record per episode")
-    ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR")
+    ev.add_argument("--plots", metavar="DIR", help="write Fig. 3 and Fig. 5 style PNGs to DIR "
+                    "(refused where it holds such figures, unless --overwrite)")
+    ev.add_argument("--overwrite", action="store_true",
+                    help="with --plots: replace the figures already in DIR")
     _env_flag(ev)
     ev.set_defaults(func=cmd_evaluate)
     tr = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3, RecurrentPPO)")

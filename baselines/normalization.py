@@ -17,6 +17,7 @@ run says it was trained with normalisation (its embedded or adjacent `train.json
 
 from __future__ import annotations
 
+import functools
 import glob
 import io
 import json
@@ -25,7 +26,10 @@ import os
 import pickle
 import re
 
-MAX_BYTES = 16 << 20
+# what a run's records can hold: train.json's options and hyperparameters (about 1 KB), and an
+# observation's mean and variance (63 numbers each, about 3 KB as JSON)
+MAX_BYTES = 1 << 20
+MAX_ARRAY_BYTES = 1 << 16         # one pickled array: 8000 doubles, ~60 observations' worth
 # what an SB3 vecnormalize.pkl refers to: numpy's array rebuilding, and classes whose fields we
 # read (built as plain records, never as the real classes)
 _NUMPY = {("numpy", "dtype"), ("numpy", "ndarray"), ("numpy._core.multiarray", "_reconstruct"),
@@ -53,8 +57,58 @@ def _record(*args, **kwargs):
     return _Record()
 
 
+def _bounded(shape, dtype, what: str) -> None:
+    """Refuse an array larger than MAX_ARRAY_BYTES before numpy allocates it."""
+    import numpy as np
+
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    if not all(isinstance(n, (int, np.integer)) and n >= 0 for n in shape):
+        raise pickle.UnpicklingError(f"{what} of shape {shape!r}")
+    size = math.prod(int(n) for n in shape) * np.dtype(dtype).itemsize
+    if size > MAX_ARRAY_BYTES:
+        raise pickle.UnpicklingError(f"{what} of {size} bytes, more than the "
+                                     f"{MAX_ARRAY_BYTES} accepted")
+
+
+@functools.cache
+def _checked_array_class():
+    import numpy as np
+
+    class Checked(np.ndarray):
+        """An ndarray whose pickled state is bounded before its buffer is allocated."""
+
+        def __setstate__(self, state):
+            if not (isinstance(state, tuple) and len(state) in (4, 5)):
+                raise pickle.UnpicklingError("an array with a malformed state")
+            _bounded(state[-4], state[-3], "an array")
+            super().__setstate__(state)
+
+    return Checked
+
+
+def _reconstruct(cls, shape, dtype):
+    try:
+        from numpy._core.multiarray import _reconstruct as real
+    except ImportError:  # numpy < 2
+        from numpy.core.multiarray import _reconstruct as real
+
+    _bounded(shape, dtype, "an array")
+    return real(_checked_array_class(), shape, dtype)
+
+
+def _ndarray(shape, dtype=float, *args, **kwargs):
+    import numpy as np
+
+    _bounded(shape, dtype, "an array")
+    return np.ndarray(shape, dtype, *args, **kwargs)
+
+
 class _SafeUnpickler(pickle.Unpickler):
     def find_class(self, module, name):
+        if (module, name) in _NUMPY and name == "_reconstruct":
+            return _reconstruct
+        if (module, name) == ("numpy", "ndarray"):
+            return _ndarray
         if (module, name) in _NUMPY:
             return super().find_class(module, name)
         if (module, name) in _RECORDS:

@@ -4,6 +4,7 @@ vector PDF beside it (matplotlib Agg, headless)."""
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -128,6 +129,14 @@ def scenario_figure(params: GripperParams, objects: dict) -> Figure:
         phi0 = np.full(params.n_joints, 0.0)
         draw_scene(sub, params, phi0, obj, title=f"Scenario {name}")
     return fig
+
+
+def existing_plots(out_dir: str) -> list[str]:
+    """The figures `write_plots` may replace in `out_dir` (Fig. 3 and Fig. 5, PNG and PDF)."""
+    if not os.path.isdir(out_dir):
+        return []
+    return sorted(n for n in os.listdir(out_dir)
+                  if re.fullmatch(r"(fig3_.*|fig5_scenarios)\.(png|pdf)", n))
 
 
 def write_plots(records, out_dir: str) -> list[str]:

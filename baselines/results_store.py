@@ -11,6 +11,7 @@ tools, each replaced atomically.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import fcntl
 import json
@@ -128,6 +129,34 @@ def check_row(row: dict) -> None:
                 raise ValueError(f"an 'ok' row needs a finite {k}, got {v!r}")
 
 
+def lock_folder(out: str, what: str):
+    """An exclusive lock on `out` (made if need be) for as long as the returned file stays open
+    (the kernel drops it when the process dies); StoreBusyError at once if another process holds
+    it, so that two `what`s never mix their results in one folder."""
+    try:
+        os.makedirs(out, exist_ok=True)
+        fh = open(os.path.join(out, LOCK), "a")  # noqa: SIM115 - held open by the caller
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot write there ({exc.strerror})") from None
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise StoreBusyError(f"--out {out} is being written by another {what}; wait for it "
+                             "to finish or use another --out") from None
+    return fh
+
+
+@contextlib.contextmanager
+def locked(out: str, what: str):
+    """`lock_folder` for the body of a with-statement."""
+    fh = lock_folder(out, what)
+    try:
+        yield
+    finally:
+        fh.close()
+
+
 class ResultsStore:
     """`ResultsStore(out, write=True)` locks `out` for this process (StoreBusyError if another
     holds it); `write=False` only reads (SQLite keeps a reader consistent with a writer)."""
@@ -137,18 +166,7 @@ class ResultsStore:
         self.path = os.path.join(out, DB)
         self._lock = None
         if write:
-            try:
-                os.makedirs(out, exist_ok=True)
-                self._lock = open(os.path.join(out, LOCK), "a")  # noqa: SIM115 - held open
-            except OSError as exc:
-                raise ValueError(f"--out {out}: cannot write there ({exc.strerror})") from None
-            try:
-                fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                self._lock.close()
-                self._lock = None
-                raise StoreBusyError(f"--out {out} is being written by another sweep; wait for "
-                                     "it to finish or use another --out") from None
+            self._lock = lock_folder(out, "sweep")
         elif not os.path.isfile(self.path):
             raise FileNotFoundError(f"{self.path}: no sweep results here")
         try:

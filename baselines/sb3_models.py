@@ -61,7 +61,9 @@ def _check_declared(path: str, zf: zipfile.ZipFile) -> None:
         raise ValueError(f"--policy {path!r} holds members that no saved SB3 model has: "
                          f"{str(unknown)[:120]}")
     for info in infos:
-        cap = MAX_DATA_BYTES if info.filename == "data" else MAX_MEMBER_BYTES
+        cap = (MAX_DATA_BYTES if info.filename == "data" else
+               normalization.MAX_BYTES if info.filename.startswith("fluidgrip/") else
+               MAX_MEMBER_BYTES)
         if info.file_size > cap:
             raise ValueError(f"--policy {path!r}: member {info.filename!r} is "
                              f"{info.file_size} bytes, more than the {cap} accepted")
@@ -402,6 +404,8 @@ def load_model(path: str, env, *, action_mode: str | None = None,
             "rollout_buffer_class": None, "replay_buffer_class": None, "action_noise": None,
             "_last_obs": None, "_last_original_obs": None, "_last_episode_starts": None,
             "ep_info_buffer": deque(maxlen=100), "ep_success_buffer": deque(maxlen=100),
+            # SB3's load hands a stored `env` to gym.make, which imports the module it names
+            "env": None,
         }
         if "train_freq" in data:
             from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit

@@ -30,7 +30,9 @@ def register_envs() -> None:
             gym.register(id=env_id, entry_point="fluidgrip_env.envs.fluidgrip:FluidGripEnv",
                          vector_entry_point="fluidgrip_env.envs.vector:FluidGripVectorEnv",
                          max_episode_steps=episode_steps(p),
-                         kwargs=kwargs)
+                         # the env passes check_env (tests/test_api.py); Gymnasium's passive
+                         # checker breaks every later step of an env whose first reset raised
+                         disable_env_checker=True, kwargs=kwargs)
 
 
 register_envs()

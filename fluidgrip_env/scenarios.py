@@ -115,15 +115,14 @@ def random_object(rng: np.random.Generator, fits, ranges: dict = RANDOM_RANGES) 
     finger at rest."""
     r = ranges
     for _ in range(1000):
-        obj = ObjectParams(
-            radius=float(rng.uniform(*r["radius"])),
-            position=(float(rng.uniform(*r["x"])), float(rng.uniform(*r["y"]))),
-            mass=float(rng.uniform(*r["mass"])),
-            stiffness=float(rng.uniform(*r["stiffness"])),
-            static_friction=float(rng.uniform(*r["static_friction"])),
-            kinetic_friction=0.3,
-        )
-        obj = replace(obj, kinetic_friction=min(0.3, 0.75 * obj.static_friction))
+        radius = float(rng.uniform(*r["radius"]))
+        position = (float(rng.uniform(*r["x"])), float(rng.uniform(*r["y"])))
+        mass = float(rng.uniform(*r["mass"]))
+        stiffness = float(rng.uniform(*r["stiffness"]))
+        mu_s = float(rng.uniform(*r["static_friction"]))
+        # mu_k follows mu_s (never above it), so every static_friction range in 0..2 is valid
+        obj = ObjectParams(radius=radius, position=position, mass=mass, stiffness=stiffness,
+                           static_friction=mu_s, kinetic_friction=min(0.3, 0.75 * mu_s))
         if fits(obj):
             return obj
     raise ValueError("random_ranges: no object clear of the open fingers in 1000 draws; "

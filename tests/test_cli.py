@@ -42,6 +42,17 @@ def test_custom_object_and_plots(tmp_path, capsys):
     assert imread(tmp_path / "fig3_petri-net_scustom.png").shape[:2] == (1125, 1275)  # 150 dpi
     # one object, one panel: no blank panels
     assert imread(tmp_path / "fig5_scenarios.png").shape[:2] == (480, 495)
+    # a second run into the same folder replaces nothing unless asked to
+    stamp = {p.name: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
+    argv = ["evaluate", "--scenario", "2", "--policy", "petri-net", "--plots", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --plots {tmp_path}: holds figures already (fig3_petri-net_")
+    assert "pass --overwrite" in err and err.count("\n") == 1
+    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == stamp
+    assert main(argv + ["--overwrite"]) == 0
+    assert (tmp_path / "fig3_petri-net_s2.png").is_file()
+    assert (tmp_path / "fig5_scenarios.png").stat().st_mtime_ns != stamp["fig5_scenarios.png"]
 
 
 def test_the_trace_figure_explains_itself():

@@ -267,3 +267,20 @@ def test_statistics_under_another_name_are_named_or_warned_of(tmp_path, capsys):
     assert len(warned) == 1 and "scored on raw observations" in warned[0]
     assert main([*argv, "--vecnormalize", str(tmp_path / "sb3_vecnorm.pkl")]) == 0
     assert "warning:" not in capsys.readouterr().err
+
+
+def test_a_model_file_never_names_a_module_to_import(tiny_models, tmp_path, monkeypatch):
+    # SB3's load would hand the `env` of the file's data to gym.make, which imports
+    # "module:EnvId"; a module beside the model then runs on loading
+    d, models = tiny_models
+    marker = tmp_path / "ran"
+    (tmp_path / "fg_planted.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    planted = _rewrite(d / "ppo.zip", tmp_path / "planted.zip",
+                       data=lambda dd: dd.update(env="fg_planted:Planted-v0"))
+    env = make_env(1)
+    model = load_model(planted, env, action_mode="reference")
+    assert not marker.exists()
+    obs, _ = env.reset(seed=0)
+    assert np.array_equal(model.predict(obs)[0], models["ppo"].predict(obs, deterministic=True)[0])

@@ -129,3 +129,58 @@ def test_a_pickle_that_names_anything_else_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"not a VecNormalize file that can be read safely "
                                          r"\(UnpicklingError: it refers to (posix|os)\.system"):
         read_pickle(str(p))
+
+
+class _Uninitialised:
+    """Pickles as numpy.ndarray((10**8,)): 800 MB that numpy would allocate on loading."""
+
+    def __reduce__(self):
+        return (np.ndarray, ((10**8,),))
+
+
+class _Inflated:
+    """Pickles as an empty array whose state then declares 10**8 doubles."""
+
+    def __reduce__(self):
+        from numpy._core.multiarray import _reconstruct
+
+        return (_reconstruct, (np.ndarray, (0,), b"b"),
+                (1, (10**8,), np.dtype("f8"), False, b""))
+
+
+def test_a_pickled_array_is_bounded_before_it_is_allocated(tmp_path):
+    p = tmp_path / "vecnormalize.pkl"
+    for bomb in (_Uninitialised(), _Inflated()):
+        p.write_bytes(pickle.dumps({"obs_rms": bomb}))
+        assert p.stat().st_size < 1000
+        with pytest.raises(ValueError, match=r"UnpicklingError: an array of 800000000 bytes, "
+                                             r"more than the 65536 accepted"):
+            read_pickle(str(p))
+
+
+def test_records_larger_than_a_run_writes_are_refused_unread(run, tmp_path, monkeypatch):
+    # 2 MiB of numbers: far more than an observation's statistics (about 3 KB), and well inside
+    # the bound on a model's members (256 MiB)
+    bomb = json.dumps({"mean": [0.5] * 400_000}).encode()
+    env, _ = _obs()
+    copy = tmp_path / "bomb.zip"
+    with zipfile.ZipFile(run / "model.zip") as zin, zipfile.ZipFile(copy, "w",
+                                                                    zipfile.ZIP_DEFLATED) as z:
+        for item in zin.namelist():
+            z.writestr(item, bomb if item == EMBEDDED_STATS else zin.read(item))
+    monkeypatch.setattr(json, "loads", lambda *a, **k: pytest.fail("parsed"))
+    with pytest.raises(ValueError, match=rf"member '{EMBEDDED_STATS}' is {len(bomb)} bytes, "
+                                         r"more than the 1048576 accepted"):
+        load_model(str(copy), env)
+    monkeypatch.undo()
+    d = tmp_path / "beside"
+    d.mkdir()
+    _strip(run / "model.zip", d / "model.zip")
+    shutil.copy(run / "train.json", d / "train.json")
+    (d / "vecnormalize.json").write_bytes(bomb)
+    with pytest.raises(ValueError, match=r"vecnormalize.json: larger than 1048576 bytes"):
+        load_model(str(d / "model.zip"), env)
+    (d / "vecnormalize.json").unlink()
+    (d / "train.json").write_bytes(bomb)
+    with pytest.raises(ValueError, match=r"train.json: larger than 1048576 bytes"):
+        load_model(str(d / "model.zip"), env, action_mode="reference")

@@ -210,6 +210,24 @@ def test_the_default_task_is_a_random_object_from_adjustable_ranges():
     assert all(0.008 <= o.radius <= 0.012 for o in vec.row_objects)
 
 
+@pytest.mark.parametrize("mu_s", [(0.25, 0.5), (0.1, 0.2), (0.0, 0.05), (1.5, 2.0)])
+def test_every_friction_range_in_its_documented_limits_draws_valid_objects(mu_s):
+    # mu_k is drawn as min(0.3, 0.75 mu_s), never above mu_s: no range within 0..2 can give an
+    # object that a later reset (or a vector env's autoreset) refuses
+    import gymnasium as gym
+
+    env = gym.make("FluidGrip-v4", random_ranges={"static_friction": mu_s})
+    for seed in range(10):
+        env.reset(seed=seed)
+        obj = env.unwrapped.object
+        assert mu_s[0] <= obj.static_friction <= mu_s[1]
+        assert obj.kinetic_friction == min(0.3, 0.75 * obj.static_friction)
+    vec = gym.make_vec("FluidGrip-v4", num_envs=2, random_ranges={"static_friction": mu_s})
+    vec.reset(seed=0)
+    for _ in range(3):
+        vec.step(vec.action_space.sample())
+
+
 @pytest.mark.parametrize("ranges,match", [
     ({"colour": (0, 1)}, "unknown random_ranges key"),
     ({"radius": 0.01}, r"random_ranges\['radius'\] must be a pair"),

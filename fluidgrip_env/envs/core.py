@@ -410,6 +410,7 @@ class EnvCore:
         self._prev_action[:] = s["prev_action"]
         self._phi_s[:], self._m_s[:] = s["phi_s"], s["m_s"]
         self._hist[:] = s["history"]
+        self._observe_fn(*self.kernel_calls()["observe"])  # the restored state's observation
 
     def check_state(self, s: dict, extra=()) -> None:
         """ValueError/TypeError naming the first bad entry of a snapshot (with the keys

@@ -190,7 +190,8 @@ class FluidGripEnv(gym.Env):
     The default scenario is "random", the task a policy is trained for: an object drawn at
     every reset from the env's `np_random`, uniformly within `scenarios.RANDOM_RANGES` (radius
     1-2.4 cm, x -0.5..0.5 cm, y 4-5.5 cm: around the planned object at (0, 4.75) cm; mass
-    50-200 g, k_r 500-2000 N/m, mu_s 0.3-0.5) unless `random_ranges` overrides a range. The
+    50-200 g, k_r 500-2000 N/m, mu_s 0.3-0.5, mu_k = min(0.3, 0.75 mu_s)) unless
+    `random_ranges` overrides a range. The
     paper's scenarios are `scenario=1` ... `6`.
 
     ```python
@@ -369,6 +370,8 @@ class FluidGripEnv(gym.Env):
     # ----------------------------------------------------------------- state
     def get_state(self) -> dict:
         """A plain, deep-copied snapshot: plant, controller/detection, monitor, episode, RNG."""
+        if not self._started:
+            raise RuntimeError("call reset() before get_state()")
         return self.core.get_state() | {"rng": self.np_random.bit_generator.state}
 
     def set_state(self, s: dict) -> None:
@@ -391,6 +394,8 @@ class FluidGripEnv(gym.Env):
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
                             "gym.make('FluidGrip-v7', render_mode='rgb_array')")
             return None
+        if not self._started:
+            raise RuntimeError("call reset() before render()")
         if self.render_mode == "human" and self._window is None and (
                 why := _display_reason()) is not None:
             # refused where the first frame would be shown, not at construction, so that

@@ -166,6 +166,10 @@ class FluidGripVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be None, an int or a list of {self.num_envs} seeds, "
                                  f"got {len(seeds)} seeds")
+        for i, s in enumerate(seeds):  # every seed checked before any row is reset
+            if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer))
+                                  or s < 0):
+                raise ValueError(f"seed[{i}] must be None or an int >= 0, got {s!r}")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is not None:  # Gymnasium's partial reset: only the rows where the mask is set
