@@ -173,10 +173,10 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
     tasks = [(name, group, member, subset, scen, env_id) for name, group, member in policies
              for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]
     t0 = time.perf_counter()
-    if workers > 1:
+    if min(workers, len(tasks)) > 1:
         from multiprocessing import get_context
 
-        with get_context("spawn").Pool(workers) as pool:
+        with get_context("spawn").Pool(min(workers, len(tasks))) as pool:
             parts = pool.map(_task, tasks, chunksize=1)
     else:
         parts = [_task(t) for t in tasks]

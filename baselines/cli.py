@@ -8,6 +8,7 @@ import json
 import os
 import re
 import shutil
+import sqlite3
 import sys
 import textwrap
 import time
@@ -16,6 +17,7 @@ import warnings
 import numpy as np
 
 from fluidgrip_env import ENV_IDS, LATEST
+from fluidgrip_env.baselines.backends import check_address
 from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
 from fluidgrip_env.baselines.results_store import LOCK, locked
 from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
@@ -115,6 +117,9 @@ def _scenarios(args):
     if args.episodes is not None and args.scenario != "random":
         raise ValueError("--episodes needs --scenario random")
     if args.radius_cm is not None or args.position_cm is not None:
+        if args.scenario is not None:
+            raise ValueError(f"--scenario {args.scenario} and a custom object (--radius-cm, "
+                             "--position-cm) exclude each other")
         if args.radius_cm is None or args.position_cm is None:
             raise ValueError("a custom object needs both --radius-cm and --position-cm")
         if not 0.0 < args.radius_cm <= 10.0:
@@ -125,7 +130,7 @@ def _scenarios(args):
         obj = ObjectParams(radius=args.radius_cm * CM,
                            position=(args.position_cm[0] * CM, args.position_cm[1] * CM))
         return [obj]
-    if args.scenario == "all":
+    if args.scenario in (None, "all"):
         return [1, 2, 3, 4, 5, 6]
     if args.scenario == "random":
         from fluidgrip_env.baselines.benchmark import heldout_objects
@@ -142,7 +147,14 @@ def _scenarios(args):
 
 
 def _model_options(args) -> dict:
-    """How saved models load (evaluate's `model`): --action-mode and --vecnormalize."""
+    """How saved models load (evaluate's `model`): --action-mode and --vecnormalize, refused
+    where every policy is scripted (they would change nothing)."""
+    if all(p in SCRIPTED for p in args.policy or SCRIPTED):
+        for flag, value in (("--action-mode", args.action_mode),
+                            ("--vecnormalize", args.vecnormalize)):
+            if value is not None:
+                raise ValueError(f"{flag} is for a saved model (--policy PATH); every policy "
+                                 "here is scripted")
     return {"action_mode": args.action_mode, "vecnormalize": args.vecnormalize}
 
 
@@ -195,17 +207,19 @@ def cmd_evaluate(args) -> int:
         env_kwargs["sensor_noise"] = True
     t0 = time.perf_counter()
     try:
+        scenarios, model = _scenarios(args), _model_options(args)
+        if args.overwrite and not args.plots:
+            raise ValueError("--overwrite replaces figures of --plots DIR; no --plots given")
         if args.plots:
-            writable_dir(args.plots, "--plots")
             from fluidgrip_env.baselines.plots import existing_plots
 
             if (found := existing_plots(args.plots)) and not args.overwrite:
                 raise ValueError(f"--plots {args.plots}: holds figures already "
                                  f"({', '.join(found[:3])}{', ...' if len(found) > 3 else ''}); "
                                  "pass --overwrite to replace them, or another folder")
-        scenarios = _scenarios(args)
+            writable_dir(args.plots, "--plots")
         records = evaluate(policies, scenarios, seed=args.seed, env_kwargs=env_kwargs,
-                           keep_history=bool(args.plots), model=_model_options(args),
+                           keep_history=bool(args.plots), model=model,
                            env_id=args.env)
         if args.scenario == "random":
             # records come object by object, a record per policy: each object named by its
@@ -303,6 +317,8 @@ def cmd_train_matrix(args) -> int:
     try:
         runs = matrix(args.algos, args.modes, args.seeds, args.timesteps, args.frame_stacks,
                       args.env, args.dagger)
+        if args.backend == "ray" and args.address:
+            check_address(args.address)
         writable_dir(args.out, "--out")
         with locked(args.out, "train-matrix"):
             done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
@@ -326,6 +342,9 @@ def cmd_sweep(args) -> int:
     bar = None
     try:
         axes = {a: parse_axis(a, getattr(args, a) or DEFAULT_AXES[a]) for a in AXES}
+        model = _model_options(args)
+        if args.backend == "ray" and args.address:
+            check_address(args.address)
         writable_dir(args.out, "--out")
         if not args.no_progress:
             from tqdm import tqdm
@@ -340,7 +359,7 @@ def cmd_sweep(args) -> int:
 
         summary = sweep(policies, axes, args.out, seed=args.seed, backend=args.backend,
                         workers=args.workers, address=args.address, progress=progress,
-                        model=_model_options(args), env_id=args.env)
+                        model=model, env_id=args.env)
         if bar is not None:
             bar.close()
     except (ValueError, FileNotFoundError, ConnectionError) as exc:  # ConnectionError: Ray
@@ -409,7 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--policy", action="append",
                     help="petri-net | no-coordination | PATH of a saved SB3 model (repeatable; "
                          "default: both scripted baselines)")
-    ev.add_argument("--scenario", default="all",
+    ev.add_argument("--scenario",
                     help="1-6 (Table II), 'all' (default) or 'random' (see --episodes)")
     ev.add_argument("--episodes", type=positive_int(MAX_EPISODES), metavar="N",
                     help="with --scenario random: N random objects, from env seeds --seed, "
@@ -549,6 +568,10 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     warnings.showwarning = _one_line_warning
+    if sys.stdout is None:  # started with stdout closed (`>&-`): Python gives no stream
+        print("error: standard output is closed; fluidgrip prints its results there (redirect "
+              "it to a file or to /dev/null)", file=sys.stderr)
+        return 2
     try:
         code = args.func(args)
         sys.stdout.flush()
@@ -559,11 +582,17 @@ def main(argv=None) -> int:
         # the reader went away (`| head`): stop quietly, as other command-line tools do
         _silence_stdout()
         return 141
+    except sqlite3.Error as exc:  # a sweep's store: its transactions roll back whole
+        print(f"error: {args.out}/results.sqlite: cannot write the results "
+              f"({(str(exc).splitlines() or ['?'])[0]}); what was stored before stays",
+              file=sys.stderr)
+        return 1
     except OSError as exc:
-        if exc.errno not in (errno.ENOSPC, errno.EIO, errno.EDQUOT):
-            raise
-        _silence_stdout()
-        print(f"error: cannot write the output ({exc.strerror})", file=sys.stderr)
+        if exc.errno in (errno.ENOSPC, errno.EIO, errno.EDQUOT):
+            _silence_stdout()
+        name = exc.filename2 or exc.filename  # a rename's destination, else the file
+        where = f"{name}: " if name else ""
+        print(f"error: {where}cannot write the output ({exc.strerror or exc})", file=sys.stderr)
         return 1
     return code
 

@@ -56,11 +56,16 @@ def matrix(algos, modes, seeds, timesteps: int, frame_stacks=(1,),
     for m in modes if dagger else ():
         for k in frame_stacks:
             check_dagger(m, int(k))
-    return [{"name": run_name(a, m, s, int(k), dagger, timesteps), "algo": a, "action_mode": m,
+    runs = [{"name": run_name(a, m, s, int(k), dagger, timesteps), "algo": a, "action_mode": m,
              "seed": int(s), "timesteps": int(timesteps), "frame_stack": int(k),
              "env_id": env_id, "dagger": int(dagger)}
             for a in algos for m in modes if not (m == "phase" and a not in DISCRETE)
             for k in frame_stacks for s in seeds]
+    if not runs:
+        raise ValueError(f"--algos {' '.join(algos)} x --modes {' '.join(modes)} x --seeds "
+                         f"{' '.join(map(str, seeds))} is no run (the phase mode needs --algos "
+                         f"{' or '.join(DISCRETE)})")
+    return runs
 
 
 def changed(run_dir: str, run: dict) -> str | None:
@@ -124,6 +129,7 @@ def _train_tuple(args) -> dict:
 
 
 def _local(todo, out, workers) -> Iterator[dict]:
+    workers = min(workers, len(todo))  # no process without a run
     if workers <= 1:
         for run in todo:
             yield train_one(run, out)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import fcntl
 import json
 import math
@@ -29,6 +30,9 @@ STATUSES = ("ok", "overlap", "failed")
 INTS = ("is_success", "phase2", "phase3_not_reached", "n_uv")
 FLOATS = ("n_up", "q_e", "dx_cm", "dy_cm", "movement_cm", "push_impulse_ns", "return")
 METRICS = ("phases", *INTS, *FLOATS)
+FLAGS = ("is_success", "phase2", "phase3_not_reached")
+COUNTS = ("n_uv", "n_up")             # n_up counts pump reversals in halves
+NONNEGATIVE = ("q_e", "movement_cm", "push_impulse_ns")
 COLUMNS = (*KEY, "status", *METRICS, "failure")
 
 _SCHEMA = f"""
@@ -127,6 +131,15 @@ def check_row(row: dict) -> None:
             v = row.get(k)
             if not _finite(v):
                 raise ValueError(f"an 'ok' row needs a finite {k}, got {v!r}")
+        for k in FLAGS:
+            if row[k] not in (0, 1):
+                raise ValueError(f"row {k} must be 0 or 1, got {row[k]!r}")
+        for k in COUNTS:
+            if row[k] < 0 or 2 * row[k] != int(2 * row[k]):
+                raise ValueError(f"row {k} must be a count >= 0, got {row[k]!r}")
+        for k in NONNEGATIVE:
+            if row[k] < 0:
+                raise ValueError(f"row {k} must be >= 0, got {row[k]!r}")
 
 
 def lock_folder(out: str, what: str):
@@ -175,9 +188,21 @@ class ResultsStore:
             if write:
                 self.db.executescript(_SCHEMA)
             self.db.execute("SELECT count(*) FROM cells").fetchone()
-        except sqlite3.DatabaseError as exc:
+            # every page read once, so that a damaged one is refused here, not mid-sweep; the
+            # rows' values are `rows()`'s to name (check_row), so CHECK constraints wait for it
+            self.db.execute("PRAGMA ignore_check_constraints = 1")
+            problems = [r[0] for r in self.db.execute("PRAGMA quick_check")]
+            self.db.execute("PRAGMA ignore_check_constraints = 0")
+            if problems != ["ok"]:
+                lines = [x for x in problems[0].splitlines() if not x.startswith("***")]
+                raise sqlite3.DatabaseError(f"damaged: {(lines or ['?'])[0][:120]}")
+            self.spec()
+        except (sqlite3.DatabaseError, ValueError) as exc:
             self.close()
-            raise ValueError(f"{self.path} is not a readable results store ({exc}); move it "
+            why = (str(exc).splitlines() or [type(exc).__name__])[0]
+            if isinstance(exc, sqlite3.OperationalError) and "full" in why:
+                raise OSError(errno.ENOSPC, why, self.path) from None
+            raise ValueError(f"{self.path} is not a readable results store ({why}); move it "
                              "away to start the sweep afresh") from None
 
     def close(self) -> None:
@@ -197,7 +222,15 @@ class ResultsStore:
 
     # ------------------------------------------------------------------ spec
     def spec(self) -> dict:
-        return {k: json.loads(v) for k, v in self.db.execute("SELECT key, value FROM spec")}
+        out = {}
+        for k, v in self.db.execute("SELECT key, value FROM spec"):
+            if not isinstance(k, str) or not isinstance(v, str):
+                raise ValueError(f"spec entry {k!r} is not a stored JSON text")
+            try:
+                out[k] = json.loads(v)
+            except ValueError as exc:
+                raise ValueError(f"spec entry {k!r} is not JSON ({exc})") from None
+        return out
 
     def check_spec(self, spec: dict, fixed: tuple[str, ...]) -> None:
         """Refuse a run whose `fixed` entries differ from the stored ones; store the rest."""

@@ -25,7 +25,7 @@ from fluidgrip_env.baselines import normalization
 
 REQUIRED_MEMBERS = {"data", "policy.pth"}
 MAX_MEMBERS = 32
-MAX_DATA_BYTES = 16 << 20
+MAX_DATA_BYTES = 1 << 20          # a saved model's data JSON: 26 KB for the committed ones
 MAX_MEMBER_BYTES = 256 << 20      # the weights of MAX_PARAMS float32 with Adam's two moments
 # all members unpacked: MAX_PARAMS float32 weights (80 MB) with their optimiser (160 MB), and room
 MAX_TOTAL_BYTES = 320 << 20

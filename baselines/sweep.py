@@ -149,7 +149,8 @@ def _task_tuple(args) -> list[dict]:
 
 
 def _local(tasks, seed, env_kwargs, workers, model, env_id) -> Iterator[list[dict]]:
-    if workers == 1:
+    workers = min(workers, len(tasks))  # no process without a task
+    if workers <= 1:
         for policy, cells in tasks:
             yield run_task(policy, cells, seed, env_kwargs, model, env_id)
         return

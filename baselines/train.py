@@ -31,6 +31,7 @@ import yaml
 import fluidgrip_env
 from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.dagger import check_dagger, dagger, expert_for
+from fluidgrip_env.baselines.hyperparam_check import check_hyperparams, policy_kwargs_of
 from fluidgrip_env.baselines.normalization import embed, statistics
 from fluidgrip_env.baselines.wrapping import ACTION_MODES, agent_env
 from fluidgrip_env.params import check_integer
@@ -114,14 +115,24 @@ def algorithm_class(algo: str):
     return getattr(sb3, algo.upper())
 
 
-def _normalize_kwargs(value) -> dict | None:
-    if value in (None, False):
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+
+
+def _normalize_kwargs(value, what: str = "hyperparameter file") -> dict | None:
+    """VecNormalize's arguments of RL Zoo's `normalize` entry (a bool, a mapping or its
+    Python literal); ValueError naming the entry otherwise."""
+    if value is None or value is False:
         return None
     if value is True:
         return {"norm_obs": True, "norm_reward": False}
-    if isinstance(value, str):
-        return dict(ast.literal_eval(value))
-    return dict(value)
+    try:
+        out = ast.literal_eval(value) if isinstance(value, str) else value
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        out = None
+    if not isinstance(out, dict) or not set(out) <= set(NORMALIZE_KEYS):
+        raise ValueError(f"{what}: normalize must be true, false or a mapping of "
+                         f"{', '.join(NORMALIZE_KEYS)}, got {value!r}")
+    return dict(out)
 
 
 def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
@@ -166,16 +177,21 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     check_out(out, overwrite, remove=False)  # before anything is built
     torch.set_num_threads(threads)
     hp = load_hyperparams(algo, env_id, path=hyperparams, action_mode=action_mode)
+    what = f"--hyperparams {hyperparams}" if hyperparams else f"hyperparameter file for {algo}"
+    cls = algorithm_class(algo)
+    check_hyperparams(cls, hp, what)
     hp.pop("n_timesteps", None)
     n_envs = int(n_envs or hp.pop("n_envs", 1))
     hp.pop("n_envs", None)
-    norm = _normalize_kwargs(hp.pop("normalize", None))
+    norm = _normalize_kwargs(hp.pop("normalize", None), what)
     if isinstance(hp.get("policy_kwargs"), str):  # RL Zoo writes them as a Python literal
         try:
             hp["policy_kwargs"] = dict(ast.literal_eval(hp["policy_kwargs"]))
         except (ValueError, SyntaxError, TypeError):
-            raise ValueError("policy_kwargs must be a dict literal such as "
+            raise ValueError(f"{what}: policy_kwargs must be a dict literal such as "
                              f"\"{{'log_std_init': -2.0}}\", got {hp['policy_kwargs']!r}") from None
+    if "policy_kwargs" in hp:
+        hp["policy_kwargs"] = policy_kwargs_of(hp["policy_kwargs"], cls.__name__, what)
     policy = hp.pop("policy", "MlpPolicy")
     env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
     env_kwargs["scenario"] = scenario
@@ -203,7 +219,6 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     if norm:
         venv = VecNormalize(venv, **norm)
         eval_env = VecNormalize(eval_env, training=False, **norm)
-    cls = algorithm_class(algo)
     if noise_type == "normal":
         n = venv.action_space.shape[0]
         hp["action_noise"] = NormalActionNoise(np.zeros(n), noise_std * np.ones(n))

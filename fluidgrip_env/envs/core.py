@@ -31,6 +31,7 @@ from fluidgrip_env.plant.bundles import Held, Plant, Scratch
 from fluidgrip_env.scenarios import PLANNED_OBJECT
 from fluidgrip_env.simulation.physics import GraspSimulation, check_arrays
 from fluidgrip_env.simulation.sample import (
+    FAILURES,
     Detector,
     Noise,
     Reference,
@@ -61,7 +62,7 @@ class EnvCore:
 
     # the entries of a snapshot (get_state): the simulation's, then the agent's side
     STATE_KEYS = (*GraspSimulation.STATE_KEYS, "monitor", "episode", "prev_action", "phi_s",
-                  "m_s", "history")
+                  "m_s", "history", "config")
 
     def __init__(self, params: GripperParams | None = None, *,
                  planned_object: ObjectParams | None = None, detection: str = "model",
@@ -385,6 +386,7 @@ class EnvCore:
             **self.sim.get_state(), "monitor": self.monitor.state(),
             "episode": self._ep.copy(), "prev_action": self._prev_action.copy(),
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
+            "config": self.config(),
         }
 
     def set_state(self, s: dict, checked: bool = False) -> None:
@@ -437,6 +439,94 @@ class EnvCore:
         if not (k == int(k) and 0 <= k <= self.k_max):
             raise ValueError(f"state['episode'] holds the sample count {k}, accepted "
                              f"0..{self.k_max}")
+        if not isinstance(s["config"], dict):
+            raise TypeError("state['config'] must be the dict that get_state() returns")
+        if s["config"] != self.config():
+            diff = sorted(key for key, v in self.config().items() if s["config"].get(key) != v)
+            raise ValueError(f"state['config']: the snapshot is of an env with another "
+                             f"{', '.join(diff) or 'configuration'} than this one's")
+        self._check_consistent(s, int(k))
+
+    def _check_consistent(self, s: dict, k: int) -> None:
+        """ValueError naming the first entry of a snapshot that no episode of `k` samples
+        leaves: what every step keeps (tests/test_hardening.py checks it along episodes)."""
+        ep, mon = s["episode"], s["monitor"]
+        if np.any(s["history"][min(k, self.k_max):] != 0.0):
+            raise ValueError(f"state['history'] holds rows past the episode's {k} samples")
+        reached = set(int(p) for p in mon["reached"])
+        if 1 not in reached or not set(mon["phase"].tolist()) <= reached:
+            raise ValueError(f"state['monitor']: a finger in a phase it never reached (phases "
+                             f"{mon['phase'].tolist()}, reached {sorted(reached)})")
+        if int(ep[T.E_PHASES]) != sum(1 << p for p in reached):
+            raise ValueError("state['episode']: its reached phases are not the monitor's")
+        k3, k5 = mon["k_sp3"], mon["k_sp5"]
+        if (k3 is None) == (3 in reached) or (k5 is None) == (5 in reached):
+            raise ValueError("state['monitor']: k_sp3 and k_sp5 are set exactly when phases 3 "
+                             "and 5 were reached")
+        if (k3 is not None and k3 > k) or (k5 is not None and not k3 <= k5 <= k):
+            raise ValueError(f"state['monitor']: key samples k_sp3 {k3}, k_sp5 {k5} must lie "
+                             f"in order within the episode's {k} samples")
+        flags = (T.E_DETECTED, T.E_ALL_TOUCHED, T.E_GRASPED, T.E_RELEASED, T.E_SUCCESS,
+                 T.E_COMPLETE, T.E_LET_GO)
+        counts = ((T.E_IN3, k), (T.E_HELD, ep[T.E_IN3]), (T.E_NUV, k * self.N))
+        t_a = self.params.sim.sample_time
+        moved = k * t_a * self.params.sim.object_speed_bound
+        for i, ok in (*((i, ep[i] in (0.0, 1.0)) for i in flags),
+                      *((i, ep[i] == int(ep[i]) and 0 <= ep[i] <= hi) for i, hi in counts),
+                      (T.E_NUP, 2 * ep[T.E_NUP] == int(2 * ep[T.E_NUP]) and 0 <= ep[T.E_NUP] <= k),
+                      # 0 before the first sample, else 1 or the failure's code
+                      (T.E_OK, ep[T.E_OK] in ((0.0,) if k == 0 else (1.0, *FAILURES))),
+                      *((i, ep[i] >= 0.0) for i in (T.E_QE, T.E_QE_PHI, T.E_QE_M, T.E_PUSH_UNDET)),
+                      (T.E_MOVED, 0.0 <= ep[T.E_MOVED] <= moved),
+                      (T.E_PUSH, ep[T.E_PUSH] >= ep[T.E_PUSH_UNDET]),
+                      (T.E_UP, abs(ep[T.E_UP]) <= 1.0),
+                      (T.E_QE, abs(ep[T.E_QE] - ep[T.E_QE_PHI] - ep[T.E_QE_M])
+                       <= 1e-9 * ep[T.E_QE])):
+            if not ok:
+                raise ValueError(f"state['episode'][{i}] = {float(ep[i])!r}: no episode of "
+                                 f"{k} samples leaves it")
+        obj = STATE.views(s["x"], self.N)
+        for i, value, start in ((T.E_OBJ_X, obj["ox"][0], s["obj0"][0]),
+                                (T.E_OBJ_Y, obj["oy"][0], s["obj0"][1])):
+            # the displacement is the position less the start, rounded once (1e-12 m)
+            if k and (ep[i] != value or abs(ep[i + T.E_DX - T.E_OBJ_X] - (value - start)) > 1e-12):
+                raise ValueError(f"state['episode'][{i}]: the object's position or displacement "
+                                 "is not the plant's")
+        self._check_reward(ep, k)
+
+    def _check_reward(self, ep: np.ndarray, k: int) -> None:
+        """The last reward is the sum of its terms, each within what one sample can earn, and
+        the return within what the record's sums allow (rounding: 1e-9 of its scale)."""
+        w = [self.weights[t] for t in T.TERMS]
+        terms = ep[T.E_TERMS:T.E_TERMS + len(T.TERMS)]
+        move = self.params.sim.sample_time * self.params.sim.object_speed_bound / T.CM
+        limits = ((-w[0] * ep[T.E_QE], 0.0), (-w[1] * self.N, 0.0), (-w[2], 0.0),
+                  (-w[3] * move, 0.0), (0.0, w[4]), (0.0, w[5]), (0.0, w[6]))
+        total = 0.0
+        for j, (term, (lo, hi)) in enumerate(zip(terms, limits, strict=True)):
+            if not lo - 1e-9 * abs(lo) <= term <= hi:
+                raise ValueError(f"state['episode']: its {T.TERMS[j]} reward term {float(term)!r} "
+                                 f"lies outside [{lo:g}, {hi:g}]")
+            total += term
+        if ep[T.E_REWARD] != total:
+            raise ValueError("state['episode']: its reward is not the sum of its terms")
+        lo = -(w[0] * ep[T.E_QE] + w[1] * ep[T.E_NUV] + w[2] * ep[T.E_NUP] + w[3] * k * move)
+        hi = (w[4] * ep[T.E_GRASPED] + w[5] * min(ep[T.E_IN3], self.task.table[T.W_HOLD_N])
+              + w[6] * ep[T.E_RELEASED])
+        slack = 1e-9 * (1.0 + abs(lo) + abs(hi))
+        if not lo - slack <= ep[T.E_RETURN] <= hi + slack:
+            raise ValueError(f"state['episode']: its return {float(ep[T.E_RETURN])!r} lies "
+                             f"outside [{lo:.6g}, {hi:.6g}], what its {k} samples can earn")
+
+    def config(self) -> dict:
+        """What a snapshot shares with the env it is restored into, beside the parameters:
+        the plan's object, the fingers, the observation, the reward and the sensing."""
+        sim = self.sim
+        return {"planned_object": self.planned_object, "participating": self.participating,
+                "lookahead": self.lookahead, "reward_weights": dict(self.weights),
+                "detection": sim.detection, "integrator": sim.integrator,
+                "sensor_noise": tuple(sim.noise), "detection_delay": sim.detection_delay,
+                "detector_model_error": sim.detector_model_error}
 
     def __getstate__(self):
         d = self.__dict__.copy()

@@ -376,7 +376,9 @@ class FluidGripEnv(gym.Env):
 
     def set_state(self, s: dict) -> None:
         """Restore a snapshot of `get_state()`. Every entry is checked (keys, types, shapes,
-        dtypes, finiteness, the object's fit) before anything changes, so a bad snapshot leaves
+        dtypes, finiteness, the object's fit, the plant's physical bounds, the record's and the
+        monitor's consistency with each other and with the sample count, the env's
+        configuration: `EnvCore.check_state`) before anything changes, so a bad snapshot leaves
         the env as it was. This is the unwrapped env's method: on a `gym.make` env use
         `fluidgrip_env.set_state(env, s)`, which also restores the TimeLimit's step count."""
         self.core.check_state(s, extra=("rng",))

@@ -29,6 +29,9 @@ class ObjectSource:
 
     def apply(self, options: dict | None) -> None:
         """A reset's `options` (only "scenario" is accepted)."""
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict such as {{'scenario': 3}} or None, got "
+                            f"{options!r}")
         if options:
             unknown = set(options) - {"scenario"}
             if unknown:

@@ -170,6 +170,9 @@ class FluidGripVectorEnv(VectorEnv):
             if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer))
                                   or s < 0):
                 raise ValueError(f"seed[{i}] must be None or an int >= 0, got {s!r}")
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict such as {{'scenario': 3}} or None, got "
+                            f"{options!r}")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is not None:  # Gymnasium's partial reset: only the rows where the mask is set

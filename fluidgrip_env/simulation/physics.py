@@ -212,6 +212,9 @@ class GraspSimulation:
         if isinstance(v0, bool) or not isinstance(v0, (int, float, np.integer, np.floating)):
             raise TypeError(f"state['v0'] must be a real number, got {v0!r}")
         check_range("state['v0']", v0, 0.0, math.inf, hi_open=True)
+        if not (np.abs(s["obj0"]) <= POSITION_BOUND).all():
+            raise ValueError(f"state['obj0'] must be an object position within "
+                             f"+-{POSITION_BOUND:g} m, got {s['obj0']!r}")
         self.check_physical(s["x"], "state['x']")
         obj = s["object"]
         if not isinstance(obj, ObjectParams):
@@ -237,6 +240,18 @@ class GraspSimulation:
             if not (value <= bound).all():
                 raise ValueError(f"{name}: {what} {float(value.max()):.3g} {unit} passes its "
                                  f"bound {bound:g} {unit}")
+        # what no step can leave: the object within ObjectParams' positions, no chamber holding
+        # less than no fluid
+        position = np.abs(np.concatenate([v["ox"], v["oy"]]))
+        if not (position <= POSITION_BOUND).all():
+            raise ValueError(f"{name}: object position {float(position.max()):.3g} m from the "
+                             f"origin passes its bound {POSITION_BOUND:g} m")
+        if not (v["volume"] >= 0.0).all():
+            raise ValueError(f"{name}: chamber fluid volume {float(v['volume'].min()):.3g} m³ "
+                             "is below 0")
+
+
+POSITION_BOUND = 0.5  # m, |x| and |y| of an object: ObjectParams' accepted positions
 
 
 def check_arrays(s: dict, arrays: dict) -> None:
