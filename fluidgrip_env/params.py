@@ -273,7 +273,7 @@ class ControllerParams:
             raise ValueError(f"ControllerParams.bumpless_hold must be True or False, got "
                              f"{self.bumpless_hold!r}")
         # below the smallest hold torque of Table I (M_hold ~0.08 M_grasp), which must press
-        check_range("ControllerParams.release_band", self.release_band, 0.0, 0.06)
+        check_range("ControllerParams.release_band", self.release_band, 0.0, 0.3)
         check_range("ControllerParams.torque_deadband", self.torque_deadband, 0.0, 1.0)
         check_range("ControllerParams.compliance_raise", self.compliance_raise, 0.0, 10.0)
         _check_fields(self, {"angle_tolerance": (0.0, 1.0), "torque_overshoot": (0.0, math.pi),

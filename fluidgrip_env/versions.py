@@ -94,24 +94,51 @@ V7_GAINS = {
     "controller.torque_overshoot": 0.366,  # rad (21.0 deg)
     "controller.valve_min_duty": 0.0317,
 }
-V7_CHANGES = {**V6_CHANGES, **V7_STRUCTURE, **V7_GAINS}
+# FluidGrip-v7's press and release: Table I's phase-2 press M_hold a fifth of the planned M_grasp,
+# and a torque reference counts as zero below the lower edge of that press's tolerance band,
+# 0.2 (1 - torque_tolerance_rel 0.258) = 0.148 of M_grasp: a reference nudged by a few percent of
+# M_grasp is then read neither as a press nor as a release (docs/calibration.md)
+V7_PRESS = {
+    "proximal.hold_torque": 0.01,   # N m: 0.2 of the planned M_grasp 0.05
+    "distal.hold_torque": 0.00375,  # N m: 0.2 of 0.019
+    "controller.release_band": 0.14,
+}
+V7_CHANGES = {**V6_CHANGES, **V7_STRUCTURE, **V7_GAINS, **V7_PRESS}
+
+
+# "proximal.field" and "distal.field" change that joint of every finger (FingerParams.joints)
+JOINTS = {"proximal": 0, "distal": 1}
 
 
 def with_changes(changes: dict, base: GripperParams | None = None) -> GripperParams:
     """`base` (default: the defaults) with `changes` applied: {"group.field": value}, a list
-    standing for a tuple; an unknown group or field is refused in one line."""
+    standing for a tuple (`JOINTS` name a joint of every finger); an unknown group or field is
+    refused in one line."""
     base = base or GripperParams()
     groups: dict[str, dict] = {}
+    joints: dict[int, dict] = {}
     for key, value in changes.items():
         group, _, name = str(key).partition(".")
+        if group in JOINTS:
+            if name not in {f.name for f in dataclasses.fields(base.fingers[0].joints[0])}:
+                raise ValueError(f"a joint's change must name one of JointParams' fields, got "
+                                 f"{key!r}")
+            joints.setdefault(JOINTS[group], {})[name] = value
+            continue
         sub = getattr(base, group, None) if name else None
         if not dataclasses.is_dataclass(sub) or name not in {f.name for f in
                                                               dataclasses.fields(sub)}:
             raise ValueError(f"a parameter change must name 'group.field' of GripperParams, "
                              f"got {key!r}")
         groups.setdefault(group, {})[name] = tuple(value) if isinstance(value, list) else value
-    return dataclasses.replace(base, **{g: dataclasses.replace(getattr(base, g), **kv)
-                                        for g, kv in groups.items()})
+    out = dataclasses.replace(base, **{g: dataclasses.replace(getattr(base, g), **kv)
+                                       for g, kv in groups.items()})
+    if joints:
+        fingers = tuple(dataclasses.replace(f, joints=tuple(
+            dataclasses.replace(j, **joints.get(i, {})) for i, j in enumerate(f.joints)))
+            for f in out.fingers)
+        out = dataclasses.replace(out, fingers=fingers)
+    return out
 
 
 # each id's changes on the defaults, oldest first

@@ -81,8 +81,9 @@ def test_a_finger_asked_to_press_seeks_the_contact():
     """The guarded move: asked to press (M_s > 0) without a detected contact, its angle 1 deg
     short of phi_s (inside the dead band), a finger closes under v7; under v6 it rests there
     (the deadlock of a waiting finger that lost its contact, docs/calibration.md)."""
-    phi_s, m_s = np.full(4, 0.3), np.array([0.004, 0.0015, 0.004, 0.0015])  # M_hold
+    phi_s = np.full(4, 0.3)
     for params, closes in ((V7, True), (V6, False)):
+        m_s = np.array([j.hold_torque for f in params.fingers for j in f.joints])  # M_hold
         packed, cs, view, uv, cw = _kernel(params)
         view["phim"][:] = phi_s - 1.0 * DEG
         up = control(cs, packed.joint, packed.scalar, packed.finger_of, phi_s, m_s, uv, cw)
@@ -116,7 +117,7 @@ def test_a_torque_reference_inside_the_release_band_counts_as_zero():
     up, _ = commands(0.6 * mg)  # well above the estimate: fills
     assert up > 0.0
     with pytest.raises(ValueError, match=r"ControllerParams.release_band must be finite and in"):
-        ControllerParams(release_band=0.2)
+        ControllerParams(release_band=0.5)
 
 
 def test_a_small_torque_bias_no_longer_blocks_the_release():

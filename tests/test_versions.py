@@ -47,9 +47,15 @@ def test_each_id_runs_with_its_parameters():
         vec.close()
     for v in (PARAMS["FluidGrip-v5"], PARAMS["FluidGrip-v6"], PARAMS["FluidGrip-v7"]):
         assert v.plan.hold == ("torque", "posture") and v.detection.blank_open_valve
-    # v7 is v6's plant and sample with the controller's structure and gains changed
+    # v7 is v6's plant and sample with the controller's structure and gains and Table I's
+    # phase-2 press changed
     v6, v7 = PARAMS["FluidGrip-v6"], PARAMS["FluidGrip-v7"]
-    assert dataclasses.replace(v7, controller=v6.controller, metrics=v6.metrics) == v6
+    assert dataclasses.replace(v7, controller=v6.controller, metrics=v6.metrics,
+                               fingers=v6.fingers) == v6
+    assert [j.hold_torque for f in v7.fingers for j in f.joints] == [0.01, 0.00375] * 2
+    assert all(dataclasses.replace(j7, hold_torque=j6.hold_torque) == j6
+               for f7, f6 in zip(v7.fingers, v6.fingers, strict=True)
+               for j7, j6 in zip(f7.joints, f6.joints, strict=True))
     assert v7.controller.bumpless_hold and v7.controller.valve_min_duty < 1.0
     # v6 keeps v5's integration step (RK4 at t_a / substeps), only the sample is longer
     v5, v6 = PARAMS["FluidGrip-v5"].sim, PARAMS["FluidGrip-v6"].sim

@@ -207,9 +207,10 @@ class FluidGripEnv(gym.Env):
     - v7: v6 with a controller that holds in a region of its gains (`versions.V7_CHANGES`;
       docs/model.md, "FluidGrip-v7"): each valve's pulse sized to its own joint, a bumpless
       one-sided posture hold with a guarded approach, an explicit release (a torque reference
-      within `ControllerParams.release_band` of M_grasp counts as zero) and one sample of slack
-      in the hold criterion (`MetricParams.hold_slack`); gains calibrated on the worst case
-      over their +-10 % stencil (scripts/fit_robustness.py).
+      within `ControllerParams.release_band` of M_grasp counts as zero, below Table I's
+      phase-2 press of a fifth of M_grasp) and one sample of slack in the hold criterion
+      (`MetricParams.hold_slack`); gains calibrated on the worst case over their +-10 %
+      stencil (scripts/fit_robustness.py).
     - v6: v5's structure at a sample time of 0.1 s (35 samples an episode), with the gains and
       pads refitted there (`versions.V6_CHANGES`; docs/model.md): 63 of the paper's 72 Table
       III/IV entries (v5: 43), every valve and pump count of Tables III/IV within a factor of 2;
