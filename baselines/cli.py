@@ -583,7 +583,7 @@ def main(argv=None) -> int:
         _silence_stdout()
         return 141
     except sqlite3.Error as exc:  # a sweep's store: its transactions roll back whole
-        print(f"error: {args.out}/results.sqlite: cannot write the results "
+        print(f"error: {getattr(args, 'out', '.')}/results.sqlite: cannot write the results "
               f"({(str(exc).splitlines() or ['?'])[0]}); what was stored before stays",
               file=sys.stderr)
         return 1

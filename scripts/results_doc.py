@@ -174,7 +174,7 @@ def learned() -> list[str]:
 
 
 # the folders of the learned agents paired with the Petri net (issue 34), newest id first
-PAIRED = ("learned/v6", "learned/v5")
+PAIRED = ("learned/v7", "learned/v6", "learned/v5")
 
 
 def learned_paired(folder: str) -> list[str]:
@@ -361,15 +361,28 @@ def headline() -> str:
                   None)
     if newest is not None:
         d = _load(f"{newest}/benchmark.json")
-        rows = [r for r in d["paired"] if r["member"] == "pooled"]
-        if rows:
+        groups = [r["group"] for r in d["paired"] if r["member"] == "pooled"]
+        if groups:
             text += (f" Learned agents on {d['env_id']} against the Petri net's "
-                     f"{rows[0]['reference_success']:.3f}"
-                     f" on {d['heldout']} held-out objects ({rows[0]['objects'] // d['heldout']}"
-                     " seeds, McNemar): " + "; ".join(
-                         f"{r['group']} {r['success']:.3f}, {r['verdict']} it (p = "
-                         f"{r['p']:.1g})" for r in rows) + ".")
+                     f"{d['paired'][0]['reference_success']:.3f} on {d['heldout']} held-out "
+                     "objects, each seed paired with it (exact McNemar, p < 0.01): "
+                     + "; ".join(_per_seed(d["paired"], g) for g in groups) + ".")
     return f"{HEAD}\n{text}\n{TAIL}"
+
+
+def _per_seed(rows: list[dict], group: str) -> str:
+    """A group's verdicts seed by seed, e.g. "ppo-residual 0.865: loses to it on 5 of 5 seeds
+    (p <= 0.00075 each)"; the unit of evidence is the seed's paired test, not a pool."""
+    seeds = [r for r in rows if r["group"] == group and r["member"] != "pooled"]
+    mean = sum(r["success"] for r in seeds) / len(seeds)
+    parts = []
+    for verdict in ("beats", "loses to", "no significant difference from"):
+        hit = [r for r in seeds if r["verdict"] == verdict]
+        if hit:
+            p = (f" (p <= {max(r['p'] for r in hit):.2g} each)"
+                 if verdict in ("beats", "loses to") else "")
+            parts.append(f"{verdict} it on {len(hit)} of {len(seeds)} seeds{p}")
+    return f"{group} {mean:.3f}: " + ", ".join(parts)
 
 
 def generate() -> str:
