@@ -24,6 +24,7 @@ from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.paired import compare, format_paired
 from fluidgrip_env.baselines.results_store import atomic_write, save_figure
 from fluidgrip_env.baselines.sb3_models import sidecar
+from fluidgrip_env.policies.residual import DEFAULT_SCALE
 
 BENCH_SEED = 2_000_000
 METRICS = ("success", "failed", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")
@@ -59,13 +60,27 @@ def check_out(out: str, overwrite: bool) -> None:
 
 def check_runs(run_dirs: list[str]) -> None:
     """ValueError naming the first run folder that is missing or holds no `fluidgrip train`
-    run."""
+    run, or two runs under one label (`member_labels`)."""
     for d in run_dirs:
         if not os.path.isdir(d):
             raise ValueError(f"--runs {d}: no such folder")
         if sidecar(os.path.join(d, "model.zip")).get("train") is None:
             raise ValueError(f"--runs {d}: no train.json beside model.zip (not a `fluidgrip "
                              "train` run)")
+    member_labels({d: sidecar(os.path.join(d, "model.zip"))["train"] for d in run_dirs})
+
+
+def member_labels(metas: dict) -> dict:
+    """(group, "seed<N>") -> run folder of every run; ValueError where two runs share one:
+    the paired test holds one member per object and label."""
+    labels: dict[tuple, str] = {}
+    for d, meta in metas.items():
+        label = (run_group(meta), f"seed{meta.get('seed')}")
+        if label in labels:
+            raise ValueError(f"--runs {labels[label]} and {d} are both {label[0]} "
+                             f"{label[1]}; benchmark them into different --out folders")
+        labels[label] = d
+    return labels
 
 
 def wilson(k: float, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -163,13 +178,13 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
         if meta.get("env_id", env_id) != env_id:
             raise ValueError(f"--runs {d} was trained on {meta['env_id']}, not {env_id}; "
                              f"benchmark it with --env {meta['env_id']}")
+    labels = member_labels(metas)
     check_out(out, overwrite)
     os.makedirs(out, exist_ok=True)
     objects = heldout_objects(n_heldout, heldout_seed)
     policies = [(name, name, name) for name in scripted]
-    for d, meta in metas.items():
-        group = run_group(meta)
-        policies.append((os.path.join(d, "model.zip"), group, f"seed{meta['seed']}"))
+    for label, d in labels.items():
+        policies.append((os.path.join(d, "model.zip"), *label))
     tasks = [(name, group, member, subset, scen, env_id) for name, group, member in policies
              for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]
     t0 = time.perf_counter()
@@ -272,7 +287,10 @@ def run_group(meta: dict) -> str:
     k = meta.get("frame_stack") or 1
     if meta.get("dagger") and meta.get("timesteps") == 0:  # no RL step: the clone alone
         return f"dagger-{mode}" + (f"-fs{k}" if k > 1 else "")
+    scale = meta.get("residual_scale")
     return (meta["algo"] + ("" if mode == "reference" else f"-{mode}")
+            + (f"-r{scale:g}" if mode == "residual" and scale not in (None, DEFAULT_SCALE)
+               else "")
             + (f"-fs{k}" if k > 1 else "") + ("-dagger" if meta.get("dagger") else ""))
 
 

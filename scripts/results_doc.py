@@ -365,7 +365,7 @@ def headline() -> str:
         if groups:
             text += (f" Learned agents on {d['env_id']} against the Petri net's "
                      f"{d['paired'][0]['reference_success']:.3f} on {d['heldout']} held-out "
-                     "objects, each seed paired with it (exact McNemar, p < 0.01): "
+                     "objects (exact McNemar per seed): "
                      + "; ".join(_per_seed(d["paired"], g) for g in groups) + ".")
     return f"{HEAD}\n{text}\n{TAIL}"
 

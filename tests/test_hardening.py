@@ -362,3 +362,26 @@ def test_no_worker_process_without_a_task(tmp_path, capsys, monkeypatch):
     # one cell of one policy: one task, whatever --workers asks
     assert main(["sweep", "--radius-cm", "1.5", "--x-cm", "0", "--policy", "petri-net",
                  "--workers", "8", "--no-progress", "--out", str(tmp_path)]) == 0
+
+
+def test_two_runs_under_one_label_are_refused_and_scales_are_named_apart(tmp_path, capsys):
+    import json
+
+    from fluidgrip_env.baselines.benchmark import run_group
+
+    meta = {"algo": "ppo", "action_mode": "residual", "seed": 0, "env_id": "FluidGrip-v7"}
+    assert run_group({**meta, "residual_scale": 0.25}) == "ppo-residual"
+    assert run_group({**meta, "residual_scale": 0.1}) == "ppo-residual-r0.1"
+    runs = []
+    for name, steps in (("a", 20000), ("b", 5000)):  # one recipe and seed, two budgets
+        d = tmp_path / name
+        d.mkdir()
+        (d / "train.json").write_text(json.dumps({**meta, "timesteps": steps,
+                                                  "residual_scale": 0.25}))
+        runs.append(str(d))
+    out = tmp_path / "out"
+    assert main(["benchmark", "--runs", *runs, "--heldout", "2", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == (f"error: --runs {runs[0]} and {runs[1]} are both "
+                                       "ppo-residual seed0; benchmark them into different --out "
+                                       "folders\n")
+    assert not out.exists()  # refused before anything is made
