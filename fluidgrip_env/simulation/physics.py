@@ -240,8 +240,8 @@ class GraspSimulation:
             if not (value <= bound).all():
                 raise ValueError(f"{name}: {what} {float(value.max()):.3g} {unit} passes its "
                                  f"bound {bound:g} {unit}")
-        # what no step can leave: the object within ObjectParams' positions, no chamber holding
-        # less than no fluid
+        # what no step leaves: the object within ObjectParams' positions (it moves only where
+        # the fingers reach it, within 0.1 m of the origin), no chamber with negative fluid
         position = np.abs(np.concatenate([v["ox"], v["oy"]]))
         if not (position <= POSITION_BOUND).all():
             raise ValueError(f"{name}: object position {float(position.max()):.3g} m from the "
