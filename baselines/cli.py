@@ -42,6 +42,26 @@ def _entry(c, key, fmt, ours) -> str:
     return f"{format(e['ours'], fmt)}/{format(e['paper'], fmt)} {rel}{'' if e['within'] else '*'}"
 
 
+def _summary(records, policy: str) -> str:
+    """One policy's episodes in a line: success with its Wilson 95 % interval, the means of
+    Q_e, n_uV, n_uP and the object's movement."""
+    from fluidgrip_env.baselines.benchmark import wilson
+
+    ok = [r for r in records if "failure" not in r]
+    k, n = sum(bool(r.get("is_success")) for r in records), len(records)  # failed: no grasp
+    lo, hi = wilson(k, n)
+
+    def mean(key):
+        return sum(r[key] for r in ok) / len(ok)
+
+    head = f"{policy}: success {k}/{n} = {k / n:.3f} [{lo:.3f}, {hi:.3f}] (Wilson 95 %)"
+    if not ok:
+        return head + "; every episode failed (left the physical bounds)"
+    of = "" if len(ok) == n else f" (over the {len(ok)} episodes that did not fail)"
+    return (f"{head}; means{of} Q_e {mean('q_e'):.2f}, n_uV {mean('n_uv'):.1f}, "
+            f"n_uP {mean('n_up'):.1f}, movement {mean('moved_cm'):.2f} cm")
+
+
 def _phases(ph) -> str:
     return "".join(str(p) for p in ph) or "-"
 
@@ -51,23 +71,29 @@ LEGEND = ("each cell: ours/paper, then xR, our ratio to the paper (counts, Q_e),
           "equal phases")
 
 
+TITLES = {"petri-net": ("Table III: with low-level coordination", "With low-level coordination"),
+          "no-coordination": ("Table IV: without coordination", "Without coordination")}
+
+
 def format_tables(records) -> str:
-    """Tables III/IV beside the paper's, within 100 columns: ours/paper and ratio (counts, Q_e)
-    or difference (cm), '*' where outside the tolerance; then our own columns per scenario."""
-    lines = [LEGEND, ""]
+    """Tables III/IV beside the paper's, within 100 columns (wider only for long object
+    labels): ours/paper and ratio (counts, Q_e) or difference (cm), '*' where outside the
+    tolerance; then our own columns per object. Objects that are not Table II's scenarios get
+    no paper columns and a closing summary per policy (`_summary`)."""
+    paper_run = any(paper_comparison(r) is not None for r in records)
+    lines = [LEGEND, ""] if paper_run else []
+    w = max([4, *(len(str(r["scenario"])) for r in records)])
     policies = list(dict.fromkeys(r["policy"] for r in records))
     for pol in policies:
-        title = {"petri-net": "Table III: with low-level coordination (petri-net)",
-                 "no-coordination": "Table IV: without coordination (no-coordination)"}.get(
-            pol, f"Policy {pol}")
-        lines.append(title)
-        lines.append(f"{'scen':>4} {'phases':<13} {'n_uP':>12} {'n_uV':>13} {'dx cm':>16} "
+        table, plain = TITLES.get(pol, (f"Policy {pol}", f"Policy {pol}"))
+        lines.append(f"{table if paper_run else plain} ({pol})" if pol in TITLES else table)
+        lines.append(f"{'scen':>{w}} {'phases':<13} {'n_uP':>12} {'n_uV':>13} {'dx cm':>16} "
                      f"{'dy cm':>16} {'Q_e':>18}")
-        lines.append("-" * 98)
+        lines.append("-" * (94 + w))
         ours = []
         for r in (r for r in records if r["policy"] == pol):
             if "failure" in r:
-                lines.append(f"{str(r['scenario']):>4} FAILED at k = {r['k']}: {r['failure']}")
+                lines.append(f"{str(r['scenario']):>{w}} FAILED at k = {r['k']}: {r['failure']}")
                 continue
             c = paper_comparison(r)
             ph = _phases(r["phases"])
@@ -75,16 +101,19 @@ def format_tables(records) -> str:
                 ph += "/" + _phases(c["phases"]["paper"]) + ("" if c["phases"]["within"]
                                                              else "*")
             lines.append(
-                f"{str(r['scenario'])[:4]:>4} {ph:<13} {_entry(c, 'n_up', 'g', r['n_up']):>12} "
+                f"{str(r['scenario']):>{w}} {ph:<13} {_entry(c, 'n_up', 'g', r['n_up']):>12} "
                 f"{_entry(c, 'n_uv', 'd', r['n_uv']):>13} "
                 f"{_entry(c, 'dx', '.2f', r['dx_cm']):>16} "
                 f"{_entry(c, 'dy', '.2f', r['dy_cm']):>16} "
                 f"{_entry(c, 'Q_e', '.2f', r['q_e']):>18}")
-            ours.append(f"{str(r['scenario'])[:6]:>6} {'yes' if r['is_success'] else 'no':>7} "
+            ours.append(f"{str(r['scenario']):>{w}} {'yes' if r['is_success'] else 'no':>7} "
                         f"{r['return']:8.2f} {r['push_impulse_ns'] * 1e3:8.1f}")
         if ours:
-            lines += ["", f"{'scen':>6} {'success':>7} {'return':>8} {'push mNs':>8}", *ours]
+            lines += ["", f"{'scen':>{w}} {'success':>7} {'return':>8} {'push mNs':>8}", *ours]
         lines.append("")
+    if any(r["scenario"] not in range(1, 7) for r in records):
+        lines += [_summary([r for r in records if r["policy"] == pol], pol)
+                  for pol in policies] + [""]
     within, total = paper_agreement(records)
     if total:
         lines.append(f"Entries within tolerance of the paper: {within} of {total}")

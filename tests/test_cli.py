@@ -97,3 +97,31 @@ def test_console_script_runs():
                          text=True, check=True).stdout
     recs = [json.loads(x) for x in out.splitlines()]
     assert all(r["phases"] == [1] for r in recs)
+
+
+def test_random_objects_end_with_a_summary_and_no_paper_columns(capsys):
+    from fluidgrip_env.baselines.benchmark import heldout_objects, wilson
+    from fluidgrip_env.baselines.cli import format_tables
+    from fluidgrip_env.baselines.evaluate import evaluate
+
+    assert main(["evaluate", "--scenario", "random", "--episodes", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "Table III" not in out and "ours/paper" not in out  # no paper entries for these
+    assert "With low-level coordination (petri-net)" in out
+    labels = [line.split()[0] for line in out.splitlines() if line.startswith("random-")]
+    # one spelling in both tables: 4 objects x 2 policies x (the metrics row, the success row)
+    assert sorted(labels) == sorted([f"random-{s}" for s in range(4)] * 4)
+    # the summary is the records' own: the same objects as the command's (env seeds 0-3)
+    policies = ["petri-net", "no-coordination"]
+    records = evaluate(policies, heldout_objects(4, start=0), seed=0)
+    for j, r in enumerate(records):
+        r["scenario"] = f"random-{j // 2}"
+    text = format_tables(records)
+    for pol in policies:
+        mine = [r for r in records if r["policy"] == pol]
+        k = sum(bool(r["is_success"]) for r in mine)
+        lo, hi = wilson(k, 4)
+        q_e = sum(r["q_e"] for r in mine) / 4
+        assert f"{pol}: success {k}/4 = {k / 4:.3f} [{lo:.3f}, {hi:.3f}] (Wilson 95 %); " \
+               f"means Q_e {q_e:.2f}, " in text
+        assert f"{pol}: success {k}/4" in out
