@@ -19,6 +19,8 @@ from fluidgrip_env.baselines.results_store import lock_folder
 def test_a_folder_being_written_is_refused_to_a_second_writer(argv, tmp_path, capsys):
     # the lock is the kernel's (flock): a second open file description is refused as another
     # process would be, and the holder's folder is left as it was
+    if argv[0] != "benchmark":
+        pytest.importorskip("stable_baselines3")  # the rl extra: train's module imports SB3
     out = tmp_path / "out"
     held = lock_folder(str(out), "test")
     try:
