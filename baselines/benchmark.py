@@ -58,16 +58,19 @@ def check_out(out: str, overwrite: bool) -> None:
                          "pass --overwrite to replace them, or name another --out")
 
 
-def check_runs(run_dirs: list[str]) -> None:
-    """ValueError naming the first run folder that is missing or holds no `fluidgrip train`
-    run, or two runs under one label (`member_labels`)."""
+def check_runs(run_dirs: list[str]) -> dict:
+    """Each run folder's train.json; ValueError naming the first folder that is missing or
+    holds no `fluidgrip train` run, or two runs under one label (`member_labels`)."""
+    metas = {}
     for d in run_dirs:
         if not os.path.isdir(d):
             raise ValueError(f"--runs {d}: no such folder")
-        if sidecar(os.path.join(d, "model.zip")).get("train") is None:
+        metas[d] = sidecar(os.path.join(d, "model.zip")).get("train")
+        if metas[d] is None:
             raise ValueError(f"--runs {d}: no train.json beside model.zip (not a `fluidgrip "
                              "train` run)")
-    member_labels({d: sidecar(os.path.join(d, "model.zip"))["train"] for d in run_dirs})
+    member_labels(metas)
+    return metas
 
 
 def member_labels(metas: dict) -> dict:
@@ -172,8 +175,7 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
     run must have been trained on (checked before anything is run or written)."""
     if env_id not in ENV_IDS:
         raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
-    check_runs(run_dirs)
-    metas = {d: sidecar(os.path.join(d, "model.zip")).get("train") for d in run_dirs}
+    metas = check_runs(run_dirs)
     for d, meta in metas.items():
         if meta.get("env_id", env_id) != env_id:
             raise ValueError(f"--runs {d} was trained on {meta['env_id']}, not {env_id}; "
