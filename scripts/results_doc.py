@@ -190,9 +190,12 @@ def learned_paired(folder: str) -> list[str]:
            f"From [`benchmarks/{name}`](../benchmarks/{name}) (commands and models: "
            f"[`benchmarks/{folder}/`](../benchmarks/{folder}/README.md)). "
            f"{d['heldout']} held-out random objects (env seeds from {d['heldout_seed']}); each "
-           "policy against the Petri net on the same objects: exact McNemar for success, "
-           "paired 95 % CIs of the differences.", "",
-           "| policy | member | success (Petri net) | only it / only the Petri net | p | "
+           "policy against the Petri net on the same objects: exact McNemar for a seed's "
+           "success, paired 95 % CIs of the differences; a pooled row counts objects, each "
+           "object's mean over the seeds against the Petri net's episode on it (the exact "
+           "sign-flip permutation test, the CIs over the objects).", "",
+           "| policy | member | success (Petri net) | objects it / the Petri net grasps more "
+           "often | p | "
            "verdict | ΔQ_e | Δmovement cm | Δn_uV |", "|---" * 9 + "|"]
     for r in d["paired"]:
         diffs = " | ".join(f"{r[f'd_{m}']:+.2f} [{r[f'd_{m}_lo']:+.2f}, {r[f'd_{m}_hi']:+.2f}]"
@@ -200,9 +203,15 @@ def learned_paired(folder: str) -> list[str]:
         out.append(f"| {r['group']} | {r['member']} | {r['success']:.3f} "
                    f"({r['reference_success']:.3f}) | {r['only']} / {r['only_reference']} | "
                    f"{r['p']:.2g} | {r['verdict']} the Petri net | {diffs} |")
-    return [*out, "", "In words: " + "; ".join(
-        f"{r['group']} ({r['member']}) {r['verdict']} the Petri net in success "
-        f"(p = {r['p']:.2g})" for r in pooled) + ".", ""]
+    words = []
+    for r in pooled:
+        if r["member"] == "pooled":
+            words.append(_per_seed(d["paired"], r["group"]) + f"; over the objects, "
+                         f"{r['verdict']} it (p = {r['p']:.2g})")
+        else:
+            words.append(f"{r['group']} ({r['member']}) {r['verdict']} the Petri net in "
+                         f"success (p = {r['p']:.2g})")
+    return [*out, "", "In words: " + "; ".join(words) + ".", ""]
 
 
 def sweep() -> list[str]:

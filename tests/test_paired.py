@@ -7,7 +7,13 @@ import math
 import pytest
 
 from fluidgrip_env.baselines.ceiling import RUNS, object_runs, summarise
-from fluidgrip_env.baselines.paired import compare, mcnemar, paired_ci, verdict
+from fluidgrip_env.baselines.paired import (
+    compare,
+    mcnemar,
+    paired_ci,
+    sign_flip_test,
+    verdict,
+)
 from fluidgrip_env.scenarios import SCENARIOS
 from fluidgrip_env.versions import LATEST
 
@@ -50,8 +56,10 @@ def test_compare_pairs_each_member_and_the_pool_with_the_reference_on_the_same_o
     assert list(got) == ["seed0", "seed1", "pooled"]
     assert (got["seed0"]["only"], got["seed0"]["only_reference"]) == (5, 0)
     assert (got["seed1"]["only"], got["seed1"]["only_reference"]) == (0, 1)
+    # pooled per object: objects 0-3 both seeds and the Petri net, object 4 one seed of two
+    # against the Petri net's success (below), objects 5-9 one of two against its failure
     assert (got["pooled"]["only"], got["pooled"]["only_reference"]) == (5, 1)
-    assert got["pooled"]["objects"] == 20
+    assert got["pooled"]["objects"] == 10  # objects, not seeds x objects
     assert got["seed0"]["d_q_e"] == pytest.approx(-1.0)
     # the failed episode (NaN) leaves its pair out of the difference
     assert got["seed1"]["d_q_e"] == pytest.approx(1.0)
@@ -59,6 +67,45 @@ def test_compare_pairs_each_member_and_the_pool_with_the_reference_on_the_same_o
         compare([r for r in rows if not (r["group"] == "petri-net" and r["object"] == 3)])
     with pytest.raises(ValueError, match="no 'petri-net' episodes"):
         compare([r for r in rows if r["group"] != "petri-net"])
+
+
+def test_copies_of_one_model_as_seeds_add_no_evidence_to_the_pool():
+    ref = [_row("petri-net", "petri-net", i, i % 3 != 0) for i in range(30)]
+    model = [i % 2 == 0 for i in range(30)]
+    one = compare(ref + [_row("ppo", "seed0", i, s) for i, s in enumerate(model)])
+    three = compare(ref + [_row("ppo", f"seed{k}", i, s) for k in range(3)
+                           for i, s in enumerate(model)])
+    pooled = next(r for r in three if r["member"] == "pooled")
+    assert pooled["objects"] == 30
+    assert (pooled["only"], pooled["only_reference"]) == (one[0]["only"], one[0]["only_reference"])
+    # the exact null sum of +-1 over the discordant objects is McNemar's binomial (float sums)
+    assert pooled["p"] == pytest.approx(one[0]["p"], rel=1e-12)
+    assert all(r["p"] == pytest.approx(one[0]["p"], rel=1e-12) for r in three)
+
+
+def test_the_sign_flip_test_is_exact_against_enumerating_every_flip():
+    import itertools
+
+    own = [1.0, 0.5, 0.5, 0.0, 1.0, 0.5, 1.0]  # two members
+    ref = [0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0]
+    d = [2 * (a - b) for a, b in zip(own, ref, strict=True)]
+    observed = abs(sum(d))
+    flips = list(itertools.product((1, -1), repeat=len(d)))
+    p = sum(abs(sum(s * x for s, x in zip(f, d, strict=True))) >= observed
+            for f in flips) / len(flips)
+    t = sign_flip_test(own, ref, 2)
+    assert t["p"] == pytest.approx(p, rel=1e-12)
+    assert (t["only"], t["only_reference"]) == (4, 2)
+    with pytest.raises(ValueError, match="fraction of 2 members"):
+        sign_flip_test([0.3], [0.0], 2)
+
+
+def test_a_pool_pairs_objects_that_every_member_ran():
+    rows = [_row("petri-net", "petri-net", i, True) for i in range(4)]
+    rows += [_row("ppo", "seed0", i, True) for i in range(4)]
+    rows += [_row("ppo", "seed1", i, True) for i in range(3)]
+    with pytest.raises(ValueError, match="object 3 was not run once by each of its 2 members"):
+        compare(rows)
 
 
 def test_the_ceiling_is_any_run_and_the_gap_is_the_plans():
