@@ -16,6 +16,7 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,8 +24,10 @@ from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.paired import compare, format_paired
 from fluidgrip_env.baselines.results_store import atomic_write, save_figure
-from fluidgrip_env.baselines.sb3_models import sidecar
-from fluidgrip_env.policies.residual import DEFAULT_SCALE
+from fluidgrip_env.baselines.specs import SCRIPTED, check_labels, resolve, run_group
+
+__all__ = ["BenchmarkResult", "compare_policies", "resolve_policies", "run_benchmark",
+           "run_group"]
 
 BENCH_SEED = 2_000_000
 METRICS = ("success", "failed", "phase2", "q_e", "n_uv", "n_up", "movement_cm", "return")
@@ -58,32 +61,24 @@ def check_out(out: str, overwrite: bool) -> None:
                          "pass --overwrite to replace them, or name another --out")
 
 
-def check_runs(run_dirs: list[str]) -> dict:
-    """Each run folder's train.json; ValueError naming the first folder that is missing or
-    holds no `fluidgrip train` run, or two runs under one label (`member_labels`)."""
-    metas = {}
-    for d in run_dirs:
-        if not os.path.isdir(d):
-            raise ValueError(f"--runs {d}: no such folder")
-        metas[d] = sidecar(os.path.join(d, "model.zip")).get("train")
-        if metas[d] is None:
-            raise ValueError(f"--runs {d}: no train.json beside model.zip (not a `fluidgrip "
-                             "train` run)")
-    member_labels(metas)
-    return metas
-
-
-def member_labels(metas: dict) -> dict:
-    """(group, "seed<N>") -> run folder of every run; ValueError where two runs share one:
-    the paired test holds one member per object and label."""
-    labels: dict[tuple, str] = {}
-    for d, meta in metas.items():
-        label = (run_group(meta), f"seed{meta.get('seed')}")
-        if label in labels:
-            raise ValueError(f"--runs {labels[label]} and {d} are both {label[0]} "
-                             f"{label[1]}; benchmark them into different --out folders")
-        labels[label] = d
-    return labels
+def resolve_policies(policies: list, env_id: str = LATEST,
+                     action_mode: str | None = None) -> list:
+    """Every policy's `specs.PolicySpec`, checked before anything is run or written: each one
+    exists and is no scripted baseline (those always run), no two share a label, and every
+    saved model was trained on `env_id`."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
+    specs = [resolve(p, action_mode) for p in policies]
+    for s in specs:
+        if s.kind == "scripted":
+            raise ValueError(f"--policy {s.text}: the scripted baselines ({', '.join(SCRIPTED)}) "
+                             "are benchmarked always; name only the other policies")
+        trained_on = s.record.get("env_id", env_id)
+        if trained_on != env_id:
+            raise ValueError(f"--policy {s.text} was trained on {trained_on}, not {env_id}; "
+                             f"benchmark it with --env {trained_on}")
+    check_labels([resolve(n) for n in SCRIPTED] + specs)
+    return specs
 
 
 def wilson(k: float, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -163,44 +158,104 @@ def _mean(values) -> float:
 
 
 def _task(args) -> list[dict]:
-    name, group, member, subset, scen, env_id = args
-    return [flatten(rec, group, member, subset, i)
-            for i, rec in enumerate(evaluate([name], scen, seed=0, env_id=env_id))]
+    """One policy on one set: (policy, group, member, set, what, env_id, model), where `what`
+    is a list of scenarios, or (n, seed) for held-out objects evaluated in batches."""
+    policy, group, member, subset, what, env_id, model = args
+    spec = resolve(policy, (model or {}).get("action_mode"))
+    if isinstance(what, tuple):
+        from fluidgrip_env.baselines.batched import batched_records
+
+        recs = batched_records(spec, *what, env_id=env_id, model=model)
+    else:
+        recs = evaluate([spec], what, seed=0, env_id=env_id, model=model)
+    return [flatten(rec, group, member, subset, i) for i, rec in enumerate(recs)]
 
 
-def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petri-net",
-                  "no-coordination"), workers: int = 1, overwrite: bool = False,
-                  env_id: str = LATEST, heldout_seed: int = BENCH_SEED) -> list[dict]:
-    """Every policy on the paper's scenarios and on held-out objects of `env_id`, which every
-    run must have been trained on (checked before anything is run or written)."""
-    if env_id not in ENV_IDS:
-        raise ValueError(f"--env must be one of {', '.join(ENV_IDS)}, got {env_id!r}")
-    metas = check_runs(run_dirs)
-    for d, meta in metas.items():
-        if meta.get("env_id", env_id) != env_id:
-            raise ValueError(f"--runs {d} was trained on {meta['env_id']}, not {env_id}; "
-                             f"benchmark it with --env {meta['env_id']}")
-    labels = member_labels(metas)
-    check_out(out, overwrite)
-    os.makedirs(out, exist_ok=True)
+@dataclass
+class BenchmarkResult:
+    """Every episode (`records`: flatten's rows), the per-group `summary` (aggregate) and the
+    `paired` verdicts against the Petri net on the held-out objects (paired.compare)."""
+
+    records: list[dict]
+    summary: list[dict]
+    paired: list[dict]
+    wall_s: float
+
+
+def compare_policies(policies: list, n_heldout: int, env_id: str = LATEST, *,
+                     heldout_seed: int = BENCH_SEED, workers: int = 1,
+                     model: dict | None = None, scripted=SCRIPTED, batched: bool = True,
+                     progress=None) -> BenchmarkResult:
+    """Every policy (a SPEC of `specs.resolve`, or a Python policy object, class or factory)
+    and the scripted baselines on the six Table II scenarios and on `n_heldout` held-out random
+    objects (env seeds from `heldout_seed`), each paired with the Petri net on the same objects.
+    Saved models run the held-out objects in batches (`batched`) unless `batched` is False.
+    `model`: how saved models load (action_mode, vecnormalize). `progress(task)` is called as
+    each policy finishes a set, with its group, member, set, episodes and the totals so far.
+    Strings go to `workers` processes; Python objects run in this one."""
+    from fluidgrip_env.baselines.batched import batchable
+
+    specs = resolve_policies(policies, env_id, (model or {}).get("action_mode"))
     objects = heldout_objects(n_heldout, heldout_seed)
-    policies = [(name, name, name) for name in scripted]
-    for label, d in labels.items():
-        policies.append((os.path.join(d, "model.zip"), *label))
-    tasks = [(name, group, member, subset, scen, env_id) for name, group, member in policies
-             for subset, scen in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", objects))]
+    entries = [(name, name, name) for name in scripted] + [
+        (p if isinstance(p, str) else s, s.group, s.member) for p, s in zip(policies, specs,
+                                                                           strict=True)]
+    tasks = []
+    for (policy, group, member), spec in zip(entries, [None] * len(scripted) + specs,
+                                             strict=True):
+        heldout = ((n_heldout, heldout_seed) if batched and spec is not None and batchable(spec)
+                   else objects)
+        for subset, what in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", heldout)):
+            tasks.append((policy, group, member, subset, what, env_id, model))
+    total = sum(6 if t[3] == "paper" else n_heldout for t in tasks)
     t0 = time.perf_counter()
-    if min(workers, len(tasks)) > 1:
+    parts: list = [None] * len(tasks)
+    done = 0
+
+    def finished(i: int, part: list) -> None:
+        nonlocal done
+        parts[i] = part
+        done += len(part)
+        if progress is not None:
+            _, group, member, subset, *_ = tasks[i]
+            progress({"group": group, "member": member, "set": subset, "episodes": len(part),
+                      "success": float(np.mean([r["success"] for r in part])) if part else 0.0,
+                      "done": done, "total": total, "wall_s": time.perf_counter() - t0})
+
+    remote = [i for i, t in enumerate(tasks) if isinstance(t[0], str)]
+    local = [i for i, t in enumerate(tasks) if not isinstance(t[0], str)]
+    if min(workers, len(remote)) > 1:
         from multiprocessing import get_context
 
-        with get_context("spawn").Pool(min(workers, len(tasks))) as pool:
-            parts = pool.map(_task, tasks, chunksize=1)
+        with get_context("spawn").Pool(min(workers, len(remote))) as pool:
+            for i, part in zip(remote, pool.imap(_task, [tasks[i] for i in remote]),
+                               strict=True):
+                finished(i, part)
     else:
-        parts = [_task(t) for t in tasks]
+        for i in remote:
+            finished(i, _task(tasks[i]))
+    for i in local:
+        finished(i, _task(tasks[i]))
     rows = [r for part in parts for r in part]  # task order: identical for any worker count
     wall = time.perf_counter() - t0
-    summary = aggregate(rows)
     paired = compare(rows) if "petri-net" in scripted else []
+    return BenchmarkResult(rows, aggregate(rows), paired, wall)
+
+
+def run_benchmark(policies: list, n_heldout: int, out: str, scripted=SCRIPTED,
+                  workers: int = 1, overwrite: bool = False, env_id: str = LATEST,
+                  heldout_seed: int = BENCH_SEED, model: dict | None = None,
+                  batched: bool = True, progress=None) -> list[dict]:
+    """`compare_policies` written into `out` (records.csv, summary.csv and .md, paired.csv,
+    benchmark.json, the figures); returns the summary. Everything is checked before anything
+    is run or written."""
+    specs = resolve_policies(policies, env_id, (model or {}).get("action_mode"))
+    check_out(out, overwrite)
+    os.makedirs(out, exist_ok=True)
+    res = compare_policies(policies, n_heldout, env_id, heldout_seed=heldout_seed,
+                           workers=workers, model=model, scripted=scripted, batched=batched,
+                           progress=progress)
+    rows, summary, paired, wall = res.records, res.summary, res.paired, res.wall_s
     atomic_write(os.path.join(out, "records.csv"), _csv(rows))
     atomic_write(os.path.join(out, "summary.csv"), _csv(summary))
     if paired:
@@ -210,10 +265,10 @@ def run_benchmark(run_dirs: list[str], n_heldout: int, out: str, scripted=("petr
         + format_paired(paired) if paired else "") + (
         f"\n\nEvaluation wall time {wall:.0f} s for {len(rows)} episodes on {env_id}; held-out "
         f"objects: {n_heldout} (env seeds from {heldout_seed}).\n"))
-    write_plots(summary, run_dirs, out, rows)
+    write_plots(summary, specs, out, rows)
     atomic_write(os.path.join(out, "benchmark.json"), json.dumps(
-        {"runs": run_dirs, "env_id": env_id, "heldout": n_heldout,
-         "heldout_seed": heldout_seed, "eval_wall_s": wall,
+        {"policies": [s.text for s in specs], "env_id": env_id, "heldout": n_heldout,
+         "heldout_seed": heldout_seed, "eval_wall_s": wall, "batched": batched,
          "summary": summary, "paired": paired},
         indent=2))
     return summary
@@ -243,7 +298,7 @@ def format_summary(summary: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_plots(summary, run_dirs, out, rows) -> list[str]:
+def write_plots(summary, specs, out, rows) -> list[str]:
     """bars.png: each metric's mean on the held-out objects with its 95 % interval (Wilson's
     for the fractions of episodes, so never past 0 or 1); a panel that would be empty (no
     policy failed) is left out. Then the learning curves. Returns the metrics drawn."""
@@ -278,43 +333,29 @@ def write_plots(summary, run_dirs, out, rows) -> list[str]:
     fig.tight_layout()
     FigureCanvasAgg(fig)
     save_figure(fig, os.path.join(out, "bars.png"))
-    write_learning_curves(held, run_dirs, out)
+    write_learning_curves(held, specs, out)
     return shown
 
 
-def run_group(meta: dict) -> str:
-    """A trained run's policy group: its algorithm, its action mode unless 'reference', its
-    frame stack, and whether it started as a DAgger clone (as `matrix.run_name`)."""
-    mode = meta.get("action_mode", "reference")
-    k = meta.get("frame_stack") or 1
-    if meta.get("dagger") and meta.get("timesteps") == 0:  # no RL step: the clone alone
-        return f"dagger-{mode}" + (f"-fs{k}" if k > 1 else "")
-    scale = meta.get("residual_scale")
-    return (meta["algo"] + ("" if mode == "reference" else f"-{mode}")
-            + (f"-r{scale:g}" if mode == "residual" and scale not in (None, DEFAULT_SCALE)
-               else "")
-            + (f"-fs{k}" if k > 1 else "") + ("-dagger" if meta.get("dagger") else ""))
-
-
-def write_learning_curves(held, run_dirs, out):
-    """Return and success of every run's evaluations (EvalCallback, held-out random objects)
-    against env-steps and wall-clock, with the scripted baselines' benchmark levels."""
+def write_learning_curves(held, specs, out):
+    """Return and success of every trained run's evaluations (EvalCallback, held-out random
+    objects, `eval/` beside its model) against env-steps and wall-clock, with the scripted
+    baselines' benchmark levels."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 7), dpi=100)
     axes = fig.subplots(2, 2, sharey="row")
-    groups = sorted({run_group(sidecar(os.path.join(d, "model.zip")).get("train", {}))
-                     for d in run_dirs if sidecar(os.path.join(d, "model.zip")).get("train")})
-    colour = {g: f"C{i + 2}" for i, g in enumerate(groups)}
+    runs = [s for s in specs if s.kind == "model"]
+    colour = {g: f"C{i + 2}" for i, g in enumerate(sorted({s.group for s in runs}))}
     seen = set()
-    for d in run_dirs:
+    for spec in runs:
+        d = os.path.dirname(os.path.abspath(spec.target))
         p = os.path.join(d, "eval", "evaluations.npz")
-        meta = sidecar(os.path.join(d, "model.zip")).get("train")
-        if not os.path.isfile(p) or not meta:
+        if not os.path.isfile(p):
             continue
         ev = np.load(p)
-        g = run_group(meta)
+        g = spec.group
         label = g if g not in seen else None
         seen.add(g)
         steps = ev["timesteps"]

@@ -18,8 +18,9 @@ import numpy as np
 
 from fluidgrip_env import ENV_IDS, LATEST
 from fluidgrip_env.baselines.backends import check_address
-from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
+from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.results_store import LOCK, locked
+from fluidgrip_env.baselines.specs import SCRIPTED
 from fluidgrip_env.baselines.sweep import AXES, DEFAULT_AXES
 from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison, yardsticks
 
@@ -308,28 +309,45 @@ def cmd_train(args) -> int:
     return 0
 
 
+POLICY_HELP = ("petri-net | no-coordination | a `fluidgrip train` run folder | a saved SB3 "
+               "model .zip | an RL Zoo log folder | package.module:attr (a class built with the "
+               "env, or an object with SB3's predict); repeatable")
+
+
 def cmd_benchmark(args) -> int:
     from fluidgrip_env.baselines.benchmark import (
         check_out,
-        check_runs,
         default_out,
         format_summary,
+        resolve_policies,
         run_benchmark,
     )
     from fluidgrip_env.baselines.paired import format_paired
 
     out = args.out or default_out()
+    policies = [*args.runs, *(args.policy or [])]
+    model = {"action_mode": args.action_mode, "vecnormalize": args.vecnormalize}
+    bar = None
     try:
-        check_runs(args.runs)
+        if not policies and (args.action_mode or args.vecnormalize):
+            raise ValueError("--action-mode and --vecnormalize are for saved models; only the "
+                             "scripted baselines are benchmarked here")
+        resolve_policies(policies, args.env, args.action_mode)
         writable_dir(out, "--out")
         with locked(out, "benchmark"):
             check_out(out, args.overwrite)
-            summary = run_benchmark(args.runs, args.heldout, out, workers=args.workers,
+            bar, progress = _benchmark_progress(args.no_progress)
+            summary = run_benchmark(policies, args.heldout, out, workers=args.workers,
                                     overwrite=args.overwrite, env_id=args.env,
-                                    heldout_seed=args.heldout_seed)
+                                    heldout_seed=args.heldout_seed, model=model,
+                                    progress=progress)
     except (ValueError, FileNotFoundError) as exc:
+        if bar is not None:
+            bar.close()
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if bar is not None:
+        bar.close()
     print(format_summary(summary))
     with open(os.path.join(out, "benchmark.json")) as fh:
         paired = json.load(fh)["paired"]
@@ -338,6 +356,29 @@ def cmd_benchmark(args) -> int:
         print(format_paired(paired))
     print(f"\nwrote {out}", file=sys.stderr)
     return 0
+
+
+def _benchmark_progress(quiet: bool):
+    """(bar, callback): a tqdm bar over the episodes, with its ETA, where stderr is a terminal;
+    else a line per policy and set as each finishes; (None, None) with --no-progress."""
+    if quiet:
+        return None, None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=0, unit="episode", desc="benchmark", file=sys.stderr)
+
+        def update(t: dict) -> None:
+            bar.total = t["total"]
+            bar.set_postfix_str(f"{t['group']} {t['member']} {t['set']}", refresh=False)
+            bar.update(t["episodes"])
+        return bar, update
+
+    def line(t: dict) -> None:
+        print(f"{t['group']} {t['member']}: {t['episodes']} {t['set']} episodes, success "
+              f"{t['success']:.3f} ({t['done']}/{t['total']} episodes, {t['wall_s']:.0f} s)",
+              file=sys.stderr, flush=True)
+    return None, line
 
 
 def cmd_train_matrix(args) -> int:
@@ -454,9 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"fluidgrip {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("evaluate", help="run policies on scenarios and print Tables III/IV")
-    ev.add_argument("--policy", action="append",
-                    help="petri-net | no-coordination | PATH of a saved SB3 model (repeatable; "
-                         "default: both scripted baselines)")
+    ev.add_argument("--policy", action="append", metavar="SPEC",
+                    help=POLICY_HELP + " (default: both scripted baselines)")
     ev.add_argument("--scenario",
                     help="1-6 (Table II), 'all' (default) or 'random' (see --episodes)")
     ev.add_argument("--episodes", type=positive_int(MAX_EPISODES), metavar="N",
@@ -553,7 +593,10 @@ def build_parser() -> argparse.ArgumentParser:
     _env_flag(tm)
     tm.set_defaults(func=cmd_train_matrix)
     be = sub.add_parser("benchmark", help="scripted baselines vs trained agents, with CIs")
-    be.add_argument("--runs", nargs="*", default=[], help="run directories of `fluidgrip train`")
+    be.add_argument("--policy", action="append", metavar="SPEC",
+                    help=POLICY_HELP + "; the Petri net and the plan always run")
+    be.add_argument("--runs", nargs="*", default=[], metavar="SPEC",
+                    help="the same as --policy, several at once (run folders, say)")
     be.add_argument("--heldout", type=positive_int(100_000), default=200,
                     help="held-out random objects (200)")
     be.add_argument("--heldout-seed", type=nonnegative_int, default=2_000_000, metavar="S",
@@ -566,13 +609,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="replace the benchmark results that --out holds")
     be.add_argument("--workers", type=positive_int(4096), default=1,
                     help="processes (default 1)")
+    be.add_argument("--no-progress", action="store_true",
+                    help="no progress bar (or, off a terminal, no line per finished policy)")
+    _model_flags(be)
     _env_flag(be)
     be.set_defaults(func=cmd_benchmark)
 
     sw = sub.add_parser("sweep", help="success maps over object radius x position (x stiffness)")
-    sw.add_argument("--policy", action="append",
-                    help="petri-net | no-coordination | PATH to a saved SB3 model; repeatable "
-                         "(default: both scripted baselines)")
+    sw.add_argument("--policy", action="append", metavar="SPEC",
+                    help=POLICY_HELP + " (default: both scripted baselines)")
     for name, unit in (("radius_cm", "cm"), ("x_cm", "cm"), ("y_cm", "cm"),
                        ("stiffness", "N/m, the object's radial k_r")):
         sw.add_argument("--" + name.replace("_", "-"), dest=name, metavar="A:B:N|V[,V...]",

@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 from fluidgrip_env import LATEST  # importing the package registers the ids
+from fluidgrip_env.baselines.specs import resolve
 from fluidgrip_env.envs.info import object_info
 from fluidgrip_env.scenarios import SCENARIOS
 from fluidgrip_env.versions import with_time_limit
@@ -13,25 +14,18 @@ from fluidgrip_env.versions import with_time_limit
 RECORD_KEYS = ("phases", "n_up", "n_uv", "dx_cm", "dy_cm", "q_e", "q_e_angle", "q_e_torque",
                "push_impulse_ns", "push_undetected_ns", "is_success", "phases_complete",
                "held_samples", "released", "moved_cm", "phase3_not_reached", "return")
-SCRIPTED = ("petri-net", "no-coordination")
 
 
 def make_env(scenario, env_id: str = LATEST, **kwargs):
     return gym.make(env_id, scenario=scenario, **with_time_limit(kwargs))
 
 
-def make_policy(name: str, env, model: dict | None = None):
-    """A policy by name ('petri-net', 'no-coordination') or a path to a saved SB3 model;
-    `model`: the options of `sb3_models.load_model` (action_mode, vecnormalize)."""
-    from fluidgrip_env.policies import NoCoordination, PetriNetCoordination
-
-    if name == "petri-net":
-        return PetriNetCoordination(env)
-    if name == "no-coordination":
-        return NoCoordination(env)
-    from fluidgrip_env.baselines.sb3_models import load_model
-
-    return load_model(name, env, **(model or {}))
+def make_policy(name, env, model: dict | None = None):
+    """A policy for `env` from any SPEC (`specs.resolve`: a scripted name, a run folder, a model
+    zip, an RL Zoo folder, module:attr, or a Python policy); `model`: the options of
+    `sb3_models.load_model` (action_mode, vecnormalize)."""
+    spec = resolve(name, (model or {}).get("action_mode"))
+    return spec.build(env, model)
 
 
 def run_episode(env, policy, seed: int | None = None, options: dict | None = None):
@@ -56,18 +50,27 @@ def run_episode(env, policy, seed: int | None = None, options: dict | None = Non
 
 def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
              keep_history: bool = False, model: dict | None = None, env_id: str = LATEST):
-    """Run every policy on every scenario (1-6 or ObjectParams) of `env_id`; returns a list of
-    records. `model`: how to load the saved models among them (`make_policy`)."""
+    """Run every policy (any SPEC of `specs.resolve`, or a Python policy) on every scenario
+    (1-6 or ObjectParams) of `env_id`; returns a list of records. `model`: how to load the
+    saved models among them (`make_policy`). Every policy is resolved before any episode runs;
+    a saved model is loaded once."""
     env_kwargs = env_kwargs or {}
+    specs = [resolve(p, (model or {}).get("action_mode")) for p in policies]
+    loaded: dict[int, object] = {}
     records = []
     for sc in scenarios:
         obj = SCENARIOS[sc] if isinstance(sc, int) else sc
         base = make_env(obj, env_id, **env_kwargs)
-        for name in policies:
-            env = policy_env(name, base, model)
-            policy = make_policy(name, env, model)
+        for n, spec in enumerate(specs):
+            env = spec.env_for(base)
+            if spec.kind == "model":
+                # the network and its statistics do not depend on the object: load it once
+                policy = loaded[n] if n in loaded else loaded.setdefault(n, spec.build(env, model))
+            else:
+                policy = spec.build(env, model)
             rec, hist = run_episode(env, policy, seed=seed)
-            rec = {"policy": name, "scenario": sc if isinstance(sc, int) else "custom", **rec}
+            rec = {"policy": spec.text if isinstance(policies[n], str) else spec.group,
+                   "scenario": sc if isinstance(sc, int) else "custom", **rec}
             if keep_history:
                 rec["_history"] = hist
                 rec["_plan"] = env.unwrapped.plan
@@ -82,15 +85,10 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
     return records
 
 
-def policy_env(name: str, env, model: dict | None = None):
+def policy_env(name, env, model: dict | None = None):
     """The env as a policy sees it: a trained model's with the wrappers of its run record
     (`sb3_models.run_record`: the train.json in its zip or beside it)."""
-    if name in SCRIPTED:
-        return env
-    from fluidgrip_env.baselines.sb3_models import run_record
-    from fluidgrip_env.baselines.wrapping import agent_env_for
-
-    return agent_env_for(env, run_record(name, (model or {}).get("action_mode")))
+    return resolve(name, (model or {}).get("action_mode")).env_for(env)
 
 
 def key_times(env, hist, policy=None) -> dict:

@@ -210,35 +210,43 @@ def find(path: str, env_id: str | None = None) -> tuple[dict | None, str | None]
     return None, None
 
 
-def _zoo_normalize(cfg: str):
-    """The `normalize` entry of an RL Zoo config.yml (an OrderedDict dumped as YAML, read with a
-    safe loader that knows only that one tag), or None."""
-    import ast
-
+def zoo_config(path: str) -> dict:
+    """An RL Zoo config.yml or args.yml (an OrderedDict dumped as YAML) as a dict, read with a
+    safe loader that knows only that one tag; {} where the file is missing, too large or no
+    such document."""
     import yaml
+
+    if not os.path.isfile(path) or os.path.getsize(path) > MAX_BYTES:
+        return {}
 
     class Loader(yaml.SafeLoader):
         pass
 
     Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
                            lambda loader, node: loader.construct_sequence(node, deep=True))
-    with open(cfg, errors="replace") as fh:
+    with open(path, errors="replace") as fh:
         try:
             doc = yaml.load(fh, Loader=Loader)  # noqa: S506 - a SafeLoader with one more tag
         except yaml.YAMLError:
-            return None
+            return {}
     pairs = doc[0] if isinstance(doc, list) and doc and isinstance(doc[0], list) else doc
-    items = pairs.items() if isinstance(pairs, dict) else (
-        p for p in pairs or [] if isinstance(p, list) and len(p) == 2)
-    for key, value in items:
-        if key == "normalize":
-            if isinstance(value, str):
-                try:
-                    value = ast.literal_eval(value)
-                except (ValueError, SyntaxError):
-                    return None
-            return value
-    return None
+    if isinstance(pairs, dict):
+        return {k: v for k, v in pairs.items() if isinstance(k, str)}
+    return {p[0]: p[1] for p in pairs or [] if isinstance(p, list) and len(p) == 2
+            and isinstance(p[0], str)}
+
+
+def _zoo_normalize(cfg: str):
+    """The `normalize` entry of an RL Zoo config.yml, or None."""
+    import ast
+
+    value = zoo_config(cfg).get("normalize")
+    if isinstance(value, str):
+        try:
+            value = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            return None
+    return value
 
 
 def trained_with(path: str, meta: dict | None, env_id: str | None = None) -> str | None:

@@ -228,12 +228,14 @@ def _peek(path: str) -> tuple[dict | None, dict | None]:
     return meta, data if isinstance(data, dict) else None
 
 
-def run_record(path: str, action_mode: str | None = None) -> dict:
+def run_record(path: str, action_mode: str | None = None,
+               fallback_mode: str | None = None) -> dict:
     """How the model at `path` was trained (its train.json), as the evaluation rebuilds its env:
     from inside the zip, where `fluidgrip train` puts it, else from beside the model
     (`sidecar`). `action_mode` (the caller's --action-mode) says the mode where no record does,
-    and must agree with one that does. With neither, the mode is read off the model's action
-    space; a space that fits more than one mode is refused."""
+    and must agree with one that does. With neither, `fallback_mode` (what the model's origin
+    implies: an RL Zoo run trains on the env as registered), else the mode read off the model's
+    action space; a space that fits more than one mode is refused."""
     from fluidgrip_env.baselines.wrapping import ACTION_MODES
 
     if not os.path.exists(path) and os.path.exists(path + ".zip"):
@@ -251,6 +253,8 @@ def run_record(path: str, action_mode: str | None = None) -> dict:
         return {**meta, "action_mode": action_mode}
     if recorded is not None or data is None:
         return meta
+    if fallback_mode is not None:
+        return {**meta, "action_mode": fallback_mode}
     space = data.get("action_space")
     kind = str(space.get(":type:", "")) if isinstance(space, dict) else ""
     if "MultiDiscrete" in kind:

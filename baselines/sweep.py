@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from fluidgrip_env import ENV_IDS, LATEST
-from fluidgrip_env.baselines.evaluate import SCRIPTED
 from fluidgrip_env.baselines.results_store import CSV, DB, SPEC, ResultsStore, read_csv
+from fluidgrip_env.baselines.specs import resolve
 
 CM = 0.01
 AXES = ("radius_cm", "x_cm", "y_cm", "stiffness")
@@ -205,9 +205,7 @@ def sweep(policies: list[str], axes: dict[str, tuple[float, ...]], out: str, see
         raise ValueError(f"the grid asks for {n_cells} cells x {len(policies)} policies = "
                          f"{n_cells * len(policies)} episodes; at most {MAX_EPISODES} a sweep")
     for p in policies:
-        if p not in SCRIPTED and not (os.path.isfile(p) or os.path.isfile(p + ".zip")):
-            raise FileNotFoundError(f"--policy {p!r}: neither a scripted policy "
-                                    f"({', '.join(SCRIPTED)}) nor a saved model file")
+        resolve(p, (model or {}).get("action_mode"))  # a one-line error for what names none
     env_kwargs = env_kwargs or {}
     model = {k: v for k, v in (model or {}).items() if v is not None}
     if os.path.exists(out) and not os.path.isdir(out):

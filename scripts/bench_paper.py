@@ -16,7 +16,8 @@ import sys
 from pathlib import Path
 
 import fluidgrip_env
-from fluidgrip_env.baselines.evaluate import SCRIPTED, evaluate
+from fluidgrip_env.baselines.evaluate import evaluate
+from fluidgrip_env.baselines.specs import SCRIPTED
 from fluidgrip_env.metrics import claims, paper_agreement, paper_comparison
 
 COMMAND = "python scripts/bench_paper.py --out benchmarks"

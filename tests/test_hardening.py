@@ -368,6 +368,7 @@ def test_no_worker_process_without_a_task(tmp_path, capsys, monkeypatch):
 
 def test_two_runs_under_one_label_are_refused_and_scales_are_named_apart(tmp_path, capsys):
     import json
+    import zipfile
 
     from fluidgrip_env.baselines.benchmark import run_group
 
@@ -380,10 +381,12 @@ def test_two_runs_under_one_label_are_refused_and_scales_are_named_apart(tmp_pat
         d.mkdir()
         (d / "train.json").write_text(json.dumps({**meta, "timesteps": steps,
                                                   "residual_scale": 0.25}))
+        with zipfile.ZipFile(d / "model.zip", "w") as z:
+            z.writestr("data", "{}")
         runs.append(str(d))
     out = tmp_path / "out"
     assert main(["benchmark", "--runs", *runs, "--heldout", "2", "--out", str(out)]) == 2
-    assert capsys.readouterr().err == (f"error: --runs {runs[0]} and {runs[1]} are both "
+    assert capsys.readouterr().err == (f"error: --policy {runs[0]} and {runs[1]} are both "
                                        "ppo-residual seed0; benchmark them into different --out "
                                        "folders\n")
     assert not out.exists()  # refused before anything is made

@@ -162,7 +162,7 @@ def test_bad_arguments_are_refused_with_their_names(tmp_path, capsys):
     assert main(["sweep", "--out", str(tmp_path), "--workers", "0", "--no-progress"]) == 2
     assert "--workers must be in 1..4096, got 0" in capsys.readouterr().err
     assert main(["sweep", "--out", str(tmp_path), "--policy", "nope.zip", "--no-progress"]) == 2
-    assert "--policy 'nope.zip': neither a scripted policy" in capsys.readouterr().err
+    assert "--policy 'nope.zip': no such file or folder" in capsys.readouterr().err
     assert main(["sweep", "--out", str(tmp_path), "--radius-cm", "0:1:3", "--no-progress"]) == 2
     assert "--radius-cm: every value must lie in" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse's own choices check

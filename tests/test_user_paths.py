@@ -55,8 +55,8 @@ def test_tables_fit_100_columns_and_say_what_a_cell_holds(capsys):
      r"--radius-cm must be in \(0, 10\] cm, got 50"),
     (["evaluate", "--radius-cm", "1.5", "--position-cm", "0", "80"],
      r"--position-cm must be in \[-50, 50\] cm each, got 80"),
-    (["benchmark", "--runs", "no/such/run", "--heldout", "1"], r"--runs no/such/run: no such "
-                                                                r"folder"),
+    (["benchmark", "--runs", "no/such/run", "--heldout", "1"], r"--policy 'no/such/run': no "
+                                                                r"such file or folder"),
 ])
 def test_errors_speak_the_units_and_words_of_the_flag(capsys, argv, match):
     import re
