@@ -303,7 +303,12 @@ def cmd_train(args) -> int:
     d = meta.get("dagger")
     clone = (f"cloned the Petri net by DAgger ({d['rounds']} rounds, {d['env_steps']} env-steps, "
              f"{d['wall_s']:.1f} s)" if d else "")
-    rl = (f"trained {meta['algo']} seed {meta['seed']} for {meta['timesteps']} steps in "
+    ran = meta.get("timesteps_run", meta["timesteps"])
+    hp = meta.get("hyperparams") or {}
+    why = (f" (asked {meta['timesteps']}: whole rollouts of {meta['n_envs']} envs x "
+           f"{hp['n_steps']} steps)" if ran != meta["timesteps"] and "n_steps" in hp else
+           f" (asked {meta['timesteps']})" if ran != meta["timesteps"] else "")
+    rl = (f"trained {meta['algo']} seed {meta['seed']} for {ran} steps{why} in "
           f"{meta['wall_s']:.1f} s" if meta["timesteps"] else "")
     print(", then ".join(x for x in (clone, rl) if x) + f" -> {args.out}/model.zip")
     return 0
@@ -527,8 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rppo: sb3-contrib's RecurrentPPO (LSTM)")
     tr.add_argument("--action-mode", default="reference",
                     choices=["reference", "phase", "residual"],
-                    help="references w_s (default), one grasp phase per finger (PPO only), or "
-                         "a correction of the Petri net's w_s")
+                    help="references w_s (default), one grasp phase per finger (discrete "
+                         "actions: ppo and rppo only), or a correction of the Petri net's w_s")
     tr.add_argument("--frame-stack", type=positive_int(16), default=1, metavar="K",
                     help="observe the last K observations side by side (1-16; default 1)")
     tr.add_argument("--residual-scale", type=float, default=0.25, metavar="S",
@@ -554,7 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="training envs: the native vector env (one compiled step for all "
                          "rows) or SB3's DummyVecEnv; the same trajectories either way; auto "
                          "(default): native unless --frame-stack > 1")
-    tr.add_argument("--verbose", action="store_true", help="print SB3's log table")
+    tr.add_argument("--verbose", action="store_true",
+                    help="print SB3's log table and each held-out evaluation as it is made")
     tr.add_argument("--hyperparams", help="RL Zoo YAML (default: the packaged one)")
     tr.add_argument("--n-envs", type=positive_int(1024),
                     help="override n_envs of the hyperparameters (1-1024)")

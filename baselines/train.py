@@ -247,7 +247,8 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
                             save_path=os.path.join(out, "checkpoints"), name_prefix="model",
                             save_vecnormalize=bool(norm)),
         timed_eval_callback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq,
-                            log_path=os.path.join(out, "eval"), deterministic=True, verbose=0),
+                            log_path=os.path.join(out, "eval"), deterministic=True,
+                            verbose=1 if verbose else 0),
     ]
     if dagger_rounds:
         expert = expert_for(make_env({**env_kwargs}, "reference", env_id=env_id).unwrapped,
@@ -261,6 +262,9 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
         model.learn(timesteps, callback=callbacks, progress_bar=progress)
     wall = time.perf_counter() - t0
     meta["wall_s"] = wall
+    # what ran: SB3 finishes the rollout it is in, so an on-policy run takes whole rollouts
+    # (n_steps x n_envs env-steps each) and may run past the budget asked
+    meta["timesteps_run"] = int(model.num_timesteps) if timesteps else 0
     model.save(os.path.join(out, "model.zip"))
     stats = statistics(venv) if norm else None
     embed(os.path.join(out, "model.zip"), meta, stats)

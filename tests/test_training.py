@@ -117,13 +117,23 @@ def test_rl_zoo_trains_with_the_packaged_hyperparameters(tmp_path):
     if util.find_spec("rl_zoo3") is None:
         pytest.skip("rl_zoo3 is not installed")
 
-    conf = resources.files("fluidgrip_env.baselines.hyperparams").joinpath("ppo.yml")
+    # the README's command, from a folder of one's own: the packaged file's path from the
+    # package, the logs under runs/
+    conf = subprocess.run([sys.executable, "-m", "fluidgrip_env.baselines.hyperparams", "ppo"],
+                          check=True, capture_output=True, text=True, cwd=tmp_path).stdout.strip()
+    assert conf == str(resources.files("fluidgrip_env.baselines.hyperparams").joinpath("ppo.yml"))
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "FluidGrip-v4",
-           "--gym-packages", "fluidgrip_env", "--conf-file", str(conf), "-n", "256",
-           "--log-folder", str(tmp_path), "--seed", "0", "-params", "n_steps:64",
+           "--gym-packages", "fluidgrip_env", "--conf-file", conf, "-n", "256",
+           "--log-folder", "runs/zoo", "--seed", "0", "-params", "n_steps:64",
            "batch_size:64", "n_envs:2"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
-    (model,) = tmp_path.glob("ppo/FluidGrip-v4_*/FluidGrip-v4.zip")
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]  # no logs/ beside it
+    (model,) = tmp_path.glob("runs/zoo/ppo/FluidGrip-v4_*/FluidGrip-v4.zip")
+    # the experiment folder is a policy SPEC: its final model, labelled by args.yml
+    from fluidgrip_env.baselines.specs import resolve
+
+    spec = resolve(str(model.parent))
+    assert (spec.group, spec.member, spec.target) == ("zoo-ppo", "seed0", str(model))
     # the zoo's model is scored behind its statistics, and refused without them: its
     # config.yml says it was trained with normalisation
     from fluidgrip_env.baselines.evaluate import make_env
@@ -291,7 +301,25 @@ def test_a_failed_train_leaves_no_empty_folder(tmp_path, capsys):
 def test_verbose_training_shows_sb3s_log_table(tmp_path, capsys):
     assert main(["train", "--algo", "ppo", "--timesteps", "64", "--out", str(tmp_path / "v"),
                  "--no-progress", "--verbose"]) == 0
-    assert "time/" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "time/" in out and "Eval num_timesteps=" in out  # the held-out evaluations too
+
+
+def test_train_records_and_says_the_steps_that_ran(tmp_path, capsys):
+    # 130 steps on 4 envs: rollouts of 4 x 32 steps, and SB3 finishes the one it is in
+    assert main(["train", "--algo", "ppo", "--timesteps", "130", "--out", str(tmp_path / "b"),
+                 "--no-progress"]) == 0
+    assert "for 256 steps (asked 130: whole rollouts of 4 envs x 32 steps)" in \
+        capsys.readouterr().out
+    meta = json.loads((tmp_path / "b" / "train.json").read_text())
+    assert (meta["timesteps"], meta["timesteps_run"]) == (130, 256)
+
+
+def test_the_help_says_which_algorithms_take_the_phase_mode(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "discrete actions: ppo and rppo only" in text and "PPO only" not in text
 
 
 def test_the_matrix_refuses_a_run_trained_for_another_budget(tmp_path, capsys):

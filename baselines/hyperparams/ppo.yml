@@ -1,5 +1,5 @@
-# RL Zoo format, keyed by env id. `python -m rl_zoo3.train --algo ppo --env FluidGrip-v7
-# --gym-packages fluidgrip_env --conf-file baselines/hyperparams/ppo.yml` reads it, and so does
+# RL Zoo format, keyed by env id. RL Zoo reads it (the README gives the command:
+# `--conf-file "$(python -m fluidgrip_env.baselines.hyperparams ppo)"`), and so does
 # `fluidgrip train --algo ppo`.
 FluidGrip-v4: &hyperparams
   n_envs: 4
