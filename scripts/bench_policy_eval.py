@@ -4,8 +4,9 @@
 
 Each round times, on the same held-out objects (env seeds from 2000000) and in turn: the Petri
 net one episode at a time (`evaluate`), the saved model one episode at a time (`evaluate`, the
-model loaded once), and the saved model in batches on the native vector env
-(`batched.batched_records`, as `fluidgrip benchmark` runs it). The medians over the rounds, as
+model loaded once), the saved model in batches on the native vector env
+(`batched.batched_records`, as `fluidgrip benchmark` runs it), and the model loaded again for
+every episode (the path of 0.24.1). The medians over the rounds, as
 ratios to the Petri net's time per episode. Also counts the objects where the batched episodes
 differ from the one-by-one ones (the network's batched float32 rounding).
 """
@@ -49,6 +50,9 @@ def main(argv=None) -> int:
         "petri-net, one by one": lambda: evaluate(["petri-net"], objects, env_id=env_id),
         "model, one by one": lambda: evaluate([spec], objects, env_id=env_id),
         "model, batched": lambda: batched_records(spec, n, BENCH_SEED, env_id),
+        # 0.24.1's path: evaluate loaded the model again for every episode
+        "model, loaded every episode": lambda: [r for o in objects for r in evaluate(
+            [spec], [o], env_id=env_id)],
     }
     # warm: imports, torch, the vector kernels
     evaluate(["petri-net", spec], objects[:2], env_id=env_id)

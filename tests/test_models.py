@@ -13,7 +13,11 @@ from fluidgrip_env.baselines.cli import main  # noqa: E402
 from fluidgrip_env.baselines.evaluate import make_env, run_episode  # noqa: E402
 from fluidgrip_env.baselines.sb3_models import load_model  # noqa: E402
 
-pytestmark = pytest.mark.slow  # model training and sweeps in workers
+# model training and sweeps in workers; the tiny models carry no normalisation statistics,
+# which the loader says in a warning, and one crafted zip repeats a member on purpose
+pytestmark = [pytest.mark.slow,
+              pytest.mark.filterwarnings("ignore:--policy .*no observation-normalisation"),
+              pytest.mark.filterwarnings("ignore:Duplicate name")]
 
 
 @pytest.fixture(scope="module")

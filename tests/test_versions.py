@@ -164,3 +164,15 @@ def test_gymnasiums_out_of_date_warning_is_one_plain_line(capsys):
     err = capsys.readouterr().err
     assert err == ("warning: The environment FluidGrip-v4 is out of date. You should consider "
                    "upgrading to version `v7`.\n")
+
+
+def test_the_suite_hides_only_the_advice_to_upgrade_the_older_ids():
+    # pyproject's filterwarnings: an older id made on purpose warns the user, not the suite
+    import warnings
+
+    import gymnasium as gym
+
+    with warnings.catch_warnings(record=True) as seen:  # keeps the suite's filters
+        gym.make("FluidGrip-v4").close()
+        warnings.warn("a warning a user should act on", UserWarning, stacklevel=1)
+    assert [str(w.message) for w in seen] == ["a warning a user should act on"]
