@@ -395,9 +395,15 @@ def cmd_train_matrix(args) -> int:
         if args.backend == "ray" and args.address:
             check_address(args.address)
         writable_dir(args.out, "--out")
+        bar, log, progress = _matrix_progress()
         with locked(args.out, "train-matrix"):
-            done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
-                              address=args.address, retrain=args.retrain)
+            try:
+                done = run_matrix(runs, args.out, backend=args.backend, workers=args.workers,
+                                  address=args.address, retrain=args.retrain, log=log,
+                                  progress=progress)
+            finally:
+                if bar is not None:
+                    bar.close()
     except (ValueError, ConnectionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -407,6 +413,22 @@ def cmd_train_matrix(args) -> int:
         return 130
     print(f"{len(done['finished'])} runs were finished, {len(done['trained'])} trained now")
     return 0
+
+
+def _matrix_progress():
+    """(bar, log, progress): on a terminal a tqdm bar over the runs with its ETA, the lines
+    above it; else the lines alone, one as each run ends."""
+    if not sys.stderr.isatty():
+        return None, lambda line: print(line, flush=True), None
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit="run", desc="train-matrix", file=sys.stderr)
+
+    def progress(k: int, n: int) -> None:
+        bar.total = n
+        bar.n = k
+        bar.refresh()
+    return bar, bar.write, progress
 
 
 def cmd_sweep(args) -> int:

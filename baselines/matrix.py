@@ -148,11 +148,13 @@ def _ray(todo, out, workers, address) -> Iterator[dict]:
 
 
 def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int = 1,
-               address: str | None = None, log=print, retrain: bool = False) -> dict:
+               address: str | None = None, log=print, retrain: bool = False,
+               progress=None) -> dict:
     """Train the runs not finished in `out`; returns {"finished": [...], "trained": [...],
     "set_aside": [...]} (run names, and the directories unfinished runs were moved to). A
     finished run trained otherwise than asked (`changed`) is refused, before anything is
-    trained, or with `retrain` set aside and trained again."""
+    trained, or with `retrain` set aside and trained again. `log` gets a line as training
+    starts and as each run ends; `progress(k, n)` the runs trained so far of those to train."""
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend must be 'local' or 'ray', got {backend!r}")
     os.makedirs(out, exist_ok=True)
@@ -172,6 +174,13 @@ def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int 
         log(f"{name}: finished, kept")
     for d in moved:
         log(f"{os.path.basename(d)}: set aside (unfinished, or trained otherwise)")
+    if todo:
+        steps = sum(r["timesteps"] for r in todo)
+        log(f"training {len(todo)} run{'s' if len(todo) > 1 else ''} ({steps} env-steps in all) "
+            f"on {min(workers, len(todo))} {'Ray ' if backend == 'ray' else ''}worker"
+            f"{'s' if min(workers, len(todo)) > 1 else ''}; {len(done)} finished, kept")
+    if progress is not None:
+        progress(0, len(todo))
     stream = _local(todo, out, workers) if backend == "local" else _ray(todo, out, workers,
                                                                         address)
     trained = []
@@ -182,5 +191,8 @@ def run_matrix(runs: list[dict], out: str, backend: str = "local", workers: int 
         trained.append(name)
         d = meta.get("dagger")
         log(f"{name}: " + (f"cloned by DAgger in {d['wall_s']:.0f} s, " if d else "")
-            + f"trained {meta['timesteps']} steps in {meta['wall_s']:.0f} s")
+            + f"trained {meta.get('timesteps_run', meta['timesteps'])} steps in "
+              f"{meta['wall_s']:.0f} s ({len(trained)} of {len(todo)})")
+        if progress is not None:
+            progress(len(trained), len(todo))
     return {"finished": done, "trained": trained, "set_aside": moved}

@@ -51,6 +51,7 @@ def main() -> int:
     times.append(time.perf_counter() - t0)
     episode = time.perf_counter() - t_episode
     result = {"command": "python scripts/bench_render.py " + " ".join(sys.argv[1:]),
+              "env_id": fluidgrip_env.LATEST,
               "size": [args.width, args.height], "frames": len(times),
               "first_frame_s": times[0], "median_frame_ms": statistics.median(times[1:]) * 1e3,
               "max_frame_ms": max(times[1:]) * 1e3, "episode_with_frames_s": episode,

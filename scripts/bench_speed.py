@@ -1,4 +1,4 @@
-"""Env-step speed of FluidGrip-v4 against peers run in the same process.
+"""Env-step speed of the latest id against peers run in the same process.
 
     python scripts/bench_speed.py [--rounds 7] [--out benchmarks] [--skip-ppo] [--ppo-rounds 3]
         [--vector-envs 64]
@@ -8,8 +8,8 @@ episode end, as in training. Peers: CartPole-v1 always, InvertedPendulum-v5 wher
 installed (`pip install "gymnasium[mujoco]"`). Rounds alternate between envs and the medians are
 compared, because this machine is shared and noisy. Also times the paper evaluation (12 runs),
 import + gym.make + first step in a fresh interpreter (numba cache warm, and cold: an empty cache
-directory; FluidGrip-v4 with the kernels compiled ahead of time at install, and with numba's JIT
-only, FLUIDGRIP_JIT=1) beside the same for CartPole-v1, SB3 PPO's env-steps/s on FluidGrip-v4
+directory; the env with the kernels compiled ahead of time at install, and with numba's JIT
+only, FLUIDGRIP_JIT=1) beside the same for CartPole-v1, SB3 PPO's env-steps/s on the env
 against CartPole-v1 (SB3 defaults, 4 envs in DummyVecEnv, one torch thread), the native vector
 env (on all of numba's threads, and on one) against SyncVectorEnv at 64 envs, and the
 resident-memory growth of one env over 1e5 steps.
@@ -28,13 +28,15 @@ import gymnasium as gym
 import numba
 import numpy as np
 
-import fluidgrip_env  # noqa: F401
+import fluidgrip_env
 from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 from fluidgrip_env.compiled import aot
 
+ENV_ID = fluidgrip_env.LATEST
+
 
 def time_fluidgrip(steps: int, env=None) -> float:
-    env = env or gym.make("FluidGrip-v4", scenario=1)
+    env = env or gym.make(ENV_ID, scenario=1)
     _, info = env.reset(seed=0)
     u = env.unwrapped
     acts = [u.reference_to_action(info["plan"]["phi_r"][k], info["plan"]["m_r"][k])
@@ -117,7 +119,7 @@ def vector_step_us(mode: str, n: int, steps: int) -> float:
     precomputed uniform actions for all, autoreset as it comes."""
     kw = ({} if mode == "sync" else
           {"num_threads": 1 if mode.endswith("/1") else numba.config.NUMBA_NUM_THREADS})
-    env = gym.make_vec("FluidGrip-v4", num_envs=n, vectorization_mode=mode.split("/")[0],
+    env = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode=mode.split("/")[0],
                        scenario="random", **kw)
     env.reset(seed=0)
     acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
@@ -133,7 +135,7 @@ def vector_step_us(mode: str, n: int, steps: int) -> float:
 def memory_growth_mb(steps: int) -> float:
     from fluidgrip_env.diagnostics import resident_memory_kib as rss_kib
 
-    env = gym.make("FluidGrip-v4", scenario=1)  # one env throughout
+    env = gym.make(ENV_ID, scenario=1)  # one env throughout
     time_fluidgrip(20000, env)  # warm-up: allocator pools, caches
     before = rss_kib()
     time_fluidgrip(steps, env)
@@ -162,9 +164,9 @@ def main(argv=None):
     time_fluidgrip(200)  # compile / warm caches
     for p in peers:
         time_peer(p, 2000)
-    res = {"FluidGrip-v4": []} | {p: [] for p in peers}
+    res = {ENV_ID: []} | {p: [] for p in peers}
     for _ in range(args.rounds):
-        res["FluidGrip-v4"].append(time_fluidgrip(700))
+        res[ENV_ID].append(time_fluidgrip(700))
         for p in peers:
             res[p].append(time_peer(p, 20000))
     med = {k: statistics.median(v) for k, v in res.items()}
@@ -174,8 +176,8 @@ def main(argv=None):
     t0 = time.perf_counter()
     evaluate(["petri-net", "no-coordination"], [1, 2, 3, 4, 5, 6])
     paper = time.perf_counter() - t0
-    starters = {"FluidGrip-v4": ("FluidGrip-v4", False), "CartPole-v1": ("CartPole-v1", False),
-                "FluidGrip-v4, JIT only": ("FluidGrip-v4", True)}
+    starters = {ENV_ID: (ENV_ID, False), "CartPole-v1": ("CartPole-v1", False),
+                f"{ENV_ID}, JIT only": (ENV_ID, True)}
     start = {f"{name} {kind}": statistics.median(startup_s(e, kind == "cold", jit)
                                                  for _ in range(3))
              for name, (e, jit) in starters.items() for kind in ("warm", "cold")}
@@ -184,7 +186,7 @@ def main(argv=None):
         # alternating, best of each: one PPO run is ~7 s, and on this shared host a single
         # slow run moved the ratio by up to 0.1 where the env's share of a PPO step is ~6 %
         for _ in range(args.ppo_rounds):
-            for e in ("FluidGrip-v4", "CartPole-v1"):
+            for e in (ENV_ID, "CartPole-v1"):
                 ppo_runs.setdefault(e, []).append(ppo_steps_per_s(e, args.ppo_steps))
         ppo = {e: max(v) for e, v in ppo_runs.items()}
     vec = {"sync": [], "vector_entry_point": [], "vector_entry_point/1": []}
@@ -195,16 +197,17 @@ def main(argv=None):
     mem = memory_growth_mb(args.memory_steps)
     out = {
         "command": "python scripts/bench_speed.py " + " ".join(argv or sys.argv[1:]),
+        "env_id": ENV_ID,
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                    f"Python {platform.python_version()}",
         "ahead_of_time_kernels": aot.compiled_module() is not None,
         "median_step_us": {k: v * 1e6 for k, v in med.items()},
-        "ratio_to": {p: med["FluidGrip-v4"] / med[p] for p in peers},
+        "ratio_to": {p: med[ENV_ID] / med[p] for p in peers},
         "paper_evaluation_12_runs_s": paper,
         "startup_s": start,
         "ppo_env_steps_per_s": ppo,
         "ppo_env_steps_per_s_runs": ppo_runs,
-        "ppo_ratio_fluidgrip_to_cartpole": (ppo["FluidGrip-v4"] / ppo["CartPole-v1"]
+        "ppo_ratio_fluidgrip_to_cartpole": (ppo[ENV_ID] / ppo["CartPole-v1"]
                                             if ppo else None),
         "memory_growth_mb": {"steps": args.memory_steps, "growth": mem},
         "vector_env_us_per_env_step": {
@@ -215,11 +218,11 @@ def main(argv=None):
     lines = [f"Command: `{out['command'].strip()}`", "", f"Machine: {out['machine']}", "",
              "| env | median step (us) | FluidGrip / env |", "|---|---|---|"]
     for k, v in out["median_step_us"].items():
-        ratio = "" if k == "FluidGrip-v4" else f"{out['ratio_to'][k]:.1f}x"
+        ratio = "" if k == ENV_ID else f"{out['ratio_to'][k]:.1f}x"
         lines.append(f"| {k} | {v:.1f} | {ratio} |")
     lines += ["", f"Paper evaluation, 12 runs (6 scenarios x 2 baselines): {paper:.2f} s", "",
               "Import + gym.make + reset + first step, fresh interpreter (median of 3, s). "
-              "FluidGrip-v4 steps with the kernels compiled ahead of time at install "
+              f"{ENV_ID} steps with the kernels compiled ahead of time at install "
               f"(built and current here: {out['ahead_of_time_kernels']}); "
               "'JIT only' sets FLUIDGRIP_JIT=1:", "",
               "| env | numba cache warm | cold (empty numba cache) |", "|---|---|---|"]
@@ -228,7 +231,7 @@ def main(argv=None):
     if ppo:
         lines += ["", f"SB3 PPO (defaults, 4 envs, DummyVecEnv, 1 torch thread, best of "
                       f"{args.ppo_rounds} x {args.ppo_steps} steps, alternating): "
-                      f"FluidGrip-v4 {ppo['FluidGrip-v4']:.0f} "
+                      f"{ENV_ID} {ppo[ENV_ID]:.0f} "
                       f"env-steps/s, CartPole-v1 {ppo['CartPole-v1']:.0f}; ratio "
                       f"{out['ppo_ratio_fluidgrip_to_cartpole']:.2f}"]
     v = out["vector_env_us_per_env_step"]

@@ -40,6 +40,7 @@ def main() -> int:
                          "benchmarks holds the committed ones)")
     args = ap.parse_args()
     sys.path.insert(0, ROOT)
+    from fluidgrip_env import LATEST
     from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
     from fluidgrip_env.baselines.sweep import read_results
 
@@ -58,7 +59,8 @@ def main() -> int:
     success = {p: sum(r["is_success"] for r in ok if r["policy"] == p) for p in
                ("petri-net", "no-coordination")}
     cells = args.n * args.n
-    result = {"command": "python " + " ".join(sys.argv), "grid": f"{args.n} x {args.n}",
+    result = {"command": "python " + " ".join(sys.argv), "env_id": LATEST,
+              "grid": f"{args.n} x {args.n}",
               "policies": 2,
               "episodes": len(rows["local"]), "workers": args.workers,
               "cores": os.cpu_count(), "python": platform.python_version(),
@@ -74,7 +76,7 @@ def main() -> int:
                  f"| local (process pool) | {len(rows['local'])} | {wall['local']:.1f} |\n"
                  f"| ray (local instance) | {len(rows['ray'])} | {wall['ray']:.1f} |\n\n"
                  f"Ray rows equal the local rows cell for cell: {same}.\n"
-                 "Cells with is_success (FluidGrip-v4: phases, hold, release, movement): "
+                 f"Cells with is_success ({LATEST}: phases, hold, release, movement): "
                  f"petri-net {success['petri-net']}/{cells}, "
                  f"no-coordination {success['no-coordination']}/{cells}.\n"))
     for name in ("map_petri-net.png", "diff_petri-net_minus_no-coordination.png"):

@@ -2,7 +2,7 @@
 
     python scripts/bench_vector_threads.py [--envs 64] [--rounds 3] [--out benchmarks]
 
-Each round times 140 steps of gym.make_vec("FluidGrip-v4", envs) per mode (SyncVectorEnv of
+Each round times 140 steps of gym.make_vec(<the latest id>, envs) per mode (SyncVectorEnv of
 single envs; the native FluidGripVectorEnv with num_threads=1 and with num_threads=cores), with
 random objects and precomputed uniform actions, first on the idle host, then with one busy
 process per core but one, then with one per core (the loads of a shared machine or of parallel
@@ -19,7 +19,7 @@ import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_speed import vector_step_us  # noqa: E402  (the same timing as the speed benchmark)
+from bench_speed import ENV_ID, vector_step_us  # noqa: E402  (the speed benchmark's timing)
 
 from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
 
@@ -41,7 +41,7 @@ def main() -> int:
     cores = os.cpu_count() or 1
     modes = ("sync", "vector_entry_point/1", "vector_entry_point")
     result = {"command": "python scripts/bench_vector_threads.py " + " ".join(sys.argv[1:]),
-              "cores": cores, "envs": args.envs, "loads": {}}
+              "env_id": ENV_ID, "cores": cores, "envs": args.envs, "loads": {}}
     ctx = mp.get_context("spawn")
     for busy in sorted({0, cores - 1, cores}):
         stop = ctx.Event()

@@ -324,8 +324,9 @@ def speed() -> list[str]:
                     f"and the compiled step {min(compiled):.2f}-{max(compiled):.2f}: 0.8 of "
                     "them needs fewer evaluations, a change of results (docs/model.md "
                     "section 5)."]
+    step = sp["median_step_us"][sp.get("env_id", "FluidGrip-v4")]
     out += ["", _source("speed.json", sp),
-            f"{sp['machine']}: a step {sp['median_step_us']['FluidGrip-v4']:.1f} µs, "
+            f"{sp['machine']}: a step {step:.1f} µs, "
             f"{sp['ratio_to']['CartPole-v1']:.2f}× CartPole-v1's in the same run; SB3 PPO at "
             f"{sp['ppo_ratio_fluidgrip_to_cartpole']:.2f}× its CartPole env-steps/s.", "",
             _source("vector_threads.json", v)]

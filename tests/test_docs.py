@@ -6,6 +6,8 @@ from pathlib import Path
 
 import fluidgrip_env.envs.fluidgrip as env_module
 
+ROOT = Path(__file__).parents[1]
+
 
 def test_env_docstring_example():
     result = doctest.testmod(env_module)
@@ -22,11 +24,40 @@ def test_readme_example(capsys):
     assert {1, 2, 3, 5} <= set(eval(shown))  # scenario 5 waits in phase 2, then completes
 
 
-def test_readme_core_example():
-    # the env's core without Gymnasium, as the README prints it
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    code = re.findall(r"```python\n(.*?)```", readme, re.S)[1]
+def test_the_core_example():
+    # the env's core without Gymnasium, as docs/architecture.md prints it
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", text, re.S)[0]
     assert "EnvCore" in code
     ns = {}
     exec(compile(code, "README.md", "exec"), ns)
     assert ns["failed"] is False and ns["core"].k == 1
+
+
+def test_the_readme_comparison_runs_as_written(capsys):
+    readme = (ROOT / "README.md").read_text()
+    code = next(c for c in re.findall(r"```python\n(.*?)```", readme, re.S)
+                if "compare_policies" in c)
+    exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
+    shown = eval(capsys.readouterr().out)
+    # every policy but the Petri net itself, each with a verdict against it
+    assert [g for g, *_ in shown] == ["Firmer", "no-coordination"]
+    assert all(v in ("beats", "loses to", "no significant difference from") for _, v, _ in shown)
+
+
+def test_the_readme_cites_the_paper_and_links_its_figures():
+    readme = (ROOT / "README.md").read_text()
+    assert "SFB 588" in readme and "grasp phase" in readme
+    assert "fluidgrip_env/data/paper_tables.json" in readme
+    for link in re.findall(r"\]\((docs/fig[35]_[^)]+\.png)\)", readme):
+        assert (ROOT / link).is_file(), link
+    assert len(re.findall(r"\]\((docs/fig[35]_[^)]+\.png)\)", readme)) == 2
+    data = (ROOT / "fluidgrip_env" / "data" / "paper_tables.json").read_text()
+    assert "finger-coordination-paper.txt" in data  # where the tables come from
+
+
+def test_the_rl_zoo_command_in_the_readme_reads_the_packaged_file_from_any_folder():
+    readme = (ROOT / "README.md").read_text()
+    cmd = next(line for line in readme.splitlines() if "rl_zoo3.train" in line)
+    assert "--log-folder runs/" in readme and "baselines/hyperparams/" not in cmd
+    assert "$(python -m fluidgrip_env.baselines.hyperparams ppo)" in readme

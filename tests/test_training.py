@@ -360,3 +360,18 @@ def test_the_training_matrix_runs_on_a_local_ray_and_matches_the_pool(tmp_path):
             return z.read("policy.pth")
 
     assert weights("ray") == weights("local")  # same seed, same run, wherever it trains
+
+
+def test_train_matrix_says_what_it_trains_and_each_run_as_it_ends(tmp_path, capsys):
+    out = str(tmp_path / "m")
+    assert main(["train-matrix", "--algos", "ppo", "--seeds", "0", "1", "--timesteps", "64",
+                 "--out", out]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    # off a terminal (no bar): a line as training starts, one as each run ends
+    assert lines[0] == "training 2 runs (128 env-steps in all) on 1 worker; 0 finished, kept"
+    assert [line.split(": ")[0] for line in lines[1:3]] == ["ppo-reference_s0", "ppo-reference_s1"]
+    assert lines[1].endswith("(1 of 2)") and lines[2].endswith("(2 of 2)")
+    assert main(["train-matrix", "--algos", "ppo", "--seeds", "0", "1", "--timesteps", "64",
+                 "--out", out]) == 0
+    assert capsys.readouterr().out.splitlines()[:2] == ["ppo-reference_s0: finished, kept",
+                                                        "ppo-reference_s1: finished, kept"]
