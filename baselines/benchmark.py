@@ -194,7 +194,11 @@ def compare_policies(policies: list, n_heldout: int, env_id: str = LATEST, *,
     each policy finishes a set, with its group, member, set, episodes and the totals so far.
     Strings go to `workers` processes; Python objects run in this one."""
     from fluidgrip_env.baselines.batched import batchable
+    from fluidgrip_env.params import check_integer
 
+    n_heldout = check_integer("--heldout", n_heldout, 1, 100_000)
+    heldout_seed = check_integer("--heldout-seed", heldout_seed, 0, 2**62)
+    workers = check_integer("--workers", workers, 1, 4096)
     specs = resolve_policies(policies, env_id, (model or {}).get("action_mode"))
     objects = heldout_objects(n_heldout, heldout_seed)
     entries = [(name, name, name) for name in scripted] + [

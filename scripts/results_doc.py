@@ -286,44 +286,50 @@ def robustness() -> list[str]:
             f"{s['growth_mb_after_warmup']:.2f} MB.", ""]
 
 
+def step_profile() -> list[str]:
+    """Where a step's instructions go (callgrind), against the fixed reference release."""
+    out = ["## Where a step's instructions go", ""]
+    pr = _load("step_profile.json")
+    out += [_source("step_profile.json", pr),
+            "Where a step's instructions go (callgrind's inclusive counts): the compiled "
+            "step with its argument unboxing, of it the plant's RK4 with the right-hand "
+            "side inlined, and the Python around it; the plant's evaluations a step, and "
+            "at RK4's stability limits (19 steps a 50 ms sample clear of the stops, 30 on "
+            "them: docs/model.md section 5) with the same instructions an evaluation:", "",
+            "| episodes | instructions a step | compiled step | of it the plant | Python "
+            "| right-hand-side evaluations a step | at RK4's stability floor | step at "
+            "the floor |", "|---|---|---|---|---|---|---|---|"]
+    for name, x in pr["scenarios"].items():
+        label = f"scenario {name}" if name.isdigit() else f"{name} objects"
+        t = x["total"]
+        out.append(f"| {label} | {t:.0f} | {x['compiled_step'] / t:.0%} | "
+                   f"{x['plant'] / t:.0%} | {x['python'] / t:.0%} | "
+                   f"{x['evaluations_per_step']:.1f} | {x['floor_per_step']:.1f} | "
+                   f"{x['total_at_floor']:.0f} |")
+    if pr.get("of_reference"):
+        plant = [v["plant"] for v in pr["of_reference"].values()]
+        compiled = [v["compiled_step"] for v in pr["of_reference"].values()]
+        out += ["", "With every trajectory kept bit for bit, the plant alone executes "
+                f"{min(plant):.2f}-{max(plant):.2f} of the reference's instructions a step "
+                f"and the compiled step {min(compiled):.2f}-{max(compiled):.2f}: 0.8 of "
+                "them needs fewer evaluations, a change of results (docs/model.md "
+                "section 5)."]
+    return [*out, ""]
+
+
 def speed() -> list[str]:
     sp, ab = _load("speed.json"), _load("step_ab.json")
     r, v = _load("render.json"), _load("vector_threads.json")
     out = ["## Speed", "", "Timings are ratios against a peer in the same run.", "",
            _source("step_ab.json", ab),
            f"A step against the fixed reference release {ab['reference']}, new / reference "
-           "(instructions: callgrind's counts, which no load changes):", "",
+           "(instructions: callgrind's counts, which no load changes); that release has "
+           f"{ab.get('env_id', 'FluidGrip-v4')} only, so both trees run its episodes:", "",
            "| episodes | instructions | time (median of pairs) |", "|---|---|---|"]
     for name, s in ab["scenarios"].items():
         label = f"scenario {name}" if name.isdigit() else f"{name} objects"
         counted = f"{s['instruction_ratio']:.3f}" if "instruction_ratio" in s else "not counted"
         out.append(f"| {label} | {counted} | {s['ratio_median']:.3f} |")
-    if (ROOT / "benchmarks" / "step_profile.json").is_file():
-        pr = _load("step_profile.json")
-        out += ["", _source("step_profile.json", pr),
-                "Where a step's instructions go (callgrind's inclusive counts): the compiled "
-                "step with its argument unboxing, of it the plant's RK4 with the right-hand "
-                "side inlined, and the Python around it; the plant's evaluations a step, and "
-                "at RK4's stability limits (19 steps a 50 ms sample clear of the stops, 30 on "
-                "them: docs/model.md section 5) with the same instructions an evaluation:", "",
-                "| episodes | instructions a step | compiled step | of it the plant | Python "
-                "| right-hand-side evaluations a step | at RK4's stability floor | step at "
-                "the floor |", "|---|---|---|---|---|---|---|---|"]
-        for name, x in pr["scenarios"].items():
-            label = f"scenario {name}" if name.isdigit() else f"{name} objects"
-            t = x["total"]
-            out.append(f"| {label} | {t:.0f} | {x['compiled_step'] / t:.0%} | "
-                       f"{x['plant'] / t:.0%} | {x['python'] / t:.0%} | "
-                       f"{x['evaluations_per_step']:.1f} | {x['floor_per_step']:.1f} | "
-                       f"{x['total_at_floor']:.0f} |")
-        if pr.get("of_reference"):
-            plant = [v["plant"] for v in pr["of_reference"].values()]
-            compiled = [v["compiled_step"] for v in pr["of_reference"].values()]
-            out += ["", "With every trajectory kept bit for bit, the plant alone executes "
-                    f"{min(plant):.2f}-{max(plant):.2f} of the reference's instructions a step "
-                    f"and the compiled step {min(compiled):.2f}-{max(compiled):.2f}: 0.8 of "
-                    "them needs fewer evaluations, a change of results (docs/model.md "
-                    "section 5)."]
     step = sp["median_step_us"][sp.get("env_id", "FluidGrip-v4")]
     out += ["", _source("speed.json", sp),
             f"{sp['machine']}: a step {step:.1f} µs, "
@@ -343,6 +349,15 @@ def speed() -> list[str]:
                 f"{tv['timesteps']} env-steps, the same weights) against SB3's DummyVecEnv, "
                 "the median of alternating pairs: " + ", ".join(
                     f"{m} mode {x['ratio_median']:.2f}×" for m, x in tv["modes"].items()) + "."]
+    if (ROOT / "benchmarks" / "policy_eval.json").is_file():
+        pe = _load("policy_eval.json")
+        ms, ratio = pe["ms_per_episode"], pe["ratio_to_petri_net"]
+        out += ["", _source("policy_eval.json", pe),
+                f"A saved model's episode in the benchmark against the Petri net's "
+                f"({ms['petri-net, one by one']:.1f} ms), on {pe['objects']} held-out objects: "
+                + ", ".join(f"{k} {ratio[k]:.2f}×" for k in ratio if k != "petri-net, one by one")
+                + f"; batched, success differs from one by one on {pe['success_differs_batched']}"
+                  f" of {pe['objects']} objects (float32 rounding of the batched network)."]
     out += ["", _source("render.json", r),
             f"A {r['size'][0]} × {r['size'][1]} frame {r['median_frame_ms']:.2f} ms (the first "
             f"{r['first_frame_s']:.2f} s), an episode with its frames "
@@ -356,27 +371,27 @@ def headline() -> str:
     pol = y["policies"]
     trivial = max(v["is_success"] for k, v in pol.items()
                   if k not in ("petri-net", "no-coordination"))
-    text = (f"On {y['env_id']}'s {y['objects']} random objects the Petri net grasps "
-            f"{pol['petri-net']['is_success']:.3f} of them and the uncoordinated plan "
-            f"{pol['no-coordination']['is_success']:.3f}; no trivial policy more than "
+    text = (f"On {y['env_id']}'s random objects of reset seeds 0-{y['objects'] - 1} the Petri "
+            f"net grasps {pol['petri-net']['is_success']:.3f}, the uncoordinated plan "
+            f"{pol['no-coordination']['is_success']:.3f}, no trivial policy more than "
             f"{trivial:.3f}. Of the paper's {p['total']} Table III/IV entries, {p['within']} "
             "agree within tolerance.")
     if (ROOT / "benchmarks" / "robustness.json").is_file():
         r = _load("robustness.json")
         i, tv = r["information"], r["information"]["true_vs_planned"]
-        text += (f" Given the plan made for the true object it grasps "
-                 f"{i['petri_net_true_plan']:.3f} ({i['petri_net']:.3f} with the planned one, "
-                 f"McNemar p = {tv['p']:.2g}).")
+        text += (f" On objects {i['objects'][0]}-{i['objects'][1] - 1}, given the plan made for "
+                 f"the true object, it grasps {i['petri_net_true_plan']:.3f} "
+                 f"({i['petri_net']:.3f} with the planned one, McNemar p = {tv['p']:.2g}).")
     newest = next((f for f in PAIRED if (ROOT / "benchmarks" / f / "benchmark.json").is_file()),
                   None)
     if newest is not None:
         d = _load(f"{newest}/benchmark.json")
         groups = [r["group"] for r in d["paired"] if r["member"] == "pooled"]
+        first = d["heldout_seed"]
         if groups:
-            text += (f" Learned agents on {d['env_id']} against the Petri net's "
-                     f"{d['paired'][0]['reference_success']:.3f} on {d['heldout']} held-out "
-                     "objects (exact McNemar per seed): "
-                     + "; ".join(_per_seed(d["paired"], g) for g in groups) + ".")
+            text += (f" Learned agents against its {d['paired'][0]['reference_success']:.3f} on "
+                     f"held-out objects {first}-{first + d['heldout'] - 1} (exact McNemar per "
+                     "seed): " + "; ".join(_per_seed(d["paired"], g) for g in groups) + ".")
     return f"{HEAD}\n{text}\n{TAIL}"
 
 
@@ -396,15 +411,26 @@ def _per_seed(rows: list[dict], group: str) -> str:
 
 
 def generate() -> str:
+    """docs/results.md: the current id's figures, each section naming its objects."""
     head = ["# Results", "",
             "Generated by `python scripts/results_doc.py --write` from the benchmark JSON under "
             "`benchmarks/`; do not edit by hand. The model behind the figures: "
             "[`model.md`](model.md); how each release changed them: "
-            "[`CHANGELOG.md`](../CHANGELOG.md).", ""]
-    parts = [head, paper(), yardsticks(), controller_robustness(), candidates(), ceiling(),
-             noise(),
-             *(learned_paired(f) for f in PAIRED),
-             learned(), sweep(), robustness(), speed()]
+            "[`CHANGELOG.md`](../CHANGELOG.md); the material of development (the candidates of "
+            "a release, instruction profiles, older ids' learned agents): "
+            "[`development.md`](development.md).", ""]
+    parts = [head, paper(), yardsticks(), controller_robustness(), ceiling(), noise(),
+             *(learned_paired(f) for f in PAIRED), sweep(), robustness(), speed()]
+    return "\n".join(line for part in parts for line in part).rstrip() + "\n"
+
+
+def generate_development() -> str:
+    """docs/development.md: what served the development, not a user's comparison."""
+    head = ["# Development material", "",
+            "Generated by `python scripts/results_doc.py --write` from the benchmark JSON under "
+            "`benchmarks/`; do not edit by hand. The current figures: [`results.md`](results.md).",
+            ""]
+    parts = [head, candidates(), step_profile(), learned()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
 
@@ -416,7 +442,8 @@ def readme_with_headline(text: str) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--write", action="store_true",
-                   help="write docs/results.md and the README's headline (default: print)")
+                   help="write docs/results.md, docs/development.md and the README's "
+                        "headline (default: print results.md)")
     args = p.parse_args(argv)
     page = generate()
     if not args.write:
@@ -425,6 +452,7 @@ def main(argv=None) -> int:
     from fluidgrip_env.baselines.results_store import atomic_write
 
     atomic_write(str(ROOT / "docs" / "results.md"), page)
+    atomic_write(str(ROOT / "docs" / "development.md"), generate_development())
     readme = ROOT / "README.md"
     atomic_write(str(readme), readme_with_headline(readme.read_text()))
     return 0

@@ -13,11 +13,10 @@ from fluidgrip_env.baselines.cli import main  # noqa: E402
 from fluidgrip_env.baselines.evaluate import make_env, run_episode  # noqa: E402
 from fluidgrip_env.baselines.sb3_models import load_model  # noqa: E402
 
-# model training and sweeps in workers; the tiny models carry no normalisation statistics,
-# which the loader says in a warning, and one crafted zip repeats a member on purpose
-pytestmark = [pytest.mark.slow,
-              pytest.mark.filterwarnings("ignore:--policy .*no observation-normalisation"),
-              pytest.mark.filterwarnings("ignore:Duplicate name")]
+# model training and sweeps in workers; one crafted zip repeats a member on purpose
+pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore:Duplicate name")]
+# the tiny models carry no normalisation statistics, which the loader says in a warning
+RAW = pytest.mark.filterwarnings("ignore:--policy .*no observation-normalisation")
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +38,7 @@ def tiny_models(tmp_path_factory):
     return d, {"ppo": ppo, "sac": sac, "td3": td3}
 
 
+@RAW
 @pytest.mark.parametrize("name", ["ppo", "sac", "td3"])
 def test_model_loads_and_acts_like_the_original(tiny_models, name):
     d, models = tiny_models
@@ -86,6 +86,7 @@ def test_models_for_other_spaces_or_with_foreign_pickles_are_refused(tiny_models
         load_model(str(empty), make_env(1))
 
 
+@RAW
 def test_sweep_scores_a_saved_model_in_worker_processes(tiny_models, tmp_path):
     """The sweep's worker processes load the model themselves: their rows equal an in-process
     evaluation of the same model on the same objects."""
@@ -273,6 +274,7 @@ def test_statistics_under_another_name_are_named_or_warned_of(tmp_path, capsys):
     assert "warning:" not in capsys.readouterr().err
 
 
+@RAW
 def test_a_model_file_never_names_a_module_to_import(tiny_models, tmp_path, monkeypatch):
     # SB3's load would hand the `env` of the file's data to gym.make, which imports
     # "module:EnvId"; a module beside the model then runs on loading

@@ -173,3 +173,15 @@ def test_module_policies_reach_worker_processes(tmp_path, monkeypatch):
     res = compare_policies(["my_policies_5:Mine"], 2, LATEST, workers=2)
     mine = next(r for r in res.paired if r["group"] == "Mine")
     assert (mine["only"], mine["only_reference"], mine["d_q_e"]) == (0, 0, 0.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"n_heldout": 0}, r"--heldout must be an integer in \[1, 100000\], got 0"),
+    ({"n_heldout": 2.5}, r"--heldout must be an integer"),
+    ({"workers": 0}, r"--workers must be an integer in \[1, 4096\]"),
+    ({"heldout_seed": -1}, r"--heldout-seed must be an integer"),
+])
+def test_the_python_comparison_refuses_bad_arguments_before_any_episode(kwargs, match):
+    args = {"n_heldout": 2, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        compare_policies([], args.pop("n_heldout"), LATEST, **args)
