@@ -23,9 +23,11 @@ elapsed() { echo "$(( $(date +%s) - T0 )) s"; }
 state=$({ command -v "$PY"; "$PY" --version 2>&1; cat pyproject.toml setup.py scripts/install.sh
           find fluidgrip_env baselines -name '*.py' -print0 | sort -z | xargs -0 cat; } \
         | sha1sum | cut -d' ' -f1)
-installed() {  # importable from outside the repository, with its command and the RL extra
-    (cd / && "$PY" -c "import fluidgrip_env, fluidgrip_env.baselines.cli, stable_baselines3" \
-        >/dev/null 2>&1) && command -v fluidgrip >/dev/null 2>&1
+installed() {  # this tree's package, importable from outside it, its command, the RL extra
+    local here=$PWD
+    (cd / && "$PY" -c "import os, sys, fluidgrip_env, fluidgrip_env.baselines.cli, stable_baselines3
+sys.exit(os.path.commonpath([os.path.realpath(fluidgrip_env.__file__), sys.argv[1]]) != sys.argv[1])" \
+        "$(realpath "$here")" >/dev/null 2>&1) && command -v fluidgrip >/dev/null 2>&1
 }
 if [[ "${FORCE:-0}" != 1 && -f "$STAMP" && "$(cat "$STAMP")" == "$state" ]] && installed; then
     say "nothing changed since the last install ($PY); skipped (FORCE=1 reinstalls)"
