@@ -273,6 +273,10 @@ def run_benchmark(policies: list, n_heldout: int, out: str, scripted=SCRIPTED,
     atomic_write(os.path.join(out, "benchmark.json"), json.dumps(
         {"policies": [s.text for s in specs], "env_id": env_id, "heldout": n_heldout,
          "heldout_seed": heldout_seed, "eval_wall_s": wall, "batched": batched,
+         # each trained member's budget: what its train.json says ran, else what was asked
+         "timesteps": {f"{s.group} {s.member}": s.record.get("timesteps_run",
+                                                             s.record.get("timesteps"))
+                       for s in specs if s.kind == "model" and "timesteps" in s.record},
          "summary": summary, "paired": paired},
         indent=2))
     return summary

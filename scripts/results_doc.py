@@ -174,7 +174,23 @@ def learned() -> list[str]:
 
 
 # the folders of the learned agents paired with the Petri net (issue 34), newest id first
-PAIRED = ("learned/v7", "learned/v6", "learned/v5")
+PAIRED = ("learned/v7", "learned/v7/longer/3M", "learned/v7/longer/6M", "learned/v6",
+          "learned/v5")
+
+
+def budget(d: dict, short: bool = False) -> str:
+    """", 6·10⁶ env-steps a run" (short: "6M steps") where every trained member of a benchmark
+    had that budget (its benchmark.json's "timesteps"), else ""."""
+    steps = set((d.get("timesteps") or {}).values())
+    if not steps:  # a benchmark.json older than the key: its models' train.json
+        for run in d.get("policies") or d.get("runs") or []:
+            record = ROOT / run / "train.json"
+            if record.is_file():
+                steps.add(json.loads(record.read_text()).get("timesteps"))
+    if len(steps) != 1 or None in steps:
+        return ""
+    (n,) = steps
+    return f"{n / 1e6:.3g}M steps" if short else f", {n / 1e6:.3g}·10⁶ env-steps a run"
 
 
 def learned_paired(folder: str) -> list[str]:
@@ -186,7 +202,7 @@ def learned_paired(folder: str) -> list[str]:
     # a group's verdict: its pooled row, or its only member's
     multi = {r["group"] for r in d["paired"] if r["member"] == "pooled"}
     pooled = [r for r in d["paired"] if r["member"] == "pooled" or r["group"] not in multi]
-    out = ["## Learned agents on " + d["env_id"], "",
+    out = ["## Learned agents on " + d["env_id"] + budget(d), "",
            f"From [`benchmarks/{name}`](../benchmarks/{name}) (commands and models: "
            f"[`benchmarks/{folder}/`](../benchmarks/{folder}/README.md)). "
            f"{d['heldout']} held-out random objects (env seeds from {d['heldout_seed']}); each "
@@ -382,20 +398,24 @@ def headline() -> str:
         text += (f" On objects {i['objects'][0]}-{i['objects'][1] - 1}, given the plan made for "
                  f"the true object, it grasps {i['petri_net_true_plan']:.3f} "
                  f"({i['petri_net']:.3f} with the planned one, McNemar p = {tv['p']:.2g}).")
-    newest = next((f for f in PAIRED if (ROOT / "benchmarks" / f / "benchmark.json").is_file()),
-                  None)
-    if newest is not None:
-        d = _load(f"{newest}/benchmark.json")
-        groups = [r["group"] for r in d["paired"] if r["member"] == "pooled"]
+    found = [_load(f"{f}/benchmark.json") for f in PAIRED
+             if (ROOT / "benchmarks" / f / "benchmark.json").is_file()]
+    # the newest id's learned agents, every budget of theirs, on the same held-out objects
+    latest = [d for d in found if d["env_id"] == found[0]["env_id"]
+              and (d["heldout"], d["heldout_seed"]) == (found[0]["heldout"],
+                                                        found[0]["heldout_seed"])] if found else []
+    parts = [_per_seed(d["paired"], r["group"], budget(d, short=True)) for d in latest
+             for r in d["paired"] if r["member"] == "pooled"]
+    if parts:
+        d = latest[0]
         first = d["heldout_seed"]
-        if groups:
-            text += (f" Learned agents against its {d['paired'][0]['reference_success']:.3f} on "
-                     f"held-out objects {first}-{first + d['heldout'] - 1} (exact McNemar per "
-                     "seed): " + "; ".join(_per_seed(d["paired"], g) for g in groups) + ".")
+        text += (f" Learned agents against its {d['paired'][0]['reference_success']:.3f} on "
+                 f"held-out objects {first}-{first + d['heldout'] - 1} (exact McNemar per "
+                 "seed): " + "; ".join(parts) + ".")
     return f"{HEAD}\n{text}\n{TAIL}"
 
 
-def _per_seed(rows: list[dict], group: str) -> str:
+def _per_seed(rows: list[dict], group: str, label: str = "") -> str:
     """A group's verdicts seed by seed, e.g. "ppo-residual 0.865: loses to it on 5 of 5 seeds
     (p <= 0.00075 each)"; the unit of evidence is the seed's paired test, not a pool."""
     seeds = [r for r in rows if r["group"] == group and r["member"] != "pooled"]
@@ -407,7 +427,7 @@ def _per_seed(rows: list[dict], group: str) -> str:
             p = (f" (p <= {max(r['p'] for r in hit):.2g} each)"
                  if verdict in ("beats", "loses to") else "")
             parts.append(f"{verdict} it on {len(hit)} of {len(seeds)} seeds{p}")
-    return f"{group} {mean:.3f}: " + ", ".join(parts)
+    return f"{group}{f' ({label})' if label else ''} {mean:.3f}: " + ", ".join(parts)
 
 
 def generate() -> str:

@@ -72,7 +72,7 @@ def test_every_current_section_is_measured_on_the_latest_id_and_names_its_object
     for section in page.split("\n## ")[1:]:
         title = section.splitlines()[0]
         ids = set(re.findall(r"made by `[^`]+` on (FluidGrip-v\d+)", section))
-        labelled = re.search(r"on (FluidGrip-v\d+)$", title)
+        labelled = re.search(r"^Learned agents on (FluidGrip-v\d+)", title)
         if labelled:  # learned agents, each id's under its id
             assert ids <= {labelled.group(1)}, title
             continue
