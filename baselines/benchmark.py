@@ -17,6 +17,7 @@ import math
 import os
 import time
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -157,18 +158,29 @@ def _mean(values) -> float:
     return float(v.mean()) if v.size else float("nan")
 
 
-def _task(args) -> list[dict]:
-    """One policy on one set: (policy, group, member, set, what, env_id, model), where `what`
-    is a list of scenarios, or (n, seed) for held-out objects evaluated in batches."""
-    policy, group, member, subset, what, env_id, model = args
-    spec = resolve(policy, (model or {}).get("action_mode"))
-    if isinstance(what, tuple):
+class EvalTask(NamedTuple):
+    """One policy on one set of a benchmark: `what` is a list of scenarios, or (n, seed) for
+    held-out objects evaluated in batches; `policy` a SPEC (sent to workers) or a Python
+    policy (run in this process)."""
+
+    policy: Any
+    group: str
+    member: str
+    subset: str
+    what: Any
+    env_id: str
+    model: dict | None
+
+
+def _task(task: EvalTask) -> list[dict]:
+    spec = resolve(task.policy, (task.model or {}).get("action_mode"))
+    if isinstance(task.what, tuple):
         from fluidgrip_env.baselines.batched import batched_records
 
-        recs = batched_records(spec, *what, env_id=env_id, model=model)
+        recs = batched_records(spec, *task.what, env_id=task.env_id, model=task.model)
     else:
-        recs = evaluate([spec], what, seed=0, env_id=env_id, model=model)
-    return [flatten(rec, group, member, subset, i) for i, rec in enumerate(recs)]
+        recs = evaluate([spec], task.what, seed=0, env_id=task.env_id, model=task.model)
+    return [flatten(rec, task.group, task.member, task.subset, i) for i, rec in enumerate(recs)]
 
 
 @dataclass
@@ -210,8 +222,8 @@ def compare_policies(policies: list, n_heldout: int, env_id: str = LATEST, *,
         heldout = ((n_heldout, heldout_seed) if batched and spec is not None and batchable(spec)
                    else objects)
         for subset, what in (("paper", [1, 2, 3, 4, 5, 6]), ("heldout", heldout)):
-            tasks.append((policy, group, member, subset, what, env_id, model))
-    total = sum(6 if t[3] == "paper" else n_heldout for t in tasks)
+            tasks.append(EvalTask(policy, group, member, subset, what, env_id, model))
+    total = sum(6 if t.subset == "paper" else n_heldout for t in tasks)
     t0 = time.perf_counter()
     parts: list = [None] * len(tasks)
     done = 0
@@ -221,13 +233,14 @@ def compare_policies(policies: list, n_heldout: int, env_id: str = LATEST, *,
         parts[i] = part
         done += len(part)
         if progress is not None:
-            _, group, member, subset, *_ = tasks[i]
-            progress({"group": group, "member": member, "set": subset, "episodes": len(part),
+            t = tasks[i]
+            progress({"group": t.group, "member": t.member, "set": t.subset,
+                      "episodes": len(part),
                       "success": float(np.mean([r["success"] for r in part])) if part else 0.0,
                       "done": done, "total": total, "wall_s": time.perf_counter() - t0})
 
-    remote = [i for i, t in enumerate(tasks) if isinstance(t[0], str)]
-    local = [i for i, t in enumerate(tasks) if not isinstance(t[0], str)]
+    remote = [i for i, t in enumerate(tasks) if isinstance(t.policy, str)]
+    local = [i for i, t in enumerate(tasks) if not isinstance(t.policy, str)]
     if min(workers, len(remote)) > 1:
         from multiprocessing import get_context
 

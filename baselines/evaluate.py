@@ -63,11 +63,12 @@ def evaluate(policies, scenarios, seed: int = 0, env_kwargs: dict | None = None,
         base = make_env(obj, env_id, **env_kwargs)
         for n, spec in enumerate(specs):
             env = spec.env_for(base)
-            if spec.kind == "model":
-                # the network and its statistics do not depend on the object: load it once
-                policy = loaded[n] if n in loaded else loaded.setdefault(n, spec.build(env, model))
-            else:
+            if spec.kind != "model":
                 policy = spec.build(env, model)
+            else:  # the network and its statistics do not depend on the object: load it once
+                if n not in loaded:
+                    loaded[n] = spec.build(env, model)
+                policy = loaded[n]
             rec, hist = run_episode(env, policy, seed=seed)
             rec = {"policy": spec.text if isinstance(policies[n], str) else spec.group,
                    "scenario": sc if isinstance(sc, int) else "custom", **rec}

@@ -6,7 +6,7 @@ Each round times, on the same held-out objects (env seeds from 2000000) and in t
 net one episode at a time (`evaluate`), the saved model one episode at a time (`evaluate`, the
 model loaded once), the saved model in batches on the native vector env
 (`batched.batched_records`, as `fluidgrip benchmark` runs it), and the model loaded again for
-every episode (the path of 0.24.1). The medians over the rounds, as
+every episode. The medians over the rounds, as
 ratios to the Petri net's time per episode. Also counts the objects where the batched episodes
 differ from the one-by-one ones (the network's batched float32 rounding).
 """
@@ -50,7 +50,7 @@ def main(argv=None) -> int:
         "petri-net, one by one": lambda: evaluate(["petri-net"], objects, env_id=env_id),
         "model, one by one": lambda: evaluate([spec], objects, env_id=env_id),
         "model, batched": lambda: batched_records(spec, n, BENCH_SEED, env_id),
-        # 0.24.1's path: evaluate loaded the model again for every episode
+        # evaluate called once per object: the model is loaded for every episode
         "model, loaded every episode": lambda: [r for o in objects for r in evaluate(
             [spec], [o], env_id=env_id)],
     }
