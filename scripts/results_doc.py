@@ -17,6 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAD, TAIL = "<!-- headline: scripts/results_doc.py -->", "<!-- /headline -->"
+INSTALL_HEAD, INSTALL_TAIL = "<!-- install -->", "<!-- /install -->"
 
 
 def _load(name: str) -> dict:
@@ -454,9 +455,20 @@ def generate_development() -> str:
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
 
+def install_line() -> str:
+    """The README's install figures, between their markers (benchmarks/install.json)."""
+    d = _load("install.json")
+    return (f"{INSTALL_HEAD}Here: {d['install_s']:.0f} s, {d['install_gib']:.1f} GiB; the "
+            f"env alone (`pip install .`) {d['env_alone_s']:.0f} s, "
+            f"{d['env_alone_gib']:.2f} GiB; the tests {d['suite_s']:.0f} s "
+            f"([`benchmarks/install.md`](benchmarks/install.md)).{INSTALL_TAIL}")
+
+
 def readme_with_headline(text: str) -> str:
     before, rest = text.split(HEAD, 1)
-    return before + headline() + rest.split(TAIL, 1)[1]
+    text = before + headline() + rest.split(TAIL, 1)[1]
+    before, rest = text.split(INSTALL_HEAD, 1)
+    return before + install_line() + rest.split(INSTALL_TAIL, 1)[1]
 
 
 def main(argv=None) -> int:

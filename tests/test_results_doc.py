@@ -26,6 +26,7 @@ def test_the_readme_headline_is_the_one_its_json_gives():
     readme = (ROOT / "README.md").read_text()
     assert doc.headline() in readme
     assert readme.count(doc.HEAD) == 1 and readme.count(doc.TAIL) == 1
+    assert doc.install_line() in readme  # the install's figures, from benchmarks/install.json
 
 
 def test_a_changed_figure_in_the_json_changes_the_page(monkeypatch):
