@@ -47,7 +47,8 @@ def sign_flip_test(own: list[float], ref: list[float], members: int) -> dict:
     observed = abs(int(z.sum()))
     values = np.abs(np.arange(-total, total + 1))
     p = float(min(1.0, pmf[values >= observed].sum())) if observed else 1.0
-    return {"only": int(np.sum(d > 0)), "only_reference": int(np.sum(d < 0)), "p": p}
+    return {"only": int(np.sum(d > 0)), "only_reference": int(np.sum(d < 0)), "p": p,
+            "sum": int(z.sum())}
 
 
 def _binomial_p(k_own: int, k_ref: int) -> float:
@@ -74,8 +75,11 @@ def paired_ci(own: list[float], ref: list[float]) -> tuple[float, float, float, 
 
 
 def verdict(test: dict) -> str:
+    """The direction is the tested statistic's: the sum of the differences (in 1 / members)
+    for the sign-flip test, the discordant counts' difference for McNemar (the same sum)."""
     if test["p"] < ALPHA:
-        return "beats" if test["only"] > test["only_reference"] else "loses to"
+        ahead = test.get("sum", test["only"] - test["only_reference"])
+        return "beats" if ahead > 0 else "loses to"
     return "no significant difference from"
 
 
@@ -107,7 +111,8 @@ def compare(rows: list[dict], reference: str = "petri-net", subset: str = "heldo
                     else mcnemar(own, theirs))
             row = {"group": group, "member": member, "reference": reference,
                    "objects": len(eps), "success": float(np.mean(own)),
-                   "reference_success": float(np.mean(theirs)), **test,
+                   "reference_success": float(np.mean(theirs)),
+                   **{k: test[k] for k in ("only", "only_reference", "p")},
                    "verdict": verdict(test), "test": test_name}
             for m in DIFFERENCES:
                 mean, lo, hi, n = paired_ci([r[m] for r in eps], [r[m] for r in pair])

@@ -139,6 +139,15 @@ def _folder(path: str, action_mode: str | None) -> PolicySpec:
                      f"zip ({len(zips)} zips){hint}")
 
 
+def checkpoint_steps(path: str) -> int | None:
+    """The env-steps of a `fluidgrip train` checkpoint, `<run>/checkpoints/model_<n>_steps.zip`;
+    None for any other zip."""
+    m = re.fullmatch(r"model_(\d+)_steps\.zip", os.path.basename(path))
+    if m is None or os.path.basename(os.path.dirname(os.path.abspath(path))) != "checkpoints":
+        return None
+    return int(m.group(1))
+
+
 def _model(path: str, action_mode: str | None, spec: str | None = None,
            label: tuple[str, str] | None = None, fallback_mode: str | None = None
            ) -> PolicySpec:
@@ -147,6 +156,9 @@ def _model(path: str, action_mode: str | None, spec: str | None = None,
     from fluidgrip_env.baselines.sb3_models import run_record
 
     record = run_record(path, action_mode, fallback_mode)
+    steps = checkpoint_steps(path)
+    if steps is not None:  # its run's record, and the env-steps it had at the checkpoint
+        record = {**record, "timesteps_run": steps}
     if record.get("algo") and "seed" in record:
         label = (run_group(record), f"seed{record['seed']}")
     elif label is None:

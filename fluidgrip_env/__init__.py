@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-__version__ = "0.25.0"
+__version__ = "0.25.1"
 
 from fluidgrip_env.versions import ENV_IDS, LATEST, PARAMS, episode_steps  # noqa: E402
 

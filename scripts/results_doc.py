@@ -177,6 +177,9 @@ def learned() -> list[str]:
 # the folders of the learned agents paired with the Petri net (issue 34), newest id first
 PAIRED = ("learned/v7", "learned/v7/longer/3M", "learned/v7/longer/6M", "learned/v6",
           "learned/v5")
+# benchmarks of models chosen among a run's checkpoints: in results.md, not in the headline
+SELECTED = {"learned/v7/longer/selected": ", the 6·10⁶ runs' checkpoints chosen on validation "
+                                          "objects"}
 
 
 def budget(d: dict, short: bool = False) -> str:
@@ -203,7 +206,7 @@ def learned_paired(folder: str) -> list[str]:
     # a group's verdict: its pooled row, or its only member's
     multi = {r["group"] for r in d["paired"] if r["member"] == "pooled"}
     pooled = [r for r in d["paired"] if r["member"] == "pooled" or r["group"] not in multi]
-    out = ["## Learned agents on " + d["env_id"] + budget(d), "",
+    out = ["## Learned agents on " + d["env_id"] + (SELECTED.get(folder) or budget(d)), "",
            f"From [`benchmarks/{name}`](../benchmarks/{name}) (commands and models: "
            f"[`benchmarks/{folder}/`](../benchmarks/{folder}/README.md)). "
            f"{d['heldout']} held-out random objects (env seeds from {d['heldout_seed']}); each "
@@ -441,7 +444,8 @@ def generate() -> str:
             "a release, instruction profiles, older ids' learned agents): "
             "[`development.md`](development.md).", ""]
     parts = [head, paper(), yardsticks(), controller_robustness(), ceiling(), noise(),
-             *(learned_paired(f) for f in PAIRED), sweep(), robustness(), speed()]
+             *(learned_paired(f) for f in (*PAIRED[:3], *SELECTED, *PAIRED[3:])), sweep(),
+             robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
 

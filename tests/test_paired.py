@@ -100,6 +100,18 @@ def test_the_sign_flip_test_is_exact_against_enumerating_every_flip():
         sign_flip_test([0.3], [0.0], 2)
 
 
+def test_a_pooled_verdict_follows_the_sum_of_the_differences_not_the_object_counts():
+    # 26 objects every one of 6 seeds grasps and the reference misses, 26 that one seed of 6
+    # misses and the reference grasps: as many objects each way, a mean difference of
+    # +26 (1 - 1/6) / 52 > 0, and p far below 0.01
+    own = [1.0] * 26 + [5 / 6] * 26 + [1.0] * 300
+    ref = [0.0] * 26 + [1.0] * 26 + [1.0] * 300
+    t = sign_flip_test(own, ref, 6)
+    assert (t["only"], t["only_reference"], t["sum"]) == (26, 26, 26 * 6 - 26)
+    assert t["p"] < 1e-4 and verdict(t) == "beats"
+    assert verdict(sign_flip_test(ref, own, 6)) == "loses to"
+
+
 def test_a_pool_pairs_objects_that_every_member_ran():
     rows = [_row("petri-net", "petri-net", i, True) for i in range(4)]
     rows += [_row("ppo", "seed0", i, True) for i in range(4)]

@@ -55,6 +55,14 @@ def test_every_spec_form_resolves_to_its_model_and_label(zero_model, tmp_path, m
     s = resolve(run)
     assert (s.kind, s.group, s.member, s.target) == ("model", "ppo-residual-r0.1", "seed3",
                                                      f"{run}/model.zip")
+    # a checkpoint of that run: the run's label, and the env-steps at the checkpoint (the
+    # benchmark's "timesteps"), not the run's budget
+    (tmp_path / "run" / "checkpoints").mkdir()
+    ckpt = tmp_path / "run" / "checkpoints" / "model_4500_steps.zip"
+    shutil.copy(zero_model, ckpt)
+    s = resolve(str(ckpt))
+    assert (s.group, s.member, s.record["timesteps_run"]) == ("ppo-residual-r0.1", "seed3", 4500)
+    assert "timesteps_run" not in resolve(run).record
     # a lone zip in a folder, and a zip without records: its name, the mode from the caller
     lone = tmp_path / "lone"
     lone.mkdir()
