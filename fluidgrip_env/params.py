@@ -235,7 +235,7 @@ class ControllerParams:
     reverse_ratio: float = 2.0          # opposite demand must be this much larger to reverse
     flow_gain: float = 0.6              # torque mode: fraction of the volume error per sample
     # position mode: its own gain and keep-open level (>= 1: no hysteresis); above 1 the loop
-    # pulses and over-corrects (docs/model.md, section 2: tried, not adopted)
+    # pulses and over-corrects (docs/calibration.md, appendix §2: tried, not adopted)
     position_flow_gain: float = 0.6
     position_keep_open: float = 0.5
     # hybrid force limit: a position-controlled joint whose finger is in (detected) contact
@@ -255,7 +255,7 @@ class ControllerParams:
     # the position loop of a finger without detected contact (free motion): its own angle
     # tolerance and flow gain; None: the ones above, as in contact. Free, the volume model (stroke
     # and chamber compression) is what the joint takes; in contact the object's reaction needs
-    # more volume per degree, which a flow gain above 1 gives (docs/model.md, section 2)
+    # more volume per degree, which a flow gain above 1 gives (docs/calibration.md, appendix §2)
     free_angle_tolerance: float | None = None
     free_flow_gain: float | None = None
     # the posture hold (PlanParams.hold "posture") made bumpless and one-sided: its target is
@@ -305,7 +305,7 @@ class DetectionParams:
     """Model-based contact detection from y, u, w (no contact sensors)."""
 
     # about twice the largest positive free-motion error of M_hat (1.4 / 0.26 mN m, measured in
-    # docs/model.md), so free motion never reads as contact
+    # docs/calibration.md, appendix §3), so free motion never reads as contact
     on_torque: tuple[float, ...] = (0.003, 0.001)    # M_on per joint position in finger, N m
     off_torque: tuple[float, ...] = (0.0015, 0.0005)  # M_off, N m
     off_samples: int = 2                # consecutive samples below M_off before contact is off
@@ -392,9 +392,9 @@ class MetricParams:
 
     angle_guard: float = 5.0 * DEG      # denominator max(|phi_s|, angle_guard), rad
     # K_R, 1/(N m); None: 1 / (2 max M_grasp), the torque range the references span
-    # (docs/model.md, section 4)
+    # (docs/calibration.md, appendix §4)
     torque_weight: float | None = None
-    # success (docs/model.md, section 4): each participating finger's true torque sum within
+    # success (docs/calibration.md, appendix §4): each participating finger's true torque sum within
     # this fraction of its planned grasp torque for the planned hold, and the object moved by
     # at most `move_bound`
     hold_tolerance: float = 0.35
@@ -423,8 +423,8 @@ class MetricParams:
 class SimParams:
     """Sampling and integration.
 
-    Off the joint stops the plant's stiffest mode is ~1.6x slower than on them (docs/model.md,
-    section 5), so a sample that starts with every joint at least `stop_margin` clear of its
+    Off the joint stops the plant's stiffest mode is ~1.6x slower than on them (docs/model.md
+    §5), so a sample that starts with every joint at least `stop_margin` clear of its
     stops is integrated in `clear_fraction * substeps` steps; it is integrated again with
     `substeps` if a joint reaches a stop on the way.
     """
@@ -440,11 +440,11 @@ class SimParams:
     rest_fraction: float = 1e-3
     # A stiff, strongly damped or light object speeds up the contact mode: a sample takes the
     # least multiple of `substeps` that keeps h * lambda <= step_limit, lambda = c/m + sqrt(k/m)
-    # of the contact (docs/model.md, section 5). RK4 is stable to 2.79 on the real axis.
+    # of the contact (docs/calibration.md, appendix §5). RK4 is stable to 2.79 on the real axis.
     step_limit: float = 2.5
     # Bounds far beyond any converged run (the fuzz over the full accepted ranges,
     # benchmarks/fuzz.md): past one the state has diverged, the sample is rolled back and the
-    # episode terminates (docs/model.md, section 5).
+    # episode terminates (docs/calibration.md, appendix §5).
     pressure_bound: float = 6.0e6       # Pa, 10x the pump's stall pressure Q_max / G_P
     joint_speed_bound: float = 100.0    # rad/s, ~10x what an open valve at stall drives
     object_speed_bound: float = 5.0     # m/s

@@ -15,8 +15,8 @@ noise at reset seeds 0..S-1. Maximised, both:
 Constraints: every hard claim holds on the noise-free runs, and with ideal detection; with
 `--success-objects N`, also the Petri net's success on N random objects >= `--success-min`
 (the issue's 0.85), so that a fit to six scenarios must still grasp objects beyond them.
-`--sample-time` runs every trial at another t_a (an assumed parameter, docs/model.md §3), with
-the RK4 step kept (the substeps scale with t_a).
+`--sample-time` runs every trial at another t_a (an assumed parameter, docs/calibration.md,
+appendix §3), with the RK4 step kept (the substeps scale with t_a).
 `--objective entries` asks only how many entries any configuration reaches: it maximises the
 noise-free entries under the noise-free claims (no noisy runs), and reports
 the best trials with their figures under noise.
@@ -76,7 +76,7 @@ def defaults() -> dict:
 
 
 def pulsed() -> dict:
-    """0.9.0's pulsed position loop (docs/model.md, section 2: tried, not adopted)."""
+    """0.9.0's pulsed position loop (docs/calibration.md, appendix §2: tried, not adopted)."""
     return {**defaults(), "angle_tolerance_deg": 3.5, "position_flow_gain": 1.6,
             "position_keep_open": 0.5, "flow_gain": 0.8, "keep_open": 1.0, "reverse_ratio": 1.5,
             "torque_tolerance_rel": 0.25}

@@ -15,7 +15,7 @@ its redo count one each), and the plant's right-hand-side evaluations per step: 
 episodes replayed in this process, each sample advanced once more from a copy of the state
 before it with `simulation.sample.advance_plant` (which counts them; the copy must end equal
 to the env's state bit for bit), split by the sample's path; and the evaluations the same
-paths would take at RK4's stability limits (docs/model.md section 5: 19 steps clear of the
+paths would take at RK4's stability limits (docs/calibration.md, appendix §5: 19 steps clear of the
 stops, 30 on them), a floor for this integrator on this plant. Writes nothing unless
 `--out DIR` (then DIR/step_profile.json and .md).
 """
@@ -77,7 +77,7 @@ def _one(costs: dict, needle: str) -> int:
     return sum(v for k, v in costs.items() if needle in k)
 
 
-# RK4 steps a sample at the stability limits of docs/model.md section 5, for its 50 ms sample
+# RK4 steps a sample at the stability limits (docs/calibration.md, appendix §5), 50 ms sample
 FLOOR_CLEAR, FLOOR_STOPS, FLOOR_SAMPLE = 19, 30, 0.05
 
 
@@ -203,7 +203,7 @@ def main() -> int:
               "of the steps by path: a rest kept, clear of the stops, redone on them, on them) and "
               f"the step at RK4's stability floor ({FLOOR_CLEAR} steps a "
               f"{FLOOR_SAMPLE * 1e3:.0f} ms sample clear of the stops, {FLOOR_STOPS} on them: "
-              "docs/model.md section 5) with the same instructions an evaluation",
+              "docs/calibration.md, appendix §5) with the same instructions an evaluation",
               "", "| scenario | evaluations a step | rest / clear / redone / stops | "
               "instructions an evaluation | evaluations at the floor | step at the floor |",
               "|---|---|---|---|---|---|"]

@@ -60,7 +60,7 @@ def paper() -> list[str]:
             f"{by[('no-coordination', s)]['push_impulse_ns'] * 1e3:.1f} mN s" for s in (5, 6)]
     out += ["", "Push impulse before every finger touches, with coordination against without: "
             + "; ".join(push) + ". Why the figures differ where they do: "
-            "[`model.md`](model.md) §2 and §4.", ""]
+            "[`calibration.md`](calibration.md), appendix §2 and §4.", ""]
     return out
 
 
@@ -315,7 +315,7 @@ def step_profile() -> list[str]:
             "step with its argument unboxing, of it the plant's RK4 with the right-hand "
             "side inlined, and the Python around it; the plant's evaluations a step, and "
             "at RK4's stability limits (19 steps a 50 ms sample clear of the stops, 30 on "
-            "them: docs/model.md section 5) with the same instructions an evaluation:", "",
+            "them: docs/calibration.md, appendix §5) with the same instructions an evaluation:", "",
             "| episodes | instructions a step | compiled step | of it the plant | Python "
             "| right-hand-side evaluations a step | at RK4's stability floor | step at "
             "the floor |", "|---|---|---|---|---|---|---|---|"]
@@ -332,8 +332,8 @@ def step_profile() -> list[str]:
         out += ["", "With every trajectory kept bit for bit, the plant alone executes "
                 f"{min(plant):.2f}-{max(plant):.2f} of the reference's instructions a step "
                 f"and the compiled step {min(compiled):.2f}-{max(compiled):.2f}: 0.8 of "
-                "them needs fewer evaluations, a change of results (docs/model.md "
-                "section 5)."]
+                "them needs fewer evaluations, a change of results (docs/calibration.md, "
+                "appendix §5)."]
     return [*out, ""]
 
 

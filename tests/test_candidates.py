@@ -144,7 +144,7 @@ def test_the_yardstick_search_refuses_bad_arguments_in_one_line(tmp_path, capsys
 
 
 def test_the_yardstick_search_runs_its_trials_and_resumes(tmp_path, monkeypatch):
-    import optuna
+    optuna = pytest.importorskip("optuna")
 
     monkeypatch.syspath_prepend(str(ROOT / "scripts"))  # the spawned workers import the script
     fit = _fit_yardsticks()
@@ -163,7 +163,7 @@ def test_the_yardstick_search_runs_its_trials_and_resumes(tmp_path, monkeypatch)
 
 
 def test_a_failed_search_worker_is_an_error():
-    import optuna
+    optuna = pytest.importorskip("optuna")
 
     from fluidgrip_env.baselines.trials import run_remaining
 
@@ -175,6 +175,7 @@ def test_a_failed_search_worker_is_an_error():
 def test_a_stopped_search_stops_its_workers(tmp_path):
     """SIGTERM to the search's process ends its workers with it (left running, they would go
     on writing trials into the journal)."""
+    pytest.importorskip("optuna")
     import os
     import signal
     import subprocess

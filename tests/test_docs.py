@@ -21,7 +21,8 @@ def test_readme_example(capsys):
     out = capsys.readouterr().out
     shown = re.search(r"# (\[[\d, ]+\]) \.\.\.", code).group(1)  # the output the README shows
     assert out.startswith(shown) and out.strip().endswith("True")
-    assert {1, 2, 3, 5} <= set(eval(shown))  # scenario 5 waits in phase 2, then completes
+    printed = [int(v) for v in re.match(r"\[([\d, ]+)\]", out).group(1).split(",")]
+    assert {1, 2, 3, 5} <= set(printed)  # scenario 5 waits in phase 2, then completes
 
 
 def test_the_core_example():
@@ -61,3 +62,13 @@ def test_the_rl_zoo_command_in_the_readme_reads_the_packaged_file_from_any_folde
     cmd = next(line for line in readme.splitlines() if "rl_zoo3.train" in line)
     assert "--log-folder runs/" in readme and "baselines/hyperparams/" not in cmd
     assert "$(python -m fluidgrip_env.baselines.hyperparams ppo)" in readme
+
+
+def test_the_model_note_describes_the_model_in_at_most_5000_words():
+    # issue 49: the model as it is; the measurements and searches live in docs/calibration.md
+    text = (ROOT / "docs" / "model.md").read_text()
+    assert len(text.split()) <= 5000
+    versions = re.findall(r"\bv\d\b|FluidGrip-v\d|\b0\.\d+\.\d+\b", text)
+    assert len(versions) <= 12, versions  # few version names: the CHANGELOG has the releases
+    for rule in ("shortest-pulse rule", "resolution"):  # issue 46 asks the note to state them
+        assert rule in text

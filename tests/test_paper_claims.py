@@ -48,7 +48,7 @@ def test_coordination_moves_the_object_less(paper_runs, s):
 def test_early_finger_pushes_less_with_coordination_in_scenario_5(env_id):
     """The thumb touches first; with LC it waits with M_hold instead of replaying the planned
     grasp torque alone. (Scenario 6 is reported, not asserted: see docs/model.md.) The paper
-    halves the push; v4 keeps 0.56 of it, v5 0.80 (docs/model.md, FluidGrip-v5)."""
+    halves the push; v4 keeps 0.56 of it, v5 0.80 (docs/calibration.md, appendix §2)."""
     from fluidgrip_env.baselines.evaluate import evaluate
 
     lc, nc = evaluate(["petri-net", "no-coordination"], [5], env_id=env_id)
@@ -69,7 +69,7 @@ def test_push_before_the_first_detection_is_the_same_for_both_baselines(v6_runs,
     both baselines send the plan's angles, so the impulse given until then is one and the same
     episode prefix (bit for bit); after it coordination can only add to or stop the push. In
     scenario 6 this prefix is about half of the uncoordinated total, which is why the halving
-    claim of the issue cannot hold there (docs/model.md, section 4)."""
+    claim of the issue cannot hold there (docs/calibration.md, appendix §4)."""
     lc, nc = v6_runs[("petri-net", s)], v6_runs[("no-coordination", s)]
     assert lc["push_undetected_ns"] == nc["push_undetected_ns"]
     assert 0.0 <= lc["push_undetected_ns"] <= lc["push_impulse_ns"]

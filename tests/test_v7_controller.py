@@ -1,4 +1,4 @@
-"""FluidGrip-v7's controller structure (docs/model.md, "FluidGrip-v7"): pulses sized per joint,
+"""FluidGrip-v7's controller structure (docs/model.md §2): pulses sized per joint,
 the bumpless one-sided posture hold, the explicit release, the hold criterion with its slack,
 and what they are for: better information never grasps less, in a region of the gains."""
 

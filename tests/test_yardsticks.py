@@ -174,7 +174,7 @@ def test_entries_within_tolerance_of_the_paper(env_id):
     records = evaluate(["petri-net", "no-coordination"], range(1, 7), env_id=env_id)
     within, total = paper_agreement(records)
     assert total == 72
-    # 43 for both ids (docs/model.md, section 2); the issue's target is 60
+    # 43 for both ids (docs/calibration.md, appendix §2); the issue's target is 60
     assert within >= 43
 
 
@@ -263,7 +263,7 @@ def v6_runs():
 
 def test_v6_meets_the_yardsticks_per_kind(v6_runs):
     """Issue 31's yardsticks on FluidGrip-v6, noise-free: the targets it reaches, and a floor
-    at its count for the two it does not (docs/model.md, section 2, lists the structures
+    at its count for the two it does not (docs/calibration.md, appendix §2, lists the structures
     tried for them). The controller issue retired them where they conflict with its own."""
     from fluidgrip_env.metrics import yardsticks
 
@@ -285,7 +285,7 @@ def test_the_latest_id_meets_the_yardsticks_per_kind(paper_runs):
     """The controller issue's paper yardsticks on the latest id, noise-free: every phase and
     valve count within tolerance, the pump's all but one, every hard claim; the entries at
     their floor of today (the target, 60, is out of reach under the region's priority: Δy,
-    docs/model.md, "FluidGrip-v7")."""
+    docs/model.md §2)."""
     from fluidgrip_env.metrics import hard_claims_hold, yardsticks
 
     recs = list(paper_runs.values())
@@ -299,8 +299,8 @@ def test_the_latest_id_meets_the_yardsticks_per_kind(paper_runs):
 def test_scenario_2_is_the_position_loop_alone(v6_runs):
     """S2 (no object in reach): both policies send the plan's angles, so they open the same
     valves and reverse the pump alike, as the paper's S2 (40 and 13 for both); the counts lie
-    within its factor of 2. Q_e without LC is within it too; with LC it is not (docs/model.md,
-    section 2: the one-sample valve quantum at small references). On v6: v7's guarded move
+    within its factor of 2. Q_e without LC is within it too; with LC it is not (docs/calibration.md,
+    appendix §2: the one-sample valve quantum at small references). On v6: v7's guarded move
     closes the plan's fingers one tolerance ahead once M_r presses."""
     from fluidgrip_env.metrics import paper_comparison
 

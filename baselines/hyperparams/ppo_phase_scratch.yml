@@ -1,8 +1,11 @@
 # PPO for `fluidgrip train --algo ppo --action-mode phase` from a random start (no --dagger):
 # the reward alone teaches the phase per finger. At the start the five phases are equally
-# likely each sample; an entropy bonus of 0.01 keeps them explored until the grasp and release
-# bonuses have been found. 8 envs x 256 steps (2048 env-steps, ~58 episodes) an update, 10
-# epochs at lr 3e-4 (SB3's defaults for a discrete head).
+# likely each sample, and such a policy reaches the grasp bonus in about one episode of five,
+# but its deviation and movement costs (about -15 an episode) teach it first to keep the
+# fingers still, where it stays (return -0.3, success 0; benchmarks/learned/v7/phase/). So it
+# trains on the env's positive terms alone (grasp, hold, release: reward shaping by weights,
+# the costs 0); benchmarks score it with the env's own reward. An entropy bonus of 0.01 keeps
+# the phases explored; 8 envs x 256 steps an update, 10 epochs at lr 3e-4.
 FluidGrip-v4: &hyperparams
   n_envs: 8
   n_timesteps: !!float 1e6
@@ -18,6 +21,7 @@ FluidGrip-v4: &hyperparams
   ent_coef: 0.01
   env_kwargs:
     scenario: random
+    reward_weights: {'deviation': 0.0, 'valve': 0.0, 'pump': 0.0, 'movement': 0.0}
 # the same for FluidGrip-v5, v6 and v7 (the spaces and the reward are v4's)
 FluidGrip-v5: *hyperparams
 FluidGrip-v6: *hyperparams
