@@ -513,7 +513,7 @@ class GripperParams:
                 raise ValueError(f"{name} needs one value per joint position in a finger "
                                  f"({mmax}), got {len(seq)}")
         # a pump that stalls far past STALL_LIMIT makes the line too stiff for the fixed RK4
-        # step, and its results move with the substeps unflagged (CHANGELOG 0.17.0)
+        # step, and its results would move with the substeps unflagged
         stall = self.hydraulics.pump_flow / self.hydraulics.pump_slip
         if stall > STALL_LIMIT:
             raise ValueError(f"HydraulicParams.pump_flow / pump_slip, the pump's stall pressure, "

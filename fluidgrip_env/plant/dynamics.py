@@ -80,7 +80,7 @@ from fluidgrip_env.plant.layout import (
 )
 
 # Compile options of the plant kernel. "contract" lets LLVM fuse a*b + c into one FMA, rounded
-# once instead of twice (never less accurate); it makes rhs ~10 % cheaper. No flag that assumes
+# once instead of twice (never less accurate, and cheaper). No flag that assumes
 # finite values (nnan, ninf): a diverging integration must still show up as NaN or inf. No
 # reference counting (fluidgrip_env.jit).
 KERNEL = {"cache": True, "error_model": "numpy", "fastmath": {"contract"}, **NO_RUNTIME}
