@@ -72,3 +72,15 @@ def test_the_model_note_describes_the_model_in_at_most_5000_words():
     assert len(versions) <= 12, versions  # few version names: the CHANGELOG has the releases
     for rule in ("shortest-pulse rule", "resolution"):  # issue 46 asks the note to state them
         assert rule in text
+
+
+def test_the_changelog_is_in_keep_a_changelog_form_and_names_this_release_first():
+    import fluidgrip_env
+
+    text = (ROOT / "CHANGELOG.md").read_text()
+    releases = re.findall(r"(?m)^## (.*)$", text)
+    assert releases[0].startswith(f"[{fluidgrip_env.__version__}] - ")
+    for r in releases:
+        assert re.fullmatch(r"\[\d+\.\d+\.\d+\] - \d{4}-\d{2}-\d{2}", r), r
+    kinds = set(re.findall(r"(?m)^### (.*)$", text))
+    assert kinds <= {"Added", "Changed", "Deprecated", "Removed", "Fixed", "Security"}, kinds
