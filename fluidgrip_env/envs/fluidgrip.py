@@ -205,22 +205,17 @@ class FluidGripEnv(gym.Env):
 
     ## Version History
     - v7: v6 with a controller that holds in a region of its gains (`versions.V7_CHANGES`;
-      docs/model.md, "FluidGrip-v7"): each valve's pulse sized to its own joint, a bumpless
-      one-sided posture hold with a guarded approach, an explicit release (a torque reference
-      within `ControllerParams.release_band` of M_grasp counts as zero, below Table I's
-      phase-2 press of a fifth of M_grasp) and one sample of slack in the hold criterion
-      (`MetricParams.hold_slack`); gains calibrated on the worst case over their +-10 %
-      stencil (scripts/fit_robustness.py).
+      docs/model.md §2): each valve's pulse sized to its own joint, a bumpless one-sided
+      posture hold with a guarded approach, an explicit release (a torque reference within
+      `ControllerParams.release_band` of M_grasp counts as zero, below Table I's phase-2 press
+      of a fifth of M_grasp) and one sample of slack in the hold criterion
+      (`MetricParams.hold_slack`); gains calibrated on the worst case over their +-10 % stencil.
     - v6: v5's structure at a sample time of 0.1 s (35 samples an episode), with the gains and
-      pads refitted there (`versions.V6_CHANGES`; docs/model.md): 63 of the paper's 72 Table
-      III/IV entries (v5: 43), every valve and pump count of Tables III/IV within a factor of 2;
-      the Petri net grasps as on v5, but less with the plan made for the true object (0.825
-      against v5's 0.985: docs/model.md, section 2).
+      pads refitted there (`versions.V6_CHANGES`).
     - v5: the distal joints hold their posture while a finger presses (`PlanParams.hold`), a
       pressing joint's open valve is not read as contact loss, the position loop integrates
-      inside its tolerance, with the gains and pads calibrated on them
-      (`versions.V5_CHANGES`; docs/model.md): the paper's claims hold under sensor noise.
-    - v4: the movement costs 10 per cm (was 1), so that a policy is not paid to shove the
+      inside its tolerance, with the gains and pads calibrated on them (`versions.V5_CHANGES`).
+    - v4: the movement costs 10 per cm instead of 1, so that a policy is not paid to shove the
       object for fewer valve openings; the dynamics are v2's.
     - v3: the release bonus is paid only for a good grasp, so that the return ranks
       policies as `is_success` does; the dynamics are v2's.
