@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from fluidgrip_env import FluidGripEnv
+from fluidgrip_env.envs.config import EnvConfig
 from fluidgrip_env.envs.core import EnvCore
 from fluidgrip_env.scenarios import SCENARIOS
 from fluidgrip_env.task import E_K, E_REWARD
@@ -70,7 +71,7 @@ def test_the_simulation_alone_starts_reads_and_restores():
     from fluidgrip_env.simulation.physics import GraspSimulation, ObjectOverlapError
 
     p = GripperParams()
-    sim = GraspSimulation(p, make_plan(p, PLANNED_OBJECT).grasp_torque)
+    sim = GraspSimulation(EnvConfig(params=p), make_plan(p, PLANNED_OBJECT).grasp_torque)
     obj = SCENARIOS[1]
     O, x, cs = sim.initial(obj)
     sim.O[:], sim.x[:], sim.cs[:] = O, x, cs
@@ -87,3 +88,35 @@ def test_the_simulation_alone_starts_reads_and_restores():
         sim.check_state(snap | {"x": np.full_like(x, np.nan)})
     with pytest.raises(ObjectOverlapError, match="overlaps or touches an open finger"):
         sim.check_clear(ObjectParams(radius=0.05, position=(0.0, 0.0475)))
+
+
+def test_one_frozen_config_is_shared_by_the_env_the_core_and_the_simulation():
+    import dataclasses
+
+    from fluidgrip_env import FluidGripVectorEnv
+
+    env = FluidGripEnv(sensor_noise=True, reward_weights={"valve": 0.0}, lookahead=2)
+    c = env.config
+    assert env.core.config is c and env.core.sim.config is c
+    # normalised once: the noise's sigmas, every weight, the fingers by name
+    assert c.sensor_noise == env.core.sim.noise and c.noisy
+    assert c.reward_weights["valve"] == 0.0 and c.reward_weights["release"] == 5.0
+    assert c.participating == ("thumb", "forefinger")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.lookahead = 4
+    with pytest.raises(TypeError):
+        c.reward_weights["valve"] = 1.0  # a read-only mapping
+    # a changed copy is checked again, and made from an equal one it is equal
+    assert c.replace() == c and c.replace(lookahead=4).lookahead == 4
+    with pytest.raises(ValueError, match=r"lookahead must be an integer in \[0, 20\]"):
+        c.replace(lookahead=21)
+    vec = FluidGripVectorEnv(2, lookahead=2, sensor_noise=True, reward_weights={"valve": 0.0})
+    assert vec.config == c and vec.core.sim.config is vec.config
+    # pickled (worker processes, snapshots of whole envs) as its plain fields, made again
+    import pickle
+
+    assert pickle.loads(pickle.dumps(c)) == c
+    # an EnvCore takes a config or the options, not both
+    assert EnvCore(c).config is c
+    with pytest.raises(TypeError, match="a config or options, not both"):
+        EnvCore(c, lookahead=1)

@@ -22,13 +22,13 @@ from fluidgrip_env.control.layout import CONTROL
 from fluidgrip_env.coordination.petri import GraspPetriNet, start_net
 from fluidgrip_env.envs import encoding as enc
 from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.config import EnvConfig
 from fluidgrip_env.envs.encoding import ObsTables
 from fluidgrip_env.envs.observation import ObservationLayout
 from fluidgrip_env.layout import STATE
-from fluidgrip_env.params import GripperParams, ObjectParams, check_integer
+from fluidgrip_env.params import ObjectParams
 from fluidgrip_env.plan import make_plan
 from fluidgrip_env.plant.bundles import Held, Plant, Scratch
-from fluidgrip_env.scenarios import PLANNED_OBJECT
 from fluidgrip_env.simulation.physics import GraspSimulation, check_arrays
 from fluidgrip_env.simulation.sample import (
     FAILURES,
@@ -38,7 +38,7 @@ from fluidgrip_env.simulation.sample import (
     measure_step,
     remember_valves,
 )
-from fluidgrip_env.task import GraspTask, reward_weights_of
+from fluidgrip_env.task import GraspTask
 
 # the dtypes whose arrays `step` copies into its action buffer without `action_copy`
 F32, F64 = np.dtype(np.float32), np.dtype(np.float64)
@@ -54,47 +54,33 @@ BAD_ACTION = bad_action()
 
 
 class EnvCore:
-    """The gripper `params` with the plan for `planned_object`, the fingers `participating`
-    (names) under the agent's references, the task's reward `weights` and `lookahead` plan
-    samples in the observation; the simulation's options (`detection`, `integrator`,
-    `sensor_noise`, `detection_delay`, `detector_model_error`) go to `GraspSimulation`.
-    Arguments as FluidGripEnv's (its docstring), each checked."""
+    """The env of `config` (an `EnvConfig`, or the env's keyword arguments to make one) without
+    Gymnasium: the gripper with the plan for the planned object, the fingers participating
+    under the agent's references, the task's reward weights and the plan samples the
+    observation looks ahead; the simulation (`GraspSimulation`) takes the same config."""
 
     # the entries of a snapshot (get_state): the simulation's, then the agent's side
     STATE_KEYS = (*GraspSimulation.STATE_KEYS, "monitor", "episode", "prev_action", "phi_s",
                   "m_s", "history", "config")
 
-    def __init__(self, params: GripperParams | None = None, *,
-                 planned_object: ObjectParams | None = None, detection: str = "model",
-                 participating=None, lookahead: int = 3, sensor_noise=False,
-                 reward_weights: dict | None = None, integrator: str = "rk4",
-                 detection_delay: int = 0, detector_model_error: float = 0.0):
-        if params is None:
-            params = GripperParams()
-        if not isinstance(params, GripperParams):
-            raise TypeError(f"params must be a GripperParams, got {type(params).__name__}")
-        if planned_object is not None and not isinstance(planned_object, ObjectParams):
-            raise TypeError(f"planned_object must be an ObjectParams, got "
-                            f"{type(planned_object).__name__}")
-        self.params = params
-        self.lookahead = check_integer("lookahead", lookahead, 0, 20)
-        self.weights = reward_weights_of(reward_weights)
-        self.planned_object = planned_object or PLANNED_OBJECT
+    def __init__(self, config: EnvConfig | None = None, /, **options):
+        if config is None:
+            config = EnvConfig(**options)
+        elif options:
+            raise TypeError(f"EnvCore takes a config or options, not both: {sorted(options)}")
+        elif not isinstance(config, EnvConfig):
+            raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
+        self.config = config
+        self.params = params = config.params
+        self.lookahead = config.lookahead
+        self.weights = dict(config.reward_weights)
+        self.planned_object = config.planned_object
         self.plan = make_plan(params, self.planned_object)
         self.k_max = self.plan.k_max
-        self.sim = sim = GraspSimulation(
-            params, self.plan.grasp_torque, detection=detection, integrator=integrator,
-            sensor_noise=sensor_noise, detection_delay=detection_delay,
-            detector_model_error=detector_model_error)
+        self.sim = sim = GraspSimulation(config, self.plan.grasp_torque)
         self.N, self.n = N, n = sim.N, sim.n
         names = [f.name for f in params.fingers]
-        if participating is None:
-            participating = tuple(names)
-        participating = tuple(participating)
-        bad = [f for f in participating if f not in names]
-        if bad or not participating or len(set(participating)) != len(participating):
-            raise ValueError(f"participating must be distinct finger names from {names}, "
-                             f"got {participating!r}")
+        participating = config.participating
         self.participating = participating
         self.part_fingers = np.array([names.index(f) for f in participating], np.int64)
         self.part_joints = np.array([q for q in range(N)
@@ -386,7 +372,7 @@ class EnvCore:
             **self.sim.get_state(), "monitor": self.monitor.state(),
             "episode": self._ep.copy(), "prev_action": self._prev_action.copy(),
             "phi_s": self._phi_s.copy(), "m_s": self._m_s.copy(), "history": self._hist.copy(),
-            "config": self.config(),
+            "config": self.snapshot_config(),
         }
 
     def set_state(self, s: dict, checked: bool = False) -> None:
@@ -441,8 +427,9 @@ class EnvCore:
                              f"0..{self.k_max}")
         if not isinstance(s["config"], dict):
             raise TypeError("state['config'] must be the dict that get_state() returns")
-        if s["config"] != self.config():
-            diff = sorted(key for key, v in self.config().items() if s["config"].get(key) != v)
+        if s["config"] != self.snapshot_config():
+            mine = self.snapshot_config()
+            diff = sorted(key for key, v in mine.items() if s["config"].get(key) != v)
             raise ValueError(f"state['config']: the snapshot is of an env with another "
                              f"{', '.join(diff) or 'configuration'} than this one's")
         self._check_consistent(s, int(k))
@@ -518,7 +505,7 @@ class EnvCore:
             raise ValueError(f"state['episode']: its return {float(ep[T.E_RETURN])!r} lies "
                              f"outside [{lo:.6g}, {hi:.6g}], what its {k} samples can earn")
 
-    def config(self) -> dict:
+    def snapshot_config(self) -> dict:
         """What a snapshot shares with the env it is restored into, beside the parameters:
         the plan's object, the fingers, the observation, the reward and the sensing."""
         sim = self.sim

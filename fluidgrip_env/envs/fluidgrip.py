@@ -14,11 +14,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from fluidgrip_env.envs.config import EnvConfig
 from fluidgrip_env.envs.core import EnvCore
 from fluidgrip_env.envs.info import one_step_info, record_slices, reset_info
 from fluidgrip_env.envs.objects import ObjectSource
-from fluidgrip_env.params import check_integer
-from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 from fluidgrip_env.simulation.physics import DEFAULT_NOISE, ObjectOverlapError
 from fluidgrip_env.task import E_K, E_REWARD
 
@@ -250,14 +249,15 @@ class FluidGripEnv(gym.Env):
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
-        self.width = check_integer("width", width, 64, 4096)
-        self.height = check_integer("height", height, 64, 4096)
-        self.random_ranges = random_ranges_of(random_ranges)
-        self.core = EnvCore(
-            params, planned_object=planned_object, detection=detection,
+        self.config = config = EnvConfig(
+            scenario, params=params, planned_object=planned_object, detection=detection,
             participating=participating, lookahead=lookahead, sensor_noise=sensor_noise,
             reward_weights=reward_weights, integrator=integrator,
-            detection_delay=detection_delay, detector_model_error=detector_model_error)
+            detection_delay=detection_delay, detector_model_error=detector_model_error,
+            random_ranges=random_ranges, width=width, height=height)
+        self.width, self.height = config.width, config.height
+        self.random_ranges = dict(config.random_ranges)
+        self.core = EnvCore(config)
         self.object_source = ObjectSource(scenario, self.random_ranges, self.core.sim)
         self.action_space, self.observation_space = spaces_of(self.core)
         # a recorded video plays in real time: one frame per sample

@@ -24,12 +24,12 @@ from gymnasium.vector.utils import batch_space
 
 from fluidgrip_env import task as T
 from fluidgrip_env.envs import episode as E
+from fluidgrip_env.envs.config import EnvConfig
 from fluidgrip_env.envs.core import EnvCore, bad_action
 from fluidgrip_env.envs.fluidgrip import spaces_of
 from fluidgrip_env.envs.info import reset_info, step_fields
 from fluidgrip_env.envs.objects import ObjectSource
 from fluidgrip_env.params import check_integer
-from fluidgrip_env.scenarios import random_ranges as random_ranges_of
 from fluidgrip_env.simulation.sample import FAILURES
 
 # numba's GNU OpenMP threading layer terminates a forked child that starts threads once the
@@ -105,16 +105,12 @@ class FluidGripVectorEnv(VectorEnv):
         if kw.get("integrator", "rk4") != "rk4":
             raise ValueError(f"integrator must be 'rk4' for FluidGripVectorEnv, got "
                              f"{kw['integrator']!r}")
-        # FluidGripEnv's arguments that are not the core's, checked as it checks them
-        check_integer("width", kw.pop("width", 480), 64, 4096)
-        check_integer("height", kw.pop("height", 480), 64, 4096)
-        scenario = kw.pop("scenario", "random")
-        ranges = random_ranges_of(kw.pop("random_ranges", None))
+        self.config = config = EnvConfig(**kw)
         self.num_envs = B = int(num_envs)
-        self.core = core = EnvCore(**kw)
+        self.core = core = EnvCore(config)
         self.max_episode_steps = (core.k_max if max_episode_steps is None
                                   else int(max_episode_steps))
-        self.object_source = ObjectSource(scenario, ranges, core.sim)
+        self.object_source = ObjectSource(config.scenario, dict(config.random_ranges), core.sim)
         # an episode ends at the TimeLimit or with the plan, whichever comes first (as the
         # single env wrapped in TimeLimit)
         self._episode_end = min(self.max_episode_steps, core.k_max)

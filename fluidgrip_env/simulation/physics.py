@@ -17,7 +17,7 @@ import numpy as np
 
 from fluidgrip_env.control.layout import CONTROL
 from fluidgrip_env.layout import STATE
-from fluidgrip_env.params import GripperParams, ObjectParams, check_integer, check_range
+from fluidgrip_env.params import ObjectParams, check_range
 from fluidgrip_env.plant import layout as L
 from fluidgrip_env.plant.dynamics import SC_PA
 from fluidgrip_env.plant.kinematics import finger_clearance
@@ -49,31 +49,25 @@ def noise_of(sensor_noise) -> tuple[float, float]:
 
 
 class GraspSimulation:
-    """The gripper `params`, its controller sized for the plan's `grasp_torque` (one per joint,
-    N m), the contact `detection` ("model" or "ideal", with `detection_delay` samples and the
-    actuator model off by `detector_model_error`), `sensor_noise` and the `integrator` ("rk4",
-    or scipy's "radau" as the fidelity reference). Arguments as FluidGripEnv's, each checked."""
+    """The plant, controller, detection and sensing of `config` (an `envs.config.EnvConfig`,
+    checked when made): its gripper `params`, its controller sized for the plan's
+    `grasp_torque` (one per joint, N m), the contact `detection` ("model" or "ideal", with
+    `detection_delay` samples and the actuator model off by `detector_model_error`), the
+    `sensor_noise` sigmas and the `integrator` ("rk4", or scipy's "radau" as the fidelity
+    reference)."""
 
     # its entries in an env's snapshot (EnvCore.get_state)
     STATE_KEYS = ("x", "cs", "v0", "object", "obj0", "flag_queue", "params")
 
-    def __init__(self, params: GripperParams, grasp_torque: np.ndarray, *,
-                 detection: str = "model", integrator: str = "rk4", sensor_noise=False,
-                 detection_delay: int = 0, detector_model_error: float = 0.0):
-        if not isinstance(params, GripperParams):
-            raise TypeError(f"params must be a GripperParams, got {type(params).__name__}")
-        self.params = params
-        if detection not in ("model", "ideal"):
-            raise ValueError(f"detection must be 'model' or 'ideal', got {detection!r}")
-        self.detection = detection
-        if integrator not in ("rk4", "radau"):
-            raise ValueError(f"integrator must be 'rk4' or 'radau', got {integrator!r}")
-        self.integrator = integrator
-        self.detection_delay = check_integer("detection_delay", detection_delay, 0, 10)
-        self.detector_model_error = check_range("detector_model_error", detector_model_error,
-                                                -0.5, 0.5)
-        self.noise = noise_of(sensor_noise)
-        self.noisy = self.noise[0] > 0.0 or self.noise[1] > 0.0
+    def __init__(self, config, grasp_torque: np.ndarray):
+        self.config = config
+        self.params = params = config.params
+        self.detection = config.detection
+        self.integrator = config.integrator
+        self.detection_delay = config.detection_delay
+        self.detector_model_error = config.detector_model_error
+        self.noise = config.sensor_noise
+        self.noisy = config.noisy
         self.packed = P = pack(params, grasp_torque)
         self._check_step_count()
         # the detector's actuator model: elastic return torque off by the model error
