@@ -40,25 +40,27 @@ CM = 0.01  # m: the movement term and the criteria's movements are in cm (the pa
 
 TERMS = ("deviation", "valve", "pump", "movement", "grasp", "hold", "release")
 # the episode record `ep`: its scalars, then the last valve commands and true joint torques
-# (N each) and the true contact per finger (n). Of the scalars: in3, samples with every
+# (N each) and the true contact per finger (n). Of the scalars: release_reached, every
+# participating finger in phase 5 after the grasp, whatever its quality; in3, samples with every
 # participating finger in phase 3; held, those of them in which each participating finger's
 # true torque sum is within the hold tolerance of its planned one; then the criteria `judge`
-# writes: a good grasp, phases 1, 3, 5 reached, released (after the grasp, no participating
-# finger touching), the object's displacement (m) and distance moved (m), the reached phases
-# as a bit mask (bit p: phase p); then the reward terms, in TERMS order. Last, for the step's
-# info, which reads the whole record as one list: each finger's detected contact (1 or 0) and
-# the monitor's phase of each participating finger (the first nf of n)
+# writes: a good grasp, phases 1, 3, 5 reached, released (the release reached and no
+# participating finger touching), the object's displacement (m) and distance moved (m), the
+# reached phases as a bit mask (bit p: phase p); then the reward terms, in TERMS order. Last,
+# for the step's info, which reads the whole record as one list: each finger's detected contact
+# (1 or 0) and the monitor's phase of each participating finger (the first nf of n)
 EPISODE = Layout("ep", (
     *((name, 1) for name in (
-        "k", "ok", "up", "push", "detected", "push_undet", "all_touched", "grasped", "released",
-        "qe", "qe_phi", "qe_m", "nuv", "nup", "return", "obj_x", "obj_y", "reward", "in3",
-        "held", "success", "complete", "let_go", "dx", "dy", "moved", "phases")),
+        "k", "ok", "up", "push", "detected", "push_undet", "all_touched", "grasped",
+        "release_reached", "qe", "qe_phi", "qe_m", "nuv", "nup", "return", "obj_x", "obj_y",
+        "reward", "in3", "held", "success", "complete", "released", "dx", "dy", "moved",
+        "phases")),
     ("terms", len(TERMS)), ("uv", "N"), ("m", "N"), ("touch", "n"), ("contact", "n"),
     ("phase", "n")))
 # the scalars' indices (their offsets hold no N or n), and the kernels' offsets of the rest
-(E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED, E_RELEASED, E_QE,
- E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD, E_IN3, E_HELD,
- E_SUCCESS, E_COMPLETE, E_LET_GO, E_DX, E_DY, E_MOVED, E_PHASES, E_TERMS) = (
+(E_K, E_OK, E_UP, E_PUSH, E_DETECTED, E_PUSH_UNDET, E_ALL_TOUCHED, E_GRASPED,
+ E_RELEASE_REACHED, E_QE, E_QE_PHI, E_QE_M, E_NUV, E_NUP, E_RETURN, E_OBJ_X, E_OBJ_Y, E_REWARD,
+ E_IN3, E_HELD, E_SUCCESS, E_COMPLETE, E_RELEASED, E_DX, E_DY, E_MOVED, E_PHASES, E_TERMS) = (
     EPISODE.coef(b)[2] for b, _ in EPISODE.blocks[:28])
 EP_UV, EP_M, EP_TOUCH, EP_CONTACT, EP_PHASE = (
     EPISODE.coef(b) for b in ("uv", "m", "touch", "contact", "phase"))
@@ -177,9 +179,9 @@ def record(s, t, ok, all3, all5, any_contact):
             held = held and abs(mf - w[W_MGRASP_F + j]) <= w[W_HOLD_TOL] * w[W_MGRASP_F + j]
         if held:
             ep[E_HELD] += 1.0
-    released_now = ok and ep[E_GRASPED] > 0.5 and ep[E_RELEASED] < 0.5 and all5
+    released_now = ok and ep[E_GRASPED] > 0.5 and ep[E_RELEASE_REACHED] < 0.5 and all5
     if released_now:
-        ep[E_RELEASED] = 1.0
+        ep[E_RELEASE_REACHED] = 1.0
     judge(s, t)
     if released_now and ep[E_SUCCESS] > 0.5:
         release = w[6]  # the release bonus is for a good grasp only, judged now
@@ -211,13 +213,13 @@ def judge(s, t):
     touching = False
     for j in range(t.part_fingers.shape[0]):
         touching = touching or ep[e_touch + t.part_fingers[j]] > 0.5
-    let_go = ep[E_RELEASED] > 0.5 and not touching
+    released = ep[E_RELEASE_REACHED] > 0.5 and not touching
     dx = ep[E_OBJ_X] - s.O[O_X]
     dy = ep[E_OBJ_Y] - s.O[O_Y]
     moved = math.sqrt(dx * dx + dy * dy)
-    good = complete and ep[E_HELD] >= t.w[W_HOLD_NEED] and let_go and moved <= t.w[W_MOVE]
+    good = complete and ep[E_HELD] >= t.w[W_HOLD_NEED] and released and moved <= t.w[W_MOVE]
     ep[E_COMPLETE] = 1.0 if complete else 0.0
-    ep[E_LET_GO] = 1.0 if let_go else 0.0
+    ep[E_RELEASED] = 1.0 if released else 0.0
     ep[E_SUCCESS] = 1.0 if good else 0.0
     ep[E_DX], ep[E_DY], ep[E_MOVED] = dx, dy, moved
 
@@ -251,7 +253,7 @@ CRITERIA = {
     "is_success": lambda v: v[E_SUCCESS] > 0.5,
     "phases_complete": lambda v: v[E_COMPLETE] > 0.5,
     "held_samples": lambda v: int(v[E_HELD]),
-    "released": lambda v: v[E_LET_GO] > 0.5,
+    "released": lambda v: v[E_RELEASED] > 0.5,
     "moved_cm": lambda v: v[E_MOVED] / CM,
     "phase3_not_reached": lambda v: not int(v[E_PHASES]) >> GRASP & 1,
     "n_up": lambda v: v[E_NUP],
@@ -283,7 +285,7 @@ def batch_criteria(ep: np.ndarray) -> dict:
         "phases": (phases, object), "is_success": (ep[:, E_SUCCESS] > 0.5, bool),
         "phases_complete": (ep[:, E_COMPLETE] > 0.5, bool),
         "held_samples": (ep[:, E_HELD].astype(np.int64), np.int64),
-        "released": (ep[:, E_LET_GO] > 0.5, bool),
+        "released": (ep[:, E_RELEASED] > 0.5, bool),
         "moved_cm": (ep[:, E_MOVED] / CM, np.float64),
         "phase3_not_reached": ((masks >> GRASP & 1) == 0, bool),
         "n_up": (ep[:, E_NUP], np.float64),

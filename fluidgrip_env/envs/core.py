@@ -453,8 +453,8 @@ class EnvCore:
         if (k3 is not None and k3 > k) or (k5 is not None and not k3 <= k5 <= k):
             raise ValueError(f"state['monitor']: key samples k_sp3 {k3}, k_sp5 {k5} must lie "
                              f"in order within the episode's {k} samples")
-        flags = (T.E_DETECTED, T.E_ALL_TOUCHED, T.E_GRASPED, T.E_RELEASED, T.E_SUCCESS,
-                 T.E_COMPLETE, T.E_LET_GO)
+        flags = (T.E_DETECTED, T.E_ALL_TOUCHED, T.E_GRASPED, T.E_RELEASE_REACHED, T.E_SUCCESS,
+                 T.E_COMPLETE, T.E_RELEASED)
         counts = ((T.E_IN3, k), (T.E_HELD, ep[T.E_IN3]), (T.E_NUV, k * self.N))
         t_a = self.params.sim.sample_time
         moved = k * t_a * self.params.sim.object_speed_bound
@@ -499,7 +499,7 @@ class EnvCore:
             raise ValueError("state['episode']: its reward is not the sum of its terms")
         lo = -(w[0] * ep[T.E_QE] + w[1] * ep[T.E_NUV] + w[2] * ep[T.E_NUP] + w[3] * k * move)
         hi = (w[4] * ep[T.E_GRASPED] + w[5] * min(ep[T.E_IN3], self.task.table[T.W_HOLD_N])
-              + w[6] * ep[T.E_RELEASED])
+              + w[6] * ep[T.E_RELEASE_REACHED])
         slack = 1e-9 * (1.0 + abs(lo) + abs(hi))
         if not lo - slack <= ep[T.E_RETURN] <= hi + slack:
             raise ValueError(f"state['episode']: its return {float(ep[T.E_RETURN])!r} lies "
