@@ -175,17 +175,25 @@ def learned() -> list[str]:
 
 
 # the folders of the learned agents paired with the Petri net (issue 34), newest id first
-PAIRED = ("learned/v7", "learned/v7/longer/3M", "learned/v7/longer/6M", "learned/v6",
-          "learned/v5")
+PAIRED = ("learned/v7", "learned/v7/longer/3M", "learned/v7/longer/6M", "learned/v7/phase",
+          "learned/v6", "learned/v5")
 # benchmarks of models chosen among a run's checkpoints: in results.md, not in the headline
-SELECTED = {"learned/v7/longer/selected": ", the 6·10⁶ runs' checkpoints chosen on validation "
-                                          "objects"}
+SELECTED = ("learned/v7/longer/selected",)
+# the titles of the sections whose members differ in budget
+TITLES = {"learned/v7/longer/selected": ", the 6·10⁶ runs' checkpoints chosen on validation "
+                                        "objects",
+          "learned/v7/phase": ", the phase mode: PPO from a random start (4·10⁶ env-steps a "
+                              "run) and the DAgger clone of the Petri net"}
 
 
-def budget(d: dict, short: bool = False) -> str:
+def budget(d: dict, short: bool = False, group: str | None = None) -> str:
     """", 6·10⁶ env-steps a run" (short: "6M steps") where every trained member of a benchmark
-    had that budget (its benchmark.json's "timesteps"), else ""."""
-    steps = set((d.get("timesteps") or {}).values())
+    (of `group`, if named) had that budget (its benchmark.json's "timesteps"), else "";
+    nothing for a group of clones (0 steps of RL)."""
+    steps = {v for k, v in (d.get("timesteps") or {}).items()
+             if group is None or k.rsplit(" ", 1)[0] == group}
+    if group is not None and steps == {0}:
+        return ""
     if not steps:  # a benchmark.json older than the key: its models' train.json
         for run in d.get("policies") or d.get("runs") or []:
             record = ROOT / run / "train.json"
@@ -206,7 +214,7 @@ def learned_paired(folder: str) -> list[str]:
     # a group's verdict: its pooled row, or its only member's
     multi = {r["group"] for r in d["paired"] if r["member"] == "pooled"}
     pooled = [r for r in d["paired"] if r["member"] == "pooled" or r["group"] not in multi]
-    out = ["## Learned agents on " + d["env_id"] + (SELECTED.get(folder) or budget(d)), "",
+    out = ["## Learned agents on " + d["env_id"] + (TITLES.get(folder) or budget(d)), "",
            f"From [`benchmarks/{name}`](../benchmarks/{name}) (commands and models: "
            f"[`benchmarks/{folder}/`](../benchmarks/{folder}/README.md)). "
            f"{d['heldout']} held-out random objects (env seeds from {d['heldout_seed']}); each "
@@ -408,8 +416,9 @@ def headline() -> str:
     latest = [d for d in found if d["env_id"] == found[0]["env_id"]
               and (d["heldout"], d["heldout_seed"]) == (found[0]["heldout"],
                                                         found[0]["heldout_seed"])] if found else []
-    parts = [_per_seed(d["paired"], r["group"], budget(d, short=True)) for d in latest
-             for r in d["paired"] if r["member"] == "pooled"]
+    # each group at its largest budget: the later folder of PAIRED holds it
+    last = {r["group"]: d for d in latest for r in d["paired"] if r["member"] == "pooled"}
+    parts = [_per_seed(d["paired"], g, budget(d, short=True, group=g)) for g, d in last.items()]
     if parts:
         d = latest[0]
         first = d["heldout_seed"]
@@ -444,7 +453,7 @@ def generate() -> str:
             "a release, instruction profiles, older ids' learned agents): "
             "[`development.md`](development.md).", ""]
     parts = [head, paper(), yardsticks(), controller_robustness(), ceiling(), noise(),
-             *(learned_paired(f) for f in (*PAIRED[:3], *SELECTED, *PAIRED[3:])), sweep(),
+             *(learned_paired(f) for f in (*PAIRED[:4], *SELECTED, *PAIRED[4:])), sweep(),
              robustness(), speed()]
     return "\n".join(line for part in parts for line in part).rstrip() + "\n"
 
