@@ -162,6 +162,9 @@ class FluidGripEnv(gym.Env):
       `max_episode_steps=episode_steps(params)` to `gym.make`, as `evaluate` and `train` do.
 
     ## Arguments
+    Each is checked when the env is made (a one-line error naming it and its range); all but
+    `render_mode` are kept, checked and frozen, as `env.unwrapped.config` (`EnvConfig`).
+
     | Parameter        | Type                     | Default  | Description                         |
     |------------------|--------------------------|----------|-------------------------------------|
     | `scenario`       | int, str, ObjectParams, dict | "random" | "random" (`random_ranges`), |
@@ -258,7 +261,7 @@ class FluidGripEnv(gym.Env):
         self.width, self.height = config.width, config.height
         self.random_ranges = dict(config.random_ranges)
         self.core = EnvCore(config)
-        self.object_source = ObjectSource(scenario, self.random_ranges, self.core.sim)
+        self.object_source = ObjectSource(config.scenario, self.random_ranges, self.core.sim)
         self.action_space, self.observation_space = spaces_of(self.core)
         # a recorded video plays in real time: one frame per sample
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.core.params.sim.sample_time}
