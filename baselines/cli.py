@@ -294,7 +294,7 @@ def cmd_train(args) -> int:
                          residual_scale=args.residual_scale, frame_stack=args.frame_stack,
                          overwrite=args.overwrite, verbose=int(args.verbose), env_id=args.env,
                          dagger_rounds=args.dagger, dagger_episodes=args.dagger_episodes,
-                         vec=args.vec)
+                         vec=args.vec, trained_agent=args.trained_agent)
     except (ValueError, FileNotFoundError) as exc:
         if made and os.path.isdir(args.out) and set(os.listdir(args.out)) <= {LOCK}:
             shutil.rmtree(args.out)  # a failed run leaves no empty folder behind
@@ -577,6 +577,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "cloning (0-20; phase and reference modes; default 0: none)")
     tr.add_argument("--dagger-episodes", type=positive_int(10_000), default=50, metavar="E",
                     help="episodes a DAgger round (1-10000; default 50)")
+    tr.add_argument("--trained-agent", metavar="RUN",
+                    help="go on from this run's weights and observation statistics (its folder "
+                         "or model.zip; same algo, action mode, env and spaces) for --timesteps "
+                         "more env-steps, under these hyperparameters (RL Zoo's -i)")
     tr.add_argument("--vec", default="auto", choices=["auto", "native", "dummy"],
                     help="training envs: the native vector env (one compiled step for all "
                          "rows) or SB3's DummyVecEnv; the same trajectories either way; auto "

@@ -141,7 +141,7 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
           threads: int = 1, residual_scale: float = DEFAULT_SCALE,
           frame_stack: int = 1, overwrite: bool = False, verbose: int = 0,
           env_id: str = LATEST, dagger_rounds: int = 0, dagger_episodes: int = 50,
-          vec: str = "auto") -> dict:
+          vec: str = "auto", trained_agent: str | None = None) -> dict:
     """Train `algo` on `env_id` into `out`; a folder that holds a run is refused unless
     `overwrite`. `verbose` 1 prints SB3's log table. With `dagger_rounds` > 0 the policy is
     first fitted to the Petri net by DAgger (`baselines.dagger`: `dagger_episodes` a round on
@@ -149,7 +149,11 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     alone, which `algo`'s policy class holds). `vec`: the training envs as the native vector
     env (`native_vec`; the same trajectories, bit for bit, at one compiled step for all rows)
     or SB3's DummyVecEnv of single envs ("dummy"); "auto" takes the native one unless the
-    observations are frame-stacked."""
+    observations are frame-stacked. `trained_agent` (a run folder or its model zip, RL Zoo's
+    `--trained-agent`): training goes on from that run's weights and observation statistics for
+    `timesteps` more env-steps, under this run's hyperparameters (a curriculum: another reward
+    or budget); it must have been trained with the same algorithm, action mode, env and
+    spaces."""
     import torch
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
@@ -174,6 +178,11 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
     check_integer("--dagger-episodes", dagger_episodes, 1, MAX_DAGGER_EPISODES)
     if dagger_rounds:
         check_dagger(action_mode, frame_stack)
+    start = _trained_agent(trained_agent, algo, action_mode, env_id, residual_scale,
+                           frame_stack) if trained_agent is not None else None
+    if start is not None and dagger_rounds:
+        raise ValueError("--trained-agent and --dagger both set the start of training; "
+                         "give one")
     check_out(out, overwrite, remove=False)  # before anything is built
     torch.set_num_threads(threads)
     hp = load_hyperparams(algo, env_id, path=hyperparams, action_mode=action_mode)
@@ -229,11 +238,16 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
         hp["learning_starts"] = min(int(hp["learning_starts"]), max(1, timesteps // 2))
     model = cls(policy, venv, seed=seed, device="cpu", verbose=verbose,
                 tensorboard_log=os.path.join(out, "tb"), **hp)
+    if start is not None:
+        _start_from(model, venv if norm else None, start)
     eval_freq = eval_freq or max(timesteps // (10 * n_envs), 1)
     meta = {"algo": algo, "seed": seed, "timesteps": timesteps, "wall_s": None,
             "action_mode": action_mode, "scenario": scenario, "env_id": env_id,
             "residual_scale": residual_scale if action_mode == "residual" else None,
             "frame_stack": frame_stack, "dagger": None, "vec": vec,
+            "trained_agent": None if start is None else {
+                "path": start["path"], "timesteps": start["record"].get(
+                    "timesteps_run", start["record"].get("timesteps"))},
             "fluidgrip_env": fluidgrip_env.__version__, "n_envs": n_envs,
             "normalize": norm, "hyperparams": {k: _json_value(v) for k, v in hp.items()},
             "hyperparams_sha1": hyperparams_digest(algo, hyperparams, action_mode),
@@ -273,6 +287,56 @@ def train(algo: str, timesteps: int, seed: int, out: str, *, scenario="random",
         _write_json(os.path.join(out, "vecnormalize.json"), stats)
     _write_json(os.path.join(out, "train.json"), meta)
     return meta
+
+
+def _trained_agent(path: str, algo: str, action_mode: str, env_id: str,
+                   residual_scale: float, frame_stack: int) -> dict:
+    """The model zip and record of a `fluidgrip train` run to go on from, checked against this
+    run's settings (one-line errors)."""
+    from fluidgrip_env.baselines.sb3_models import run_record
+
+    zip_path = os.path.join(path, "model.zip") if os.path.isdir(path) else path
+    if not os.path.isfile(zip_path):
+        raise FileNotFoundError(f"--trained-agent {path!r}: no model.zip of a finished run")
+    record = run_record(zip_path)
+    theirs = {"algo": record.get("algo"), "action mode": record.get("action_mode"),
+              "env": record.get("env_id"), "frame stack": record.get("frame_stack") or 1}
+    mine = {"algo": algo, "action mode": action_mode, "env": env_id, "frame stack": frame_stack}
+    if action_mode == "residual":
+        theirs["residual scale"] = record.get("residual_scale")
+        mine["residual scale"] = residual_scale
+    for key, v in mine.items():
+        if theirs[key] != v:
+            raise ValueError(f"--trained-agent {path!r} was trained with {key} {theirs[key]!r}, "
+                             f"this run asks {v!r}")
+    return {"path": zip_path, "record": record}
+
+
+def _start_from(model, venv, start: dict) -> None:
+    """`model` takes the trained agent's weights (SB3's set_parameters: tensors only, nothing
+    unpickled), and `venv` (a VecNormalize, or None) its observation statistics, counted as the
+    env-steps they were gathered over."""
+    import zipfile
+
+    from fluidgrip_env.baselines import normalization
+
+    model.set_parameters(start["path"], exact_match=True, device="cpu")
+    if venv is None:
+        return
+    with zipfile.ZipFile(start["path"]) as zf:  # the run's final statistics, as it saved them
+        norm = normalization.embedded(zf)[1]
+    if norm is None:
+        norm = normalization.find(start["path"], start["record"].get("env_id"))[0]
+    if norm is None:
+        raise ValueError(f"--trained-agent {start['path']!r}: no observation statistics, "
+                         "but this run normalises its observations")
+    mean, var = np.asarray(norm["mean"], float), np.asarray(norm["var"], float)
+    if mean.shape != venv.obs_rms.mean.shape:
+        raise ValueError(f"--trained-agent {start['path']!r}: its observations have "
+                         f"{mean.size} entries, this run's {venv.obs_rms.mean.size}")
+    venv.obs_rms.mean, venv.obs_rms.var = mean, var
+    steps = start["record"].get("timesteps_run") or start["record"].get("timesteps") or 1
+    venv.obs_rms.count = float(steps)
 
 
 def _json_value(v):

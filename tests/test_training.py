@@ -375,3 +375,53 @@ def test_train_matrix_says_what_it_trains_and_each_run_as_it_ends(tmp_path, caps
                  "--out", out]) == 0
     assert capsys.readouterr().out.splitlines()[:2] == ["ppo-reference_s0: finished, kept",
                                                         "ppo-reference_s1: finished, kept"]
+
+
+def test_a_run_goes_on_from_a_trained_agent_with_its_weights_and_statistics(tmp_path, capsys):
+    """--trained-agent: the new run starts from the old run's weights (with a learning rate of
+    1e-12 they stay where they were, to rounding) and its observation statistics, and refuses a
+    run trained otherwise."""
+    import io
+    import zipfile
+
+    import torch
+
+    hp = tmp_path / "still.yml"
+    hp.write_text(f"{fluidgrip_env.LATEST}:\n  n_envs: 2\n  policy: 'MlpPolicy'\n"
+                  "  normalize: \"{'norm_obs': True, 'norm_reward': False}\"\n"
+                  "  n_steps: 32\n  batch_size: 32\n  n_epochs: 1\n"
+                  "  learning_rate: !!float 1e-12\n")
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["train", "--algo", "ppo", "--action-mode", "phase", "--timesteps", "64",
+                 "--out", str(a), "--no-progress"]) == 0
+    assert main(["train", "--algo", "ppo", "--action-mode", "phase", "--timesteps", "64",
+                 "--seed", "1", "--out", str(b), "--no-progress", "--hyperparams", str(hp),
+                 "--trained-agent", str(a)]) == 0
+
+    def weights(run):
+        with zipfile.ZipFile(run / "model.zip") as z:
+            return torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu")
+
+    wa, wb = weights(a), weights(b)
+    # 2 updates of 64 samples at lr 1e-12 (Adam's step is at most lr per weight)
+    assert max(float((wa[k] - wb[k]).abs().max()) for k in wa) < 1e-9
+    meta = json.loads((b / "train.json").read_text())
+    assert meta["trained_agent"] == {"path": str(a / "model.zip"), "timesteps": 64}
+    # the statistics the new run starts from are the old run's final ones, counted as the 64
+    # samples they were gathered over (not a fresh start that the first rollout would swamp)
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from fluidgrip_env.baselines.train import _start_from, _trained_agent, make_env
+
+    start = _trained_agent(str(a), "ppo", "phase", fluidgrip_env.LATEST, 0.25, 1)
+    venv = VecNormalize(make_vec_env(lambda: make_env({}, "phase"), n_envs=1))
+    _start_from(PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu"), venv, start)
+    old = json.loads((a / "vecnormalize.json").read_text())
+    assert np.array_equal(venv.obs_rms.mean, old["mean"]) and venv.obs_rms.count == 64
+    capsys.readouterr()
+    assert main(["train", "--algo", "ppo", "--action-mode", "residual", "--timesteps", "64",
+                 "--out", str(tmp_path / "c"), "--no-progress", "--trained-agent", str(a)]) == 2
+    assert "was trained with action mode 'phase', this run asks 'residual'" in \
+        capsys.readouterr().err
