@@ -35,10 +35,8 @@ import tempfile
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-_spec = importlib.util.spec_from_file_location("bench_step_ab",
-                                               os.path.join(ROOT, "scripts", "bench_step_ab.py"))
-ab = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(ab)
+# its sibling, imported as the file runs (python scripts/profile_step.py) or as scripts.profile_step
+ab = importlib.import_module(f"{__package__}.bench_step_ab" if __package__ else "bench_step_ab")
 
 ENTRY = "_pycc_method_step_sample"  # numba's AOT wrapper of episode.step_sample
 PLANT = "integrator::integrate_sample"

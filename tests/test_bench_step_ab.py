@@ -7,10 +7,7 @@ from pathlib import Path
 import fluidgrip_env
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("bench_step_ab",
-                                               ROOT / "scripts" / "bench_step_ab.py")
-ab = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(ab)
+ab = importlib.import_module("scripts.bench_step_ab")
 
 
 def test_the_version_is_the_checkout_s():

@@ -14,12 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("bench_candidates",
-                                                  ROOT / "scripts" / "bench_candidates.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_candidates"] = mod  # the pool's workers find its functions by name
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("scripts.bench_candidates")
 
 
 def test_the_committed_candidates_build():
@@ -81,12 +76,7 @@ def test_candidates_are_compared_with_mcnemar_on_the_same_objects():
 
 
 def _fit_yardsticks():
-    spec = importlib.util.spec_from_file_location("fit_yardsticks",
-                                                  ROOT / "scripts" / "fit_yardsticks.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["fit_yardsticks"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("scripts.fit_yardsticks")
 
 
 def test_the_yardstick_search_starts_from_v5_and_keeps_its_rk4_step():

@@ -95,12 +95,8 @@ def test_dagger_refuses_what_it_cannot_clone_in_one_line(tmp_path, capsys, args,
 
 def test_the_hidden_blocks_probe_zeroes_those_blocks_and_nothing_else():
     import importlib.util
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "dagger_hidden.py"
-    spec = importlib.util.spec_from_file_location("dagger_hidden", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module("scripts.dagger_hidden")
     env = gym.make("FluidGrip-v5", scenario=5)
     sl = env.unwrapped.obs_slices
     hidden = mod.Hide(env, ["phase", "previous_action"])

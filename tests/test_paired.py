@@ -162,15 +162,8 @@ def test_the_benchmark_refuses_runs_of_another_env_before_it_runs(tmp_path):
 
 def _ceiling_script():
     import importlib.util
-    import sys
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "bench_ceiling.py"
-    spec = importlib.util.spec_from_file_location("bench_ceiling", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_ceiling"] = mod  # the pool's workers find its functions by name
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("scripts.bench_ceiling")
 
 
 def test_the_ceiling_script_writes_its_results_and_refuses_bad_counts(tmp_path, capsys):
@@ -192,12 +185,8 @@ def test_the_ceiling_script_writes_its_results_and_refuses_bad_counts(tmp_path, 
 
 def test_the_pareto_front_keeps_what_nothing_beats_in_both():
     import importlib.util
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "pareto.py"
-    spec = importlib.util.spec_from_file_location("pareto", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module("scripts.pareto")
     pts = [{"name": n, "success": s, "q_e": q} for n, s, q in
            (("a", 0.90, 6.0), ("b", 0.95, 8.0), ("c", 0.90, 7.0), ("d", 0.95, 9.0),
             ("e", 0.99, 9.0))]

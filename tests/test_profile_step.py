@@ -6,9 +6,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("profile_step", ROOT / "scripts" / "profile_step.py")
-ps = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(ps)
+ps = importlib.import_module("scripts.profile_step")
 
 # callgrind's compressed names: a function is named in full once, then by its number alone
 CALLGRIND = """events: Ir

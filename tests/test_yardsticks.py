@@ -182,14 +182,9 @@ def test_the_fit_search_space_holds_the_defaults():
     """scripts/fit_controller.py starts from the defaults (and 0.9.0's pulsed loop) and reports
     them as references: their trial values must lie in its ranges, and the defaults' rebuild
     GripperParams() exactly."""
-    import importlib.util
-    import sys
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "scripts" / "fit_controller.py"
-    spec = importlib.util.spec_from_file_location("fit_controller", path)
-    fit = importlib.util.module_from_spec(spec)
-    sys.modules["fit_controller"] = fit  # its dataclass looks its module up there
-    spec.loader.exec_module(fit)
+    import importlib
+
+    fit = importlib.import_module("scripts.fit_controller")
     d = fit.defaults()
     assert fit.params_of(d) == GripperParams()
     for start in (d, fit.pulsed()):  # the trials every search starts from
