@@ -35,10 +35,11 @@ from scipy.stats import t as student_t
 from fluidgrip_env import metrics
 from fluidgrip_env.baselines.ceiling import random_objects
 from fluidgrip_env.baselines.evaluate import evaluate, make_env, make_policy, run_episode
+from fluidgrip_env.baselines.specs import SCRIPTED
 from fluidgrip_env.baselines.trivial import TRIVIAL
 from fluidgrip_env.params import GripperParams
 
-POLICIES = ("petri-net", "no-coordination")
+POLICIES = SCRIPTED
 STEP = 0.25          # a = a_PN + STEP r
 BIAS = 0.05          # r's bias per episode
 SIGMA = 0.1          # r's standard deviation per sample

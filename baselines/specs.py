@@ -23,9 +23,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
+from fluidgrip_env.metrics import LC, NC
 from fluidgrip_env.policies.residual import DEFAULT_SCALE
 
-SCRIPTED = ("petri-net", "no-coordination")
+SCRIPTED = (LC, NC)  # the paper's runs with and without the low-level coordination
 FORMS = ("petri-net, no-coordination, a `fluidgrip train` run folder, a saved SB3 model .zip, an "
          "RL Zoo log folder or a Python module:attr")
 MODULE_ATTR = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*")

@@ -8,6 +8,7 @@ import re
 import numpy as np
 
 from fluidgrip_env.baselines.plots import save
+from fluidgrip_env.baselines.specs import SCRIPTED
 
 # Phase sets in the order they are drawn; anything else is "other".
 PHASE_SETS = ("1 3 5", "1 2 3 5", "1 3 4 5", "1 2 3 4 5", "1 3", "1 2 3", "1 2", "1")
@@ -89,7 +90,7 @@ def _figure(ncols):
     return fig, fig.subplots(1, ncols)
 
 
-def write_maps(maps: dict, out: str, reference=("petri-net", "no-coordination")) -> list[str]:
+def write_maps(maps: dict, out: str, reference=SCRIPTED) -> list[str]:
     """PNG (150 dpi) and PDF per (policy, y, k) slice, and a difference map per slice where both
     references ran; returns every path written."""
     paths = []

@@ -44,7 +44,7 @@ from fluidgrip_env.baselines.paired import mcnemar
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.versions import CHANGES, LATEST, with_changes
 
-POLICIES = ("petri-net", "no-coordination")
+POLICIES = (metrics.LC, metrics.NC)  # the paper's runs with and without coordination
 LATEST_NAME = LATEST.split("-")[-1]  # a registered id's candidate name: "v6"
 DEFAULT_FILE = Path(__file__).resolve().parent.parent / "benchmarks" / "candidates" / \
     "changes.json"

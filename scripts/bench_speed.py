@@ -30,6 +30,7 @@ import numpy as np
 
 import fluidgrip_env
 from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
+from fluidgrip_env.baselines.specs import SCRIPTED
 from fluidgrip_env.compiled import aot
 
 ENV_ID = fluidgrip_env.LATEST
@@ -172,9 +173,9 @@ def main(argv=None):
     med = {k: statistics.median(v) for k, v in res.items()}
     from fluidgrip_env.baselines.evaluate import evaluate
 
-    evaluate(["petri-net", "no-coordination"], [1])  # warm
+    evaluate(list(SCRIPTED), [1])  # warm
     t0 = time.perf_counter()
-    evaluate(["petri-net", "no-coordination"], [1, 2, 3, 4, 5, 6])
+    evaluate(list(SCRIPTED), [1, 2, 3, 4, 5, 6])
     paper = time.perf_counter() - t0
     starters = {ENV_ID: (ENV_ID, False), "CartPole-v1": ("CartPole-v1", False),
                 f"{ENV_ID}, JIT only": (ENV_ID, True)}

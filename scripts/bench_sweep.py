@@ -42,6 +42,7 @@ def main() -> int:
     sys.path.insert(0, ROOT)
     from fluidgrip_env import LATEST
     from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
+    from fluidgrip_env.baselines.specs import SCRIPTED
     from fluidgrip_env.baselines.sweep import read_results
 
     args.out = out_or_temporary(args.out, "bench_sweep")
@@ -56,8 +57,7 @@ def main() -> int:
         rows[backend] = sorted(read_results(os.path.join(out, "results.csv")), key=key)
     same = rows["local"] == rows["ray"]
     ok = [r for r in rows["local"] if r["status"] == "ok"]
-    success = {p: sum(r["is_success"] for r in ok if r["policy"] == p) for p in
-               ("petri-net", "no-coordination")}
+    success = {p: sum(r["is_success"] for r in ok if r["policy"] == p) for p in SCRIPTED}
     cells = args.n * args.n
     result = {"command": "python " + " ".join(sys.argv), "env_id": LATEST,
               "grid": f"{args.n} x {args.n}",

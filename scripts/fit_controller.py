@@ -44,7 +44,7 @@ from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.baselines.trials import run_remaining
 from fluidgrip_env.params import DEG, GripperParams
 
-POLICIES = ("petri-net", "no-coordination")
+POLICIES = (metrics.LC, metrics.NC)  # the paper's runs with and without coordination
 # (trial name, params group, field, low, high, scale to SI); joint pairs scale their default
 SPACE = (
     ("angle_tolerance_deg", "controller", "angle_tolerance", 0.5, 4.0, DEG),

@@ -52,7 +52,7 @@ from fluidgrip_env.baselines.trials import run_remaining
 from fluidgrip_env.params import DEG
 from fluidgrip_env.versions import PARAMS, V5_CHANGES, V6_CHANGES, with_changes
 
-POLICIES = ("petri-net", "no-coordination")
+POLICIES = (metrics.LC, metrics.NC)  # the paper's runs with and without coordination
 # (trial name, GripperParams key, low, high, scale to SI or None: a factor on v5's pair, log)
 SPACE = (
     ("angle_tolerance_deg", "controller.angle_tolerance", 1.0, 5.0, DEG, False),

@@ -25,7 +25,7 @@ from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.results_store import out_or_temporary
 from fluidgrip_env.params import DEG
 
-POLICIES = ("petri-net", "no-coordination")
+POLICIES = (metrics.LC, metrics.NC)  # the paper's runs with and without coordination
 # (angle sigma in degrees, pressure sigma in Pa); (0.1, 200) is `sensor_noise=True`
 SETTINGS = ((0.1, 200.0), (0.0, 200.0), (0.1, 0.0), (0.05, 200.0), (0.025, 200.0),
             (0.01, 200.0), (0.001, 200.0))

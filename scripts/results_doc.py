@@ -15,7 +15,10 @@ import json
 import sys
 from pathlib import Path
 
+from fluidgrip_env.metrics import LC, NC
+
 ROOT = Path(__file__).resolve().parents[1]
+SCRIPTED = (LC, NC)  # the baselines' names in the benchmark JSON
 HEAD, TAIL = "<!-- headline: scripts/results_doc.py -->", "<!-- /headline -->"
 INSTALL_HEAD, INSTALL_TAIL = "<!-- install -->", "<!-- /install -->"
 
@@ -43,7 +46,7 @@ def paper() -> list[str]:
            "|---|---|---|---|---|---|---|"]
     for s in range(1, 7):
         cells = []
-        for pol in ("petri-net", "no-coordination"):
+        for pol in SCRIPTED:
             c = by[(pol, s)]["paper_comparison"]
             cells += [f"{_ph(c['phases']['ours'])} / {_ph(c['phases']['paper'])}",
                       f"{c['n_uv']['ours']:g} / {c['n_uv']['paper']:g}",
@@ -398,7 +401,7 @@ def headline() -> str:
     y, p = _load("yardsticks.json"), _load("paper.json")
     pol = y["policies"]
     trivial = max(v["is_success"] for k, v in pol.items()
-                  if k not in ("petri-net", "no-coordination"))
+                  if k not in SCRIPTED)
     text = (f"On {y['env_id']}'s random objects of reset seeds 0-{y['objects'] - 1} the Petri "
             f"net grasps {pol['petri-net']['is_success']:.3f}, the uncoordinated plan "
             f"{pol['no-coordination']['is_success']:.3f}, no trivial policy more than "
