@@ -320,7 +320,12 @@ def _start_from(model, venv, start: dict) -> None:
 
     from fluidgrip_env.baselines import normalization
 
-    model.set_parameters(start["path"], exact_match=True, device="cpu")
+    try:
+        model.set_parameters(start["path"], exact_match=True, device="cpu")
+    except (RuntimeError, ValueError, KeyError) as exc:  # another network than this run's
+        first = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"--trained-agent {start['path']!r}: its network does not fit this "
+                         f"run's policy ({first})") from None
     if venv is None:
         return
     with zipfile.ZipFile(start["path"]) as zf:  # the run's final statistics, as it saved them

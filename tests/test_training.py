@@ -425,3 +425,9 @@ def test_a_run_goes_on_from_a_trained_agent_with_its_weights_and_statistics(tmp_
                  "--out", str(tmp_path / "c"), "--no-progress", "--trained-agent", str(a)]) == 2
     assert "was trained with action mode 'phase', this run asks 'residual'" in \
         capsys.readouterr().err
+    wide = tmp_path / "wide.yml"
+    wide.write_text(hp.read_text() + "  policy_kwargs: \"{'net_arch': [16]}\"\n")
+    assert main(["train", "--algo", "ppo", "--action-mode", "phase", "--timesteps", "64",
+                 "--out", str(tmp_path / "d"), "--no-progress", "--hyperparams", str(wide),
+                 "--trained-agent", str(a)]) == 2
+    assert "its network does not fit this run's policy" in capsys.readouterr().err
