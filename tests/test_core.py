@@ -116,6 +116,8 @@ def test_one_frozen_config_is_shared_by_the_env_the_core_and_the_simulation():
     import pickle
 
     assert pickle.loads(pickle.dumps(c)) == c
+    # frozen, so hashable: equal configs hash alike (a cache may key on them)
+    assert hash(c.replace()) == hash(c) and {c: 1}[vec.config] == 1
     # an EnvCore takes a config or the options, not both
     assert EnvCore(c).config is c
     with pytest.raises(TypeError, match="a config or options, not both"):

@@ -92,6 +92,11 @@ class EnvConfig:
     def noisy(self) -> bool:
         return self.sensor_noise[0] > 0.0 or self.sensor_noise[1] > 0.0
 
+    def __hash__(self):
+        # frozen, so hashable: the read-only mappings (and a scenario given as a mapping) by
+        # their sorted items
+        return hash(tuple(_hashable(getattr(self, f.name)) for f in dataclasses.fields(self)))
+
     def __reduce__(self):
         # pickled as its plain fields (a read-only mapping does not pickle), made again so
         return (_made, ({f.name: _plain(getattr(self, f.name))
@@ -100,6 +105,14 @@ class EnvConfig:
     def replace(self, **changes) -> EnvConfig:
         """This configuration with `changes`, checked again."""
         return dataclasses.replace(self, **changes)
+
+
+def _hashable(value):
+    if isinstance(value, Mapping):
+        return tuple(sorted((k, _hashable(v)) for k, v in value.items()))
+    if isinstance(value, list):
+        return tuple(_hashable(v) for v in value)
+    return value
 
 
 def _made(fields: dict) -> EnvConfig:
