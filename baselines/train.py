@@ -319,6 +319,7 @@ def _start_from(model, venv, start: dict) -> None:
     import zipfile
 
     from fluidgrip_env.baselines import normalization
+    from fluidgrip_env.baselines.sb3_models import _statistics
 
     try:
         model.set_parameters(start["path"], exact_match=True, device="cpu")
@@ -328,10 +329,10 @@ def _start_from(model, venv, start: dict) -> None:
                          f"run's policy ({first})") from None
     if venv is None:
         return
-    with zipfile.ZipFile(start["path"]) as zf:  # the run's final statistics, as it saved them
-        norm = normalization.embedded(zf)[1]
-    if norm is None:
-        norm = normalization.find(start["path"], start["record"].get("env_id"))[0]
+    with zipfile.ZipFile(start["path"]) as zf:
+        inner = normalization.embedded(zf)[1]
+    # where the evaluation finds them: the zip's (the run's final ones), else a file beside it
+    norm, _ = _statistics(start["path"], start["record"].get("env_id"), inner, None)
     if norm is None:
         raise ValueError(f"--trained-agent {start['path']!r}: no observation statistics, "
                          "but this run normalises its observations")

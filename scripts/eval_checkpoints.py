@@ -15,7 +15,6 @@ import argparse
 import glob
 import json
 import os
-import re
 import sys
 
 import numpy as np
@@ -24,6 +23,7 @@ from fluidgrip_env import LATEST
 from fluidgrip_env.baselines.benchmark import flatten, heldout_objects
 from fluidgrip_env.baselines.evaluate import evaluate
 from fluidgrip_env.baselines.results_store import out_or_temporary, write_report
+from fluidgrip_env.baselines.specs import checkpoint_steps
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 METRICS = ("success", "q_e", "movement_cm", "n_uv", "n_up", "return")
@@ -34,7 +34,7 @@ def models_of(run: str) -> list[tuple[int, str]]:
     model (the same weights; its normalisation statistics are those at the end of training)."""
     found = {}
     for p in glob.glob(os.path.join(run, "checkpoints", "model_*_steps.zip")):
-        found[int(re.search(r"model_(\d+)_steps\.zip$", p).group(1))] = p
+        found[checkpoint_steps(p)] = p
     with open(os.path.join(run, "train.json")) as fh:
         found[int(json.load(fh)["timesteps"])] = os.path.join(run, "model.zip")
     return sorted(found.items())

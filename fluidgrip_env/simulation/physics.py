@@ -61,6 +61,7 @@ class GraspSimulation:
 
     def __init__(self, config, grasp_torque: np.ndarray):
         self.config = config
+        # the config's values, as attributes: the step reads the integrator and the noise
         self.params = params = config.params
         self.detection = config.detection
         self.integrator = config.integrator
